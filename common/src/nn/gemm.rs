@@ -1,0 +1,131 @@
+//! `C ← α·A·B + β·C` on nalgebra matrices of any strides, always through matrixmultiply's kernels.
+//!
+//! nalgebra's own `gemm` reaches matrixmultiply (the crate it uses for large products) only when every
+//! dimension exceeds 5, and otherwise falls back to one matrix–vector product per column, which is slow
+//! for the 5-logit and 1-value output layers at batch 1024. This wrapper checks the shapes once and
+//! calls the same kernels for every shape. Transposes are free (a stride swap, [`Op::T`]).
+#![allow(unsafe_code)]
+
+use nalgebra::{Dyn, Matrix, RawStorage, RawStorageMut};
+
+/// The float types the networks run in: `f32` for training, `f64` for gradient checks.
+pub trait Real: nalgebra::RealField + Copy + Default + Send + Sync + 'static {
+    fn of(x: f64) -> Self;
+    fn as_f64(self) -> f64;
+    /// # Safety
+    /// The pointers and strides must describe `m×k`, `k×n` and `m×n` matrices inside live allocations,
+    /// and `c` must not alias `a` or `b`.
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn raw_gemm(
+        m: usize,
+        k: usize,
+        n: usize,
+        alpha: Self,
+        a: *const Self,
+        rsa: isize,
+        csa: isize,
+        b: *const Self,
+        rsb: isize,
+        csb: isize,
+        beta: Self,
+        c: *mut Self,
+        rsc: isize,
+        csc: isize,
+    );
+}
+
+macro_rules! impl_real {
+    ($t:ty, $kernel:path) => {
+        impl Real for $t {
+            #[inline]
+            fn of(x: f64) -> Self {
+                x as $t
+            }
+            #[inline]
+            fn as_f64(self) -> f64 {
+                self as f64
+            }
+            #[inline]
+            unsafe fn raw_gemm(
+                m: usize,
+                k: usize,
+                n: usize,
+                alpha: Self,
+                a: *const Self,
+                rsa: isize,
+                csa: isize,
+                b: *const Self,
+                rsb: isize,
+                csb: isize,
+                beta: Self,
+                c: *mut Self,
+                rsc: isize,
+                csc: isize,
+            ) {
+                // SAFETY: forwarded from the caller's contract.
+                unsafe { $kernel(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
+            }
+        }
+    };
+}
+
+impl_real!(f32, matrixmultiply::sgemm);
+impl_real!(f64, matrixmultiply::dgemm);
+
+/// Whether [`gemm`] uses an operand as stored or transposed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Op {
+    /// As stored.
+    N,
+    /// Transposed (a stride swap, no copy).
+    T,
+}
+
+/// `c ← alpha · op(a) · op(b) + beta · c`. Panics when the shapes do not chain (a bug, not an input error).
+pub fn gemm<T, SA, SB, SC>(
+    alpha: T,
+    a: &Matrix<T, Dyn, Dyn, SA>,
+    op_a: Op,
+    b: &Matrix<T, Dyn, Dyn, SB>,
+    op_b: Op,
+    beta: T,
+    c: &mut Matrix<T, Dyn, Dyn, SC>,
+) where
+    T: Real,
+    SA: RawStorage<T, Dyn, Dyn>,
+    SB: RawStorage<T, Dyn, Dyn>,
+    SC: RawStorageMut<T, Dyn, Dyn>,
+{
+    let oriented = |shape: (usize, usize), strides: (usize, usize), op: Op| match op {
+        Op::N => (shape, (strides.0 as isize, strides.1 as isize)),
+        Op::T => ((shape.1, shape.0), (strides.1 as isize, strides.0 as isize)),
+    };
+    let ((m, k), (rsa, csa)) = oriented(a.shape(), a.strides(), op_a);
+    let ((k2, n), (rsb, csb)) = oriented(b.shape(), b.strides(), op_b);
+    assert_eq!(k, k2, "gemm: inner dimensions differ ({m}×{k} · {k2}×{n})");
+    assert_eq!(c.shape(), (m, n), "gemm: output is {:?}, product is {m}×{n}", c.shape());
+    if m == 0 || n == 0 {
+        return;
+    }
+    let (rsc, csc) = c.strides();
+    // SAFETY: the shapes were checked above and the strides are those of nalgebra's own storage; `c` is
+    // borrowed mutably, so it cannot alias `a` or `b`.
+    unsafe {
+        T::raw_gemm(
+            m,
+            k,
+            n,
+            alpha,
+            a.as_ptr(),
+            rsa,
+            csa,
+            b.as_ptr(),
+            rsb,
+            csb,
+            beta,
+            c.as_mut_ptr(),
+            rsc as isize,
+            csc as isize,
+        )
+    }
+}

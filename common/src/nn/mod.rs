@@ -1,0 +1,284 @@
+//! The multilayer perceptron of every actor and critic (reference spec §2.2), batched.
+//!
+//! ```text
+//! h₁ = relu(W₁ x + b₁)      W₁: H × in
+//! h₂ = relu(W₂ h₁ + b₂)     W₂: H × H
+//! y  = W₃ h₂ + b₃           W₃: out × H      (no output activation)
+//! ```
+//!
+//! A batch is a column-major matrix with one sample per column: `x` is `in × B`, `h₁`, `h₂` are `H × B`,
+//! `y` is `out × B`. The forward pass keeps the post-ReLU activations `h₁`, `h₂`: the same pass serves
+//! training and the probes.
+//!
+//! **Parameter layout.** All parameters of one network are one flat slice, in the order
+//! `W₁, b₁, W₂, b₂, W₃, b₃`; each `W` is column-major `out × in`, so element (o, i) is at `o + i·out`.
+//! That is the memory layout of TensorFlow's `[in, out]` row-major kernels, and the order in which
+//! weights cross process boundaries. Gradients use the same layout.
+//!
+//! Weights are Glorot-uniform, `U(−√(6/(fan_in+fan_out)), +√(…))`, and biases are zero (TF defaults).
+
+pub mod adam;
+pub mod gemm;
+pub mod gumbel;
+
+use std::ops::Range;
+
+use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, Dyn, Matrix, RawStorage};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+pub use gemm::{Op, Real, gemm};
+
+use crate::rng::uniform_f64;
+
+/// Widths of an `in → H → H → out` network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MlpShape {
+    pub input: usize,
+    pub hidden: usize,
+    pub output: usize,
+}
+
+/// Where one layer's weight matrix and bias live in the flat parameter slice.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LayerLayout {
+    pub rows: usize,
+    pub cols: usize,
+    pub weight: Range<usize>,
+    pub bias: Range<usize>,
+}
+
+impl MlpShape {
+    /// `(rows, cols)` = `(out, in)` of the three weight matrices.
+    pub fn layer_dims(&self) -> [(usize, usize); 3] {
+        [(self.hidden, self.input), (self.hidden, self.hidden), (self.output, self.hidden)]
+    }
+
+    /// The three layers' places in the flat parameter slice.
+    pub fn layers(&self) -> [LayerLayout; 3] {
+        let mut offset = 0;
+        self.layer_dims().map(|(rows, cols)| {
+            let weight = offset..offset + rows * cols;
+            let bias = weight.end..weight.end + rows;
+            offset = bias.end;
+            LayerLayout { rows, cols, weight, bias }
+        })
+    }
+
+    /// The six tensors (W₁, b₁, W₂, b₂, W₃, b₃) as ranges of the flat slice: the unit of gradient clipping.
+    pub fn tensors(&self) -> [Range<usize>; 6] {
+        let [l1, l2, l3] = self.layers();
+        [l1.weight, l1.bias, l2.weight, l2.bias, l3.weight, l3.bias]
+    }
+
+    pub fn n_params(&self) -> usize {
+        self.layers()[2].bias.end
+    }
+
+    /// Multiply–adds of one sample's forward pass.
+    pub fn forward_macs(&self) -> usize {
+        self.layer_dims().iter().map(|(r, c)| r * c).sum()
+    }
+}
+
+/// The post-ReLU hidden layers and the output of one forward pass over a batch.
+#[derive(Debug, Clone)]
+pub struct Activations<T: Real> {
+    pub h1: DMatrix<T>,
+    pub h2: DMatrix<T>,
+    pub out: DMatrix<T>,
+}
+
+impl<T: Real> Activations<T> {
+    pub fn new(shape: MlpShape, batch: usize) -> Self {
+        Self {
+            h1: DMatrix::zeros(shape.hidden, batch),
+            h2: DMatrix::zeros(shape.hidden, batch),
+            out: DMatrix::zeros(shape.output, batch),
+        }
+    }
+
+    pub fn batch(&self) -> usize {
+        self.out.ncols()
+    }
+}
+
+/// Buffers for the backward pass (the gradients w.r.t. the pre-activations of the hidden layers).
+#[derive(Debug, Clone)]
+pub struct BackwardScratch<T: Real> {
+    d_z2: DMatrix<T>,
+    d_z1: DMatrix<T>,
+}
+
+impl<T: Real> BackwardScratch<T> {
+    pub fn new(shape: MlpShape, batch: usize) -> Self {
+        Self { d_z2: DMatrix::zeros(shape.hidden, batch), d_z1: DMatrix::zeros(shape.hidden, batch) }
+    }
+}
+
+/// Which input gradient a backward pass should produce: rows `rows` of `∂L/∂x`, written into `out`
+/// (`rows.len() × B`). The critic needs only its action rows for the actor loss.
+#[derive(Debug)]
+pub struct InputGrad<'a, T: Real> {
+    pub rows: Range<usize>,
+    pub out: &'a mut DMatrix<T>,
+}
+
+/// A network: its shape and its flat parameters (layout in the module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Mlp<T: Real = f32> {
+    shape: MlpShape,
+    params: Vec<T>,
+}
+
+impl<T: Real> Mlp<T> {
+    /// Glorot-uniform weights, zero biases, drawn layer by layer.
+    pub fn glorot(shape: MlpShape, rng: &mut impl Rng) -> Self {
+        let mut params = vec![T::zero(); shape.n_params()];
+        for layer in shape.layers() {
+            let limit = (6.0 / (layer.rows + layer.cols) as f64).sqrt();
+            for w in &mut params[layer.weight] {
+                *w = T::of(uniform_f64(rng, -limit, limit));
+            }
+        }
+        Self { shape, params }
+    }
+
+    /// A network from a flat parameter slice in the documented layout.
+    pub fn from_params(shape: MlpShape, params: Vec<T>) -> Self {
+        assert_eq!(params.len(), shape.n_params(), "parameter count does not match the shape");
+        Self { shape, params }
+    }
+
+    pub fn shape(&self) -> MlpShape {
+        self.shape
+    }
+
+    pub fn params(&self) -> &[T] {
+        &self.params
+    }
+
+    pub fn params_mut(&mut self) -> &mut [T] {
+        &mut self.params
+    }
+
+    /// Weight matrix of layer `l` (0, 1, 2), `out × in`.
+    pub fn weight(&self, l: usize) -> DMatrixView<'_, T> {
+        let layer = &self.shape.layers()[l];
+        DMatrixView::from_slice(&self.params[layer.weight.clone()], layer.rows, layer.cols)
+    }
+
+    /// Bias of layer `l`.
+    pub fn bias(&self, l: usize) -> &[T] {
+        &self.params[self.shape.layers()[l].bias.clone()]
+    }
+
+    /// Forward pass over the batch `x` (`in × B`), keeping `h₁`, `h₂` (post-ReLU) and the output in `act`.
+    pub fn forward<S: RawStorage<T, Dyn, Dyn>>(&self, x: &Matrix<T, Dyn, Dyn, S>, act: &mut Activations<T>) {
+        assert_eq!(x.nrows(), self.shape.input, "input width");
+        assert_eq!(x.ncols(), act.batch(), "batch size of the activation buffers");
+        let [l1, l2, l3] = self.shape.layers();
+        affine(&self.params, &l1, x, &mut act.h1);
+        relu(&mut act.h1);
+        affine(&self.params, &l2, &act.h1, &mut act.h2);
+        relu(&mut act.h2);
+        affine(&self.params, &l3, &act.h2, &mut act.out);
+    }
+
+    /// Backward pass of the forward pass that filled `act` from `x`, given `d_out` = ∂L/∂y (`out × B`).
+    ///
+    /// ```text
+    /// ∂W₃ = ∂y h₂ᵀ    ∂b₃ = Σ_b ∂y    ∂z₂ = (W₃ᵀ ∂y) ⊙ [h₂ > 0]
+    /// ∂W₂ = ∂z₂ h₁ᵀ   ∂b₂ = Σ_b ∂z₂   ∂z₁ = (W₂ᵀ ∂z₂) ⊙ [h₁ > 0]
+    /// ∂W₁ = ∂z₁ xᵀ    ∂b₁ = Σ_b ∂z₁   ∂x  = W₁ᵀ ∂z₁
+    /// ```
+    ///
+    /// Parameter gradients are written (not added) into `grads` when given; the input gradient only
+    /// for the rows `input_grad` asks for.
+    pub fn backward<S: RawStorage<T, Dyn, Dyn>>(
+        &self,
+        x: &Matrix<T, Dyn, Dyn, S>,
+        act: &Activations<T>,
+        d_out: &DMatrix<T>,
+        mut grads: Option<&mut [T]>,
+        scratch: &mut BackwardScratch<T>,
+        input_grad: Option<InputGrad<'_, T>>,
+    ) {
+        let [l1, l2, l3] = self.shape.layers();
+        assert_eq!(d_out.shape(), act.out.shape(), "output gradient shape");
+        if let Some(g) = grads.as_deref_mut() {
+            assert_eq!(g.len(), self.params.len(), "gradient buffer length");
+            weight_grad(g, &l3, d_out, &act.h2);
+        }
+        let (one, zero) = (T::one(), T::zero());
+        gemm(one, &self.weight(2), Op::T, d_out, Op::N, zero, &mut scratch.d_z2);
+        relu_mask(&mut scratch.d_z2, &act.h2);
+        if let Some(g) = grads.as_deref_mut() {
+            weight_grad(g, &l2, &scratch.d_z2, &act.h1);
+        }
+        gemm(one, &self.weight(1), Op::T, &scratch.d_z2, Op::N, zero, &mut scratch.d_z1);
+        relu_mask(&mut scratch.d_z1, &act.h1);
+        if let Some(g) = grads.as_deref_mut() {
+            weight_grad(g, &l1, &scratch.d_z1, x);
+        }
+        if let Some(InputGrad { rows, out }) = input_grad {
+            assert!(rows.end <= self.shape.input, "input rows out of range");
+            // Columns `rows` of W₁ (column-major, so a contiguous block) give those rows of W₁ᵀ ∂z₁.
+            let w1 = &self.params[l1.weight.start + rows.start * l1.rows..l1.weight.start + rows.end * l1.rows];
+            let w1_cols = DMatrixView::from_slice(w1, l1.rows, rows.len());
+            gemm(one, &w1_cols, Op::T, &scratch.d_z1, Op::N, zero, out);
+        }
+    }
+}
+
+/// `out ← W x + b 1ᵀ` for one layer.
+fn affine<T: Real, S: RawStorage<T, Dyn, Dyn>>(
+    params: &[T],
+    layer: &LayerLayout,
+    x: &Matrix<T, Dyn, Dyn, S>,
+    out: &mut DMatrix<T>,
+) {
+    let w = DMatrixView::from_slice(&params[layer.weight.clone()], layer.rows, layer.cols);
+    let b = &params[layer.bias.clone()];
+    for column in out.as_mut_slice().chunks_exact_mut(layer.rows) {
+        column.copy_from_slice(b);
+    }
+    gemm(T::one(), &w, Op::N, x, Op::N, T::one(), out);
+}
+
+fn relu<T: Real>(m: &mut DMatrix<T>) {
+    for v in m.as_mut_slice() {
+        if *v < T::zero() {
+            *v = T::zero();
+        }
+    }
+}
+
+/// `d ← d ⊙ [h > 0]`: the ReLU's derivative, read off its output.
+fn relu_mask<T: Real>(d: &mut DMatrix<T>, h: &DMatrix<T>) {
+    for (g, &a) in d.as_mut_slice().iter_mut().zip(h.as_slice()) {
+        if a <= T::zero() {
+            *g = T::zero();
+        }
+    }
+}
+
+/// `∂W = ∂z inᵀ` and `∂b = Σ_b ∂z` for one layer, written into the flat gradient slice.
+fn weight_grad<T: Real, S: RawStorage<T, Dyn, Dyn>>(
+    grads: &mut [T],
+    layer: &LayerLayout,
+    d_z: &DMatrix<T>,
+    input: &Matrix<T, Dyn, Dyn, S>,
+) {
+    {
+        let mut d_w = DMatrixViewMut::from_slice(&mut grads[layer.weight.clone()], layer.rows, layer.cols);
+        gemm(T::one(), d_z, Op::N, input, Op::T, T::zero(), &mut d_w);
+    }
+    let d_b = &mut grads[layer.bias.clone()];
+    d_b.fill(T::zero());
+    for column in d_z.as_slice().chunks_exact(layer.rows) {
+        for (acc, &g) in d_b.iter_mut().zip(column) {
+            *acc += g;
+        }
+    }
+}
