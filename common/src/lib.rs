@@ -1,7 +1,13 @@
 //! Shared foundation of `intentions`: the paper-era simple_spread environment, the networks with their
-//! forward and backward passes, Adam, seeded random streams, configuration and the checkpoint format.
+//! forward and backward passes, Adam, seeded random streams, the run configuration, the transition
+//! layout and the checkpoint format.
 
+pub mod checkpoint;
+pub mod config;
 pub mod env;
+pub mod error;
+pub mod fsutil;
 pub mod nn;
 pub mod rng;
 pub mod scenario;
+pub mod transition;

@@ -59,10 +59,17 @@ pub fn uniform_f64(rng: &mut impl Rng, lo: f64, hi: f64) -> f64 {
     lo + (hi - lo) * u
 }
 
-/// Uniform on the open interval (0, 1) with 24 random bits: never 0, so `−log(−log u)` stays finite.
+/// Uniform on the open interval (0, 1): never 0 nor 1, so `−log(−log u)` stays finite.
 #[inline]
 pub fn open_unit_f32(rng: &mut impl Rng) -> f32 {
-    ((rng.next_u32() >> 8) as f32 + 0.5) * (1.0 / (1u32 << 24) as f32)
+    open_unit_from_bits(rng.next_u32())
+}
+
+/// The top 23 bits of `bits` mapped to the midpoints `(k + ½)·2⁻²³`, all exact in f32: the largest is
+/// `1 − 2⁻²⁴` (24 bits would round up to exactly 1.0, whose Gumbel noise is infinite).
+#[inline]
+pub fn open_unit_from_bits(bits: u32) -> f32 {
+    ((bits >> 9) as f32 + 0.5) * (1.0 / (1u32 << 23) as f32)
 }
 
 /// Uniform integer in 0..n (Lemire's multiply-shift; the bias is below 2⁻³² for the n used here).
@@ -96,6 +103,15 @@ mod tests {
         assert_eq!(xa, xb);
         assert_ne!(xa, xc);
         assert_ne!(xa, xd);
+    }
+
+    #[test]
+    fn the_open_unit_interval_excludes_both_ends_even_at_the_extreme_bits() {
+        let top = open_unit_from_bits(u32::MAX);
+        assert!(top < 1.0, "{top}");
+        assert!(-(-(top.ln())).ln() < f32::INFINITY);
+        let bottom = open_unit_from_bits(0);
+        assert!(bottom > 0.0 && (-(-(bottom.ln())).ln()).is_finite());
     }
 
     #[test]

@@ -238,8 +238,21 @@ fn affine<T: Real, S: RawStorage<T, Dyn, Dyn>>(
     x: &Matrix<T, Dyn, Dyn, S>,
     out: &mut DMatrix<T>,
 ) {
-    let w = DMatrixView::from_slice(&params[layer.weight.clone()], layer.rows, layer.cols);
+    let w_data = &params[layer.weight.clone()];
     let b = &params[layer.bias.clone()];
+    if x.ncols() == 1 {
+        // One sample (acting): a matrix-vector product, column by column of W, without gemm's packing.
+        let out = out.as_mut_slice();
+        out.copy_from_slice(b);
+        for (i, w_col) in w_data.chunks_exact(layer.rows).enumerate() {
+            let xi = x[(i, 0)];
+            for (o, &w) in out.iter_mut().zip(w_col) {
+                *o += w * xi;
+            }
+        }
+        return;
+    }
+    let w = DMatrixView::from_slice(w_data, layer.rows, layer.cols);
     for column in out.as_mut_slice().chunks_exact_mut(layer.rows) {
         column.copy_from_slice(b);
     }

@@ -1,0 +1,121 @@
+//! The rollout loop of spec §2.5: act, step, record the transition, reset after 25 steps.
+
+use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
+use common::rng::ProjectRng;
+use common::transition::TransitionLayout;
+
+use crate::policy::{ActionMode, Policy};
+
+/// What one finished episode looked like (for the learning curve).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EpisodeStats {
+    /// Mean over agents of the episode's summed reward.
+    pub mean_agent_reward: f64,
+    /// All landmarks covered at the final step.
+    pub all_covered: bool,
+    /// Agent–agent collisions over the episode, self excluded, each pair once.
+    pub collisions: f64,
+    /// Mean over steps of the mean distance from a landmark to its closest agent.
+    pub mean_min_dist: f64,
+}
+
+/// Running sums of the current episode.
+#[derive(Debug, Clone, Default)]
+struct EpisodeSums {
+    reward: f64,
+    collisions: f64,
+    min_dist: f64,
+}
+
+/// The random streams a rollout draws from.
+#[derive(Debug, Clone)]
+pub struct RolloutRngs {
+    /// Environment resets.
+    pub environment: ProjectRng,
+    /// Gumbel noise of the actions.
+    pub exploration: ProjectRng,
+}
+
+/// One environment driven by a policy snapshot, producing transition records.
+#[derive(Debug, Clone)]
+pub struct Rollout {
+    env: SimpleSpread,
+    layout: TransitionLayout,
+    episode_len: usize,
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    episode_step: usize,
+    sums: EpisodeSums,
+    pub rngs: RolloutRngs,
+}
+
+impl Rollout {
+    /// A rollout whose first episode starts now (the environment is reset from `rngs.environment`).
+    pub fn new(env_config: EnvConfig, episode_len: usize, mut rngs: RolloutRngs) -> Self {
+        let mut env = SimpleSpread::new(env_config);
+        env.reset(&mut rngs.environment);
+        let layout = TransitionLayout::new(&env_config);
+        let mut obs = vec![0.0; layout.obs().len()];
+        env.observe_all(&mut obs);
+        Self {
+            env,
+            layout,
+            episode_len,
+            obs,
+            actions: vec![0.0; env_config.n_agents * ACTION_DIM],
+            episode_step: 0,
+            sums: EpisodeSums::default(),
+            rngs,
+        }
+    }
+
+    pub fn layout(&self) -> TransitionLayout {
+        self.layout
+    }
+
+    /// One joint step with Gumbel-softmax actions. Writes the transition into `record`
+    /// (`layout().len()` floats) and returns the episode's statistics when this step ended it.
+    pub fn step(&mut self, policy: &mut Policy, record: &mut [f32]) -> Option<EpisodeStats> {
+        let n = self.layout.n_agents;
+        let dim = self.layout.obs_dim;
+        for i in 0..n {
+            policy.act(
+                i,
+                &self.obs[i * dim..(i + 1) * dim],
+                ActionMode::Sample,
+                &mut self.rngs.exploration,
+                &mut self.actions[i * ACTION_DIM..(i + 1) * ACTION_DIM],
+            );
+        }
+        self.env.step(&self.actions);
+        let out = self.env.outcome();
+        record[self.layout.obs()].copy_from_slice(&self.obs);
+        record[self.layout.actions()].copy_from_slice(&self.actions);
+        for (r, &x) in record[self.layout.rewards()].iter_mut().zip(&out.rewards) {
+            *r = x as f32;
+        }
+        self.env.observe_all(&mut record[self.layout.next_obs()]);
+        record[self.layout.done()].fill(0.0);
+        self.obs.copy_from_slice(&record[self.layout.next_obs()]);
+
+        self.sums.reward += out.rewards.iter().sum::<f64>() / n as f64;
+        let self_hits = if self.env.config().self_collision { n as f64 } else { 0.0 };
+        self.sums.collisions += (out.collisions.iter().map(|&c| f64::from(c)).sum::<f64>() - self_hits) / 2.0;
+        self.sums.min_dist += out.min_dists / self.env.config().n_landmarks as f64;
+        self.episode_step += 1;
+        if self.episode_step < self.episode_len {
+            return None;
+        }
+        let stats = EpisodeStats {
+            mean_agent_reward: self.sums.reward,
+            all_covered: out.occupied as usize == self.env.config().n_landmarks,
+            collisions: self.sums.collisions,
+            mean_min_dist: self.sums.min_dist / self.episode_len as f64,
+        };
+        self.sums = EpisodeSums::default();
+        self.episode_step = 0;
+        self.env.reset(&mut self.rngs.environment);
+        self.env.observe_all(&mut self.obs);
+        Some(stats)
+    }
+}

@@ -1,0 +1,204 @@
+//! The checkpoint format: the learner's whole state, exactly what is needed to evaluate or resume.
+//!
+//! File layout: the 8-byte magic `INTCKPT\0`, the format version (u32, little endian), the payload
+//! length (u64 LE), an FNV-1a 64 hash of the payload (u64 LE), then the payload: the serde
+//! [`Checkpoint`] encoded with bincode 2 (standard config). A foreign, truncated or corrupt file is
+//! refused with an error that names it. Files are written atomically (temporary file, then rename).
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::RunConfig;
+use crate::error::{CommonError, io_error};
+use crate::nn::Mlp;
+use crate::nn::adam::Adam;
+use crate::rng::ProjectRng;
+
+pub const CHECKPOINT_MAGIC: &[u8; 8] = b"INTCKPT\0";
+/// Version of the checkpoint payload; bumped whenever a stored struct changes.
+pub const CHECKPOINT_FORMAT: u32 = 1;
+const HEADER_LEN: usize = 8 + 4 + 8 + 8;
+
+/// One trainer: online and target networks and the two optimisers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgentState {
+    pub actor: Mlp,
+    pub critic: Mlp,
+    pub target_actor: Mlp,
+    pub target_critic: Mlp,
+    pub actor_opt: Adam,
+    pub critic_opt: Adam,
+}
+
+/// Counters of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Progress {
+    /// Completed training episodes.
+    pub episodes: u64,
+    /// Environment steps taken.
+    pub steps: u64,
+    /// Update rounds done (one round updates every trainer once).
+    pub update_rounds: u64,
+}
+
+/// Every random stream of a training run, in its current state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainRngs {
+    pub environment: ProjectRng,
+    pub exploration: ProjectRng,
+    pub replay: ProjectRng,
+    pub update_noise: ProjectRng,
+}
+
+/// A checkpoint: the run configuration and the learner's whole state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub config: RunConfig,
+    pub progress: Progress,
+    pub agents: Vec<AgentState>,
+    pub rngs: TrainRngs,
+}
+
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+}
+
+fn bad(path: &Path, problem: impl Into<String>) -> CommonError {
+    CommonError::BadFile { path: path.to_owned(), problem: problem.into() }
+}
+
+impl Checkpoint {
+    /// The encoded file contents.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let payload = bincode::serde::encode_to_vec(self, bincode::config::standard())
+            .expect("a checkpoint always encodes");
+        let mut bytes = Vec::with_capacity(HEADER_LEN + payload.len());
+        bytes.extend_from_slice(CHECKPOINT_MAGIC);
+        bytes.extend_from_slice(&CHECKPOINT_FORMAT.to_le_bytes());
+        bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&fnv1a64(&payload).to_le_bytes());
+        bytes.extend_from_slice(&payload);
+        bytes
+    }
+
+    /// Decodes file contents; `path` only names the file in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, CommonError> {
+        if bytes.len() < HEADER_LEN || &bytes[..8] != CHECKPOINT_MAGIC {
+            return Err(bad(path, "not an intentions checkpoint (wrong magic bytes)"));
+        }
+        let format = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
+        if format != CHECKPOINT_FORMAT {
+            return Err(bad(path, format!("checkpoint format {format}, this build reads {CHECKPOINT_FORMAT}")));
+        }
+        let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
+        let hash = u64::from_le_bytes(bytes[20..28].try_into().unwrap());
+        let payload = &bytes[HEADER_LEN..];
+        if payload.len() as u64 != len {
+            return Err(bad(path, format!("truncated: {} payload bytes, header says {len}", payload.len())));
+        }
+        if fnv1a64(payload) != hash {
+            return Err(bad(path, "corrupt: the payload does not match its checksum"));
+        }
+        let (checkpoint, used): (Checkpoint, usize) =
+            bincode::serde::decode_from_slice(payload, bincode::config::standard())
+                .map_err(|e| bad(path, format!("corrupt payload: {e}")))?;
+        if used != payload.len() {
+            return Err(bad(path, "corrupt payload: trailing bytes"));
+        }
+        checkpoint.config.validate().map_err(|e| bad(path, e.to_string()))?;
+        Ok(checkpoint)
+    }
+
+    /// Writes the checkpoint atomically.
+    pub fn save(&self, path: &Path) -> Result<(), CommonError> {
+        crate::fsutil::write_atomic(path, &self.to_bytes())
+    }
+
+    pub fn load(path: &Path) -> Result<Self, CommonError> {
+        let bytes = std::fs::read(path).map_err(|e| io_error(path, e))?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// The file name of the checkpoint taken after `episodes` episodes: `ckpt-000060000.bin`.
+    pub fn file_name(episodes: u64) -> String {
+        format!("ckpt-{episodes:09}.bin")
+    }
+
+    /// The newest checkpoint in `RUN_DIR/checkpoints`, if any.
+    pub fn latest_in(run_dir: &Path) -> Result<Option<PathBuf>, CommonError> {
+        let dir = run_dir.join("checkpoints");
+        if !dir.is_dir() {
+            return Ok(None);
+        }
+        let mut best: Option<(u64, PathBuf)> = None;
+        for entry in std::fs::read_dir(&dir).map_err(|e| io_error(&dir, e))? {
+            let entry = entry.map_err(|e| io_error(&dir, e))?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let Some(n) = name.strip_prefix("ckpt-").and_then(|s| s.strip_suffix(".bin")) else { continue };
+            let Ok(episodes) = n.parse::<u64>() else { continue };
+            if best.as_ref().is_none_or(|(e, _)| episodes > *e) {
+                best = Some((episodes, entry.path()));
+            }
+        }
+        Ok(best.map(|(_, p)| p))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::MlpShape;
+    use crate::nn::adam::AdamConfig;
+    use crate::rng::{Stream, stream};
+
+    fn sample() -> Checkpoint {
+        let mut rng = stream(1, Stream::Init, 0);
+        let shape = MlpShape { input: 3, hidden: 4, output: 2 };
+        let net = Mlp::glorot(shape, &mut rng);
+        let opt = Adam::new(AdamConfig::default(), shape.n_params());
+        let agent = AgentState {
+            actor: net.clone(),
+            critic: net.clone(),
+            target_actor: net.clone(),
+            target_critic: net,
+            actor_opt: opt.clone(),
+            critic_opt: opt,
+        };
+        Checkpoint {
+            config: RunConfig::default(),
+            progress: Progress { episodes: 3, steps: 75, update_rounds: 0 },
+            agents: vec![agent],
+            rngs: TrainRngs {
+                environment: stream(1, Stream::Environment, 0),
+                exploration: stream(1, Stream::Exploration, 0),
+                replay: stream(1, Stream::Replay, 0),
+                update_noise: stream(1, Stream::UpdateNoise, 0),
+            },
+        }
+    }
+
+    #[test]
+    fn a_checkpoint_round_trips_exactly() {
+        let c = sample();
+        let back = Checkpoint::from_bytes(&c.to_bytes(), Path::new("x.bin")).unwrap();
+        assert_eq!(c, back);
+    }
+
+    #[test]
+    fn foreign_truncated_and_corrupt_files_are_refused_with_their_name() {
+        let bytes = sample().to_bytes();
+        let p = Path::new("runs/r/ckpt.bin");
+        let err = |b: &[u8]| Checkpoint::from_bytes(b, p).unwrap_err().to_string();
+        assert!(err(b"hello world, this is not a checkpoint").contains("wrong magic"));
+        assert!(err(&bytes[..bytes.len() - 10]).contains("truncated"));
+        let mut flipped = bytes.clone();
+        let last = flipped.len() - 1;
+        flipped[last] ^= 0x40;
+        assert!(err(&flipped).contains("corrupt"));
+        assert!(err(&flipped).starts_with("runs/r/ckpt.bin"));
+        let mut future = bytes;
+        future[8] = 99;
+        assert!(err(&future).contains("format 99"));
+    }
+}

@@ -1,0 +1,211 @@
+//! The typed configuration of a run, written first to `RUN_DIR/config.toml` and read by every component.
+//! Every field has the paper's value as its default (reference spec §2.1).
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::env::{EPISODE_LEN, EnvConfig};
+use crate::error::{CommonError, io_error};
+
+/// Version of the run configuration format; bumped when a field changes meaning.
+pub const CONFIG_FORMAT: u32 = 1;
+
+/// How trainers are assigned to agents (reference spec §3.1–3.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scheme {
+    /// Three independent MADDPG trainers, trainer i always on agent i.
+    #[default]
+    Vanilla,
+}
+
+impl Scheme {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Scheme::Vanilla => "vanilla",
+        }
+    }
+}
+
+/// MADDPG hyperparameters (reference spec §2.1, the intentions fork's defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaddpgConfig {
+    /// Hidden units of every actor and critic.
+    pub hidden: usize,
+    /// Adam learning rate of actors and critics.
+    pub lr: f64,
+    /// Discount.
+    pub gamma: f64,
+    /// Polyak rate: θ' ← (1 − τ)θ' + τθ after every update.
+    pub tau: f64,
+    /// Transitions per update batch, sampled with replacement.
+    pub batch_size: usize,
+    /// Replay capacity per agent.
+    pub replay_capacity: usize,
+    /// Transitions stored before the first update (batch × episode length in the reference).
+    pub min_replay: usize,
+    /// An update round every this many environment steps.
+    pub update_every: u64,
+    /// Per-tensor gradient L2-norm clip.
+    pub grad_clip: f64,
+    /// Weight of the actor regulariser mean(logits²).
+    pub actor_reg: f64,
+}
+
+impl Default for MaddpgConfig {
+    fn default() -> Self {
+        Self {
+            hidden: 128,
+            lr: 1e-2,
+            gamma: 0.95,
+            tau: 0.01,
+            batch_size: 1024,
+            replay_capacity: 1_000_000,
+            min_replay: 1024 * EPISODE_LEN,
+            update_every: 100,
+            grad_clip: 0.5,
+            actor_reg: 1e-3,
+        }
+    }
+}
+
+/// What to train and for how long.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    pub scheme: Scheme,
+    /// Every random stream of the run is derived from this seed.
+    pub seed: u64,
+    /// Training episodes.
+    pub episodes: u64,
+    /// Steps per episode.
+    pub episode_len: usize,
+    /// A checkpoint every this many episodes (and one at the end).
+    pub save_every: u64,
+    /// A metrics.csv row every this many episodes.
+    pub metrics_every: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            scheme: Scheme::Vanilla,
+            seed: 1,
+            episodes: 60_000,
+            episode_len: EPISODE_LEN,
+            save_every: 1000,
+            metrics_every: 1000,
+        }
+    }
+}
+
+/// Everything that defines a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    pub format: u32,
+    pub env: EnvConfig,
+    pub maddpg: MaddpgConfig,
+    pub train: TrainConfig,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            format: CONFIG_FORMAT,
+            env: EnvConfig::default(),
+            maddpg: MaddpgConfig::default(),
+            train: TrainConfig::default(),
+        }
+    }
+}
+
+impl RunConfig {
+    /// Checks the values that no type can: a run that would fail later fails here, before anything starts.
+    pub fn validate(&self) -> Result<(), CommonError> {
+        let invalid = |field: &str, problem: &str| Err(CommonError::InvalidConfig(format!("{field}: {problem}")));
+        if self.format != CONFIG_FORMAT {
+            return invalid("format", &format!("is {}, this build reads {CONFIG_FORMAT}", self.format));
+        }
+        if self.env.n_agents == 0 || self.env.n_agents > 16 {
+            return invalid("env.n_agents", "must be between 1 and 16");
+        }
+        if self.env.n_landmarks == 0 || self.env.n_landmarks > 16 {
+            return invalid("env.n_landmarks", "must be between 1 and 16");
+        }
+        let m = &self.maddpg;
+        if m.hidden == 0 {
+            return invalid("maddpg.hidden", "must be positive");
+        }
+        if m.batch_size == 0 {
+            return invalid("maddpg.batch_size", "must be positive");
+        }
+        if m.replay_capacity < m.batch_size {
+            return invalid("maddpg.replay_capacity", "must hold at least one batch");
+        }
+        if m.update_every == 0 {
+            return invalid("maddpg.update_every", "must be positive");
+        }
+        if !(m.lr > 0.0 && m.lr.is_finite()) {
+            return invalid("maddpg.lr", "must be a positive number");
+        }
+        if !(0.0..=1.0).contains(&m.gamma) {
+            return invalid("maddpg.gamma", "must be in [0, 1]");
+        }
+        if !(0.0..=1.0).contains(&m.tau) {
+            return invalid("maddpg.tau", "must be in [0, 1]");
+        }
+        if !(m.grad_clip > 0.0) {
+            return invalid("maddpg.grad_clip", "must be positive");
+        }
+        let t = &self.train;
+        if t.episodes == 0 {
+            return invalid("train.episodes", "must be positive");
+        }
+        if t.episode_len == 0 {
+            return invalid("train.episode_len", "must be positive");
+        }
+        if t.save_every == 0 || t.metrics_every == 0 {
+            return invalid("train.save_every / train.metrics_every", "must be positive");
+        }
+        Ok(())
+    }
+
+    /// Reads and validates `config.toml`.
+    pub fn load(path: &Path) -> Result<Self, CommonError> {
+        let text = std::fs::read_to_string(path).map_err(|e| io_error(path, e))?;
+        let config: RunConfig = toml::from_str(&text)
+            .map_err(|e| CommonError::BadFile { path: path.to_owned(), problem: e.to_string() })?;
+        config.validate().map_err(|e| CommonError::BadFile { path: path.to_owned(), problem: e.to_string() })?;
+        Ok(config)
+    }
+
+    /// Writes `config.toml` atomically.
+    pub fn save(&self, path: &Path) -> Result<(), CommonError> {
+        let text = toml::to_string_pretty(self).expect("a run config always serialises");
+        crate::fsutil::write_atomic(path, text.as_bytes())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_config_is_valid_and_survives_a_toml_round_trip() {
+        let config = RunConfig::default();
+        config.validate().unwrap();
+        let text = toml::to_string_pretty(&config).unwrap();
+        let back: RunConfig = toml::from_str(&text).unwrap();
+        assert_eq!(config, back);
+    }
+
+    #[test]
+    fn a_bad_value_is_named() {
+        let mut config = RunConfig::default();
+        config.maddpg.batch_size = 0;
+        assert!(config.validate().unwrap_err().to_string().contains("maddpg.batch_size"));
+    }
+}

@@ -1,0 +1,71 @@
+//! One joint environment step as a flat `[f32]` record: what actors send and the learner stores.
+//!
+//! ```text
+//! [ obs (n·obs_dim) | actions (n·5) | rewards (n) | next_obs (n·obs_dim) | done (n) ]
+//! ```
+//!
+//! Agent i's part of each block is the i-th chunk, in env-agent order. `next_obs` is the true next
+//! observation, also at the last step of an episode, and `done` is always 0 here (spec §2.5).
+
+use std::ops::Range;
+
+use crate::env::{ACTION_DIM, EnvConfig};
+
+/// Offsets of the blocks of a transition record.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TransitionLayout {
+    pub n_agents: usize,
+    pub obs_dim: usize,
+}
+
+impl TransitionLayout {
+    pub fn new(env: &EnvConfig) -> Self {
+        Self { n_agents: env.n_agents, obs_dim: env.obs_dim() }
+    }
+
+    /// Floats in one record.
+    pub fn len(&self) -> usize {
+        self.n_agents * (2 * self.obs_dim + ACTION_DIM + 2)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn obs(&self) -> Range<usize> {
+        0..self.n_agents * self.obs_dim
+    }
+
+    pub fn actions(&self) -> Range<usize> {
+        let start = self.obs().end;
+        start..start + self.n_agents * ACTION_DIM
+    }
+
+    pub fn rewards(&self) -> Range<usize> {
+        let start = self.actions().end;
+        start..start + self.n_agents
+    }
+
+    pub fn next_obs(&self) -> Range<usize> {
+        let start = self.rewards().end;
+        start..start + self.n_agents * self.obs_dim
+    }
+
+    pub fn done(&self) -> Range<usize> {
+        let start = self.next_obs().end;
+        start..start + self.n_agents
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blocks_tile_the_record() {
+        let l = TransitionLayout::new(&EnvConfig::default());
+        assert_eq!(l.len(), 3 * (36 + 5 + 2));
+        assert_eq!(l.done().end, l.len());
+        assert_eq!(l.next_obs().len(), 54);
+    }
+}

@@ -1,0 +1,145 @@
+//! Finite-difference checks of every gradient of the MLP (weights, biases, inputs), alone and through a
+//! Gumbel-softmax with its noise held fixed, in f64 so the check is tight.
+
+use common::nn::gumbel::{gumbel_noise, softmax, softmax_backward};
+use common::nn::{Activations, BackwardScratch, InputGrad, Mlp, MlpShape};
+use common::rng::{Stream, stream, uniform_f64};
+use nalgebra::DMatrix;
+
+const SHAPE: MlpShape = MlpShape { input: 7, hidden: 6, output: 5 };
+const BATCH: usize = 4;
+
+fn random_matrix(rows: usize, cols: usize, seed: u64) -> DMatrix<f64> {
+    let mut rng = stream(seed, Stream::Init, 99);
+    DMatrix::from_fn(rows, cols, |_, _| uniform_f64(&mut rng, -1.0, 1.0))
+}
+
+/// A loss whose gradient w.r.t. the network output is `c` (plain) or goes through softmax(y + g).
+struct Problem {
+    x: DMatrix<f64>,
+    c: DMatrix<f64>,
+    noise: Option<DMatrix<f64>>,
+}
+
+impl Problem {
+    fn loss(&self, net: &Mlp<f64>, x: &DMatrix<f64>) -> f64 {
+        let mut act = Activations::new(SHAPE, BATCH);
+        net.forward(x, &mut act);
+        match &self.noise {
+            None => act.out.component_mul(&self.c).sum(),
+            Some(g) => {
+                let mut a = DMatrix::zeros(SHAPE.output, BATCH);
+                softmax(&(&act.out + g), &mut a);
+                // the actor loss's regulariser 1e-3·mean(ℓ²) rides along
+                a.component_mul(&self.c).sum() + 1e-3 * act.out.map(|l| l * l).mean()
+            }
+        }
+    }
+
+    /// Analytic gradients: (parameters, inputs).
+    fn gradients(&self, net: &Mlp<f64>) -> (Vec<f64>, DMatrix<f64>) {
+        let mut act = Activations::new(SHAPE, BATCH);
+        net.forward(&self.x, &mut act);
+        let d_out = match &self.noise {
+            None => self.c.clone(),
+            Some(g) => {
+                let mut a = DMatrix::zeros(SHAPE.output, BATCH);
+                softmax(&(&act.out + g), &mut a);
+                let mut d_logits = DMatrix::zeros(SHAPE.output, BATCH);
+                softmax_backward(&a, &self.c, &mut d_logits);
+                d_logits + act.out.map(|l| 2e-3 * l / (SHAPE.output * BATCH) as f64)
+            }
+        };
+        let mut grads = vec![0.0; SHAPE.n_params()];
+        let mut dx = DMatrix::zeros(SHAPE.input, BATCH);
+        let mut scratch = BackwardScratch::new(SHAPE, BATCH);
+        net.backward(
+            &self.x,
+            &act,
+            &d_out,
+            Some(&mut grads),
+            &mut scratch,
+            Some(InputGrad { rows: 0..SHAPE.input, out: &mut dx }),
+        );
+        (grads, dx)
+    }
+}
+
+fn check(problem: &Problem) {
+    let mut rng = stream(5, Stream::Init, 0);
+    let mut net = Mlp::<f64>::glorot(SHAPE, &mut rng);
+    // non-zero biases, so that their gradients are exercised away from the initial point
+    for layer in SHAPE.layers() {
+        for b in &mut net.params_mut()[layer.bias] {
+            *b = uniform_f64(&mut rng, -0.3, 0.3);
+        }
+    }
+    let (grads, dx) = problem.gradients(&net);
+    let h = 1e-6;
+    for p in 0..SHAPE.n_params() {
+        let mut plus = net.clone();
+        plus.params_mut()[p] += h;
+        let mut minus = net.clone();
+        minus.params_mut()[p] -= h;
+        let fd = (problem.loss(&plus, &problem.x) - problem.loss(&minus, &problem.x)) / (2.0 * h);
+        assert!((fd - grads[p]).abs() < 1e-6 * (1.0 + fd.abs()), "parameter {p}: fd {fd}, analytic {}", grads[p]);
+    }
+    for i in 0..SHAPE.input * BATCH {
+        let mut plus = problem.x.clone();
+        plus[i] += h;
+        let mut minus = problem.x.clone();
+        minus[i] -= h;
+        let fd = (problem.loss(&net, &plus) - problem.loss(&net, &minus)) / (2.0 * h);
+        assert!((fd - dx[i]).abs() < 1e-6 * (1.0 + fd.abs()), "input {i}: fd {fd}, analytic {}", dx[i]);
+    }
+}
+
+#[test]
+fn mlp_weight_bias_and_input_gradients_match_finite_differences() {
+    check(&Problem { x: random_matrix(SHAPE.input, BATCH, 1), c: random_matrix(SHAPE.output, BATCH, 2), noise: None });
+}
+
+#[test]
+fn gradients_through_gumbel_softmax_with_fixed_noise_match_finite_differences() {
+    let mut rng = stream(9, Stream::UpdateNoise, 0);
+    let noise = DMatrix::from_fn(SHAPE.output, BATCH, |_, _| gumbel_noise::<f64>(&mut rng));
+    check(&Problem {
+        x: random_matrix(SHAPE.input, BATCH, 3),
+        c: random_matrix(SHAPE.output, BATCH, 4),
+        noise: Some(noise),
+    });
+}
+
+#[test]
+fn a_partial_input_gradient_equals_the_same_rows_of_the_full_one() {
+    let mut rng = stream(6, Stream::Init, 0);
+    let net = Mlp::<f64>::glorot(SHAPE, &mut rng);
+    let x = random_matrix(SHAPE.input, BATCH, 7);
+    let mut act = Activations::new(SHAPE, BATCH);
+    net.forward(&x, &mut act);
+    let d_out = random_matrix(SHAPE.output, BATCH, 8);
+    let mut scratch = BackwardScratch::new(SHAPE, BATCH);
+    let mut full = DMatrix::zeros(SHAPE.input, BATCH);
+    net.backward(&x, &act, &d_out, None, &mut scratch, Some(InputGrad { rows: 0..SHAPE.input, out: &mut full }));
+    let mut part = DMatrix::zeros(3, BATCH);
+    net.backward(&x, &act, &d_out, None, &mut scratch, Some(InputGrad { rows: 2..5, out: &mut part }));
+    assert_eq!(part, full.rows(2, 3).into_owned());
+}
+
+#[test]
+fn f32_batched_forward_equals_per_sample_forward() {
+    let shape = MlpShape { input: 18, hidden: 128, output: 5 };
+    let mut rng = stream(1, Stream::Init, 0);
+    let net = Mlp::<f32>::glorot(shape, &mut rng);
+    let x = random_matrix(18, 64, 11).map(|v| v as f32);
+    let mut batched = Activations::new(shape, 64);
+    net.forward(&x, &mut batched);
+    let mut single = Activations::new(shape, 1);
+    for b in 0..64 {
+        net.forward(&x.columns(b, 1).into_owned(), &mut single);
+        for k in 0..5 {
+            let (s, m) = (single.out[k], batched.out[(k, b)]);
+            assert!((s - m).abs() <= 1e-5 * (1.0 + m.abs()), "sample {b} logit {k}: {s} vs {m}");
+        }
+    }
+}

@@ -1,0 +1,134 @@
+//! Deterministic evaluation and the paper's metrics (spec §3.6).
+//!
+//! Actions are softmax(logits), trainer i on agent i, 25-step episodes from seeded resets.
+//!
+//! ```text
+//! all_covered            = #{episodes with occupied = L at the final step} / E
+//! collisions_per_episode = mean_e Σ_t Σ_i (collisions_i − self) / 2       (self = 1 with the quirk, else 0)
+//! mean_min_dist          = mean_{e,t} min_dists / L                        (landmark to its closest agent)
+//! exactly_one[j][l]      = share of "perfect" episodes in which agent j ends on landmark l, where an
+//!                          episode is perfect when every agent covers exactly one landmark and all
+//!                          landmarks are covered
+//! ```
+
+use actor::policy::{ActionMode, Policy};
+use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
+use common::rng::{Stream, stream};
+use serde::Serialize;
+
+/// The paper's evaluation metrics. Field names are the keys of `intentions evaluate --json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalReport {
+    pub episodes: u64,
+    pub all_covered: f64,
+    pub collisions_per_episode: f64,
+    pub mean_min_dist: f64,
+    /// Rows: agents; columns: landmarks; fractions of the `exactly_one_episodes` episodes.
+    pub exactly_one: Vec<Vec<f64>>,
+    pub exactly_one_episodes: u64,
+}
+
+/// What to evaluate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EvalConfig {
+    pub env: EnvConfig,
+    pub episodes: u64,
+    pub episode_len: usize,
+    pub seed: u64,
+}
+
+/// Runs `config.episodes` deterministic episodes with `policy` (one actor per agent).
+pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
+    let env_config = config.env;
+    let n = env_config.n_agents;
+    let m = env_config.n_landmarks;
+    let dim = env_config.obs_dim();
+    let mut env = SimpleSpread::new(env_config);
+    let mut reset_rng = stream(config.seed, Stream::Evaluation, 0);
+    // Deterministic actions draw no noise; the stream is only there to satisfy the signature.
+    let mut no_noise = stream(config.seed, Stream::Evaluation, 1);
+    let mut obs = vec![0.0f32; n * dim];
+    let mut actions = vec![0.0f32; n * ACTION_DIM];
+    let mut cover = vec![false; n * m];
+    let mut covered_episodes = 0u64;
+    let mut collisions = 0.0f64;
+    let mut min_dist = 0.0f64;
+    let mut perfect = 0u64;
+    let mut preference = vec![vec![0u64; m]; n];
+    let self_hits = if env_config.self_collision { n as f64 } else { 0.0 };
+    for _ in 0..config.episodes {
+        env.reset(&mut reset_rng);
+        env.observe_all(&mut obs);
+        for _ in 0..config.episode_len {
+            for i in 0..n {
+                policy.act(
+                    i,
+                    &obs[i * dim..(i + 1) * dim],
+                    ActionMode::Mode,
+                    &mut no_noise,
+                    &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM],
+                );
+            }
+            env.step(&actions);
+            env.observe_all(&mut obs);
+            let out = env.outcome();
+            collisions += (out.collisions.iter().map(|&c| f64::from(c)).sum::<f64>() - self_hits) / 2.0;
+            min_dist += out.min_dists / m as f64;
+        }
+        if env.outcome().occupied as usize == m {
+            covered_episodes += 1;
+        }
+        env.cover(&mut cover);
+        let ones: Vec<Option<usize>> = cover
+            .chunks_exact(m)
+            .map(|row| if row.iter().filter(|&&c| c).count() == 1 { row.iter().position(|&c| c) } else { None })
+            .collect();
+        if env.outcome().occupied as usize == m && ones.iter().all(Option::is_some) {
+            perfect += 1;
+            for (j, l) in ones.iter().enumerate() {
+                preference[j][l.expect("checked above")] += 1;
+            }
+        }
+    }
+    let e = config.episodes.max(1) as f64;
+    EvalReport {
+        episodes: config.episodes,
+        all_covered: covered_episodes as f64 / e,
+        collisions_per_episode: collisions / e,
+        mean_min_dist: min_dist / (e * config.episode_len as f64),
+        exactly_one: preference
+            .iter()
+            .map(|row| row.iter().map(|&c| if perfect > 0 { c as f64 / perfect as f64 } else { 0.0 }).collect())
+            .collect(),
+        exactly_one_episodes: perfect,
+    }
+}
+
+impl EvalReport {
+    /// A table for a person.
+    pub fn to_text(&self) -> String {
+        let mut s = String::new();
+        s.push_str(&format!("episodes                {}\n", self.episodes));
+        s.push_str(&format!("all landmarks covered   {:.3}\n", self.all_covered));
+        s.push_str(&format!("collisions per episode  {:.3}\n", self.collisions_per_episode));
+        s.push_str(&format!("mean min distance       {:.3}\n", self.mean_min_dist));
+        s.push_str(&format!(
+            "exactly one landmark per agent, all covered: {} episodes (% per agent row)\n",
+            self.exactly_one_episodes
+        ));
+        let m = self.exactly_one.first().map_or(0, Vec::len);
+        s.push_str("          ");
+        for l in 0..m {
+            s.push_str(&format!("  L{}   ", l + 1));
+        }
+        s.push('\n');
+        for (j, row) in self.exactly_one.iter().enumerate() {
+            s.push_str(&format!("agent {}  ", j + 1));
+            for v in row {
+                s.push_str(&format!("{:6.1} ", 100.0 * v));
+            }
+            s.push('\n');
+        }
+        s
+    }
+}

@@ -1,0 +1,127 @@
+//! `intentions bench`: environment steps per second and MADDPG update rounds, on the calling thread
+//! (pin it with `taskset -c 0`). Every figure is the median of `--repeats` timed repetitions.
+
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Result;
+use common::config::RunConfig;
+use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
+use common::rng::{Stream, open_unit_f32, stream, uniform_f64};
+use learner::Learner;
+use learner::maddpg::{NetShapes, round_flops};
+use serde::Serialize;
+
+use crate::cli::{BenchArgs, BenchTarget};
+
+#[derive(Debug, Serialize)]
+struct EnvBench {
+    steps_per_second: f64,
+    steps_per_repeat: u64,
+}
+
+#[derive(Debug, Serialize)]
+struct UpdateBench {
+    round_ms: f64,
+    round_ms_min: f64,
+    gflop_per_round: f64,
+    gflops: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct BenchReport {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    env: Option<EnvBench>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    update: Option<UpdateBench>,
+}
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
+
+/// Steps with softmax-like random actions drawn beforehand, a reset every 25 steps, and every agent's
+/// observation written after every step (as a rollout needs them).
+fn bench_env(repeats: usize) -> EnvBench {
+    let config = EnvConfig::default();
+    let mut rng = stream(0, Stream::Environment, 0);
+    let mut env = SimpleSpread::new(config);
+    let table: Vec<f32> = (0..4096 * config.n_agents * ACTION_DIM).map(|_| open_unit_f32(&mut rng)).collect();
+    let joint = config.n_agents * ACTION_DIM;
+    let mut obs = vec![0.0f32; config.n_agents * config.obs_dim()];
+    let steps: u64 = 4_000_000;
+    let mut rates = Vec::new();
+    let mut checksum = 0.0;
+    for _ in 0..repeats.max(1) {
+        let start = Instant::now();
+        env.reset(&mut rng);
+        for t in 0..steps as usize {
+            let k = (t % 4096) * joint;
+            env.step(&table[k..k + joint]);
+            env.observe_all(&mut obs);
+            if t % 25 == 24 {
+                checksum += env.outcome().rewards[0];
+                env.reset(&mut rng);
+            }
+        }
+        rates.push(steps as f64 / start.elapsed().as_secs_f64());
+    }
+    std::hint::black_box((checksum, obs));
+    EnvBench { steps_per_second: median(rates), steps_per_repeat: steps }
+}
+
+/// Update rounds of the default configuration on a replay filled with 30 000 random transitions.
+fn bench_update(repeats: usize) -> UpdateBench {
+    let config = RunConfig::default();
+    let mut learner = Learner::new(config.clone());
+    let layout = common::transition::TransitionLayout::new(&config.env);
+    let mut rng = stream(0, Stream::Replay, 9);
+    let mut record = vec![0.0f32; layout.len()];
+    for _ in 0..30_000 {
+        for x in record.iter_mut() {
+            *x = uniform_f64(&mut rng, -1.0, 1.0) as f32;
+        }
+        for a in record[layout.actions()].chunks_exact_mut(ACTION_DIM) {
+            let sum: f32 = a.iter().map(|v| v.abs()).sum();
+            a.iter_mut().for_each(|v| *v = v.abs() / sum);
+        }
+        // push without triggering the schedule: the bench calls the round itself
+        learner.push_only(&record);
+    }
+    let rounds_per_repeat = 10;
+    let _ = learner.update_round(); // warm-up
+    let mut times = Vec::new();
+    for _ in 0..repeats.max(1) {
+        let start = Instant::now();
+        for _ in 0..rounds_per_repeat {
+            std::hint::black_box(learner.update_round());
+        }
+        times.push(start.elapsed().as_secs_f64() / rounds_per_repeat as f64);
+    }
+    let shapes = NetShapes::new(&config.env, config.maddpg.hidden);
+    let flops = round_flops(shapes, config.env.n_agents, config.maddpg.batch_size);
+    let min = times.iter().copied().fold(f64::INFINITY, f64::min);
+    let med = median(times);
+    UpdateBench { round_ms: med * 1e3, round_ms_min: min * 1e3, gflop_per_round: flops / 1e9, gflops: flops / med / 1e9 }
+}
+
+pub fn run(args: &BenchArgs) -> Result<ExitCode> {
+    let want_env = matches!(args.target, BenchTarget::Env | BenchTarget::All);
+    let want_update = matches!(args.target, BenchTarget::Update | BenchTarget::All);
+    let env = want_env.then(|| bench_env(args.repeats));
+    if let (Some(e), false) = (&env, args.json) {
+        println!("env     {:>12.0} steps/s  (median of {}, {} steps each, policy excluded)", e.steps_per_second, args.repeats, e.steps_per_repeat);
+    }
+    let update = want_update.then(|| bench_update(args.repeats));
+    if let (Some(u), false) = (&update, args.json) {
+        println!(
+            "update  {:>9.2} ms/round (min {:.2})  {:.3} GFLOP/round  {:.1} GFLOP/s  (3 agents, batch 1024, 128 units)",
+            u.round_ms, u.round_ms_min, u.gflop_per_round, u.gflops
+        );
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&BenchReport { env, update })?);
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,131 @@
+//! The command line. Every flag's default is the paper's setting.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+#[derive(Debug, Parser)]
+#[command(name = "intentions", version, about = "MADDPG on paper-era simple_spread, and whether agents model each other's intentions")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Replay a fixture scenario through the environment and print the trajectory as JSON.
+    Replay {
+        /// Scenario file: {"agents": [[x, y]…], "landmarks": [[x, y]…], "actions": [[[a0..a4]…]…]}.
+        scenario: PathBuf,
+    },
+    /// Train a run.
+    Train(TrainArgs),
+    /// Evaluate a checkpoint, or the newest checkpoint of a run directory, with deterministic actions.
+    Evaluate(EvaluateArgs),
+    /// Benchmarks: environment steps per second and update rounds, on one core.
+    Bench(BenchArgs),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Transport {
+    /// Actor and learner in one process, stepped serially (the reference loop).
+    Inproc,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SchemeArg {
+    Vanilla,
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// How actors and the learner are connected.
+    #[arg(long, value_enum, default_value = "inproc")]
+    pub transport: Transport,
+    /// Training scheme.
+    #[arg(long, value_enum, default_value = "vanilla")]
+    pub scheme: SchemeArg,
+    /// Seed of every random stream of the run.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Training episodes (25 steps each).
+    #[arg(long, default_value_t = 60_000)]
+    pub episodes: u64,
+    /// Run directory [default: runs/SCHEME-SEED].
+    #[arg(long)]
+    pub run_dir: Option<PathBuf>,
+    /// Replace an existing run directory.
+    #[arg(long)]
+    pub force: bool,
+    /// A checkpoint every this many episodes (and one at the end).
+    #[arg(long, default_value_t = 1000)]
+    pub save_every: u64,
+    /// A metrics.csv row every this many episodes.
+    #[arg(long, default_value_t = 1000)]
+    pub metrics_every: u64,
+    /// Transitions stored before the first update [default: 25600 = batch × episode length].
+    #[arg(long)]
+    pub min_replay: Option<usize>,
+    /// Update batch size.
+    #[arg(long, default_value_t = 1024)]
+    pub batch_size: usize,
+    /// Hidden units of every network.
+    #[arg(long, default_value_t = 128)]
+    pub hidden: usize,
+    /// Environment option: every agent receives the sum of all rewards (post-2018 MPE; off in the paper).
+    #[arg(long)]
+    pub shared_reward: bool,
+    /// Environment option: do not count an agent's collision with itself (on in the paper).
+    #[arg(long)]
+    pub no_self_collision: bool,
+    /// Environment option: the paper's 14-value observation instead of the code's 18.
+    #[arg(long)]
+    pub paper_observation: bool,
+    /// Number of agents (and of landmarks unless --landmarks is given).
+    #[arg(long, default_value_t = 3)]
+    pub agents: usize,
+    /// Number of landmarks [default: as many as agents].
+    #[arg(long)]
+    pub landmarks: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    /// A checkpoint file, or a run directory (its newest checkpoint is used).
+    pub path: PathBuf,
+    /// Evaluation episodes.
+    #[arg(long, default_value_t = 4000)]
+    pub episodes: u64,
+    /// Seed of the evaluation resets [default: the run's seed].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BenchTarget {
+    /// Environment steps per second, policy excluded.
+    Env,
+    /// One MADDPG update round (3 agents, batch 1024, 128 units).
+    Update,
+    /// Both.
+    All,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// What to measure.
+    #[arg(value_enum, default_value = "all")]
+    pub target: BenchTarget,
+    /// Repetitions; the median is reported.
+    #[arg(long, default_value_t = 7)]
+    pub repeats: usize,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}

@@ -1,0 +1,280 @@
+//! The MADDPG update of spec §2.6, for one trainer k, written in the order of the reference.
+//!
+//! Every batch has B = 1024 columns. The critic input is `[o_0; …; o_{n−1}; a_0; …; a_{n−1}]`
+//! (`n·(obs_dim + 5) × B`, all observations first, then all actions).
+//!
+//! ```text
+//! idx ~ U{0..len−1}^B                                  trainer k's own indices
+//! a'_j = softmax(π'_j(o'_j) + g)  for every slot j     target actions, sampled
+//! y    = r_k + γ (1 − d_k) Q'_k(o', a')
+//! L_Q  = mean_b (Q_k(o, a) − y)²                        → clip each tensor to 0.5 → Adam
+//! â_k  = softmax(π_k(o_k) + g')                         reparameterised through the softmax
+//! L_π  = −mean_b Q_k(o, a | slot k ← â_k) + 1e-3 · mean(ℓ_k²)   with the critic just updated
+//! θ'_π ← 0.99 θ'_π + 0.01 θ_π,   θ'_Q ← 0.99 θ'_Q + 0.01 θ_Q
+//! ```
+
+use std::ops::Range;
+
+use common::checkpoint::AgentState;
+use common::config::MaddpgConfig;
+use common::env::{ACTION_DIM, EnvConfig};
+use common::nn::adam::{Adam, AdamConfig, clip_per_tensor, polyak};
+use common::nn::gumbel::{gumbel_softmax, softmax_backward};
+use common::nn::{Activations, BackwardScratch, InputGrad, Mlp, MlpShape};
+use common::rng::{Stream, stream};
+use nalgebra::DMatrix;
+use rand::Rng;
+
+use crate::replay::Replay;
+
+/// Losses of one trainer's update.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UpdateStats {
+    pub critic_loss: f64,
+    pub actor_loss: f64,
+    pub mean_q: f64,
+}
+
+/// The shapes of the networks of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NetShapes {
+    pub actor: MlpShape,
+    pub critic: MlpShape,
+}
+
+impl NetShapes {
+    pub fn new(env: &EnvConfig, hidden: usize) -> Self {
+        Self {
+            actor: MlpShape { input: env.obs_dim(), hidden, output: ACTION_DIM },
+            critic: MlpShape { input: env.critic_input_dim(), hidden, output: 1 },
+        }
+    }
+}
+
+/// A fresh trainer: four independently initialised networks (targets are not copies, spec §2.2) and
+/// two zeroed optimisers. Network `4·index + {0, 1, 2, 3}` of the run's init stream.
+pub fn new_agent(shapes: NetShapes, adam: AdamConfig, seed: u64, index: u64) -> AgentState {
+    let rng = |net: u64| stream(seed, Stream::Init, 4 * index + net);
+    AgentState {
+        actor: Mlp::glorot(shapes.actor, &mut rng(0)),
+        critic: Mlp::glorot(shapes.critic, &mut rng(1)),
+        target_actor: Mlp::glorot(shapes.actor, &mut rng(2)),
+        target_critic: Mlp::glorot(shapes.critic, &mut rng(3)),
+        actor_opt: Adam::new(adam, shapes.actor.n_params()),
+        critic_opt: Adam::new(adam, shapes.critic.n_params()),
+    }
+}
+
+/// Which data and networks fill each critic slot in one trainer's update.
+///
+/// Vanilla MADDPG is the identity: slot j holds agent j's data and target actor, and trainer k's own
+/// slot is k. The training schemes (shuffle, ensemble) change these roles, not the update.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UpdateRoles {
+    /// The slot whose action the actor loss replaces and whose observation the actor is trained on.
+    pub own_slot: usize,
+    /// The agent whose reward (and done flag) enters y.
+    pub reward_of: usize,
+    /// For each slot j, the trainer whose target actor gives a'_j.
+    pub target_actor_of: Vec<usize>,
+}
+
+impl UpdateRoles {
+    pub fn vanilla(k: usize, n_agents: usize) -> Self {
+        Self { own_slot: k, reward_of: k, target_actor_of: (0..n_agents).collect() }
+    }
+}
+
+/// Preallocated buffers of the update: nothing is allocated per update in steady state.
+#[derive(Debug)]
+pub struct UpdateWorkspace {
+    obs_dim: usize,
+    n_agents: usize,
+    batch: usize,
+    indices: Vec<usize>,
+    /// `[o; a]`, critic input, `n(obs+5) × B`.
+    x: DMatrix<f32>,
+    /// `[o'; a']`, target critic input.
+    x_next: DMatrix<f32>,
+    reward: Vec<f32>,
+    done: Vec<f32>,
+    /// TD targets.
+    y: Vec<f32>,
+    actor_act: Activations<f32>,
+    critic_act: Activations<f32>,
+    actor_scratch: BackwardScratch<f32>,
+    critic_scratch: BackwardScratch<f32>,
+    a_hat: DMatrix<f32>,
+    d_a: DMatrix<f32>,
+    d_logits: DMatrix<f32>,
+    d_q: DMatrix<f32>,
+    actor_grads: Vec<f32>,
+    critic_grads: Vec<f32>,
+}
+
+impl UpdateWorkspace {
+    pub fn new(env: &EnvConfig, shapes: NetShapes, batch: usize) -> Self {
+        Self {
+            obs_dim: env.obs_dim(),
+            n_agents: env.n_agents,
+            batch,
+            indices: Vec::with_capacity(batch),
+            x: DMatrix::zeros(shapes.critic.input, batch),
+            x_next: DMatrix::zeros(shapes.critic.input, batch),
+            reward: vec![0.0; batch],
+            done: vec![0.0; batch],
+            y: vec![0.0; batch],
+            actor_act: Activations::new(shapes.actor, batch),
+            critic_act: Activations::new(shapes.critic, batch),
+            actor_scratch: BackwardScratch::new(shapes.actor, batch),
+            critic_scratch: BackwardScratch::new(shapes.critic, batch),
+            a_hat: DMatrix::zeros(ACTION_DIM, batch),
+            d_a: DMatrix::zeros(ACTION_DIM, batch),
+            d_logits: DMatrix::zeros(ACTION_DIM, batch),
+            d_q: DMatrix::zeros(1, batch),
+            actor_grads: vec![0.0; shapes.actor.n_params()],
+            critic_grads: vec![0.0; shapes.critic.n_params()],
+        }
+    }
+
+    /// Rows of slot j's observation in the critic input.
+    fn obs_rows(&self, j: usize) -> Range<usize> {
+        j * self.obs_dim..(j + 1) * self.obs_dim
+    }
+
+    /// Rows of slot j's action in the critic input.
+    fn action_rows(&self, j: usize) -> Range<usize> {
+        let start = self.n_agents * self.obs_dim + j * ACTION_DIM;
+        start..start + ACTION_DIM
+    }
+
+    /// Copies the sampled records into `x`, `x_next` (observation rows; target actions come later),
+    /// `reward` and `done` of agent `reward_of`.
+    fn gather(&mut self, replay: &Replay, reward_of: usize) {
+        let layout = replay.layout();
+        let (obs, actions, rewards, next_obs, done) =
+            (layout.obs(), layout.actions(), layout.rewards(), layout.next_obs(), layout.done());
+        let rows = self.x.nrows();
+        let x = self.x.as_mut_slice();
+        let x_next = self.x_next.as_mut_slice();
+        for (b, &i) in self.indices.iter().enumerate() {
+            let record = replay.record(i);
+            let column = &mut x[b * rows..(b + 1) * rows];
+            column[..obs.len()].copy_from_slice(&record[obs.clone()]);
+            column[obs.len()..].copy_from_slice(&record[actions.clone()]);
+            x_next[b * rows..b * rows + next_obs.len()].copy_from_slice(&record[next_obs.clone()]);
+            self.reward[b] = record[rewards.start + reward_of];
+            self.done[b] = record[done.start + reward_of];
+        }
+    }
+}
+
+/// One trainer's update (spec §2.6). `agents[k]` is updated; the others only lend their target actors.
+pub fn update_trainer(
+    agents: &mut [AgentState],
+    k: usize,
+    roles: &UpdateRoles,
+    config: &MaddpgConfig,
+    replay: &Replay,
+    ws: &mut UpdateWorkspace,
+    replay_rng: &mut impl Rng,
+    noise_rng: &mut impl Rng,
+) -> UpdateStats {
+    let batch = ws.batch;
+    let scale = 1.0 / batch as f32;
+    replay.sample_indices(replay_rng, &mut ws.indices, batch);
+    ws.gather(replay, roles.reward_of);
+
+    // Target actions a'_j = GumbelSoftmax(π'_j(o'_j)), sampled with fresh noise.
+    for j in 0..ws.n_agents {
+        let target_actor = &agents[roles.target_actor_of[j]].target_actor;
+        target_actor.forward(&ws.x_next.rows(ws.obs_rows(j).start, ws.obs_dim), &mut ws.actor_act);
+        gumbel_softmax(&ws.actor_act.out, noise_rng, &mut ws.a_hat);
+        let rows = ws.action_rows(j);
+        ws.x_next.rows_mut(rows.start, ACTION_DIM).copy_from(&ws.a_hat);
+    }
+
+    let agent = &mut agents[k];
+    // y = r + γ (1 − d) Q'_k(o', a')
+    agent.target_critic.forward(&ws.x_next, &mut ws.critic_act);
+    let gamma = config.gamma as f32;
+    for b in 0..batch {
+        let target_q = ws.critic_act.out[(0, b)];
+        ws.y[b] = ws.reward[b] + gamma * (1.0 - ws.done[b]) * target_q;
+    }
+
+    // Critic: L_Q = mean (Q − y)², ∂L/∂Q = 2 (Q − y) / B.
+    agent.critic.forward(&ws.x, &mut ws.critic_act);
+    let mut critic_loss = 0.0f64;
+    let mut q_sum = 0.0f64;
+    for b in 0..batch {
+        let q = ws.critic_act.out[(0, b)];
+        let err = q - ws.y[b];
+        critic_loss += f64::from(err * err);
+        q_sum += f64::from(q);
+        ws.d_q[(0, b)] = 2.0 * err * scale;
+    }
+    agent.critic.backward(&ws.x, &ws.critic_act, &ws.d_q, Some(&mut ws.critic_grads), &mut ws.critic_scratch, None);
+    clip_per_tensor(&mut ws.critic_grads, &agent.critic.shape().tensors(), config.grad_clip);
+    agent.critic_opt.step(agent.critic.params_mut(), &ws.critic_grads);
+
+    // Actor: â = GumbelSoftmax(π_k(o_own)), L_π = −mean Q_k(o, a | own slot ← â) + reg · mean(ℓ²).
+    let own_obs = ws.obs_rows(roles.own_slot);
+    let own_action = ws.action_rows(roles.own_slot);
+    agent.actor.forward(&ws.x.rows(own_obs.start, ws.obs_dim), &mut ws.actor_act);
+    gumbel_softmax(&ws.actor_act.out, noise_rng, &mut ws.a_hat);
+    ws.x.rows_mut(own_action.start, ACTION_DIM).copy_from(&ws.a_hat);
+    agent.critic.forward(&ws.x, &mut ws.critic_act);
+    let mean_q_hat = ws.critic_act.out.iter().map(|&q| f64::from(q)).sum::<f64>() / batch as f64;
+    ws.d_q.fill(-scale);
+    agent.critic.backward(
+        &ws.x,
+        &ws.critic_act,
+        &ws.d_q,
+        None,
+        &mut ws.critic_scratch,
+        Some(InputGrad { rows: own_action.clone(), out: &mut ws.d_a }),
+    );
+    softmax_backward(&ws.a_hat, &ws.d_a, &mut ws.d_logits);
+    let reg = config.actor_reg as f32;
+    let reg_grad = 2.0 * reg / (batch * ACTION_DIM) as f32;
+    let mut reg_loss = 0.0f64;
+    for (d, &l) in ws.d_logits.iter_mut().zip(ws.actor_act.out.iter()) {
+        *d += reg_grad * l;
+        reg_loss += f64::from(l * l);
+    }
+    let actor_loss = -mean_q_hat + f64::from(reg) * reg_loss / (batch * ACTION_DIM) as f64;
+    agent.actor.backward(
+        &ws.x.rows(own_obs.start, ws.obs_dim),
+        &ws.actor_act,
+        &ws.d_logits,
+        Some(&mut ws.actor_grads),
+        &mut ws.actor_scratch,
+        None,
+    );
+    clip_per_tensor(&mut ws.actor_grads, &agent.actor.shape().tensors(), config.grad_clip);
+    agent.actor_opt.step(agent.actor.params_mut(), &ws.actor_grads);
+
+    // Targets follow the online networks.
+    polyak(agent.target_actor.params_mut(), agent.actor.params(), config.tau);
+    polyak(agent.target_critic.params_mut(), agent.critic.params(), config.tau);
+
+    UpdateStats { critic_loss: critic_loss / batch as f64, actor_loss, mean_q: q_sum / batch as f64 }
+}
+
+/// Floating-point operations (2 per multiply–add) of the matrix products of one update round:
+/// every trainer does n target-actor passes, a target-critic pass, the critic's forward and backward,
+/// and the actor loss (actor forward, critic forward, critic backward to the action rows only, actor
+/// backward). Element-wise work (bias, ReLU, softmax, Adam) is not counted.
+pub fn round_flops(shapes: NetShapes, n_agents: usize, batch: usize) -> f64 {
+    let fwd = |s: MlpShape| s.forward_macs();
+    let hidden_back = |s: MlpShape| s.hidden * s.output + s.hidden * s.hidden;
+    let (a, c) = (shapes.actor, shapes.critic);
+    let per_sample = n_agents * fwd(a)           // target actions
+        + fwd(c)                                 // target critic
+        + 2 * fwd(c) + hidden_back(c)            // critic forward, weight and hidden gradients
+        + fwd(a) + fwd(c)                        // actor loss forward
+        + hidden_back(c) + ACTION_DIM * c.hidden // critic backward to the action rows
+        + fwd(a) + hidden_back(a); // actor weight and hidden gradients
+    2.0 * (n_agents * per_sample * batch) as f64
+}

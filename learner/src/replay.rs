@@ -1,0 +1,91 @@
+//! The replay buffer of spec §2.4: a FIFO ring of joint transitions with capacity 1e6.
+//!
+//! The reference keeps one buffer per agent and appends to all of them in lock-step, so index t is the
+//! same time step in every buffer, and an agent's update reads its own fresh indices from all of them.
+//! One ring of whole records (see `common::transition`) is the same thing with the agents side by side:
+//! sampling index t of "agent j's buffer" reads agent j's chunks of record t. The record's
+//! `[obs | actions]` prefix is exactly one column of the critic's input, so a batch is gathered with two
+//! copies per sample.
+
+use common::rng::below;
+use common::transition::TransitionLayout;
+use rand::Rng;
+
+/// A ring buffer of transition records.
+#[derive(Debug, Clone)]
+pub struct Replay {
+    layout: TransitionLayout,
+    capacity: usize,
+    data: Vec<f32>,
+    len: usize,
+    next: usize,
+}
+
+impl Replay {
+    pub fn new(layout: TransitionLayout, capacity: usize) -> Self {
+        assert!(capacity > 0);
+        Self { layout, capacity, data: Vec::new(), len: 0, next: 0 }
+    }
+
+    pub fn layout(&self) -> TransitionLayout {
+        self.layout
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Appends one record, overwriting the oldest once full.
+    pub fn push(&mut self, record: &[f32]) {
+        let n = self.layout.len();
+        assert_eq!(record.len(), n, "record length");
+        if self.len < self.capacity {
+            // grow as filled, so a short run does not reserve the whole capacity up front
+            self.data.extend_from_slice(record);
+            self.len += 1;
+        } else {
+            self.data[self.next * n..(self.next + 1) * n].copy_from_slice(record);
+        }
+        self.next = (self.next + 1) % self.capacity;
+    }
+
+    /// Record `i` (0 = the slot written first, in storage order; sampling is uniform so order is moot).
+    pub fn record(&self, i: usize) -> &[f32] {
+        let n = self.layout.len();
+        &self.data[i * n..(i + 1) * n]
+    }
+
+    /// `batch` indices uniform on 0..len with replacement (Python's `random.randint(0, len − 1)`).
+    pub fn sample_indices(&self, rng: &mut impl Rng, out: &mut Vec<usize>, batch: usize) {
+        assert!(self.len > 0, "sampling from an empty buffer");
+        out.clear();
+        out.extend((0..batch).map(|_| below(rng, self.len)));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::env::EnvConfig;
+    use common::rng::{Stream, stream};
+
+    #[test]
+    fn the_ring_overwrites_the_oldest_record_once_full() {
+        let layout = TransitionLayout::new(&EnvConfig::default());
+        let mut replay = Replay::new(layout, 3);
+        for v in 0..5 {
+            replay.push(&vec![v as f32; layout.len()]);
+        }
+        assert_eq!(replay.len(), 3);
+        let firsts: Vec<f32> = (0..3).map(|i| replay.record(i)[0]).collect();
+        assert_eq!(firsts, vec![3.0, 4.0, 2.0]);
+        let mut idx = Vec::new();
+        replay.sample_indices(&mut stream(1, Stream::Replay, 0), &mut idx, 1000);
+        assert!(idx.iter().all(|&i| i < 3));
+        assert!((0..3).all(|i| idx.contains(&i)));
+    }
+}
