@@ -12,6 +12,10 @@ use nalgebra::{Dyn, Matrix, RawStorage, RawStorageMut};
 pub trait Real: nalgebra::RealField + Copy + Default + Send + Sync + 'static {
     fn of(x: f64) -> Self;
     fn as_f64(self) -> f64;
+    /// `max(x, 0)`, branch-free (ReLU signs are random, so a branch mispredicts half the time).
+    fn relu(self) -> Self;
+    /// `g` where `h > 0`, else 0, branch-free: the ReLU's backward, read off its output `h`.
+    fn relu_grad(g: Self, h: Self) -> Self;
     /// # Safety
     /// The pointers and strides must describe `m×k`, `k×n` and `m×n` matrices inside live allocations,
     /// and `c` must not alias `a` or `b`.
@@ -44,6 +48,14 @@ macro_rules! impl_real {
             #[inline]
             fn as_f64(self) -> f64 {
                 self as f64
+            }
+            #[inline(always)]
+            fn relu(self) -> Self {
+                if self > 0.0 { self } else { 0.0 }
+            }
+            #[inline(always)]
+            fn relu_grad(g: Self, h: Self) -> Self {
+                if h > 0.0 { g } else { 0.0 }
             }
             #[inline]
             unsafe fn raw_gemm(

@@ -261,18 +261,14 @@ fn affine<T: Real, S: RawStorage<T, Dyn, Dyn>>(
 
 fn relu<T: Real>(m: &mut DMatrix<T>) {
     for v in m.as_mut_slice() {
-        if *v < T::zero() {
-            *v = T::zero();
-        }
+        *v = v.relu();
     }
 }
 
 /// `d ← d ⊙ [h > 0]`: the ReLU's derivative, read off its output.
 fn relu_mask<T: Real>(d: &mut DMatrix<T>, h: &DMatrix<T>) {
     for (g, &a) in d.as_mut_slice().iter_mut().zip(h.as_slice()) {
-        if a <= T::zero() {
-            *g = T::zero();
-        }
+        *g = T::relu_grad(*g, a);
     }
 }
 
