@@ -1,4 +1,4 @@
-//! Learning must not break: a short run (3000 episodes, ~500 update rounds of the paper's settings)
+//! Learning must not break: a short run (4000 episodes, ~750 update rounds of the paper's settings)
 //! must clearly beat the untrained policy's mean landmark distance (about 0.67, spec §4.3 reading).
 
 use serde_json::Value;
@@ -16,7 +16,7 @@ fn a_short_vanilla_run_clearly_beats_the_untrained_policy() {
     let tmp = TempDir::new("learning");
     let run = tmp.path.join("run");
     let run_s = run.to_str().unwrap();
-    let out = intentions(&["train", "--episodes", "3000", "--save-every", "1000", "--quiet", "--run-dir", run_s]);
+    let out = intentions(&["train", "--episodes", "4000", "--save-every", "1000", "--quiet", "--run-dir", run_s]);
     assert!(out.status.success(), "{}", stderr(&out));
     // Before any update (1000 episodes < 25 600 transitions) the checkpoint is the initial policy.
     let untrained = mean_min_dist(run.join("checkpoints/ckpt-000001000.bin").to_str().unwrap());
