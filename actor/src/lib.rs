@@ -1,5 +1,7 @@
-//! The actor side of `intentions`: policies acting on observations and the rollout loop that turns
-//! environment steps into transition records.
+//! The actor side of `intentions`: policies acting on observations, the rollout loop that turns
+//! environment steps into transition records, and the actor process.
 
+pub mod core;
 pub mod policy;
+pub mod process;
 pub mod rollout;

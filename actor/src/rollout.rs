@@ -1,7 +1,7 @@
 //! The rollout loop of spec §2.5: act, step, record the transition, reset after 25 steps.
 
+pub use common::checkpoint::RolloutRngs;
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
-use common::rng::ProjectRng;
 use common::transition::TransitionLayout;
 
 use crate::policy::{ActionMode, Policy};
@@ -25,15 +25,6 @@ struct EpisodeSums {
     reward: f64,
     collisions: f64,
     min_dist: f64,
-}
-
-/// The random streams a rollout draws from.
-#[derive(Debug, Clone)]
-pub struct RolloutRngs {
-    /// Environment resets.
-    pub environment: ProjectRng,
-    /// Gumbel noise of the actions.
-    pub exploration: ProjectRng,
 }
 
 /// One environment driven by a policy snapshot, producing transition records.
@@ -71,6 +62,11 @@ impl Rollout {
 
     pub fn layout(&self) -> TransitionLayout {
         self.layout
+    }
+
+    /// Steps taken in the current episode (0 at an episode start).
+    pub fn episode_step(&self) -> usize {
+        self.episode_step
     }
 
     /// One joint step with Gumbel-softmax actions. Writes the transition into `record`

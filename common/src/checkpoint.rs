@@ -42,13 +42,49 @@ pub struct Progress {
     pub update_rounds: u64,
 }
 
+/// The random streams of one rollout (one actor).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RolloutRngs {
+    /// Environment resets.
+    pub environment: ProjectRng,
+    /// Gumbel noise of the actions.
+    pub exploration: ProjectRng,
+}
+
+impl RolloutRngs {
+    /// The streams of actor `actor` in its `generation`-th life (0 = first start; a respawned actor
+    /// gets a fresh stream rather than repeating its predecessor's draws).
+    pub fn derive(seed: u64, actor: u64, generation: u64) -> Self {
+        let index = actor + (generation << 32);
+        Self {
+            environment: crate::rng::stream(seed, crate::rng::Stream::Environment, index),
+            exploration: crate::rng::stream(seed, crate::rng::Stream::Exploration, index),
+        }
+    }
+
+    /// Fixed-width encoding, for the transition header.
+    pub fn to_bytes(&self) -> [u8; crate::ipc::RNG_STATE_BYTES] {
+        let mut out = [0u8; crate::ipc::RNG_STATE_BYTES];
+        let config = bincode::config::standard().with_fixed_int_encoding();
+        bincode::serde::encode_into_slice(self, &mut out, config).expect("two PCG states fit in the header");
+        out
+    }
+
+    pub fn from_bytes(bytes: &[u8; crate::ipc::RNG_STATE_BYTES]) -> Option<Self> {
+        let config = bincode::config::standard().with_fixed_int_encoding();
+        bincode::serde::decode_from_slice(bytes, config).ok().map(|(r, _)| r)
+    }
+}
+
 /// Every random stream of a training run, in its current state.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainRngs {
-    pub environment: ProjectRng,
-    pub exploration: ProjectRng,
+    /// Replay index sampling in the learner.
     pub replay: ProjectRng,
+    /// Gumbel noise inside the updates.
     pub update_noise: ProjectRng,
+    /// Each actor's rollout streams as last reported (index = actor id).
+    pub rollouts: Vec<RolloutRngs>,
 }
 
 /// A checkpoint: the run configuration and the learner's whole state.
@@ -170,12 +206,17 @@ mod tests {
             progress: Progress { episodes: 3, steps: 75, update_rounds: 0 },
             agents: vec![agent],
             rngs: TrainRngs {
-                environment: stream(1, Stream::Environment, 0),
-                exploration: stream(1, Stream::Exploration, 0),
                 replay: stream(1, Stream::Replay, 0),
                 update_noise: stream(1, Stream::UpdateNoise, 0),
+                rollouts: vec![RolloutRngs::derive(1, 0, 0)],
             },
         }
+    }
+
+    #[test]
+    fn rollout_streams_fit_the_header_and_round_trip() {
+        let r = RolloutRngs::derive(5, 1, 2);
+        assert_eq!(RolloutRngs::from_bytes(&r.to_bytes()), Some(r));
     }
 
     #[test]

@@ -101,6 +101,112 @@ impl Default for TrainConfig {
     }
 }
 
+/// How actors and the learner are connected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum TransportKind {
+    /// Separate actor, learner and evaluator processes over iceoryx2 shared memory.
+    #[default]
+    Iceoryx2,
+    /// Actor and learner in one process, stepped serially.
+    Inproc,
+}
+
+/// How a run is deployed: everything that does not change what is computed in lockstep mode, and is
+/// therefore kept out of the checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DeployConfig {
+    pub transport: TransportKind,
+    /// Actor processes.
+    pub actors: usize,
+    /// Actors wait for each new weight version (with one actor: the serial loop, bit for bit).
+    pub lockstep: bool,
+    /// CPU cores the processes are pinned to (`--cores 0,1`); empty = no pinning.
+    pub cores: Vec<usize>,
+    /// Environment steps an actor may run ahead of what the learner has consumed from it
+    /// [0 = one update period or one episode, whichever is longer].
+    pub max_ahead: u64,
+    /// Episodes per periodic evaluation by the evaluator process.
+    pub eval_episodes: u64,
+    /// Training episodes between periodic evaluations.
+    pub eval_every: u64,
+    /// Episodes of the final evaluation.
+    pub final_eval_episodes: u64,
+    /// Save the replay buffer with each checkpoint, so that a resumed run continues with it.
+    pub checkpoint_replay: bool,
+    /// Iceoryx2 domain of the run (unique per run; children find each other through it).
+    pub run_id: String,
+}
+
+impl Default for DeployConfig {
+    fn default() -> Self {
+        Self {
+            transport: TransportKind::Iceoryx2,
+            actors: 2,
+            lockstep: false,
+            cores: vec![0, 1],
+            max_ahead: 0,
+            eval_episodes: 400,
+            eval_every: 1000,
+            final_eval_episodes: 4000,
+            checkpoint_replay: false,
+            run_id: String::new(),
+        }
+    }
+}
+
+impl DeployConfig {
+    /// The run-ahead window of an actor, in environment steps.
+    pub fn max_ahead_steps(&self, run: &RunConfig) -> u64 {
+        if self.max_ahead > 0 { self.max_ahead } else { run.maddpg.update_every.max(run.train.episode_len as u64) }
+    }
+}
+
+/// `config.toml`: the run (what is computed, stored in every checkpoint) and its deployment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigFile {
+    pub run: RunConfig,
+    pub deploy: DeployConfig,
+}
+
+impl ConfigFile {
+    pub fn validate(&self) -> Result<(), CommonError> {
+        self.run.validate()?;
+        let d = &self.deploy;
+        let invalid = |field: &str, problem: &str| Err(CommonError::InvalidConfig(format!("{field}: {problem}")));
+        if d.actors == 0 || d.actors > crate::ipc::MAX_ACTORS {
+            return invalid("deploy.actors", &format!("must be between 1 and {}", crate::ipc::MAX_ACTORS));
+        }
+        if d.transport == TransportKind::Inproc && d.actors != 1 {
+            return invalid("deploy.actors", "the inproc transport runs exactly one actor");
+        }
+        if d.eval_episodes == 0 || d.eval_every == 0 || d.final_eval_episodes == 0 {
+            return invalid("deploy.eval_*", "must be positive");
+        }
+        if !d.run_id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') || d.run_id.len() > 64 {
+            return invalid("deploy.run_id", "letters, digits, - and _ only, at most 64");
+        }
+        Ok(())
+    }
+
+    /// Reads and validates `config.toml`.
+    pub fn load(path: &Path) -> Result<Self, CommonError> {
+        let text = std::fs::read_to_string(path).map_err(|e| io_error(path, e))?;
+        let config: ConfigFile = toml::from_str(&text)
+            .map_err(|e| CommonError::BadFile { path: path.to_owned(), problem: e.to_string() })?;
+        config.validate().map_err(|e| CommonError::BadFile { path: path.to_owned(), problem: e.to_string() })?;
+        Ok(config)
+    }
+
+    /// Writes `config.toml` atomically.
+    pub fn save(&self, path: &Path) -> Result<(), CommonError> {
+        let text = toml::to_string_pretty(self).expect("a config always serialises");
+        crate::fsutil::write_atomic(path, text.as_bytes())
+    }
+}
+
 /// Everything that defines a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -172,21 +278,6 @@ impl RunConfig {
         }
         Ok(())
     }
-
-    /// Reads and validates `config.toml`.
-    pub fn load(path: &Path) -> Result<Self, CommonError> {
-        let text = std::fs::read_to_string(path).map_err(|e| io_error(path, e))?;
-        let config: RunConfig = toml::from_str(&text)
-            .map_err(|e| CommonError::BadFile { path: path.to_owned(), problem: e.to_string() })?;
-        config.validate().map_err(|e| CommonError::BadFile { path: path.to_owned(), problem: e.to_string() })?;
-        Ok(config)
-    }
-
-    /// Writes `config.toml` atomically.
-    pub fn save(&self, path: &Path) -> Result<(), CommonError> {
-        let text = toml::to_string_pretty(self).expect("a run config always serialises");
-        crate::fsutil::write_atomic(path, text.as_bytes())
-    }
 }
 
 #[cfg(test)]
@@ -200,6 +291,10 @@ mod tests {
         let text = toml::to_string_pretty(&config).unwrap();
         let back: RunConfig = toml::from_str(&text).unwrap();
         assert_eq!(config, back);
+        let file = ConfigFile { run: config, deploy: DeployConfig { run_id: "abc-1".into(), ..DeployConfig::default() } };
+        file.validate().unwrap();
+        let back: ConfigFile = toml::from_str(&toml::to_string_pretty(&file).unwrap()).unwrap();
+        assert_eq!(file, back);
     }
 
     #[test]

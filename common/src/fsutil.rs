@@ -24,3 +24,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CommonError> {
     }
     Ok(())
 }
+
+/// Pins the calling thread (the whole process, when called from `main` before other threads start)
+/// to CPU `core`.
+pub fn pin_to_core(core: usize) -> Result<(), CommonError> {
+    let ids = core_affinity::get_core_ids().unwrap_or_default();
+    let Some(id) = ids.into_iter().find(|c| c.id == core) else {
+        return Err(CommonError::InvalidConfig(format!("--core {core}: no such CPU core on this machine")));
+    };
+    if core_affinity::set_for_current(id) {
+        Ok(())
+    } else {
+        Err(CommonError::InvalidConfig(format!("--core {core}: the operating system refused the pinning")))
+    }
+}

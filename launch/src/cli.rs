@@ -28,6 +28,8 @@ pub enum Command {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Transport {
+    /// Actor, learner and evaluator processes over iceoryx2 shared memory.
+    Iceoryx2,
     /// Actor and learner in one process, stepped serially (the reference loop).
     Inproc,
 }
@@ -39,9 +41,34 @@ pub enum SchemeArg {
 
 #[derive(Debug, Args)]
 pub struct TrainArgs {
+    /// Continue the run in this directory from its newest checkpoint (its config.toml is used; the
+    /// other run flags are ignored).
+    #[arg(long, value_name = "RUN_DIR")]
+    pub resume: Option<PathBuf>,
     /// How actors and the learner are connected.
-    #[arg(long, value_enum, default_value = "inproc")]
+    #[arg(long, value_enum, default_value = "iceoryx2")]
     pub transport: Transport,
+    /// Actor processes (iceoryx2 transport).
+    #[arg(long, default_value_t = 2)]
+    pub actors: usize,
+    /// Actors wait for each new weight version before going on (with one actor: bit-identical to inproc).
+    #[arg(long)]
+    pub lockstep: bool,
+    /// CPU cores to pin the processes to: the learner on the first, actors and evaluator on the rest.
+    #[arg(long, value_delimiter = ',', default_value = "0,1")]
+    pub cores: Vec<usize>,
+    /// Steps an actor may run ahead of what the learner consumed from it [default: one update period].
+    #[arg(long)]
+    pub max_ahead: Option<u64>,
+    /// Episodes of each periodic evaluation by the evaluator process.
+    #[arg(long, default_value_t = 400)]
+    pub eval_episodes: u64,
+    /// Episodes of the final evaluation by the evaluator process.
+    #[arg(long, default_value_t = 4000)]
+    pub final_eval_episodes: u64,
+    /// Save the replay buffer with every checkpoint, so that --resume continues with it.
+    #[arg(long)]
+    pub checkpoint_replay: bool,
     /// Training scheme.
     #[arg(long, value_enum, default_value = "vanilla")]
     pub scheme: SchemeArg,

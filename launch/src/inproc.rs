@@ -1,122 +1,52 @@
 //! `--transport inproc`: the actor and learner libraries wired together in one process, stepped
-//! serially. This is the reference loop of spec §2.5 step for step: act, step, store, update when due,
-//! and the acting policy takes the new weights right after each update round.
+//! serially. Each batch runs up to the next update boundary, so the acting policy takes the new
+//! weights right after each round: the reference loop of spec §2.5, step for step.
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
+use actor::core::ActorCore;
+use actor::rollout::Rollout;
+use anyhow::Result;
+use common::checkpoint::RolloutRngs;
+use learner::core::LearnerCore;
 
-use actor::policy::Policy;
-use actor::rollout::{Rollout, RolloutRngs};
-use anyhow::{Context, Result};
-use common::checkpoint::Checkpoint;
-use common::config::RunConfig;
-use common::rng::{Stream, stream};
-use indicatif::{ProgressBar, ProgressStyle};
-use learner::Learner;
+use crate::progress::{Progress, Signals};
+use crate::train::TrainSummary;
 
-use crate::metrics::{MetricsWriter, RowStamp, Window};
-use crate::run_dir::RunDir;
-
-/// How a training run ended.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrainSummary {
-    pub episodes: u64,
-    pub steps: u64,
-    pub update_rounds: u64,
-    pub wall_seconds: f64,
-    pub interrupted: bool,
-}
-
-/// Trains `config` in `run_dir` (already created, config written) until the episode budget is spent or
-/// `stop` is raised; checkpoints every `save_every` episodes, at the end, and on interruption.
-pub fn train(config: &RunConfig, run_dir: &RunDir, progress: bool, stop: &AtomicBool) -> Result<TrainSummary> {
-    let seed = config.train.seed;
-    let mut learner = Learner::new(config.clone());
-    let mut policy = Policy::new(learner.actors().cloned().collect());
-    let mut rollout = Rollout::new(
-        config.env,
-        config.train.episode_len,
-        RolloutRngs { environment: stream(seed, Stream::Environment, 0), exploration: stream(seed, Stream::Exploration, 0) },
-    );
-    let mut record = vec![0.0f32; rollout.layout().len()];
-    let mut metrics = MetricsWriter::create(&run_dir.metrics())?;
-    let mut window = Window::default();
-    let target = config.train.episodes;
-    let bar = progress_bar(target, progress);
-    let started = Instant::now();
-    let mut episodes = 0u64;
-    let save = |learner: &Learner, rollout: &Rollout, episodes: u64| -> Result<()> {
-        let checkpoint: Checkpoint =
-            learner.checkpoint(episodes, rollout.rngs.environment.clone(), rollout.rngs.exploration.clone());
-        let path = run_dir.checkpoints().join(Checkpoint::file_name(episodes));
-        checkpoint.save(&path).with_context(|| "cannot write a checkpoint (the last good one is kept)".to_string())
-    };
-    let mut interrupted = false;
-    while episodes < target {
-        if stop.load(Ordering::Relaxed) {
-            interrupted = true;
+/// Trains until the episode budget is spent or a signal arrives; checkpoints as configured, at the
+/// end, and on interruption.
+pub fn train(mut core: LearnerCore, progress: &Progress, signals: &Signals) -> Result<TrainSummary> {
+    let config = core.config().clone();
+    let rngs = core.take_saved_rollout(0).unwrap_or_else(|| RolloutRngs::derive(config.train.seed, 0, 0));
+    let mut actor = ActorCore::new(0, Rollout::new(config.env, config.train.episode_len, rngs), core.learner().actors().cloned().collect());
+    let mut params = Vec::new();
+    core.actor_params(&mut params);
+    actor.set_weights(&params, core.weights_version());
+    let update_every = config.maddpg.update_every;
+    let mut records = Vec::new();
+    let mut interrupted = None;
+    loop {
+        if let Some(signal) = signals.received() {
+            core.interrupt()?;
+            interrupted = Some(signal);
             break;
         }
-        let finished = rollout.step(&mut policy, &mut record);
-        if let Some(round) = learner.observe(&record) {
-            for (i, actor) in learner.actors().enumerate() {
-                policy.set_params(i, actor.params());
-            }
-            window.add_round(&round);
+        let to_boundary = update_every - core.learner().steps() % update_every;
+        let header = actor.produce(to_boundary as usize, &mut records);
+        let outcome = core.consume(&header, &records)?;
+        if outcome.rounds > 0 {
+            core.actor_params(&mut params);
+            actor.set_weights(&params, core.weights_version());
         }
-        let Some(stats) = finished else { continue };
-        episodes += 1;
-        window.add_episode(&stats);
-        if episodes.is_multiple_of(config.train.metrics_every) || episodes == target {
-            let stamp = RowStamp {
-                episodes,
-                steps: learner.steps(),
-                update_rounds: learner.update_rounds(),
-                wall_seconds: started.elapsed().as_secs_f64(),
-            };
-            metrics.write(stamp, &window).with_context(|| format!("cannot write {}", run_dir.metrics().display()))?;
-            bar.set_message(status(&learner, started, window.mean_reward()));
-            window = Window::default();
-        } else if episodes.is_multiple_of(50) {
-            bar.set_message(status(&learner, started, window.mean_reward()));
-        }
-        bar.set_position(episodes);
-        if episodes.is_multiple_of(config.train.save_every) || episodes == target {
-            save(&learner, &rollout, episodes)?;
+        progress.update(core.episodes(), core.learner().steps(), core.learner().update_rounds(), 0.0, core.recent_reward());
+        if outcome.finished {
+            break;
         }
     }
-    if interrupted {
-        save(&learner, &rollout, episodes)?;
-    }
-    bar.finish_and_clear();
     Ok(TrainSummary {
-        episodes,
-        steps: learner.steps(),
-        update_rounds: learner.update_rounds(),
-        wall_seconds: started.elapsed().as_secs_f64(),
+        episodes: core.episodes(),
+        steps: core.learner().steps(),
+        update_rounds: core.learner().update_rounds(),
+        lag_mean: 0.0,
+        lag_max: 0,
         interrupted,
     })
-}
-
-fn progress_bar(len: u64, visible: bool) -> ProgressBar {
-    if !visible {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(len);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} episodes  {msg}  ETA {eta}")
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
-    bar
-}
-
-fn status(learner: &Learner, started: Instant, recent_reward: f64) -> String {
-    let secs = started.elapsed().as_secs_f64().max(1e-9);
-    format!(
-        "{:.0} steps/s  {:.1} updates/s  reward {:.1}",
-        learner.steps() as f64 / secs,
-        learner.update_rounds() as f64 / secs,
-        recent_reward
-    )
 }

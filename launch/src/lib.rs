@@ -2,33 +2,26 @@
 
 pub mod bench;
 pub mod cli;
+pub mod distributed;
 pub mod inproc;
-pub mod metrics;
-pub mod run_dir;
+pub mod progress;
+pub mod train;
 
 use std::path::Path;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use actor::policy::Policy;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
-use common::config::{RunConfig, Scheme};
-use common::env::{EnvConfig, ObservationLayout};
 use common::scenario::Scenario;
 use evaluator::{EvalConfig, evaluate};
 
-use crate::cli::{Cli, Command, EvaluateArgs, SchemeArg, TrainArgs, Transport};
-use crate::run_dir::{RunDir, default_run_dir};
-
-/// Exit code of a run stopped by Ctrl-C (128 + SIGINT).
-const EXIT_INTERRUPTED: u8 = 130;
+use crate::cli::{Cli, Command, EvaluateArgs};
 
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Replay { scenario } => replay(&scenario),
-        Command::Train(args) => train(args),
+        Command::Train(args) => train::train(args),
         Command::Evaluate(args) => evaluate_command(args),
         Command::Bench(args) => bench::run(&args),
     }
@@ -40,55 +33,6 @@ fn replay(path: &Path) -> Result<ExitCode> {
     let out = serde_json::to_string(&scenario.replay()).expect("a replay always serialises");
     println!("{out}");
     Ok(ExitCode::SUCCESS)
-}
-
-/// The run configuration the flags describe, validated.
-pub fn config_from_args(args: &TrainArgs) -> Result<RunConfig> {
-    let mut config = RunConfig::default();
-    config.env = EnvConfig {
-        n_agents: args.agents,
-        n_landmarks: args.landmarks.unwrap_or(args.agents),
-        shared_reward: args.shared_reward,
-        self_collision: !args.no_self_collision,
-        observation: if args.paper_observation { ObservationLayout::Paper14 } else { ObservationLayout::Code18 },
-    };
-    config.train.scheme = match args.scheme {
-        SchemeArg::Vanilla => Scheme::Vanilla,
-    };
-    config.train.seed = args.seed;
-    config.train.episodes = args.episodes;
-    config.train.save_every = args.save_every;
-    config.train.metrics_every = args.metrics_every;
-    config.maddpg.batch_size = args.batch_size;
-    config.maddpg.hidden = args.hidden;
-    config.maddpg.min_replay = args.min_replay.unwrap_or(args.batch_size * config.train.episode_len);
-    config.validate().context("the flags describe an invalid run")?;
-    Ok(config)
-}
-
-fn train(args: TrainArgs) -> Result<ExitCode> {
-    let config = config_from_args(&args)?;
-    let run_dir = RunDir::new(args.run_dir.clone().unwrap_or_else(|| default_run_dir(config.train.scheme.name(), args.seed)));
-    run_dir.create(args.force)?;
-    config.save(&run_dir.config())?;
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = Arc::clone(&stop);
-        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed)).context("cannot install the Ctrl-C handler")?;
-    }
-    let summary = match args.transport {
-        Transport::Inproc => inproc::train(&config, &run_dir, !args.quiet, &stop)?,
-    };
-    eprintln!(
-        "{}: {} episodes, {} steps, {} update rounds in {:.1} s{}",
-        run_dir.root.display(),
-        summary.episodes,
-        summary.steps,
-        summary.update_rounds,
-        summary.wall_seconds,
-        if summary.interrupted { " (interrupted; final checkpoint written)" } else { "" }
-    );
-    Ok(if summary.interrupted { ExitCode::from(EXIT_INTERRUPTED) } else { ExitCode::SUCCESS })
 }
 
 /// The checkpoint a path names: the file itself, or the newest in a run directory.

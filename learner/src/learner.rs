@@ -4,7 +4,7 @@
 //! `min_replay` transitions and t is a multiple of `update_every`, every trainer is updated once, in
 //! list order (trainer k+1 already sees trainer k's soft-updated target actor).
 
-use common::checkpoint::{AgentState, Checkpoint, Progress, TrainRngs};
+use common::checkpoint::{AgentState, Checkpoint, Progress, RolloutRngs, TrainRngs};
 use common::config::RunConfig;
 use common::nn::Mlp;
 use common::nn::adam::AdamConfig;
@@ -146,17 +146,22 @@ impl Learner {
     }
 
     /// The checkpoint of the current state; `episodes` and the rollout streams come from the actor side.
-    pub fn checkpoint(&self, episodes: u64, environment: ProjectRng, exploration: ProjectRng) -> Checkpoint {
+    pub fn checkpoint(&self, episodes: u64, rollouts: Vec<RolloutRngs>) -> Checkpoint {
         Checkpoint {
             config: self.config.clone(),
             progress: Progress { episodes, steps: self.steps, update_rounds: self.update_rounds },
             agents: self.agents.clone(),
-            rngs: TrainRngs {
-                environment,
-                exploration,
-                replay: self.replay_rng.clone(),
-                update_noise: self.noise_rng.clone(),
-            },
+            rngs: TrainRngs { replay: self.replay_rng.clone(), update_noise: self.noise_rng.clone(), rollouts },
         }
+    }
+
+    pub fn replay(&self) -> &Replay {
+        &self.replay
+    }
+
+    /// Replaces the (empty) replay buffer of a resumed learner with a saved one.
+    pub fn set_replay(&mut self, replay: Replay) {
+        assert_eq!(replay.layout(), self.replay.layout(), "saved replay of another layout");
+        self.replay = replay;
     }
 }

@@ -1,7 +1,11 @@
-//! The learner side of `intentions`: replay, the MADDPG update and its schedule, checkpoints.
+//! The learner side of `intentions`: replay, the MADDPG update and its schedule, the run's books
+//! (metrics, checkpoints), and the learner process.
 
+pub mod core;
 pub mod learner;
 pub mod maddpg;
+pub mod metrics;
+pub mod process;
 pub mod replay;
 
 pub use learner::{Learner, RoundStats};

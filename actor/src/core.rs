@@ -1,0 +1,82 @@
+//! The actor's work, independent of the transport: fill a batch of transition records with the
+//! current policy snapshot, and take new weights between batches.
+
+use common::ipc::{EpisodeSums, TransitionBatchV1};
+use common::nn::Mlp;
+
+use crate::policy::Policy;
+use crate::rollout::{EpisodeStats, Rollout};
+
+/// One actor: a rollout, the policy snapshot it acts with, and its counters.
+#[derive(Debug)]
+pub struct ActorCore {
+    pub actor_id: u32,
+    rollout: Rollout,
+    policy: Policy,
+    weights_version: u64,
+    steps: u64,
+}
+
+impl ActorCore {
+    pub fn new(actor_id: u32, rollout: Rollout, actors: Vec<Mlp>) -> Self {
+        Self { actor_id, rollout, policy: Policy::new(actors), weights_version: 0, steps: 0 }
+    }
+
+    /// Steps this actor has taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    pub fn weights_version(&self) -> u64 {
+        self.weights_version
+    }
+
+    pub fn record_len(&self) -> usize {
+        self.rollout.layout().len()
+    }
+
+    /// Replaces the acting weights: `params` holds every actor's parameters, agent after agent.
+    pub fn set_weights(&mut self, params: &[f32], version: u64) {
+        let n = self.policy.n_agents();
+        let per = params.len() / n;
+        assert_eq!(per * n, params.len(), "weights length is not a multiple of the agent count");
+        for i in 0..n {
+            self.policy.set_params(i, &params[i * per..(i + 1) * per]);
+        }
+        self.weights_version = version;
+    }
+
+    /// Takes `records` steps, writing their records into `out` (cleared first), and returns the batch
+    /// header (without the rollout streams; see [`Self::rng_state`]).
+    pub fn produce(&mut self, records: usize, out: &mut Vec<f32>) -> TransitionBatchV1 {
+        let len = self.record_len();
+        out.clear();
+        out.resize(records * len, 0.0);
+        let first_episode_step = self.rollout.episode_step() as u32;
+        let mut sums = EpisodeSums::default();
+        for chunk in out.chunks_exact_mut(len) {
+            if let Some(stats) = self.rollout.step(&mut self.policy, chunk) {
+                add(&mut sums, &stats);
+            }
+        }
+        self.steps += records as u64;
+        TransitionBatchV1 {
+            actor_id: self.actor_id,
+            records: records as u32,
+            record_len: len as u32,
+            first_episode_step,
+            weights_version: self.weights_version,
+            actor_steps: self.steps,
+            episodes: sums,
+            rng_state: self.rollout.rngs.to_bytes(),
+        }
+    }
+}
+
+fn add(sums: &mut EpisodeSums, s: &EpisodeStats) {
+    sums.episodes += 1;
+    sums.reward += s.mean_agent_reward;
+    sums.covered += f64::from(u8::from(s.all_covered));
+    sums.collisions += s.collisions;
+    sums.min_dist += s.mean_min_dist;
+}

@@ -1,0 +1,38 @@
+//! `evaluator`: the evaluator process of a run. Started by `intentions train`; runnable alone for
+//! debugging. Standalone evaluation of checkpoints is `intentions evaluate`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use evaluator::process::{EvaluatorExit, run};
+
+/// The evaluator process of an `intentions` run: periodic and final deterministic evaluations.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// Run directory (its config.toml names the run id, through which the processes find each other).
+    #[arg(long)]
+    run_dir: PathBuf,
+    /// Pin the process to this CPU core.
+    #[arg(long)]
+    core: Option<usize>,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    if let Some(core) = args.core {
+        if let Err(e) = common::fsutil::pin_to_core(core) {
+            eprintln!("evaluator: error: {e}");
+            return ExitCode::FAILURE;
+        }
+    }
+    match run(&args.run_dir) {
+        Ok(EvaluatorExit::Finished) => ExitCode::SUCCESS,
+        Ok(EvaluatorExit::Interrupted) => ExitCode::from(130),
+        Err(e) => {
+            eprintln!("evaluator: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

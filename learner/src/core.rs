@@ -1,0 +1,258 @@
+//! The learner's work, independent of the transport: consume batches of transition records in arrival
+//! order, run the update rounds they make due, and keep the run's books (metrics.csv, checkpoints).
+//!
+//! Records are stored and counted one by one, so the update schedule is exactly the serial one of
+//! spec §2.5: a round after every `update_every` received steps once `min_replay` are stored. Metrics
+//! rows and checkpoints are written at the end of the batch that crosses their episode mark; with the
+//! inproc transport and in lockstep, batches end on update boundaries, which 1000-episode marks are.
+
+use std::time::Instant;
+
+use common::checkpoint::{Checkpoint, RolloutRngs};
+use common::config::RunConfig;
+use common::error::CommonError;
+use common::ipc::TransitionBatchV1;
+use common::run_dir::RunDir;
+
+use crate::learner::Learner;
+use crate::metrics::{MetricsWriter, RowStamp, Window};
+use crate::replay::Replay;
+
+/// Options of the learner that do not change what it computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CoreOptions {
+    /// Save the replay buffer beside every checkpoint.
+    pub checkpoint_replay: bool,
+}
+
+/// What consuming one batch did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Consumed {
+    /// Update rounds run (each is a new weights version).
+    pub rounds: u64,
+    /// Records stored (records after the last training episode are dropped).
+    pub accepted: usize,
+    /// The episode budget is spent; the final checkpoint is written.
+    pub finished: bool,
+}
+
+/// Policy lag: how many weight versions behind the acting policy was, per batch.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LagStats {
+    pub batches: u64,
+    pub sum: u64,
+    pub max: u64,
+}
+
+impl LagStats {
+    pub fn mean(&self) -> f64 {
+        self.sum as f64 / self.batches.max(1) as f64
+    }
+}
+
+/// The learner and the run's books.
+#[derive(Debug)]
+pub struct LearnerCore {
+    learner: Learner,
+    run_dir: RunDir,
+    options: CoreOptions,
+    metrics: MetricsWriter,
+    window: Window,
+    last_reward: f64,
+    episodes: u64,
+    /// Episode step of each actor's next record (to tell which records end an episode).
+    rollouts: Vec<Option<RolloutRngs>>,
+    lag: LagStats,
+    started: Instant,
+    last_saved: Option<u64>,
+    finished: bool,
+}
+
+impl LearnerCore {
+    /// A new run in `run_dir` (created, config written); metrics.csv is started.
+    pub fn new(config: RunConfig, run_dir: RunDir, options: CoreOptions) -> Result<Self, CommonError> {
+        let metrics = MetricsWriter::create(&run_dir.metrics())?;
+        Ok(Self::with(Learner::new(config), run_dir, options, metrics, 0, Vec::new()))
+    }
+
+    /// A run resumed from `checkpoint`; metrics.csv is appended to. The replay buffer is `replay` when
+    /// one was saved, otherwise empty (and refills before updates resume).
+    pub fn resume(
+        checkpoint: Checkpoint,
+        replay: Option<Replay>,
+        run_dir: RunDir,
+        options: CoreOptions,
+    ) -> Result<Self, CommonError> {
+        let metrics = MetricsWriter::append(&run_dir.metrics())?;
+        let episodes = checkpoint.progress.episodes;
+        let rollouts = checkpoint.rngs.rollouts.iter().cloned().map(Some).collect();
+        let mut learner = Learner::from_checkpoint(checkpoint);
+        if let Some(replay) = replay {
+            learner.set_replay(replay);
+        }
+        let mut core = Self::with(learner, run_dir, options, metrics, episodes, rollouts);
+        core.last_saved = Some(episodes);
+        Ok(core)
+    }
+
+    fn with(
+        learner: Learner,
+        run_dir: RunDir,
+        options: CoreOptions,
+        metrics: MetricsWriter,
+        episodes: u64,
+        rollouts: Vec<Option<RolloutRngs>>,
+    ) -> Self {
+        Self {
+            learner,
+            run_dir,
+            options,
+            metrics,
+            window: Window::default(),
+            last_reward: f64::NAN,
+            episodes,
+            rollouts,
+            lag: LagStats::default(),
+            started: Instant::now(),
+            last_saved: None,
+            finished: false,
+        }
+    }
+
+    pub fn learner(&self) -> &Learner {
+        &self.learner
+    }
+
+    pub fn config(&self) -> &RunConfig {
+        self.learner.config()
+    }
+
+    pub fn episodes(&self) -> u64 {
+        self.episodes
+    }
+
+    pub fn lag(&self) -> LagStats {
+        self.lag
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.finished
+    }
+
+    /// Mean per-agent episode reward of the last complete metrics window (NaN before the first).
+    pub fn recent_reward(&self) -> f64 {
+        if self.window.episodes() > 0 { self.window.mean_reward() } else { self.last_reward }
+    }
+
+    /// The current weights version: one per update round.
+    pub fn weights_version(&self) -> u64 {
+        self.learner.update_rounds()
+    }
+
+    /// The rollout streams actor `actor` should start from when (re)started: the ones saved in the
+    /// checkpoint this run resumed from, if any (taken once).
+    pub fn take_saved_rollout(&mut self, actor: usize) -> Option<RolloutRngs> {
+        self.rollouts.get_mut(actor).and_then(Option::take)
+    }
+
+    /// Every actor's parameters, agent after agent (the weights message payload).
+    pub fn actor_params(&self, out: &mut Vec<f32>) {
+        out.clear();
+        for actor in self.learner.actors() {
+            out.extend_from_slice(actor.params());
+        }
+    }
+
+    /// Stores a batch, runs the rounds it makes due, and writes metrics rows and checkpoints whose
+    /// marks it crosses. Batches after the end are ignored.
+    pub fn consume(&mut self, header: &TransitionBatchV1, records: &[f32]) -> Result<Consumed, CommonError> {
+        let mut done = Consumed::default();
+        if self.finished {
+            return Ok(done);
+        }
+        let len = header.record_len as usize;
+        let episode_len = self.config().train.episode_len;
+        let target = self.config().train.episodes;
+        let lag = self.weights_version().saturating_sub(header.weights_version);
+        self.lag.batches += 1;
+        self.lag.sum += lag;
+        self.lag.max = self.lag.max.max(lag);
+        let mut window_marks = Vec::new();
+        for (r, record) in records.chunks_exact(len).take(header.records as usize).enumerate() {
+            if let Some(round) = self.learner.observe(record) {
+                self.window.add_round(&round);
+                done.rounds += 1;
+            }
+            done.accepted += 1;
+            if (header.first_episode_step as usize + r + 1).is_multiple_of(episode_len) {
+                self.episodes += 1;
+                window_marks.push(self.episodes);
+                if self.episodes >= target {
+                    break;
+                }
+            }
+        }
+        let actor = header.actor_id as usize;
+        if self.rollouts.len() <= actor {
+            self.rollouts.resize(actor + 1, None);
+        }
+        self.rollouts[actor] = RolloutRngs::from_bytes(&header.rng_state);
+        self.window.add_episode_sums(&header.episodes);
+        let t = &self.config().train;
+        let (metrics_every, save_every) = (t.metrics_every, t.save_every);
+        let crossed = |every: u64| window_marks.iter().any(|e| e.is_multiple_of(every) || *e >= target);
+        if crossed(metrics_every) {
+            self.write_metrics()?;
+        }
+        if self.episodes >= target {
+            self.finished = true;
+            done.finished = true;
+        }
+        if crossed(save_every) || self.finished {
+            self.save_checkpoint()?;
+        }
+        Ok(done)
+    }
+
+    fn write_metrics(&mut self) -> Result<(), CommonError> {
+        let stamp = RowStamp {
+            episodes: self.episodes,
+            steps: self.learner.steps(),
+            update_rounds: self.learner.update_rounds(),
+            lag_mean: self.lag.mean(),
+            lag_max: self.lag.max,
+            wall_seconds: self.started.elapsed().as_secs_f64(),
+        };
+        self.metrics.write(stamp, &self.window)?;
+        self.last_reward = self.window.mean_reward();
+        self.window = Window::default();
+        Ok(())
+    }
+
+    /// The checkpoint of the current state.
+    pub fn checkpoint(&self) -> Checkpoint {
+        let rollouts = self.rollouts.iter().flatten().cloned().collect();
+        self.learner.checkpoint(self.episodes, rollouts)
+    }
+
+    /// Writes the checkpoint of the current state (atomically; a failure leaves the last good one).
+    pub fn save_checkpoint(&mut self) -> Result<(), CommonError> {
+        if self.last_saved == Some(self.episodes) && !self.finished {
+            return Ok(());
+        }
+        self.checkpoint().save(&self.run_dir.checkpoint(self.episodes))?;
+        if self.options.checkpoint_replay {
+            self.learner.replay().save(&self.run_dir.replay(), self.episodes)?;
+        }
+        self.last_saved = Some(self.episodes);
+        Ok(())
+    }
+
+    /// On an interruption: a final metrics row and checkpoint of what has been done.
+    pub fn interrupt(&mut self) -> Result<(), CommonError> {
+        if self.window.episodes() > 0 {
+            self.write_metrics()?;
+        }
+        self.save_checkpoint()
+    }
+}
