@@ -28,13 +28,21 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CommonError> {
 /// Pins the calling thread (the whole process, when called from `main` before other threads start)
 /// to CPU `core`.
 pub fn pin_to_core(core: usize) -> Result<(), CommonError> {
-    let ids = core_affinity::get_core_ids().unwrap_or_default();
-    let Some(id) = ids.into_iter().find(|c| c.id == core) else {
+    if core >= online_cores() {
         return Err(CommonError::InvalidConfig(format!("--core {core}: no such CPU core on this machine")));
-    };
-    if core_affinity::set_for_current(id) {
+    }
+    if core_affinity::set_for_current(core_affinity::CoreId { id: core }) {
         Ok(())
     } else {
         Err(CommonError::InvalidConfig(format!("--core {core}: the operating system refused the pinning")))
     }
+}
+
+/// CPU cores of the machine (not only those this process may run on).
+pub fn online_cores() -> usize {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .map(|t| t.lines().filter(|l| l.starts_with("processor")).count())
+        .ok()
+        .filter(|&n| n > 0)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
 }

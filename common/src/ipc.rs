@@ -186,18 +186,28 @@ pub fn run_config(run_id: &str) -> Result<Config, IpcError> {
     Ok(config)
 }
 
-/// The node of process `name` in run `run_id`. Installs the SIGINT/SIGTERM handler at once
-/// (iceoryx2 installs it lazily on the first wait).
+/// The node of process `name` in run `run_id`. Installs iceoryx2's SIGINT/SIGTERM handler at once
+/// (iceoryx2 installs it lazily on the first wait), so `node.wait` reports a termination request.
 pub fn node(run_id: &str, name: &str) -> Result<IpcNode, IpcError> {
-    set_log_level_from_env_or(LogLevel::Error);
-    let config = run_config(run_id)?;
-    let node = NodeBuilder::new()
-        .name(&NodeName::new(name).ipc("node name")?)
-        .config(&config)
-        .create::<ipc::Service>()
-        .ipc("create node")?;
+    let node = build_node(run_id, name, SignalHandlingMode::HandleTerminationRequests)?;
     let _ = node.wait(Duration::ZERO);
     Ok(node)
+}
+
+/// A node that leaves the signals alone (launch tells SIGINT from SIGTERM itself).
+pub fn node_without_signal_handling(run_id: &str, name: &str) -> Result<IpcNode, IpcError> {
+    build_node(run_id, name, SignalHandlingMode::Disabled)
+}
+
+fn build_node(run_id: &str, name: &str, signals: SignalHandlingMode) -> Result<IpcNode, IpcError> {
+    set_log_level_from_env_or(LogLevel::Error);
+    let config = run_config(run_id)?;
+    NodeBuilder::new()
+        .name(&NodeName::new(name).ipc("node name")?)
+        .config(&config)
+        .signal_handling_mode(signals)
+        .create::<ipc::Service>()
+        .ipc("create node")
 }
 
 fn name(s: &str) -> Result<ServiceName, IpcError> {

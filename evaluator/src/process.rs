@@ -61,7 +61,8 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
         episode_len: run.train.episode_len,
         seed: run.train.seed,
     };
-    let mut next_mark = deploy.eval_every;
+    // Set from the first weights: a resumed run does not re-evaluate the episode it resumed at.
+    let mut next_mark: Option<u64> = None;
     let mut ctrl = ControlV1::default();
     let mut last_heard = Instant::now();
     let learner_stopped = loop {
@@ -80,7 +81,8 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
             heard = true;
         }
         if let Some((header, params)) = newest {
-            if header.episodes >= next_mark {
+            let mark = *next_mark.get_or_insert_with(|| (header.episodes / deploy.eval_every + 1) * deploy.eval_every);
+            if header.episodes >= mark {
                 let per = header.params_per_actor as usize;
                 let actors = params.chunks_exact(per).map(|p| Mlp::from_params(shape, p.to_vec())).collect();
                 let report = evaluate(&mut Policy::new(actors), &eval_config(deploy.eval_episodes));
@@ -97,7 +99,7 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
                 )
                 .and_then(|()| csv.flush())
                 .map_err(|e| io_error(&csv_path, e))?;
-                next_mark = (header.episodes / deploy.eval_every + 1) * deploy.eval_every;
+                next_mark = Some((header.episodes / deploy.eval_every + 1) * deploy.eval_every);
             }
         }
         if ctrl.stop == 1 {

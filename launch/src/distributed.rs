@@ -139,7 +139,7 @@ fn supervise(
     let resume_arg: Vec<String> = if resume { vec!["--resume".into()] } else { vec![] };
 
     // launch's own node: status from the learner
-    let node = ipc::node(&deploy.run_id, "launch")?;
+    let node = ipc::node_without_signal_handling(&deploy.run_id, "launch")?;
     let status_sub = ipc::open_status(&node)?.subscriber_builder().create().ipc("status subscriber")?;
     let listener = ipc::open_learner_events(&node)?.listener_builder().create().ipc("learner-events listener")?;
 
@@ -194,8 +194,9 @@ fn supervise(
                 let clean = code.success() || (stop_signal.is_some() && code.code() == Some(130));
                 if !clean {
                     failure = Some(format!(
-                        "the learner exited ({}) before the end of training:\n{}",
+                        "the learner exited ({}) before the end of training; continue with `intentions train --resume {}`\n{}",
                         describe(&code),
+                        run_dir.root.display(),
                         tail(&learner.log, 10)
                     ));
                 }

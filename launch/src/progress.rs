@@ -90,8 +90,13 @@ impl Progress {
         ));
     }
 
+    /// A message for the person at the terminal, above the bar (or plainly on stderr without one).
     pub fn println(&self, line: &str) {
-        self.bar.println(line);
+        if self.bar.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            self.bar.println(line);
+        }
     }
 
     pub fn finish(&self) {

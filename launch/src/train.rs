@@ -64,7 +64,7 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
     };
     let file = ConfigFile { run, deploy };
     file.validate().context("the flags describe an invalid run")?;
-    let n_cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let n_cores = common::fsutil::online_cores();
     if let Some(&bad) = file.deploy.cores.iter().find(|&&c| c >= n_cores) {
         bail!("--cores: this machine has cores 0..{}, not {bad}", n_cores - 1);
     }

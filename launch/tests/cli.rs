@@ -1,5 +1,6 @@
-//! The binary starts and describes itself. (Also makes `cargo test --workspace` build `intentions`
-//! before the end-to-end tests of the `tests` crate run it.)
+//! The binary starts and describes itself. (Also makes `cargo test --workspace` build `intentions`,
+//! and through the other crates' tests `learner`, `actor` and `evaluator`, before the end-to-end
+//! tests of the `tests` crate run them.)
 
 use std::process::Command;
 

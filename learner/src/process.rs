@@ -218,7 +218,9 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
     if exit == LearnerExit::Interrupted {
         ctrl.stop = 1;
         let _ = control.send_copy(ctrl);
+        let _ = status.send_copy(status_of(&core, beat + 1, false));
         let _ = notifier.notify_with_custom_event_id(EventId::new(event::CONTROL));
+        let _ = notifier.notify_with_custom_event_id(EventId::new(event::STATUS));
     }
     // Give subscribers a moment to read the final values before the services go away.
     std::thread::sleep(Duration::from_millis(200));

@@ -57,3 +57,61 @@ pub fn stderr(out: &Output) -> String {
 pub fn stdout(out: &Output) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
+
+/// The iceoryx2 run id written into a run directory's config.toml.
+pub fn run_id(run_dir: &Path) -> String {
+    let text = std::fs::read_to_string(run_dir.join("config.toml")).expect("config.toml");
+    text.lines()
+        .find_map(|l| l.trim().strip_prefix("run_id = ").map(|v| v.trim_matches('"').to_owned()))
+        .expect("a run_id line")
+}
+
+/// Files of a run's iceoryx2 domain left in /dev/shm or /tmp/iceoryx2.
+pub fn leftover_ipc_files(run_id: &str) -> Vec<String> {
+    let prefix = format!("intentions_{run_id}_");
+    let mut found = Vec::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
+        if let Ok(entries) = std::fs::read_dir(dir) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().into_owned();
+                if name.starts_with(&prefix) {
+                    found.push(format!("{dir}/{name}"));
+                }
+            }
+        }
+    }
+    found
+}
+
+/// Waits until `cond` holds, polling every 20 ms; false after `timeout`.
+pub fn wait_for(timeout: std::time::Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let start = std::time::Instant::now();
+    while start.elapsed() < timeout {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    cond()
+}
+
+/// The pid of child `name` (learner, evaluator, actor-N) of a running distributed run.
+pub fn child_pid(run_dir: &Path, name: &str) -> Option<u32> {
+    let text = std::fs::read_to_string(run_dir.join("processes.txt")).ok()?;
+    text.lines().find_map(|l| {
+        let (n, pid) = l.split_once(' ')?;
+        (n == name).then(|| pid.trim().parse().ok()).flatten()
+    })
+}
+
+/// Whether process `pid` still exists (and is not a zombie).
+pub fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| !s.split_whitespace().nth(2).is_some_and(|state| state == "Z"))
+        .unwrap_or(false)
+}
+
+/// Sends a signal with the `kill` command.
+pub fn send_signal(pid: u32, signal: &str) {
+    let _ = Command::new("kill").arg(format!("-{signal}")).arg(pid.to_string()).status();
+}
