@@ -1,7 +1,11 @@
 //! The evaluator side of `intentions`: deterministic evaluation and the paper's metrics, the Sheldon
 //! grid, probe recording, the softmax readout, and the figures.
 
+pub mod error;
 pub mod evaluate;
 pub mod npz;
+pub mod probes;
+pub mod sheldon;
 
+pub use error::EvalError;
 pub use evaluate::{EvalConfig, EvalReport, evaluate};

@@ -1,0 +1,188 @@
+//! The Sheldon grid (reference spec §3.5): one trained agent among scripted partners.
+//!
+//! For 3 agents: trained agent i ∈ {0, 1, 2} keeps its own actor (trainer i in slot i); the other two
+//! env agents are [`Sheldon`]s. Their ids, in increasing order, are {1,2}, {0,2} or {0,1}, and their
+//! targets, in the same order, are one of the landmark pairs {1,2}, {0,2}, {0,1}. The landmark that no
+//! Sheldon targets is the *free* one, which the trained agent must cover. 3 × 3 configurations, each
+//! E deterministic episodes, give
+//!
+//! ```text
+//! table[i][f] = #{episodes with every landmark covered at the final step} / E
+//!               (trained agent i, free landmark f)
+//! ```
+//!
+//! For n agents and n landmarks the same construction holds: the n − 1 Sheldons (increasing id) take
+//! the n − 1 non-free landmarks in increasing order. Every configuration replays the same seeded
+//! resets as [`crate::evaluate`] (stream `Evaluation`, index 0), so the cells differ only by who acts.
+
+use actor::policy::{ActionMode, Policy};
+use actor::sheldon::Sheldon;
+use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
+use common::nn::Mlp;
+use common::rng::{Stream, stream};
+use serde::Serialize;
+
+use crate::error::EvalError;
+
+/// One Sheldon of a configuration: the env agent it drives and the landmark it heads for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SheldonSeat {
+    pub agent: usize,
+    pub target: usize,
+}
+
+/// One cell of the grid.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SheldonConfiguration {
+    /// The env agent that keeps its trained actor.
+    pub trained: usize,
+    /// The landmark no Sheldon targets.
+    pub free_landmark: usize,
+    pub sheldons: Vec<SheldonSeat>,
+}
+
+/// The n × n configurations, row by row (trained agent), then by free landmark.
+pub fn configurations(n: usize) -> Vec<SheldonConfiguration> {
+    let mut cells = Vec::with_capacity(n * n);
+    for trained in 0..n {
+        for free_landmark in 0..n {
+            let agents = (0..n).filter(|&a| a != trained);
+            let targets = (0..n).filter(|&l| l != free_landmark);
+            let sheldons = agents.zip(targets).map(|(agent, target)| SheldonSeat { agent, target }).collect();
+            cells.push(SheldonConfiguration { trained, free_landmark, sheldons });
+        }
+    }
+    cells
+}
+
+/// What to run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SheldonConfig {
+    pub env: EnvConfig,
+    /// Episodes per configuration (4000 in the paper).
+    pub episodes: u64,
+    pub episode_len: usize,
+    pub seed: u64,
+}
+
+/// `covered[i][f]`: fraction of episodes fully covered at the final step with trained agent i and free
+/// landmark f. Serialised as rows per trained agent.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SheldonTable {
+    pub episodes: u64,
+    pub covered: Vec<Vec<f64>>,
+}
+
+/// Runs every configuration of the grid with the trained `actors` (one per agent).
+pub fn sheldon_grid(actors: &[Mlp], config: &SheldonConfig) -> Result<SheldonTable, EvalError> {
+    let n = config.env.n_agents;
+    if n < 2 || config.env.n_landmarks != n {
+        return Err(EvalError::SheldonShape { agents: n, landmarks: config.env.n_landmarks });
+    }
+    assert_eq!(actors.len(), n, "one actor per agent");
+    let mut policy = Policy::new(actors.to_vec());
+    let mut covered = vec![vec![0.0; n]; n];
+    for cell in configurations(n) {
+        let full = run_configuration(&mut policy, &cell, config);
+        covered[cell.trained][cell.free_landmark] = full as f64 / config.episodes.max(1) as f64;
+    }
+    Ok(SheldonTable { episodes: config.episodes, covered })
+}
+
+/// Episodes of one configuration that end with every landmark covered.
+fn run_configuration(policy: &mut Policy, cell: &SheldonConfiguration, config: &SheldonConfig) -> u64 {
+    let n = config.env.n_agents;
+    let dim = config.env.obs_dim();
+    let mut env = SimpleSpread::new(config.env);
+    let mut reset_rng = stream(config.seed, Stream::Evaluation, 0);
+    let mut no_noise = stream(config.seed, Stream::Evaluation, 1);
+    let mut obs = vec![0.0f32; n * dim];
+    let mut actions = vec![0.0f32; n * ACTION_DIM];
+    let mut full = 0;
+    for _ in 0..config.episodes {
+        env.reset(&mut reset_rng);
+        env.observe_all(&mut obs);
+        for _ in 0..config.episode_len {
+            let i = cell.trained;
+            let (o, a) = (&obs[i * dim..(i + 1) * dim], &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM]);
+            policy.act(i, o, ActionMode::Mode, &mut no_noise, a);
+            for seat in &cell.sheldons {
+                let j = seat.agent;
+                Sheldon::new(seat.target)
+                    .act(&obs[j * dim..(j + 1) * dim], &mut actions[j * ACTION_DIM..(j + 1) * ACTION_DIM]);
+            }
+            env.step(&actions);
+            env.observe_all(&mut obs);
+        }
+        if env.outcome().occupied as usize == n {
+            full += 1;
+        }
+    }
+    full
+}
+
+impl SheldonTable {
+    /// The table for a person, in percent: rows = trained agent, columns = free landmark.
+    pub fn to_text(&self) -> String {
+        let n = self.covered.len();
+        let mut s = format!("Sheldon grid: % of {} episodes fully covered (row = trained agent, column = free landmark)\n", self.episodes);
+        s.push_str("          ");
+        for l in 0..n {
+            s.push_str(&format!("  L{}   ", l + 1));
+        }
+        s.push('\n');
+        for (i, row) in self.covered.iter().enumerate() {
+            s.push_str(&format!("agent {}  ", i + 1));
+            for v in row {
+                s.push_str(&format!("{:6.1} ", 100.0 * v));
+            }
+            s.push('\n');
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::nn::MlpShape;
+
+    #[test]
+    fn the_three_agent_grid_is_the_papers_nine_configurations() {
+        let cells = configurations(3);
+        assert_eq!(cells.len(), 9);
+        let seat = |agent, target| SheldonSeat { agent, target };
+        // trained agent 0, free landmark 1: Sheldons 1 → 0 and 2 → 2
+        assert_eq!(cells[1], SheldonConfiguration { trained: 0, free_landmark: 1, sheldons: vec![seat(1, 0), seat(2, 2)] });
+        // trained agent 2, free landmark 0: Sheldons 0 → 1 and 1 → 2
+        assert_eq!(cells[6].sheldons, vec![seat(0, 1), seat(1, 2)]);
+        for c in &cells {
+            assert!(c.sheldons.iter().all(|s| s.agent != c.trained && s.target != c.free_landmark));
+        }
+    }
+
+    #[test]
+    fn the_grid_on_a_tiny_network_is_a_three_by_three_table_of_fractions() {
+        let mut rng = stream(5, Stream::Init, 0);
+        let shape = MlpShape { input: 18, hidden: 8, output: 5 };
+        let actors: Vec<Mlp> = (0..3).map(|_| Mlp::glorot(shape, &mut rng)).collect();
+        let config = SheldonConfig { env: EnvConfig::default(), episodes: 20, episode_len: 25, seed: 3 };
+        let table = sheldon_grid(&actors, &config).unwrap();
+        assert_eq!(table.covered.len(), 3);
+        for row in &table.covered {
+            assert_eq!(row.len(), 3);
+            for &v in row {
+                assert!((0.0..=1.0).contains(&v));
+                assert_eq!((v * 20.0).fract(), 0.0, "a fraction of 20 episodes");
+            }
+        }
+        assert!(table.to_text().contains("agent 3"));
+    }
+
+    #[test]
+    fn a_grid_with_fewer_landmarks_than_agents_is_refused() {
+        let env = EnvConfig { n_landmarks: 2, ..EnvConfig::default() };
+        let config = SheldonConfig { env, episodes: 1, episode_len: 25, seed: 1 };
+        assert!(matches!(sheldon_grid(&[], &config), Err(EvalError::SheldonShape { agents: 3, landmarks: 2 })));
+    }
+}
