@@ -241,11 +241,14 @@ mod tests {
 
     #[test]
     fn numpy_reads_the_archive_when_it_is_installed() {
-        let check = std::process::Command::new("python3").args(["-c", "import numpy"]).output();
-        if !check.is_ok_and(|o| o.status.success()) {
-            eprintln!("skipped: python3 with numpy is not available");
+        let has_numpy = |python: &&&str| {
+            let check = std::process::Command::new(**python).args(["-c", "import numpy"]).output();
+            check.is_ok_and(|o| o.status.success())
+        };
+        let Some(python) = ["python3", "/usr/bin/python3"].iter().find(has_numpy) else {
+            eprintln!("skipped: no python3 with numpy");
             return;
-        }
+        };
         let path = temp("numpy.npz");
         let f: Vec<f32> = (0..6).map(|i| i as f32).collect();
         write_npz(&path, &[NamedArray { name: "a", shape: vec![2, 3], data: ArrayData::F32(&f) }]).unwrap();
@@ -254,7 +257,7 @@ mod tests {
              and a[1, 2] == 5.0, (a.shape, a.dtype)",
             path.display()
         );
-        let out = std::process::Command::new("python3").args(["-c", &script]).output().unwrap();
+        let out = std::process::Command::new(*python).args(["-c", &script]).output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let _ = std::fs::remove_dir_all(path.parent().unwrap());
     }
