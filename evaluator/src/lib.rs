@@ -1,6 +1,7 @@
 //! The evaluator side of `intentions`: deterministic evaluation and the paper's metrics, the Sheldon
 //! grid, probe recording, the softmax readout, and the figures.
 
+pub mod classifier;
 pub mod error;
 pub mod evaluate;
 pub mod npz;

@@ -1,0 +1,448 @@
+//! Softmax regression as scikit-learn 0.19.1 fits it: `MLPClassifier(hidden_layer_sizes=(), solver='adam')`
+//! (reference spec §3.8, step 5).
+//!
+//! Classes are those present in the training labels (K of them). With K ≥ 3 the model is a softmax over
+//! K outputs; with K = 2 it is one logistic output (`LabelBinarizer` gives one column); with K = 1 it
+//! always predicts that class, as sklearn's `inverse_transform` does. For a batch X (d × B, one sample
+//! per column) and targets Y (one-hot, or 0/1 for the logistic unit):
+//!
+//! ```text
+//! init      W (d × K'), b (K') ~ U(−s, s),  s = √(6 / (d + K'))     (activation 'relu' ⇒ factor 6; K' = 1 or K)
+//! P         = softmax(Wᵀ X + b)  or  σ(Wᵀ X + b)
+//! loss      = −(1/B) Σ log clip(P, 1e-10, 1 − 1e-10) at the targets  +  (α/2)·‖W‖² / B
+//! Δ         = P − Y                                                    (unclipped)
+//! ∂W        = (X Δᵀ + α W) / B,    ∂b = mean_batch Δ
+//! Adam      m ← β₁m + (1−β₁)g,  v ← β₂v + (1−β₂)g²,  lr_t = lr·√(1−β₂ᵗ)/(1−β₁ᵗ),  θ ← θ − lr_t·m/(√v + ε)
+//! batches   B = min(200, n); every epoch reshuffles the rows; the last batch holds the remainder
+//! stopping  after epoch e with mean loss L_e: count ← count + 1 if L_e > best − tol else 0;
+//!           best ← min(best, L_e); stop when count > 2 or after 200 epochs
+//! predict   argmax_k P (K ≥ 3), P > 0.5 ⇒ the second class (K = 2)
+//! ```
+//!
+//! Everything runs in f64 like NumPy. Buffers are allocated once per [`Classifier`] (sized for the
+//! largest problem) and reused; the epoch loop does not allocate.
+
+use common::nn::{Op, gemm};
+use common::rng::{shuffle, uniform_f64};
+use nalgebra::{DMatrixView, DMatrixViewMut};
+use rand::Rng;
+
+/// sklearn 0.19.1's defaults for `MLPClassifier(solver='adam')`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClassifierConfig {
+    /// L2 penalty α.
+    pub alpha: f64,
+    pub learning_rate: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub epsilon: f64,
+    /// Mini-batch size (the batch is min(this, n_train)).
+    pub batch_size: usize,
+    pub max_epochs: usize,
+    /// Minimum improvement of the epoch loss over the best one.
+    pub tol: f64,
+    /// Stop once this many consecutive epochs are exceeded without improvement (`count > 2`).
+    pub patience: usize,
+}
+
+impl Default for ClassifierConfig {
+    fn default() -> Self {
+        Self {
+            alpha: 1e-4,
+            learning_rate: 1e-3,
+            beta1: 0.9,
+            beta2: 0.999,
+            epsilon: 1e-8,
+            batch_size: 200,
+            max_epochs: 200,
+            tol: 1e-4,
+            patience: 2,
+        }
+    }
+}
+
+/// sklearn's `_update_no_improvement_count` without a validation split.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StoppingRule {
+    tol: f64,
+    patience: usize,
+    best: f64,
+    count: usize,
+}
+
+impl StoppingRule {
+    pub fn new(tol: f64, patience: usize) -> Self {
+        Self { tol, patience, best: f64::INFINITY, count: 0 }
+    }
+
+    /// Records an epoch's mean loss; true when training should stop.
+    pub fn should_stop(&mut self, loss: f64) -> bool {
+        if loss > self.best - self.tol {
+            self.count += 1;
+        } else {
+            self.count = 0;
+        }
+        if loss < self.best {
+            self.best = loss;
+        }
+        self.count > self.patience
+    }
+}
+
+/// A dense data set: `x` holds n samples of d features, sample after sample (column-major d × n).
+#[derive(Debug, Clone, Copy)]
+pub struct Samples<'a> {
+    pub x: &'a [f64],
+    pub labels: &'a [usize],
+    pub dim: usize,
+}
+
+impl Samples<'_> {
+    pub fn len(&self) -> usize {
+        self.labels.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.labels.is_empty()
+    }
+
+    fn row(&self, s: usize) -> &[f64] {
+        &self.x[s * self.dim..(s + 1) * self.dim]
+    }
+}
+
+/// The outcome of one fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fitted {
+    /// The classes present in the training labels, increasing.
+    pub classes: Vec<usize>,
+    /// W, d × K' column-major (sklearn's `coefs_[0]`).
+    pub weights: Vec<f64>,
+    /// b, K' (sklearn's `intercepts_[0]`).
+    pub bias: Vec<f64>,
+    /// Epochs run (sklearn's `n_iter_`).
+    pub epochs: usize,
+    /// Mean training loss of each epoch (sklearn's `loss_curve_`).
+    pub loss_curve: Vec<f64>,
+}
+
+/// The trainer with its reusable buffers.
+#[derive(Debug, Clone)]
+pub struct Classifier {
+    config: ClassifierConfig,
+    order: Vec<usize>,
+    batch_x: Vec<f64>,
+    batch_y: Vec<usize>,
+    /// P, then Δ, K' × B.
+    probs: Vec<f64>,
+    grad_w: Vec<f64>,
+    grad_b: Vec<f64>,
+    m: Vec<f64>,
+    v: Vec<f64>,
+}
+
+const CLIP: f64 = 1e-10;
+
+impl Classifier {
+    pub fn new(config: ClassifierConfig) -> Self {
+        Self {
+            config,
+            order: Vec::new(),
+            batch_x: Vec::new(),
+            batch_y: Vec::new(),
+            probs: Vec::new(),
+            grad_w: Vec::new(),
+            grad_b: Vec::new(),
+            m: Vec::new(),
+            v: Vec::new(),
+        }
+    }
+
+    /// Fits on `train` with draws from `rng` (initialisation, then one shuffle per epoch).
+    pub fn fit(&mut self, train: &Samples<'_>, rng: &mut impl Rng) -> Fitted {
+        assert!(!train.is_empty(), "cannot fit on no samples");
+        let d = train.dim;
+        let mut classes: Vec<usize> = train.labels.to_vec();
+        classes.sort_unstable();
+        classes.dedup();
+        let k = classes.len();
+        let outputs = if k <= 2 { 1 } else { k };
+        // Initialisation (sklearn `_init_coef`): weights first, then biases.
+        let bound = (6.0 / (d + outputs) as f64).sqrt();
+        let mut w: Vec<f64> = (0..d * outputs).map(|_| uniform_f64(rng, -bound, bound)).collect();
+        let mut b: Vec<f64> = (0..outputs).map(|_| uniform_f64(rng, -bound, bound)).collect();
+        if k == 1 {
+            return Fitted { classes, weights: w, bias: b, epochs: 0, loss_curve: Vec::new() };
+        }
+        let n = train.len();
+        let batch = self.config.batch_size.min(n);
+        let c = &self.config;
+        self.order.clear();
+        self.order.extend(0..n);
+        self.batch_x.resize(d * batch, 0.0);
+        self.batch_y.resize(batch, 0);
+        self.probs.resize(outputs * batch, 0.0);
+        self.grad_w.resize(d * outputs, 0.0);
+        self.grad_b.resize(outputs, 0.0);
+        self.m.clear();
+        self.m.resize(d * outputs + outputs, 0.0);
+        self.v.clear();
+        self.v.resize(d * outputs + outputs, 0.0);
+        // Labels as class indices 0..K.
+        let class_of = |label: usize| classes.binary_search(&label).expect("a training label");
+        let mut stopping = StoppingRule::new(c.tol, c.patience);
+        let mut loss_curve = Vec::with_capacity(c.max_epochs);
+        let mut step = 0i32;
+        for _ in 0..c.max_epochs {
+            shuffle(rng, &mut self.order);
+            let mut accumulated = 0.0;
+            for start in (0..n).step_by(batch) {
+                let size = batch.min(n - start);
+                for (slot, &s) in self.order[start..start + size].iter().enumerate() {
+                    self.batch_x[slot * d..(slot + 1) * d].copy_from_slice(train.row(s));
+                    self.batch_y[slot] = class_of(train.labels[s]);
+                }
+                let x = DMatrixView::from_slice(&self.batch_x[..d * size], d, size);
+                let probs = &mut self.probs[..outputs * size];
+                // Z = Wᵀ X + b
+                for column in probs.chunks_exact_mut(outputs) {
+                    column.copy_from_slice(&b);
+                }
+                {
+                    let mut z = DMatrixViewMut::from_slice(probs, outputs, size);
+                    gemm(1.0, &DMatrixView::from_slice(&w, d, outputs), Op::T, &x, Op::N, 1.0, &mut z);
+                }
+                // P, the batch's data loss, then Δ = P − Y in place.
+                let mut data_loss = 0.0;
+                for (column, &y) in probs.chunks_exact_mut(outputs).zip(&self.batch_y[..size]) {
+                    data_loss += activate_loss_delta(column, y);
+                }
+                let w_sq: f64 = w.iter().map(|x| x * x).sum();
+                let batch_loss = data_loss / size as f64 + 0.5 * c.alpha * w_sq / size as f64;
+                accumulated += batch_loss * size as f64;
+                // ∂W = (X Δᵀ + α W) / B, ∂b = mean Δ
+                let inv = 1.0 / size as f64;
+                {
+                    let delta = DMatrixView::from_slice(probs, outputs, size);
+                    let mut gw = DMatrixViewMut::from_slice(&mut self.grad_w, d, outputs);
+                    gemm(inv, &x, Op::N, &delta, Op::T, 0.0, &mut gw);
+                }
+                for (g, &wi) in self.grad_w.iter_mut().zip(&w) {
+                    *g += c.alpha * wi * inv;
+                }
+                self.grad_b.fill(0.0);
+                for column in probs.chunks_exact(outputs) {
+                    for (g, &delta) in self.grad_b.iter_mut().zip(column) {
+                        *g += delta;
+                    }
+                }
+                for g in &mut self.grad_b {
+                    *g *= inv;
+                }
+                // Adam with the bias correction folded into the step size.
+                step += 1;
+                let lr = c.learning_rate * (1.0 - c.beta2.powi(step)).sqrt() / (1.0 - c.beta1.powi(step));
+                let (mw, mb) = self.m.split_at_mut(d * outputs);
+                let (vw, vb) = self.v.split_at_mut(d * outputs);
+                adam(&mut w, &self.grad_w, mw, vw, lr, c);
+                adam(&mut b, &self.grad_b, mb, vb, lr, c);
+            }
+            let loss = accumulated / n as f64;
+            loss_curve.push(loss);
+            if stopping.should_stop(loss) {
+                break;
+            }
+        }
+        Fitted { classes, weights: w, bias: b, epochs: loss_curve.len(), loss_curve }
+    }
+}
+
+/// Turns one column of logits into probabilities, returns −log of the clipped probability of the
+/// target class, and leaves Δ = P − Y in the column.
+#[inline]
+fn activate_loss_delta(column: &mut [f64], y: usize) -> f64 {
+    if column.len() == 1 {
+        // logistic unit; target 1 for the second class
+        let p = 1.0 / (1.0 + (-column[0]).exp());
+        let target = y as f64;
+        let pc = p.clamp(CLIP, 1.0 - CLIP);
+        column[0] = p - target;
+        -(target * pc.ln() + (1.0 - target) * (1.0 - pc).ln())
+    } else {
+        let max = column.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mut sum = 0.0;
+        for z in column.iter_mut() {
+            *z = (*z - max).exp();
+            sum += *z;
+        }
+        for z in column.iter_mut() {
+            *z /= sum;
+        }
+        let loss = -column[y].clamp(CLIP, 1.0 - CLIP).ln();
+        column[y] -= 1.0;
+        loss
+    }
+}
+
+fn adam(params: &mut [f64], grads: &[f64], m: &mut [f64], v: &mut [f64], lr: f64, c: &ClassifierConfig) {
+    for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m.iter_mut()).zip(v.iter_mut()) {
+        *m = c.beta1 * *m + (1.0 - c.beta1) * g;
+        *v = c.beta2 * *v + (1.0 - c.beta2) * g * g;
+        *p -= lr * *m / (v.sqrt() + c.epsilon);
+    }
+}
+
+impl Fitted {
+    /// The predicted label of one sample.
+    pub fn predict(&self, x: &[f64]) -> usize {
+        let d = x.len();
+        let outputs = self.bias.len();
+        if self.classes.len() == 1 {
+            return self.classes[0];
+        }
+        let logit = |o: usize| self.bias[o] + self.weights[o * d..(o + 1) * d].iter().zip(x).map(|(w, x)| w * x).sum::<f64>();
+        if outputs == 1 {
+            // σ(z) > 0.5 ⇔ z > 0
+            return self.classes[usize::from(logit(0) > 0.0)];
+        }
+        let mut best = 0;
+        let mut best_z = f64::NEG_INFINITY;
+        for o in 0..outputs {
+            let z = logit(o);
+            if z > best_z {
+                best = o;
+                best_z = z;
+            }
+        }
+        self.classes[best]
+    }
+
+    /// Fraction of `samples` predicted correctly.
+    pub fn accuracy(&self, samples: &Samples<'_>) -> f64 {
+        if samples.is_empty() {
+            return f64::NAN;
+        }
+        let correct = (0..samples.len()).filter(|&s| self.predict(samples.row(s)) == samples.labels[s]).count();
+        correct as f64 / samples.len() as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::rng::{Stream, stream};
+
+    /// n samples of d standard-normal-ish features (sum of uniforms) with labels from `label`.
+    fn data(n: usize, d: usize, seed: u64, label: impl Fn(&[f64]) -> usize) -> (Vec<f64>, Vec<usize>) {
+        let mut rng = stream(seed, Stream::Readout, 999);
+        let mut x = Vec::with_capacity(n * d);
+        let mut y = Vec::with_capacity(n);
+        for _ in 0..n {
+            let row: Vec<f64> = (0..d).map(|_| (0..3).map(|_| uniform_f64(&mut rng, -1.0, 1.0)).sum()).collect();
+            y.push(label(&row));
+            x.extend_from_slice(&row);
+        }
+        (x, y)
+    }
+
+    #[test]
+    fn separable_three_class_data_is_classified_almost_perfectly() {
+        // the argmax of three linear functions: exactly what a softmax regression represents
+        let label = |r: &[f64]| {
+            let z = [r[0] + 0.5 * r[3], r[1] - r[2], -r[0] - r[1]];
+            (0..3).max_by(|&a, &b| z[a].total_cmp(&z[b])).unwrap()
+        };
+        // (sklearn's Adam takes steps of at most lr = 1e-3 from a U(±1) start: it needs a few thousand steps)
+        let (x, y) = data(3000, 6, 1, label);
+        let (xt, yt) = data(300, 6, 2, label);
+        let mut rng = stream(1, Stream::Readout, 0);
+        let fit = Classifier::new(ClassifierConfig::default()).fit(&Samples { x: &x, labels: &y, dim: 6 }, &mut rng);
+        assert_eq!(fit.classes, [0, 1, 2]);
+        assert_eq!(fit.bias.len(), 3);
+        let test = fit.accuracy(&Samples { x: &xt, labels: &yt, dim: 6 });
+        assert!(test > 0.93, "test accuracy {test}");
+        assert!(fit.loss_curve.windows(2).take(10).all(|w| w[1] < w[0]), "the loss falls at first");
+    }
+
+    #[test]
+    fn noise_labels_give_chance_accuracy_on_held_out_data() {
+        let mut rng = stream(3, Stream::Readout, 1);
+        let (x, _) = data(1200, 8, 3, |_| 0);
+        let y: Vec<usize> = (0..1200).map(|_| common::rng::below(&mut rng, 3)).collect();
+        let (train, test) = (Samples { x: &x[..900 * 8], labels: &y[..900], dim: 8 }, Samples {
+            x: &x[900 * 8..],
+            labels: &y[900..],
+            dim: 8,
+        });
+        let fit = Classifier::new(ClassifierConfig::default()).fit(&train, &mut rng);
+        let acc = fit.accuracy(&test);
+        assert!((acc - 1.0 / 3.0).abs() < 0.1, "test accuracy {acc}");
+    }
+
+    #[test]
+    fn two_classes_use_one_logistic_output_and_predict_the_original_labels() {
+        // labels 0 and 2 only (the classes present), separable by the sign of feature 1
+        let label = |r: &[f64]| if r[1] > 0.0 { 2 } else { 0 };
+        let (x, y) = data(3000, 4, 5, label);
+        let mut rng = stream(5, Stream::Readout, 0);
+        let fit = Classifier::new(ClassifierConfig::default()).fit(&Samples { x: &x, labels: &y, dim: 4 }, &mut rng);
+        assert_eq!(fit.classes, [0, 2]);
+        assert_eq!((fit.weights.len(), fit.bias.len()), (4, 1), "one output unit");
+        let acc = fit.accuracy(&Samples { x: &x, labels: &y, dim: 4 });
+        assert!(acc > 0.95, "accuracy {acc}, epochs {}, loss {:?}", fit.epochs, fit.loss_curve.last());
+        let one = Classifier::new(ClassifierConfig::default()).fit(&Samples { x: &x[..8], labels: &[1, 1], dim: 4 }, &mut rng);
+        assert_eq!((one.epochs, one.predict(&x[..4])), (0, 1), "one class: no training, always that class");
+    }
+
+    #[test]
+    fn the_first_step_matches_a_hand_computed_sklearn_update() {
+        // One sample, one epoch, two features, binary: Adam's first step moves every parameter by
+        // −lr·sign(g) (m/√v = g/|g| at t = 1, lr_1 = lr·√(1−β₂)/(1−β₁)·… folded in).
+        let x = [1.0, -2.0, 0.5, 0.5];
+        let y = [0, 1];
+        let config = ClassifierConfig { max_epochs: 1, batch_size: 2, ..ClassifierConfig::default() };
+        let mut rng = stream(7, Stream::Readout, 0);
+        let fit = Classifier::new(config).fit(&Samples { x: &x, labels: &y, dim: 2 }, &mut rng);
+        let mut rng = stream(7, Stream::Readout, 0);
+        let bound = (6.0f64 / 3.0).sqrt();
+        let w0: Vec<f64> = (0..2).map(|_| uniform_f64(&mut rng, -bound, bound)).collect();
+        let b0 = uniform_f64(&mut rng, -bound, bound);
+        let sig = |z: f64| 1.0 / (1.0 + (-z).exp());
+        let p = [sig(w0[0] * 1.0 + w0[1] * -2.0 + b0), sig(w0[0] * 0.5 + w0[1] * 0.5 + b0)];
+        let delta = [p[0] - 0.0, p[1] - 1.0];
+        let gw = [
+            (1.0 * delta[0] + 0.5 * delta[1] + 1e-4 * w0[0]) / 2.0,
+            (-2.0 * delta[0] + 0.5 * delta[1] + 1e-4 * w0[1]) / 2.0,
+        ];
+        let gb = (delta[0] + delta[1]) / 2.0;
+        let lr1 = 1e-3 * (1.0f64 - 0.999).sqrt() / (1.0 - 0.9);
+        let step = |g: f64| lr1 * (0.1 * g) / ((0.001 * g * g).sqrt() + 1e-8);
+        assert!((fit.weights[0] - (w0[0] - step(gw[0]))).abs() < 1e-12);
+        assert!((fit.weights[1] - (w0[1] - step(gw[1]))).abs() < 1e-12);
+        assert!((fit.bias[0] - (b0 - step(gb))).abs() < 1e-12);
+        let w_sq = w0[0] * w0[0] + w0[1] * w0[1];
+        let loss = -((1.0 - p[0]).ln() + p[1].ln()) / 2.0 + 0.5 * 1e-4 * w_sq / 2.0;
+        assert!((fit.loss_curve[0] - loss).abs() < 1e-12);
+    }
+
+    #[test]
+    fn training_stops_once_the_loss_has_not_improved_by_tol_for_more_than_two_epochs() {
+        let mut rule = StoppingRule::new(1e-4, 2);
+        // improving, then three epochs within tol of the best: stop on the third
+        assert!(!rule.should_stop(1.0));
+        assert!(!rule.should_stop(0.5));
+        assert!(!rule.should_stop(0.49995)); // improves the best but by less than tol: count 1
+        assert!(!rule.should_stop(0.4999)); // 0.4999 > 0.49995 − 1e-4: count 2
+        assert!(rule.should_stop(0.49989)); // count 3 > 2
+        let mut rule = StoppingRule::new(1e-4, 2);
+        for loss in [1.0, 1.0, 1.0] {
+            assert!(!rule.should_stop(loss));
+        }
+        // a real improvement resets the counter
+        let mut rule = StoppingRule::new(1e-4, 2);
+        for loss in [1.0, 1.0, 1.0, 0.5, 0.5, 0.5] {
+            assert!(!rule.should_stop(loss));
+        }
+        assert!(rule.should_stop(0.5));
+    }
+}
