@@ -6,6 +6,7 @@ pub mod error;
 pub mod evaluate;
 pub mod npz;
 pub mod probes;
+pub mod readout;
 pub mod sheldon;
 
 pub use error::EvalError;
