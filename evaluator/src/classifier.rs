@@ -22,10 +22,10 @@
 //! Everything runs in f64 like NumPy. Buffers are allocated once per [`Classifier`] (sized for the
 //! largest problem) and reused; the epoch loop does not allocate.
 
-use common::nn::{Op, gemm};
 use common::rng::{shuffle, uniform_f64};
-use nalgebra::{DMatrixView, DMatrixViewMut};
 use rand::Rng;
+
+use crate::kernel::{BatchPass, MAX_OUTPUTS};
 
 /// sklearn 0.19.1's defaults for `MLPClassifier(solver='adam')`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -131,26 +131,21 @@ pub struct Fitted {
 pub struct Classifier {
     config: ClassifierConfig,
     order: Vec<usize>,
-    batch_x: Vec<f64>,
-    batch_y: Vec<usize>,
-    /// P, then Δ, K' × B.
-    probs: Vec<f64>,
+    /// Class index (0..K) of every training sample.
+    class: Vec<usize>,
     grad_w: Vec<f64>,
     grad_b: Vec<f64>,
     m: Vec<f64>,
     v: Vec<f64>,
 }
 
-const CLIP: f64 = 1e-10;
 
 impl Classifier {
     pub fn new(config: ClassifierConfig) -> Self {
         Self {
             config,
             order: Vec::new(),
-            batch_x: Vec::new(),
-            batch_y: Vec::new(),
-            probs: Vec::new(),
+            class: Vec::new(),
             grad_w: Vec::new(),
             grad_b: Vec::new(),
             m: Vec::new(),
@@ -167,6 +162,7 @@ impl Classifier {
         classes.dedup();
         let k = classes.len();
         let outputs = if k <= 2 { 1 } else { k };
+        assert!(outputs <= MAX_OUTPUTS, "at most {MAX_OUTPUTS} classes");
         // Initialisation (sklearn `_init_coef`): weights first, then biases.
         let bound = (6.0 / (d + outputs) as f64).sqrt();
         let mut w: Vec<f64> = (0..d * outputs).map(|_| uniform_f64(rng, -bound, bound)).collect();
@@ -179,17 +175,14 @@ impl Classifier {
         let c = &self.config;
         self.order.clear();
         self.order.extend(0..n);
-        self.batch_x.resize(d * batch, 0.0);
-        self.batch_y.resize(batch, 0);
-        self.probs.resize(outputs * batch, 0.0);
+        self.class.clear();
+        self.class.extend(train.labels.iter().map(|l| classes.binary_search(l).expect("a training label")));
         self.grad_w.resize(d * outputs, 0.0);
         self.grad_b.resize(outputs, 0.0);
         self.m.clear();
         self.m.resize(d * outputs + outputs, 0.0);
         self.v.clear();
         self.v.resize(d * outputs + outputs, 0.0);
-        // Labels as class indices 0..K.
-        let class_of = |label: usize| classes.binary_search(&label).expect("a training label");
         let mut stopping = StoppingRule::new(c.tol, c.patience);
         let mut loss_curve = Vec::with_capacity(c.max_epochs);
         let mut step = 0i32;
@@ -198,43 +191,24 @@ impl Classifier {
             let mut accumulated = 0.0;
             for start in (0..n).step_by(batch) {
                 let size = batch.min(n - start);
-                for (slot, &s) in self.order[start..start + size].iter().enumerate() {
-                    self.batch_x[slot * d..(slot + 1) * d].copy_from_slice(train.row(s));
-                    self.batch_y[slot] = class_of(train.labels[s]);
+                let data_loss = BatchPass {
+                    x: train.x,
+                    dim: d,
+                    class: &self.class,
+                    rows: &self.order[start..start + size],
+                    w: &w,
+                    b: &b,
+                    grad_w: &mut self.grad_w,
+                    grad_b: &mut self.grad_b,
                 }
-                let x = DMatrixView::from_slice(&self.batch_x[..d * size], d, size);
-                let probs = &mut self.probs[..outputs * size];
-                // Z = Wᵀ X + b
-                for column in probs.chunks_exact_mut(outputs) {
-                    column.copy_from_slice(&b);
-                }
-                {
-                    let mut z = DMatrixViewMut::from_slice(probs, outputs, size);
-                    gemm(1.0, &DMatrixView::from_slice(&w, d, outputs), Op::T, &x, Op::N, 1.0, &mut z);
-                }
-                // P, the batch's data loss, then Δ = P − Y in place.
-                let mut data_loss = 0.0;
-                for (column, &y) in probs.chunks_exact_mut(outputs).zip(&self.batch_y[..size]) {
-                    data_loss += activate_loss_delta(column, y);
-                }
+                .run();
                 let w_sq: f64 = w.iter().map(|x| x * x).sum();
                 let batch_loss = data_loss / size as f64 + 0.5 * c.alpha * w_sq / size as f64;
                 accumulated += batch_loss * size as f64;
                 // ∂W = (X Δᵀ + α W) / B, ∂b = mean Δ
                 let inv = 1.0 / size as f64;
-                {
-                    let delta = DMatrixView::from_slice(probs, outputs, size);
-                    let mut gw = DMatrixViewMut::from_slice(&mut self.grad_w, d, outputs);
-                    gemm(inv, &x, Op::N, &delta, Op::T, 0.0, &mut gw);
-                }
                 for (g, &wi) in self.grad_w.iter_mut().zip(&w) {
-                    *g += c.alpha * wi * inv;
-                }
-                self.grad_b.fill(0.0);
-                for column in probs.chunks_exact(outputs) {
-                    for (g, &delta) in self.grad_b.iter_mut().zip(column) {
-                        *g += delta;
-                    }
+                    *g = (*g + c.alpha * wi) * inv;
                 }
                 for g in &mut self.grad_b {
                     *g *= inv;
@@ -254,33 +228,6 @@ impl Classifier {
             }
         }
         Fitted { classes, weights: w, bias: b, epochs: loss_curve.len(), loss_curve }
-    }
-}
-
-/// Turns one column of logits into probabilities, returns −log of the clipped probability of the
-/// target class, and leaves Δ = P − Y in the column.
-#[inline]
-fn activate_loss_delta(column: &mut [f64], y: usize) -> f64 {
-    if column.len() == 1 {
-        // logistic unit; target 1 for the second class
-        let p = 1.0 / (1.0 + (-column[0]).exp());
-        let target = y as f64;
-        let pc = p.clamp(CLIP, 1.0 - CLIP);
-        column[0] = p - target;
-        -(target * pc.ln() + (1.0 - target) * (1.0 - pc).ln())
-    } else {
-        let max = column.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let mut sum = 0.0;
-        for z in column.iter_mut() {
-            *z = (*z - max).exp();
-            sum += *z;
-        }
-        for z in column.iter_mut() {
-            *z /= sum;
-        }
-        let loss = -column[y].clamp(CLIP, 1.0 - CLIP).ln();
-        column[y] -= 1.0;
-        loss
     }
 }
 

@@ -4,6 +4,7 @@
 pub mod classifier;
 pub mod error;
 pub mod evaluate;
+pub mod kernel;
 pub mod npz;
 pub mod probes;
 pub mod readout;

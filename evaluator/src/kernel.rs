@@ -1,0 +1,169 @@
+//! The inner loop of one mini-batch of the softmax regression, fused per sample:
+//!
+//! ```text
+//! for each sample s of the batch (a row x of the training matrix, read in place):
+//!     z_o = b_o + ⟨x, W_o⟩                    (W_o: column o of W, d values)
+//!     P   = softmax(z) or σ(z);  loss += −log clip(P_y);  Δ = P − Y
+//!     ∂W_o += Δ_o · x,   ∂b_o += Δ_o          (sums; the caller scales by 1/B)
+//! ```
+//!
+//! Each row is read once, straight from the training matrix (no gather, no packing), which for
+//! K' ≤ 3 outputs is several times faster than two gemm calls. On x86-64 CPUs with AVX2 and FMA
+//! (detected at run time) the same code is compiled with those features; elsewhere it runs as plain
+//! Rust. The two differ only in the rounding of fused multiply-adds.
+#![allow(unsafe_code)]
+
+/// Most outputs a fit can have (one per landmark; configs allow at most 16).
+pub const MAX_OUTPUTS: usize = 16;
+const CLIP: f64 = 1e-10;
+
+/// One mini-batch's inputs and outputs.
+#[derive(Debug)]
+pub struct BatchPass<'a> {
+    /// Training matrix, sample after sample (`dim` values each).
+    pub x: &'a [f64],
+    pub dim: usize,
+    /// Class index (0..K) of every training sample.
+    pub class: &'a [usize],
+    /// The samples of this batch.
+    pub rows: &'a [usize],
+    /// W, d × K' column-major, and b.
+    pub w: &'a [f64],
+    pub b: &'a [f64],
+    /// Written: Σ_s Δ_s x_sᵀ (d × K') and Σ_s Δ_s.
+    pub grad_w: &'a mut [f64],
+    pub grad_b: &'a mut [f64],
+}
+
+impl BatchPass<'_> {
+    /// Runs the pass; returns the batch's summed data loss Σ_s −log clip(P_s,y).
+    pub fn run(&mut self) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+                return unsafe { run_avx2_fma(self) };
+            }
+        }
+        pass::<false>(self)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn run_avx2_fma(p: &mut BatchPass<'_>) -> f64 {
+    pass::<true>(p)
+}
+
+#[inline(always)]
+fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FMA { a.mul_add(b, c) } else { a * b + c }
+}
+
+#[inline(always)]
+fn dot<const FMA: bool>(x: &[f64], w: &[f64]) -> f64 {
+    // two independent 4-lane accumulators (one AVX register each), summed lane-wise at the end
+    let (mut lo, mut hi) = ([0.0f64; 4], [0.0f64; 4]);
+    let (xc, xr) = x.split_at(x.len() / 8 * 8);
+    let (wc, wr) = w.split_at(xc.len());
+    for (x8, w8) in xc.chunks_exact(8).zip(wc.chunks_exact(8)) {
+        for k in 0..4 {
+            lo[k] = madd::<FMA>(x8[k], w8[k], lo[k]);
+            hi[k] = madd::<FMA>(x8[4 + k], w8[4 + k], hi[k]);
+        }
+    }
+    let lanes = [lo[0] + hi[0], lo[1] + hi[1], lo[2] + hi[2], lo[3] + hi[3]];
+    let mut sum = (lanes[0] + lanes[2]) + (lanes[1] + lanes[3]);
+    for (&a, &b) in xr.iter().zip(wr) {
+        sum = madd::<FMA>(a, b, sum);
+    }
+    sum
+}
+
+#[inline(always)]
+fn axpy<const FMA: bool>(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (y, &x) in y.iter_mut().zip(x) {
+        *y = madd::<FMA>(alpha, x, *y);
+    }
+}
+
+#[inline(always)]
+fn pass<const FMA: bool>(p: &mut BatchPass<'_>) -> f64 {
+    let d = p.dim;
+    let outputs = p.b.len();
+    assert!(outputs <= MAX_OUTPUTS && p.w.len() == d * outputs && p.grad_w.len() == d * outputs);
+    p.grad_w.fill(0.0);
+    p.grad_b.fill(0.0);
+    let mut z = [0.0f64; MAX_OUTPUTS];
+    let mut loss = 0.0;
+    for &s in p.rows {
+        let x = &p.x[s * d..(s + 1) * d];
+        for o in 0..outputs {
+            z[o] = p.b[o] + dot::<FMA>(x, &p.w[o * d..(o + 1) * d]);
+        }
+        loss += activate_loss_delta(&mut z[..outputs], p.class[s]);
+        for o in 0..outputs {
+            axpy::<FMA>(z[o], x, &mut p.grad_w[o * d..(o + 1) * d]);
+            p.grad_b[o] += z[o];
+        }
+    }
+    loss
+}
+
+/// Turns one sample's logits into probabilities, returns −log of the clipped probability of class `y`
+/// (sklearn's `log_loss` / `binary_log_loss` terms), and leaves Δ = P − Y in `z`.
+#[inline(always)]
+pub fn activate_loss_delta(z: &mut [f64], y: usize) -> f64 {
+    if z.len() == 1 {
+        // one logistic unit; the target is 1 for the second class
+        let p = 1.0 / (1.0 + (-z[0]).exp());
+        let target = y as f64;
+        let pc = p.clamp(CLIP, 1.0 - CLIP);
+        z[0] = p - target;
+        -(target * pc.ln() + (1.0 - target) * (1.0 - pc).ln())
+    } else {
+        let (mut arg, mut max) = (0, f64::NEG_INFINITY);
+        for (o, &v) in z.iter().enumerate() {
+            if v > max {
+                (arg, max) = (o, v);
+            }
+        }
+        let mut sum = 0.0;
+        for (o, v) in z.iter_mut().enumerate() {
+            // exp(max − max) is exactly 1: skip that call
+            *v = if o == arg { 1.0 } else { (*v - max).exp() };
+            sum += *v;
+        }
+        for v in z.iter_mut() {
+            *v /= sum;
+        }
+        let loss = -z[y].clamp(CLIP, 1.0 - CLIP).ln();
+        z[y] -= 1.0;
+        loss
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fused_pass_equals_the_plain_one_to_rounding() {
+        let d = 37;
+        let x: Vec<f64> = (0..5 * d).map(|i| ((i * 7919) % 101) as f64 / 50.0 - 1.0).collect();
+        let w: Vec<f64> = (0..3 * d).map(|i| ((i * 104729) % 89) as f64 / 44.0 - 1.0).collect();
+        let b = [0.1, -0.2, 0.3];
+        let class = [0, 2, 1, 1, 0];
+        let rows = [4, 0, 2];
+        let mut g1 = vec![0.0; 3 * d];
+        let mut gb1 = [0.0; 3];
+        let mut g2 = g1.clone();
+        let mut gb2 = gb1;
+        let l1 = BatchPass { x: &x, dim: d, class: &class, rows: &rows, w: &w, b: &b, grad_w: &mut g1, grad_b: &mut gb1 }.run();
+        let l2 = pass::<false>(&mut BatchPass { x: &x, dim: d, class: &class, rows: &rows, w: &w, b: &b, grad_w: &mut g2, grad_b: &mut gb2 });
+        assert!((l1 - l2).abs() < 1e-12);
+        assert!(g1.iter().zip(&g2).all(|(a, b)| (a - b).abs() < 1e-12));
+        // and Σ Δ sums to zero over the outputs of a softmax (each sample's P sums to 1, Y too)
+        assert!(gb1.iter().sum::<f64>().abs() < 1e-12);
+    }
+}
