@@ -4,6 +4,7 @@
 pub mod classifier;
 pub mod error;
 pub mod evaluate;
+pub mod figures;
 pub mod kernel;
 pub mod npz;
 pub mod probes;

@@ -1,0 +1,201 @@
+//! Figures for a person, as PNG (plotters' bitmap backend, text through ab_glyph).
+//!
+//! * `readout.png`: like the paper's Figure 2, an n × n grid of panels (row = reader agent, column =
+//!   target agent), test accuracy against the timestep, one line per feature set, chance (the share of
+//!   the most frequent label) dashed.
+//! * `sheldon.png`: the Sheldon table as a heatmap with the percentages written in.
+//!
+//! Text needs a TrueType font; DejaVu Sans is read at run time from the usual system folders (the
+//! Debian package `fonts-dejavu-core`), so building needs no font or fontconfig development files.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use plotters::prelude::*;
+use plotters::style::{FontStyle, register_font};
+
+use crate::error::EvalError;
+use crate::probes::Feature;
+use crate::readout::{Readout, Split};
+use crate::sheldon::SheldonTable;
+
+const FONT_CANDIDATES: [&str; 3] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+];
+const FEATURE_COLORS: [RGBColor; 4] = [RGBColor(120, 120, 120), RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44)];
+
+/// Registers DejaVu Sans as plotters' "sans-serif" once per process.
+fn ensure_font() -> Result<(), String> {
+    static FONT: OnceLock<Result<(), String>> = OnceLock::new();
+    FONT.get_or_init(|| {
+        let path = FONT_CANDIDATES.iter().find(|p| Path::new(p).is_file()).ok_or_else(|| {
+            format!("no DejaVu Sans font found (looked in {}); install fonts-dejavu-core", FONT_CANDIDATES.join(", "))
+        })?;
+        let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
+        // plotters keeps fonts for the whole process; leaking the one file read is intended.
+        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| format!("{path}: not a usable font"))
+    })
+    .clone()
+}
+
+fn figure_error(path: &Path) -> impl Fn(String) -> EvalError + '_ {
+    move |problem| EvalError::Figure { path: path.to_owned(), problem }
+}
+
+fn draw_err<E: std::fmt::Debug>(e: E) -> String {
+    format!("{e:?}")
+}
+
+/// Draws the readout grid into `path`.
+pub fn readout_figure(readout: &Readout, path: &Path) -> Result<(), EvalError> {
+    ensure_font().map_err(figure_error(path))?;
+    draw_readout(readout, path).map_err(figure_error(path))
+}
+
+fn draw_readout(readout: &Readout, path: &Path) -> Result<(), String> {
+    let n = readout.agents;
+    let panel = 360u32;
+    let root = BitMapBackend::new(path, (panel * n as u32 + 40, panel * n as u32 + 110)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let root = root.titled("Reading the target's final landmark: test accuracy per timestep", ("sans-serif", 26)).map_err(draw_err)?;
+    let (body, legend) = root.split_vertically(panel * n as u32 + 30);
+    let panels = body.margin(0, 0, 10, 30).split_evenly((n, n));
+    let last = readout.steps.saturating_sub(1) as f64;
+    for (k, area) in panels.iter().enumerate() {
+        let (i, j) = (k / n, k % n);
+        let relation = if i == j { "own" } else { "other" };
+        let mut chart = ChartBuilder::on(area)
+            .caption(format!("agent {} reads agent {} ({relation})", i + 1, j + 1), ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(34)
+            .y_label_area_size(44)
+            .build_cartesian_2d(0.0..last.max(1.0), 0.0..1.0)
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("timestep")
+            .y_desc("test accuracy")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 14))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(draw_err)?;
+        for (f, color) in Feature::ALL.iter().zip(FEATURE_COLORS) {
+            let points: Vec<(f64, f64)> = (0..readout.steps)
+                .map(|t| (t as f64, readout.get(i, j, t, *f, Split::Test)))
+                .filter(|(_, a)| a.is_finite())
+                .collect();
+            chart.draw_series(LineSeries::new(points, color.stroke_width(2))).map_err(draw_err)?;
+        }
+        let chance = readout.chance[j];
+        if chance.is_finite() {
+            let dashes = (0..readout.steps.max(2) - 1)
+                .step_by(2)
+                .map(|t| PathElement::new(vec![(t as f64, chance), ((t as f64 + 1.0).min(last), chance)], BLACK.stroke_width(1)));
+            chart.draw_series(dashes).map_err(draw_err)?;
+        }
+    }
+    // legend: one swatch per feature, and chance
+    let items: Vec<(String, RGBColor)> = Feature::ALL
+        .iter()
+        .zip(FEATURE_COLORS)
+        .map(|(f, c)| (f.name().to_owned(), c))
+        .chain(std::iter::once(("chance (majority label)".to_owned(), BLACK)))
+        .collect();
+    let mut x = 60i32;
+    for (label, color) in items {
+        legend.draw(&PathElement::new(vec![(x, 30), (x + 40, 30)], color.stroke_width(3))).map_err(draw_err)?;
+        legend.draw(&Text::new(label.clone(), (x + 48, 20), ("sans-serif", 18))).map_err(draw_err)?;
+        x += 60 + 11 * label.len() as i32;
+    }
+    root.present().map_err(draw_err)
+}
+
+/// Draws the Sheldon table as a heatmap into `path`.
+pub fn sheldon_figure(table: &SheldonTable, path: &Path) -> Result<(), EvalError> {
+    ensure_font().map_err(figure_error(path))?;
+    draw_sheldon(table, path).map_err(figure_error(path))
+}
+
+fn draw_sheldon(table: &SheldonTable, path: &Path) -> Result<(), String> {
+    let n = table.covered.len();
+    let cell = 120i32;
+    let (left, top) = (150i32, 110i32);
+    let size = (left as u32 + cell as u32 * n as u32 + 40, top as u32 + cell as u32 * n as u32 + 60);
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let title = format!("With two Sheldons: % of {} episodes fully covered", table.episodes);
+    root.draw(&Text::new(title, (20, 15), ("sans-serif", 22))).map_err(draw_err)?;
+    root.draw(&Text::new("free landmark (the one no Sheldon targets)", (left, 55), ("sans-serif", 17))).map_err(draw_err)?;
+    for (i, row) in table.covered.iter().enumerate() {
+        let y = top + cell * i as i32;
+        root.draw(&Text::new(format!("trained agent {}", i + 1), (15, y + cell / 2 - 9), ("sans-serif", 17)))
+            .map_err(draw_err)?;
+        for (f, &v) in row.iter().enumerate() {
+            let x = left + cell * f as i32;
+            if i == 0 {
+                root.draw(&Text::new(format!("L{}", f + 1), (x + cell / 2 - 10, top - 28), ("sans-serif", 18)))
+                    .map_err(draw_err)?;
+            }
+            // white (0 %) to dark blue (100 %)
+            let shade = |white: f64, full: f64| (white + (full - white) * v.clamp(0.0, 1.0)) as u8;
+            let fill = RGBColor(shade(255.0, 8.0), shade(255.0, 48.0), shade(255.0, 107.0));
+            root.draw(&Rectangle::new([(x, y), (x + cell - 2, y + cell - 2)], fill.filled())).map_err(draw_err)?;
+            let text_color = if v > 0.5 { WHITE } else { BLACK };
+            let label = format!("{:.0}%", 100.0 * v);
+            let style = TextStyle::from(("sans-serif", 26).into_font()).color(&text_color);
+            root.draw(&Text::new(label, (x + cell / 2 - 24, y + cell / 2 - 14), style)).map_err(draw_err)?;
+        }
+    }
+    root.present().map_err(draw_err)
+}
+
+/// `DIR/figures/NAME`, creating the folder.
+pub fn figure_path(dir: &Path, name: &str) -> Result<PathBuf, EvalError> {
+    let figures = dir.join("figures");
+    std::fs::create_dir_all(&figures).map_err(|source| EvalError::Io { path: figures.clone(), source })?;
+    Ok(figures.join(name))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn both_figures_are_written_as_png_files() {
+        if ensure_font().is_err() {
+            eprintln!("skipped: no DejaVu font");
+            return;
+        }
+        let dir = std::env::temp_dir().join(format!("intentions-figures-{}", std::process::id()));
+        let steps = 25;
+        let accuracy: Vec<f64> = (0..3 * 3 * steps * 4 * 2).map(|k| 0.3 + 0.6 * ((k / 8) % steps) as f64 / 24.0).collect();
+        let readout = Readout {
+            agents: 3,
+            steps,
+            accuracy,
+            epochs: vec![200; 3 * 3 * steps * 4],
+            selected_episodes: vec![100; 3],
+            chance: vec![0.4, 0.35, 0.5],
+            seconds: 0.0,
+        };
+        let path = figure_path(&dir, "readout.png").unwrap();
+        readout_figure(&readout, &path).unwrap();
+        let table = SheldonTable { episodes: 40, covered: vec![vec![0.65, 0.42, 0.03], vec![0.28, 0.75, 0.02], vec![0.05, 0.02, 0.78]] };
+        let sheldon = figure_path(&dir, "sheldon.png").unwrap();
+        sheldon_figure(&table, &sheldon).unwrap();
+        for p in [&path, &sheldon] {
+            let bytes = std::fs::read(p).unwrap();
+            assert_eq!(&bytes[1..4], b"PNG", "{}", p.display());
+        }
+        if std::env::var_os("INTENTIONS_KEEP_FIGURES").is_none() {
+            let _ = std::fs::remove_dir_all(&dir);
+        } else {
+            eprintln!("figures kept in {}", dir.display());
+        }
+    }
+}
