@@ -9,6 +9,7 @@ pub mod kernel;
 pub mod npz;
 pub mod probes;
 pub mod readout;
+pub mod session;
 pub mod sheldon;
 
 pub use error::EvalError;

@@ -180,6 +180,26 @@ mod tests {
     }
 
     #[test]
+    fn three_sheldons_on_distinct_landmarks_usually_cover_all_of_them() {
+        let mut env = SimpleSpread::new(EnvConfig::default());
+        let mut rng = stream(2, Stream::Evaluation, 0);
+        let (mut obs, mut actions) = (vec![0.0f32; 54], vec![0.0f32; 15]);
+        let mut full = 0;
+        for _ in 0..100 {
+            env.reset(&mut rng);
+            for _ in 0..25 {
+                env.observe_all(&mut obs);
+                for j in 0..3 {
+                    Sheldon::new(j).act(&obs[j * 18..(j + 1) * 18], &mut actions[j * 5..(j + 1) * 5]);
+                }
+                env.step(&actions);
+            }
+            full += usize::from(env.outcome().occupied == 3);
+        }
+        assert!(full >= 60, "{full} of 100 episodes fully covered");
+    }
+
+    #[test]
     fn a_grid_with_fewer_landmarks_than_agents_is_refused() {
         let env = EnvConfig { n_landmarks: 2, ..EnvConfig::default() };
         let config = SheldonConfig { env, episodes: 1, episode_len: 25, seed: 1 };

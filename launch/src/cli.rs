@@ -94,7 +94,7 @@ pub struct TrainArgs {
 
 #[derive(Debug, Args)]
 pub struct EvaluateArgs {
-    /// A checkpoint file, or a run directory (its newest checkpoint is used).
+    /// A checkpoint file, a run directory (its newest checkpoint is used), or a probes.npz (--readout only).
     pub path: PathBuf,
     /// Evaluation episodes.
     #[arg(long, default_value_t = 4000)]
@@ -105,6 +105,21 @@ pub struct EvaluateArgs {
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Also run the Sheldon grid: each trained agent with two scripted partners, 9 configurations of
+    /// --episodes episodes; prints the table and writes figures/sheldon.png.
+    #[arg(long)]
+    pub sheldon: bool,
+    /// Record probes (obs, h1, h2, act, final_cover) of --episodes episodes into probes.npz.
+    #[arg(long)]
+    pub probe: bool,
+    /// Fit the linear readouts (reader × target × timestep × feature) from probes.npz, recording it
+    /// first if it does not exist; writes readout.npz and figures/readout.png. PATH may be a probes.npz.
+    #[arg(long)]
+    pub readout: bool,
+    /// Folder for probes.npz, readout.npz and figures/ [default: the run directory, or the folder of
+    /// the probes.npz given as PATH].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

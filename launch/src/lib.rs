@@ -6,18 +6,17 @@ pub mod inproc;
 pub mod metrics;
 pub mod run_dir;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use actor::policy::Policy;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
 use common::config::{RunConfig, Scheme};
 use common::env::{EnvConfig, ObservationLayout};
 use common::scenario::Scenario;
-use evaluator::{EvalConfig, evaluate};
+use evaluator::session::{self, Request, Source};
 
 use crate::cli::{Cli, Command, EvaluateArgs, SchemeArg, TrainArgs, Transport};
 use crate::run_dir::{RunDir, default_run_dir};
@@ -106,25 +105,50 @@ pub fn resolve_checkpoint(path: &Path) -> Result<Checkpoint> {
     Ok(Checkpoint::load(&file)?)
 }
 
+/// The folder a run's files go to: the run directory itself, or the one holding `checkpoints/FILE`.
+fn run_dir_of(path: &Path) -> PathBuf {
+    if path.is_dir() {
+        return path.to_owned();
+    }
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    match parent.file_name() {
+        Some(name) if name == "checkpoints" => parent.parent().unwrap_or(Path::new(".")).to_owned(),
+        _ => parent.to_owned(),
+    }
+}
+
 fn evaluate_command(args: EvaluateArgs) -> Result<ExitCode> {
     if args.episodes == 0 {
         bail!("--episodes must be positive");
     }
-    let checkpoint = resolve_checkpoint(&args.path)?;
-    let mut policy = Policy::new(checkpoint.agents.iter().map(|a| a.actor.clone()).collect());
-    let report = evaluate(
-        &mut policy,
-        &EvalConfig {
-            env: checkpoint.config.env,
-            episodes: args.episodes,
-            episode_len: checkpoint.config.train.episode_len,
-            seed: args.seed.unwrap_or(checkpoint.config.train.seed),
-        },
-    );
-    if args.json {
-        println!("{}", serde_json::to_string(&report).expect("a report always serialises"));
+    let is_npz = args.path.is_file() && args.path.extension().is_some_and(|e| e == "npz");
+    let (source, seed) = if is_npz {
+        if !args.readout {
+            bail!("{}: a probes file can only be read out: add --readout", args.path.display());
+        }
+        (Source::Probes(args.path.clone()), args.seed.unwrap_or(1))
     } else {
-        print!("{}", report.to_text());
+        let checkpoint = resolve_checkpoint(&args.path)?;
+        let seed = args.seed.unwrap_or(checkpoint.config.train.seed);
+        (Source::Checkpoint(Box::new(checkpoint)), seed)
+    };
+    let request = Request {
+        source,
+        episodes: args.episodes,
+        seed,
+        sheldon: args.sheldon,
+        probe: args.probe,
+        readout: args.readout,
+        out: args.out.clone().unwrap_or_else(|| run_dir_of(&args.path)),
+    };
+    let outcome = session::run(&request)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&outcome).expect("an outcome always serialises"));
+    } else {
+        print!("{}", outcome.to_text());
+    }
+    for file in outcome.files() {
+        eprintln!("wrote {}", file.display());
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,165 @@
+//! What `intentions evaluate` does, as a library call: the deterministic evaluation, and on request
+//! the Sheldon grid, probe recording and the readout, with their files and figures.
+//!
+//! Inputs are a checkpoint (trained actors + run config) or an existing `probes.npz` (readout only).
+//! Files go to the output folder: `probes.npz` (when probes are recorded), `readout.npz`,
+//! `figures/readout.png`, `figures/sheldon.png`. The readout reuses `OUT/probes.npz` when it exists and
+//! probes were not asked for; otherwise it records them first (and writes `probes.npz`).
+
+use std::path::{Path, PathBuf};
+
+use actor::policy::Policy;
+use common::checkpoint::Checkpoint;
+use serde::Serialize;
+
+use crate::error::EvalError;
+use crate::evaluate::{EvalConfig, EvalReport, evaluate};
+use crate::figures::{figure_path, readout_figure, sheldon_figure};
+use crate::probes::{ProbeConfig, Probes};
+use crate::readout::{ReadoutConfig, readout};
+use crate::sheldon::{SheldonConfig, SheldonTable, sheldon_grid};
+
+/// Where the actors come from.
+#[derive(Debug)]
+pub enum Source {
+    /// A checkpoint: evaluate it, and record probes from it if needed.
+    Checkpoint(Box<Checkpoint>),
+    /// A recorded probe set: only the readout can run.
+    Probes(PathBuf),
+}
+
+/// What to do.
+#[derive(Debug)]
+pub struct Request {
+    pub source: Source,
+    /// Episodes of the evaluation, of every Sheldon configuration and of the probes.
+    pub episodes: u64,
+    /// Seed of the evaluation resets and of the readout streams.
+    pub seed: u64,
+    pub sheldon: bool,
+    pub probe: bool,
+    pub readout: bool,
+    /// Folder for the files.
+    pub out: PathBuf,
+}
+
+/// The readout's files and timing.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReadoutSummary {
+    pub path: PathBuf,
+    pub figure: PathBuf,
+    pub seconds: f64,
+    #[serde(skip)]
+    pub text: String,
+}
+
+/// Everything produced. Serialised as one JSON object: the evaluation's keys, plus `sheldon` (rows per
+/// trained agent), `sheldon_figure`, `probes` and `readout` when they were produced.
+#[derive(Debug, Clone, Serialize)]
+pub struct Outcome {
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub report: Option<EvalReport>,
+    #[serde(skip_serializing_if = "Option::is_none", serialize_with = "rows")]
+    pub sheldon: Option<SheldonTable>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sheldon_figure: Option<PathBuf>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub probes: Option<PathBuf>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub readout: Option<ReadoutSummary>,
+}
+
+fn rows<S: serde::Serializer>(table: &Option<SheldonTable>, s: S) -> Result<S::Ok, S::Error> {
+    match table {
+        Some(t) => t.covered.serialize(s),
+        None => s.serialize_none(),
+    }
+}
+
+/// Runs `request`.
+pub fn run(request: &Request) -> Result<Outcome, EvalError> {
+    let mut outcome = Outcome { report: None, sheldon: None, sheldon_figure: None, probes: None, readout: None };
+    let needs_out = request.probe || request.readout || request.sheldon;
+    if needs_out {
+        std::fs::create_dir_all(&request.out).map_err(|source| EvalError::Io { path: request.out.clone(), source })?;
+    }
+    let probes_path = request.out.join("probes.npz");
+    let mut probes: Option<Probes> = None;
+    match &request.source {
+        Source::Probes(path) => {
+            if request.sheldon || request.probe {
+                return Err(EvalError::BadProbes {
+                    path: path.clone(),
+                    problem: "a probe file can only be read out (--readout); --sheldon and --probe need a checkpoint".into(),
+                });
+            }
+            probes = Some(Probes::load(path)?);
+        }
+        Source::Checkpoint(checkpoint) => {
+            let env = checkpoint.config.env;
+            let episode_len = checkpoint.config.train.episode_len;
+            let actors: Vec<_> = checkpoint.agents.iter().map(|a| a.actor.clone()).collect();
+            let mut policy = Policy::new(actors.clone());
+            let config = EvalConfig { env, episodes: request.episodes, episode_len, seed: request.seed };
+            outcome.report = Some(evaluate(&mut policy, &config));
+            if request.sheldon {
+                let config = SheldonConfig { env, episodes: request.episodes, episode_len, seed: request.seed };
+                let table = sheldon_grid(&actors, &config)?;
+                let figure = figure_path(&request.out, "sheldon.png")?;
+                sheldon_figure(&table, &figure)?;
+                outcome.sheldon = Some(table);
+                outcome.sheldon_figure = Some(figure);
+            }
+            let reuse = request.readout && !request.probe && probes_path.is_file();
+            if request.probe || (request.readout && !reuse) {
+                let config =
+                    ProbeConfig { env, episodes: request.episodes as usize, episode_len, seed: request.seed };
+                let recorded = Probes::record(&actors, &config);
+                recorded.save(&probes_path)?;
+                outcome.probes = Some(probes_path.clone());
+                probes = Some(recorded);
+            } else if reuse {
+                probes = Some(Probes::load(&probes_path)?);
+            }
+        }
+    }
+    if request.readout {
+        let probes = probes.as_ref().expect("probes were loaded or recorded above");
+        let result = readout(probes, &ReadoutConfig { seed: request.seed, ..ReadoutConfig::default() });
+        let path = request.out.join("readout.npz");
+        result.save(&path)?;
+        let figure = figure_path(&request.out, "readout.png")?;
+        readout_figure(&result, &figure)?;
+        outcome.readout = Some(ReadoutSummary { path, figure, seconds: result.seconds, text: result.to_text() });
+    }
+    Ok(outcome)
+}
+
+impl Outcome {
+    /// Tables for a person (stdout); the files written are listed by [`Self::files`].
+    pub fn to_text(&self) -> String {
+        let mut s = String::new();
+        if let Some(report) = &self.report {
+            s.push_str(&report.to_text());
+        }
+        if let Some(table) = &self.sheldon {
+            s.push_str(&table.to_text());
+        }
+        if let Some(r) = &self.readout {
+            s.push_str(&r.text);
+        }
+        s
+    }
+
+    /// The files written.
+    pub fn files(&self) -> Vec<&Path> {
+        let mut files = Vec::new();
+        files.extend(self.sheldon_figure.as_deref());
+        files.extend(self.probes.as_deref());
+        if let Some(r) = &self.readout {
+            files.push(r.path.as_path());
+            files.push(r.figure.as_path());
+        }
+        files
+    }
+}
