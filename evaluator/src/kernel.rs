@@ -120,7 +120,8 @@ pub fn activate_loss_delta(z: &mut [f64], y: usize) -> f64 {
         let target = y as f64;
         let pc = p.clamp(CLIP, 1.0 - CLIP);
         z[0] = p - target;
-        -(target * pc.ln() + (1.0 - target) * (1.0 - pc).ln())
+        // sklearn's −(y·log p + (1 − y)·log(1 − p)); the term with weight 0 is exactly 0 (p is clipped)
+        if y == 1 { -pc.ln() } else { -(1.0 - pc).ln() }
     } else {
         let (mut arg, mut max) = (0, f64::NEG_INFINITY);
         for (o, &v) in z.iter().enumerate() {
