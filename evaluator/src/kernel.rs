@@ -62,19 +62,13 @@ fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
 
 #[inline(always)]
 fn dot<const FMA: bool>(x: &[f64], w: &[f64]) -> f64 {
-    // two independent 4-lane accumulators (one AVX register each), summed lane-wise at the end
-    let (mut lo, mut hi) = ([0.0f64; 4], [0.0f64; 4]);
-    let (xc, xr) = x.split_at(x.len() / 8 * 8);
-    let (wc, wr) = w.split_at(xc.len());
-    for (x8, w8) in xc.chunks_exact(8).zip(wc.chunks_exact(8)) {
-        for k in 0..4 {
-            lo[k] = madd::<FMA>(x8[k], w8[k], lo[k]);
-            hi[k] = madd::<FMA>(x8[4 + k], w8[4 + k], hi[k]);
-        }
+    #[cfg(target_arch = "x86_64")]
+    if FMA {
+        // SAFETY: `FMA = true` is only instantiated by `run_avx2_fma`, after the CPU check.
+        return unsafe { avx::dot(x, w) };
     }
-    let lanes = [lo[0] + hi[0], lo[1] + hi[1], lo[2] + hi[2], lo[3] + hi[3]];
-    let mut sum = (lanes[0] + lanes[2]) + (lanes[1] + lanes[3]);
-    for (&a, &b) in xr.iter().zip(wr) {
+    let mut sum = 0.0;
+    for (&a, &b) in x.iter().zip(w) {
         sum = madd::<FMA>(a, b, sum);
     }
     sum
@@ -82,8 +76,73 @@ fn dot<const FMA: bool>(x: &[f64], w: &[f64]) -> f64 {
 
 #[inline(always)]
 fn axpy<const FMA: bool>(alpha: f64, x: &[f64], y: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if FMA {
+        // SAFETY: as in `dot`.
+        return unsafe { avx::axpy(alpha, x, y) };
+    }
     for (y, &x) in y.iter_mut().zip(x) {
         *y = madd::<FMA>(alpha, x, *y);
+    }
+}
+
+/// AVX2 + FMA versions of the two vector loops (4 lanes, two independent accumulators).
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use std::arch::x86_64::{_mm256_add_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_set1_pd, _mm256_setzero_pd, _mm256_storeu_pd};
+
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub fn dot(x: &[f64], w: &[f64]) -> f64 {
+        let n = x.len().min(w.len());
+        let whole = n / 8 * 8;
+        let (mut lo, mut hi) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+        let (xp, wp) = (x.as_ptr(), w.as_ptr());
+        let mut k = 0;
+        // SAFETY (every load): k + 8 ≤ whole ≤ n, the length of both slices.
+        while k + 16 <= whole {
+            let (mut lo2, mut hi2) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+            unsafe {
+                lo = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k)), _mm256_loadu_pd(wp.add(k)), lo);
+                hi = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k + 4)), _mm256_loadu_pd(wp.add(k + 4)), hi);
+                lo2 = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k + 8)), _mm256_loadu_pd(wp.add(k + 8)), lo2);
+                hi2 = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k + 12)), _mm256_loadu_pd(wp.add(k + 12)), hi2);
+            }
+            lo = _mm256_add_pd(lo, lo2);
+            hi = _mm256_add_pd(hi, hi2);
+            k += 16;
+        }
+        while k < whole {
+            unsafe {
+                lo = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k)), _mm256_loadu_pd(wp.add(k)), lo);
+                hi = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k + 4)), _mm256_loadu_pd(wp.add(k + 4)), hi);
+            }
+            k += 8;
+        }
+        let mut lanes = [0.0f64; 4];
+        // SAFETY: `lanes` holds 4 f64.
+        unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), _mm256_add_pd(lo, hi)) };
+        let mut sum = (lanes[0] + lanes[2]) + (lanes[1] + lanes[3]);
+        for k in whole..n {
+            sum = x[k].mul_add(w[k], sum);
+        }
+        sum
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+        let n = x.len().min(y.len());
+        let whole = n / 4 * 4;
+        let a = _mm256_set1_pd(alpha);
+        let (xp, yp) = (x.as_ptr(), y.as_mut_ptr());
+        for k in (0..whole).step_by(4) {
+            // SAFETY: k + 4 ≤ whole ≤ n, the length of both slices; `y` is borrowed mutably.
+            unsafe { _mm256_storeu_pd(yp.add(k), _mm256_fmadd_pd(a, _mm256_loadu_pd(xp.add(k)), _mm256_loadu_pd(yp.add(k)))) };
+        }
+        for k in whole..n {
+            y[k] = alpha.mul_add(x[k], y[k]);
+        }
     }
 }
 
@@ -123,16 +182,11 @@ pub fn activate_loss_delta(z: &mut [f64], y: usize) -> f64 {
         // sklearn's −(y·log p + (1 − y)·log(1 − p)); the term with weight 0 is exactly 0 (p is clipped)
         if y == 1 { -pc.ln() } else { -(1.0 - pc).ln() }
     } else {
-        let (mut arg, mut max) = (0, f64::NEG_INFINITY);
-        for (o, &v) in z.iter().enumerate() {
-            if v > max {
-                (arg, max) = (o, v);
-            }
-        }
+        // branch-free: which output is largest is random, so branching on it mispredicts
+        let max = z.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let mut sum = 0.0;
-        for (o, v) in z.iter_mut().enumerate() {
-            // exp(max − max) is exactly 1: skip that call
-            *v = if o == arg { 1.0 } else { (*v - max).exp() };
+        for v in z.iter_mut() {
+            *v = (*v - max).exp();
             sum += *v;
         }
         for v in z.iter_mut() {
