@@ -1,7 +1,7 @@
 //! Benchmark of the full readout (900 fits for 3 agents) on paper-sized probes, one core:
 //!
 //!     cargo build --release -p evaluator --example readout_bench
-//!     taskset -c 0 target/release/examples/readout_bench [EPISODES]
+//!     taskset -c 0 target/release/examples/readout_bench [EPISODES [FIGURE.png]]
 //!
 //! The probes come from 4000 deterministic episodes of Glorot-initialised 18→128→128→5 actors. Untrained
 //! agents rarely cover a landmark, so the labels are replaced by each agent's nearest landmark at its
@@ -44,4 +44,7 @@ fn main() {
         result.seconds
     );
     print!("{}", result.to_text());
+    if let Some(figure) = std::env::args().nth(2) {
+        evaluator::figures::readout_figure(&result, std::path::Path::new(&figure)).expect("the figure is written");
+    }
 }
