@@ -1,7 +1,17 @@
-//! The evaluator side of `intentions`: deterministic evaluation, the paper's metrics, and the
-//! evaluator process.
+//! The evaluator side of `intentions`: deterministic evaluation and the paper's metrics, the Sheldon
+//! grid, probe recording, the softmax readout, the figures, and the evaluator process.
 
+pub mod classifier;
+pub mod error;
 pub mod evaluate;
+pub mod figures;
+pub mod kernel;
+pub mod npz;
+pub mod probes;
 pub mod process;
+pub mod readout;
+pub mod session;
+pub mod sheldon;
 
+pub use error::EvalError;
 pub use evaluate::{EvalConfig, EvalReport, evaluate};
