@@ -46,12 +46,12 @@ impl ActorCore {
         self.weights_version = version;
     }
 
-    /// Takes `records` steps, writing their records into `out` (cleared first), and returns the batch
-    /// header (without the rollout streams; see [`Self::rng_state`]).
-    pub fn produce(&mut self, records: usize, out: &mut Vec<f32>) -> TransitionBatchV1 {
+    /// Takes `out.len() / record_len` steps, writing their records into `out` (a loaned shared-memory
+    /// slice, or a buffer), and returns the batch header, with the rollout streams after the batch.
+    pub fn produce(&mut self, out: &mut [f32]) -> TransitionBatchV1 {
         let len = self.record_len();
-        out.clear();
-        out.resize(records * len, 0.0);
+        assert!(out.len().is_multiple_of(len), "a whole number of records");
+        let records = out.len() / len;
         let first_episode_step = self.rollout.episode_step() as u32;
         let mut sums = EpisodeSums::default();
         for chunk in out.chunks_exact_mut(len) {

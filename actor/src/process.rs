@@ -139,7 +139,7 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
     }
 
     // 3. Stream.
-    let mut buffer = Vec::new();
+    let mut stats = TransportStats::default();
     let mut last_heard = Instant::now();
     loop {
         if node.wait(Duration::ZERO).is_err() {
@@ -157,6 +157,7 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
             last_heard = Instant::now();
         }
         if ctrl.stop == 1 {
+            stats.report(id, core.steps());
             return Ok(ActorExit::Stopped);
         }
         let allowed = ctrl.credit[id].saturating_sub(core.steps()) as usize;
@@ -177,19 +178,44 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
                 core.set_weights(sample.payload(), header.version);
             }
         }
-        let header = core.produce(allowed.min(max_batch), &mut buffer);
-        let mut sample = publisher.loan_slice_uninit(buffer.len()).ipc("loan transitions")?;
+        // Zero-copy: the rollout writes its records straight into the loaned shared-memory slice.
+        let t0 = Instant::now();
+        let mut sample = publisher.loan_slice(allowed.min(max_batch) * record_len).ipc("loan transitions")?;
+        let t1 = Instant::now();
+        let header = core.produce(sample.payload_mut());
+        let t2 = Instant::now();
         *sample.user_header_mut() = header;
-        match sample.write_from_slice(&buffer).send() {
-            Ok(_) => {}
-            Err(e) => {
-                if !ipc::node_alive(&deploy.run_id, "learner") {
-                    return Err(learner_gone("a batch could not be delivered and its node is dead"));
-                }
-                return Err(ActorError::Ipc(IpcError { what: "send transitions".into(), detail: format!("{e:?}") }));
+        if let Err(e) = sample.send() {
+            if !ipc::node_alive(&deploy.run_id, "learner") {
+                return Err(learner_gone("a batch could not be delivered and its node is dead"));
             }
+            return Err(ActorError::Ipc(IpcError { what: "send transitions".into(), detail: format!("{e:?}") }));
         }
         notifier.notify_with_custom_event_id(EventId::new(event::DATA)).ipc("notify data")?;
+        stats.batches += 1;
+        stats.producing += t2 - t1;
+        stats.transport += (t1 - t0) + t2.elapsed();
+    }
+}
+
+/// Where an actor's time goes: producing batches (acting and stepping) against moving them (loan,
+/// send, notify). Printed to the actor's log when it stops.
+#[derive(Debug, Default)]
+struct TransportStats {
+    batches: u64,
+    producing: Duration,
+    transport: Duration,
+}
+
+impl TransportStats {
+    fn report(&self, id: usize, steps: u64) {
+        let (p, t) = (self.producing.as_secs_f64(), self.transport.as_secs_f64());
+        eprintln!(
+            "actor {id}: {steps} steps in {} batches; producing {p:.3} s, transport {t:.3} s ({:.2} % of producing, {:.1} µs per batch)",
+            self.batches,
+            100.0 * t / p.max(1e-12),
+            1e6 * t / self.batches.max(1) as f64
+        );
     }
 }
 

@@ -30,7 +30,8 @@ pub fn train(mut core: LearnerCore, progress: &Progress, signals: &Signals) -> R
             break;
         }
         let to_boundary = update_every - core.learner().steps() % update_every;
-        let header = actor.produce(to_boundary as usize, &mut records);
+        records.resize(to_boundary as usize * actor.record_len(), 0.0);
+        let header = actor.produce(&mut records);
         let outcome = core.consume(&header, &records)?;
         if outcome.rounds > 0 {
             core.actor_params(&mut params);
