@@ -154,6 +154,130 @@ fn draw_sheldon(table: &SheldonTable, path: &Path) -> Result<(), String> {
     root.present().map_err(draw_err)
 }
 
+/// One group of bars of [`bar_chart`]: a label and, per series, a mean and a standard deviation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BarGroup {
+    pub label: String,
+    pub bars: Vec<(f64, f64)>,
+}
+
+/// A grouped bar chart with error bars (the paper's Figure 3): one group per scheme, one bar per
+/// series (e.g. "trained partners", "with two Sheldons"), values in [0, 1].
+pub fn bar_chart(title: &str, series: &[&str], groups: &[BarGroup], path: &Path) -> Result<(), EvalError> {
+    ensure_font().map_err(figure_error(path))?;
+    draw_bars(title, series, groups, path).map_err(figure_error(path))
+}
+
+fn draw_bars(title: &str, series: &[&str], groups: &[BarGroup], path: &Path) -> Result<(), String> {
+    let root = BitMapBackend::new(path, ((220 * groups.len() as u32 + 160).max(760), 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let n_series = series.len().max(1);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0f64..groups.len() as f64, 0f64..1f64)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(0)
+        .y_desc("fraction of episodes fully covered")
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(draw_err)?;
+    let width = 0.8 / n_series as f64;
+    for (g, group) in groups.iter().enumerate() {
+        chart
+            .draw_series(std::iter::once(Text::new(
+                group.label.clone(),
+                (g as f64 + 0.3, -0.04),
+                ("sans-serif", 18).into_font(),
+            )))
+            .map_err(draw_err)?;
+        for (k, &(mean, std)) in group.bars.iter().enumerate() {
+            let x0 = g as f64 + 0.1 + width * k as f64;
+            let color = FEATURE_COLORS[(k + 1) % FEATURE_COLORS.len()];
+            chart
+                .draw_series(std::iter::once(Rectangle::new([(x0, 0.0), (x0 + width * 0.9, mean)], color.filled())))
+                .map_err(draw_err)?;
+            let xc = x0 + width * 0.45;
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(xc, (mean - std).max(0.0)), (xc, (mean + std).min(1.0))],
+                    BLACK.stroke_width(2),
+                )))
+                .map_err(draw_err)?;
+        }
+    }
+    for (k, name) in series.iter().enumerate() {
+        let color = FEATURE_COLORS[(k + 1) % FEATURE_COLORS.len()];
+        chart
+            .draw_series(std::iter::once(Rectangle::new([(0.0, 0.0), (0.0, 0.0)], color.filled())))
+            .map_err(draw_err)?
+            .label(*name)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], color.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(draw_err)?;
+    root.present().map_err(draw_err)
+}
+
+/// One line of [`line_chart`]: a name and its (x, y) points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Line {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A line chart (learning curves): lines over a shared x axis.
+pub fn line_chart(title: &str, x_desc: &str, y_desc: &str, lines: &[Line], path: &Path) -> Result<(), EvalError> {
+    ensure_font().map_err(figure_error(path))?;
+    draw_lines(title, x_desc, y_desc, lines, path).map_err(figure_error(path))
+}
+
+fn draw_lines(title: &str, x_desc: &str, y_desc: &str, lines: &[Line], path: &Path) -> Result<(), String> {
+    let points = || lines.iter().flat_map(|l| l.points.iter());
+    let x_max = points().map(|p| p.0).fold(1.0, f64::max);
+    let y_min = points().map(|p| p.1).filter(|y| y.is_finite()).fold(f64::INFINITY, f64::min).min(0.0);
+    let y_max = points().map(|p| p.1).filter(|y| y.is_finite()).fold(f64::NEG_INFINITY, f64::max).max(y_min + 1e-9);
+    let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0f64..x_max, y_min..y_max * 1.05)
+        .map_err(draw_err)?;
+    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).label_style(("sans-serif", 16)).draw().map_err(draw_err)?;
+    let palette = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189), RGBColor(255, 127, 14)];
+    for (i, line) in lines.iter().enumerate() {
+        let color = palette[i % palette.len()];
+        chart
+            .draw_series(LineSeries::new(line.points.iter().copied(), color.stroke_width(2)))
+            .map_err(draw_err)?
+            .label(line.name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(draw_err)?;
+    root.present().map_err(draw_err)
+}
+
 /// `DIR/figures/NAME`, creating the folder.
 pub fn figure_path(dir: &Path, name: &str) -> Result<PathBuf, EvalError> {
     let figures = dir.join("figures");

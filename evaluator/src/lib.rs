@@ -10,6 +10,7 @@ pub mod npz;
 pub mod probes;
 pub mod process;
 pub mod readout;
+pub mod report;
 pub mod session;
 pub mod sheldon;
 

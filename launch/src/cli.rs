@@ -24,6 +24,9 @@ pub enum Command {
     Evaluate(EvaluateArgs),
     /// Benchmarks: environment steps per second and update rounds, on one core.
     Bench(BenchArgs),
+    /// The paper's whole grid: train every scheme × seed, evaluate, Sheldon grid, probes, readouts,
+    /// and a report beside the paper's numbers. Resumable: finished runs are not redone.
+    Reproduce(ReproduceArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -147,6 +150,37 @@ pub struct EvaluateArgs {
     /// the probes.npz given as PATH].
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Pin the evaluation to this CPU core.
+    #[arg(long)]
+    pub core: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct ReproduceArgs {
+    /// Output folder: runs/SCHEME-SEED/ for every run, report.md, summary.csv, figures/.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seeds per scheme (1..=N).
+    #[arg(long, default_value_t = 5)]
+    pub seeds: u64,
+    /// Schemes to run.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "vanilla,shuffle,shared,ensemble")]
+    pub schemes: Vec<SchemeArg>,
+    /// Training episodes per run.
+    #[arg(long, default_value_t = 60_000)]
+    pub episodes: u64,
+    /// Episodes of each evaluation, of each of the 9 Sheldon configurations and of the probes.
+    #[arg(long, default_value_t = 4000)]
+    pub eval_episodes: u64,
+    /// Runs at a time; run k is pinned to core k of --cores.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// Cores for the jobs.
+    #[arg(long, value_delimiter = ',', default_value = "0,1")]
+    pub cores: Vec<usize>,
+    /// Keep each run's probes.npz (335 MB each at 4000 episodes) instead of deleting it after the readout.
+    #[arg(long)]
+    pub keep_probes: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

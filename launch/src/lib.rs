@@ -5,6 +5,7 @@ pub mod cli;
 pub mod distributed;
 pub mod inproc;
 pub mod progress;
+pub mod reproduce;
 pub mod train;
 
 use std::path::{Path, PathBuf};
@@ -23,6 +24,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Train(args) => train::train(args),
         Command::Evaluate(args) => evaluate_command(args),
         Command::Bench(args) => bench::run(&args),
+        Command::Reproduce(args) => reproduce::run(&args),
     }
 }
 
@@ -64,6 +66,9 @@ fn run_dir_of(path: &Path) -> PathBuf {
 fn evaluate_command(args: EvaluateArgs) -> Result<ExitCode> {
     if args.episodes == 0 {
         bail!("--episodes must be positive");
+    }
+    if let Some(core) = args.core {
+        common::fsutil::pin_to_core(core)?;
     }
     let is_npz = args.path.is_file() && args.path.extension().is_some_and(|e| e == "npz");
     let (source, seed) = if is_npz {

@@ -104,7 +104,13 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
     let progress = Progress::new(file.run.train.episodes, !args.quiet);
     let started = Instant::now();
     let summary = match file.deploy.transport {
-        TransportKind::Inproc => crate::inproc::train(learner_core(&file, &run_dir, resume)?, &progress, &signals)?,
+        TransportKind::Inproc => {
+            // one process, one core: the first of --cores
+            if let Some(&core) = file.deploy.cores.first() {
+                common::fsutil::pin_to_core(core)?;
+            }
+            crate::inproc::train(learner_core(&file, &run_dir, resume)?, &progress, &signals)?
+        }
         TransportKind::Iceoryx2 => crate::distributed::train(&file, &run_dir, resume, &progress, &signals)?,
     };
     progress.finish();

@@ -1,0 +1,265 @@
+//! `intentions reproduce`: the paper's whole grid, `--jobs` runs at a time, each pinned to one core.
+//!
+//! For every scheme × seed, in `OUT/runs/SCHEME-SEED/`: train (inproc, one core), then evaluate with
+//! the Sheldon grid, probes and readout (`intentions evaluate … --sheldon --probe --readout --json`),
+//! then write `summary.json`. Every step runs the real `intentions` binary as a child process, so a run
+//! here is exactly the run a user would make by hand. Resumable: a run with `summary.json` is not
+//! redone, a run with its final checkpoint is not retrained, an interrupted run is resumed from its
+//! newest checkpoint (or restarted when it had none). At the end, `OUT/report.md` with every table and
+//! figure beside the paper's numbers.
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode, Stdio};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use common::checkpoint::Checkpoint;
+use evaluator::readout::Readout;
+use evaluator::report::{ReadoutDigest, ReportMeta, RunEvaluation, RunSummary, write_report};
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+
+use crate::cli::{ReproduceArgs, SchemeArg};
+use crate::progress::Signals;
+
+/// One run of the grid.
+#[derive(Debug, Clone)]
+struct Job {
+    scheme: String,
+    seed: u64,
+    dir: PathBuf,
+}
+
+/// What the workers share.
+struct Shared<'a> {
+    args: &'a ReproduceArgs,
+    queue: Mutex<VecDeque<Job>>,
+    done: Mutex<Vec<RunSummary>>,
+    failures: Mutex<Vec<String>>,
+    children: Mutex<Vec<u32>>,
+    signals: Signals,
+    total: usize,
+    started: Instant,
+}
+
+fn scheme_name(s: SchemeArg) -> String {
+    clap::ValueEnum::to_possible_value(&s).map(|v| v.get_name().to_owned()).unwrap_or_default()
+}
+
+pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
+    if args.seeds == 0 || args.jobs == 0 || args.episodes == 0 || args.eval_episodes == 0 {
+        bail!("--seeds, --jobs, --episodes and --eval-episodes must be positive");
+    }
+    if args.schemes.is_empty() || args.cores.is_empty() {
+        bail!("--schemes and --cores need at least one value");
+    }
+    let n_cores = common::fsutil::online_cores();
+    if let Some(&bad) = args.cores.iter().find(|&&c| c >= n_cores) {
+        bail!("--cores: this machine has cores 0..{}, not {bad}", n_cores - 1);
+    }
+    let runs = args.out.join("runs");
+    std::fs::create_dir_all(&runs).with_context(|| format!("cannot create {}", runs.display()))?;
+    // what is meant to be committed: the report, figures, CSV/JSON; not checkpoints or probes
+    let ignore = args.out.join(".gitignore");
+    if !ignore.exists() {
+        std::fs::write(&ignore, "runs/*/checkpoints/\nruns/*/probes.npz\nruns/*/logs/\n")
+            .with_context(|| format!("cannot write {}", ignore.display()))?;
+    }
+    let mut schemes: Vec<String> = args.schemes.iter().map(|&s| scheme_name(s)).collect();
+    schemes.dedup();
+    let jobs: VecDeque<Job> = schemes
+        .iter()
+        .flat_map(|s| (1..=args.seeds).map(move |seed| (s.clone(), seed)))
+        .map(|(scheme, seed)| Job { dir: runs.join(format!("{scheme}-{seed}")), scheme, seed })
+        .collect();
+    let shared = Shared {
+        args,
+        total: jobs.len(),
+        queue: Mutex::new(jobs),
+        done: Mutex::default(),
+        failures: Mutex::default(),
+        children: Mutex::default(),
+        signals: Signals::install().context("cannot install the signal handlers")?,
+        started: Instant::now(),
+    };
+    eprintln!("reproduce: {} runs ({} schemes × {} seeds), {} at a time", shared.total, schemes.len(), args.seeds, args.jobs);
+    std::thread::scope(|scope| {
+        for w in 0..args.jobs.min(shared.total) {
+            let shared = &shared;
+            let core = args.cores[w % args.cores.len()];
+            scope.spawn(move || worker(shared, core));
+        }
+        // forward a stop to the children (they write a final checkpoint), then let the workers end
+        let mut forwarded = false;
+        while shared.done.lock().unwrap().len() + shared.failures.lock().unwrap().len() < shared.total {
+            if !forwarded && shared.signals.received().is_some() {
+                for &pid in shared.children.lock().unwrap().iter() {
+                    let _ = kill(Pid::from_raw(pid as i32), Signal::SIGTERM);
+                }
+                forwarded = true;
+            }
+            if forwarded && shared.queue.lock().unwrap().is_empty() && shared.children.lock().unwrap().is_empty() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+    });
+    if let Some(signal) = shared.signals.received() {
+        eprintln!("reproduce: interrupted; run the same command again to continue");
+        return Ok(ExitCode::from(signal.exit_code()));
+    }
+    let failures = shared.failures.into_inner().unwrap();
+    if !failures.is_empty() {
+        bail!("{} of {} runs failed:\n{}", failures.len(), shared.total, failures.join("\n"));
+    }
+    let mut summaries = shared.done.into_inner().unwrap();
+    summaries.sort_by(|a, b| (schemes.iter().position(|s| *s == a.scheme), a.seed).cmp(&(schemes.iter().position(|s| *s == b.scheme), b.seed)));
+    let meta = ReportMeta {
+        command: command_line(),
+        wall_seconds: report_wall(&args.out, shared.started)?,
+        eval_episodes: args.eval_episodes,
+    };
+    let report = write_report(&args.out, &summaries, &meta)?;
+    eprintln!("reproduce: {}", report.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The command as typed, for the report.
+fn command_line() -> String {
+    let mut words: Vec<String> = std::env::args().collect();
+    if let Some(first) = words.first_mut() {
+        *first = "intentions".into();
+    }
+    words.join(" ")
+}
+
+/// Wall time of the whole reproduction, accumulated over resumed invocations in `OUT/wall_seconds`.
+fn report_wall(out: &Path, started: Instant) -> Result<f64> {
+    let path = out.join("wall_seconds");
+    let before: f64 = std::fs::read_to_string(&path).ok().and_then(|s| s.trim().parse().ok()).unwrap_or(0.0);
+    let total = before + started.elapsed().as_secs_f64();
+    std::fs::write(&path, format!("{total:.1}\n")).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(total)
+}
+
+fn worker(shared: &Shared<'_>, core: usize) {
+    loop {
+        if shared.signals.received().is_some() {
+            return;
+        }
+        let Some(job) = shared.queue.lock().unwrap().pop_front() else { return };
+        let started = Instant::now();
+        match run_job(shared, &job, core) {
+            Ok(summary) => {
+                let mut done = shared.done.lock().unwrap();
+                done.push(summary.clone());
+                eprintln!(
+                    "[{}/{}] {}-{}: trained {:.0} s, evaluated {:.0} s; all covered {:.3}, with Sheldons {:.3}, readout others h1 {:.2} / obs {:.2} ({:.0} s since start)",
+                    done.len(),
+                    shared.total,
+                    job.scheme,
+                    job.seed,
+                    summary.train_seconds,
+                    summary.eval_seconds,
+                    summary.evaluation.all_covered,
+                    summary.evaluation.sheldon.iter().flatten().sum::<f64>() / 9.0,
+                    summary.readout.others[1],
+                    summary.readout.others[0],
+                    shared.started.elapsed().as_secs_f64()
+                );
+            }
+            Err(e) => {
+                if shared.signals.received().is_none() {
+                    eprintln!("{}-{}: failed after {:.0} s: {e:#}", job.scheme, job.seed, started.elapsed().as_secs_f64());
+                }
+                shared.failures.lock().unwrap().push(format!("{}-{}: {e:#}", job.scheme, job.seed));
+            }
+        }
+    }
+}
+
+/// Runs `intentions ARGS` to completion, registered for signal forwarding; stdout is returned.
+fn child(shared: &Shared<'_>, args: &[String]) -> Result<String> {
+    let exe = std::env::current_exe().context("cannot locate the intentions executable")?;
+    let mut cmd = Command::new(exe);
+    cmd.args(args).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+    let proc = cmd.spawn().context("cannot start intentions")?;
+    let pid = proc.id();
+    shared.children.lock().unwrap().push(pid);
+    let out = proc.wait_with_output();
+    shared.children.lock().unwrap().retain(|&p| p != pid);
+    let out = out.context("cannot wait for intentions")?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let tail: Vec<&str> = err.lines().rev().take(8).collect();
+        bail!("`intentions {}` failed ({}):\n{}", args.join(" "), out.status, tail.into_iter().rev().collect::<Vec<_>>().join("\n"));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+fn run_job(shared: &Shared<'_>, job: &Job, core: usize) -> Result<RunSummary> {
+    let args = shared.args;
+    let summary_path = job.dir.join("summary.json");
+    if let Some(summary) = std::fs::read(&summary_path).ok().and_then(|b| serde_json::from_slice::<RunSummary>(&b).ok()) {
+        if summary.episodes == args.episodes {
+            return Ok(summary);
+        }
+    }
+    let dir = job.dir.to_string_lossy().into_owned();
+    let final_ckpt = job.dir.join("checkpoints").join(Checkpoint::file_name(args.episodes));
+    if !final_ckpt.exists() {
+        let resumable = job.dir.join("config.toml").exists() && Checkpoint::latest_in(&job.dir).ok().flatten().is_some();
+        let train: Vec<String> = if resumable {
+            vec!["train".into(), "--resume".into(), dir.clone(), "--quiet".into()]
+        } else {
+            [
+                "train", "--transport", "inproc", "--scheme", &job.scheme, "--seed", &job.seed.to_string(),
+                "--episodes", &args.episodes.to_string(), "--run-dir", &dir, "--force", "--quiet",
+                "--cores", &core.to_string(),
+            ]
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+        };
+        child(shared, &train)?;
+    }
+    let train_seconds = last_wall_seconds(&job.dir);
+    let eval_started = Instant::now();
+    let evaluate: Vec<String> = [
+        "evaluate", &dir, "--episodes", &args.eval_episodes.to_string(), "--sheldon", "--probe", "--readout", "--json",
+        "--core", &core.to_string(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let json = child(shared, &evaluate)?;
+    let evaluation: RunEvaluation =
+        serde_json::from_str(&json).with_context(|| format!("{}: unexpected evaluate output", job.dir.display()))?;
+    let readout = Readout::load(&job.dir.join("readout.npz"))?;
+    if !args.keep_probes {
+        let _ = std::fs::remove_file(job.dir.join("probes.npz"));
+    }
+    let summary = RunSummary {
+        scheme: job.scheme.clone(),
+        seed: job.seed,
+        episodes: args.episodes,
+        train_seconds,
+        eval_seconds: eval_started.elapsed().as_secs_f64(),
+        evaluation,
+        readout: ReadoutDigest::of(&readout),
+        run_dir: job.dir.clone(),
+    };
+    let text = serde_json::to_string_pretty(&summary).expect("a summary always serialises");
+    common::fsutil::write_atomic(&summary_path, text.as_bytes())?;
+    Ok(summary)
+}
+
+/// The training wall time a run's metrics.csv ends with (its own clock, since the last start).
+fn last_wall_seconds(dir: &Path) -> f64 {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .ok()
+        .and_then(|t| t.lines().last().and_then(|l| l.rsplit(',').next()).and_then(|v| v.parse().ok()))
+        .unwrap_or(f64::NAN)
+}
