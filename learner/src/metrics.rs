@@ -1,7 +1,7 @@
 //! `metrics.csv`: the learning curve, one row per `metrics_every` episodes.
 //!
 //! Columns: `episodes, steps, update_rounds, mean_agent_reward, all_covered, collisions_per_episode,
-//! mean_min_dist, critic_loss, actor_loss, lag_mean, lag_max, wall_seconds`. The episode statistics are
+//! mean_min_dist, critic_loss, actor_loss, steps_per_round, lag_mean, lag_max, wall_seconds`. The episode statistics are
 //! means over the window's training episodes (Gumbel-sampled actions, so below the deterministic
 //! evaluation); the losses are means over the window's updates; the policy lag (weight versions
 //! between the acting policy and the learner's when a batch arrived) is over the run so far.
@@ -15,7 +15,7 @@ use common::ipc::EpisodeSums;
 
 use crate::learner::RoundStats;
 
-pub const HEADER: &str = "episodes,steps,update_rounds,mean_agent_reward,all_covered,collisions_per_episode,mean_min_dist,critic_loss,actor_loss,lag_mean,lag_max,wall_seconds";
+pub const HEADER: &str = "episodes,steps,update_rounds,mean_agent_reward,all_covered,collisions_per_episode,mean_min_dist,critic_loss,actor_loss,steps_per_round,lag_mean,lag_max,wall_seconds";
 
 /// Sums over the current window.
 #[derive(Debug, Clone, Default)]
@@ -95,7 +95,7 @@ impl MetricsWriter {
         let loss = |x: f64| if w.updates == 0 { String::new() } else { format!("{:.6}", x / u) };
         let result = writeln!(
             self.out,
-            "{},{},{},{:.4},{:.4},{:.4},{:.5},{},{},{:.3},{},{:.1}",
+            "{},{},{},{:.4},{:.4},{:.4},{:.5},{},{},{},{:.3},{},{:.1}",
             stamp.episodes,
             stamp.steps,
             stamp.update_rounds,
@@ -105,6 +105,7 @@ impl MetricsWriter {
             w.sums.min_dist / e,
             loss(w.critic_loss),
             loss(w.actor_loss),
+            if stamp.update_rounds == 0 { String::new() } else { format!("{:.2}", stamp.steps as f64 / stamp.update_rounds as f64) },
             stamp.lag_mean,
             stamp.lag_max,
             stamp.wall_seconds

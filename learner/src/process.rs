@@ -112,8 +112,8 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
     let grant = |ctrl: &mut ControlV1, consumed: &[u64; MAX_ACTORS], core: &LearnerCore| {
         let connected: Vec<usize> = (0..MAX_ACTORS).filter(|&i| ctrl.connected[i] == 1).collect();
         if lockstep {
-            // Together, exactly up to the next update boundary: the first connected actor gets it all
-            // (with one actor this is the serial loop; with more, each boundary is one actor's turn).
+            // Together, exactly up to the next update boundary, granted to one actor in turn (with one
+            // actor this is the serial loop); nothing more until those steps are consumed.
             let to_boundary = update_every - core.learner().steps() % update_every;
             let outstanding: u64 = connected.iter().map(|&i| ctrl.credit[i].saturating_sub(consumed[i])).sum();
             if outstanding == 0 {
@@ -147,7 +147,6 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
             core.interrupt()?;
             break LearnerExit::Interrupted;
         }
-        let mut rounds = 0;
         while let Some(sample) = subscriber.receive().ipc("receive transitions")? {
             let header: TransitionBatchV1 = *sample.user_header();
             let actor = header.actor_id as usize;
@@ -160,12 +159,10 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
             let outcome = core.consume(&header, sample.payload())?;
             drop(sample);
             consumed[actor] = consumed[actor].max(header.actor_steps);
-            rounds += outcome.rounds;
             control_dirty = true;
-            if rounds > 0 {
+            if outcome.rounds > 0 {
                 // publish before consuming more, so that lockstep actors never act on stale weights
                 publish_weights(&core, &mut params)?;
-                rounds = 0;
             }
             if core.is_finished() {
                 break;
