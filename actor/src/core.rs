@@ -35,11 +35,12 @@ impl ActorCore {
         self.rollout.layout().len()
     }
 
-    /// Replaces the acting weights: `params` holds every actor's parameters, agent after agent.
+    /// Replaces the acting weights: `params` holds every acting network's parameters, in trainer order
+    /// (docs/schemes.md, "Weights").
     pub fn set_weights(&mut self, params: &[f32], version: u64) {
         let n = self.policy.n_agents();
         let per = params.len() / n;
-        assert_eq!(per * n, params.len(), "weights length is not a multiple of the agent count");
+        assert_eq!(per * n, params.len(), "weights length is not a multiple of the network count");
         for i in 0..n {
             self.policy.set_params(i, &params[i * per..(i + 1) * per]);
         }

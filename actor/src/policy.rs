@@ -18,7 +18,8 @@ pub enum ActionMode {
     Mode,
 }
 
-/// The actor networks of all agents and their batch-1 buffers.
+/// The actor networks of all trainers (indexed by trainer id, see `common::seating`) and their
+/// batch-1 buffers.
 #[derive(Debug, Clone)]
 pub struct Policy {
     actors: Vec<Mlp>,

@@ -16,6 +16,7 @@ use common::error::CommonError;
 use common::ipc::{self, ControlV1, IpcContext, IpcError, event};
 use common::nn::Mlp;
 use common::run_dir::RunDir;
+use common::seating::{Seating, SeatingRule};
 use iceoryx2::prelude::*;
 
 use crate::core::ActorCore;
@@ -105,14 +106,19 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
     };
     let shapes = learner_shapes(run);
     let per = first.0.params_per_actor as usize;
-    if per != shapes.n_params() || first.1.len() != per * run.env.n_agents {
+    if per != shapes.n_params() || first.1.len() != per * common::seating::n_acting(run) {
         return Err(learner_gone("weights of another shape: is this the actor of another build or run?"));
     }
     let actors: Vec<Mlp> =
         first.1.chunks_exact(per).map(|p| Mlp::from_params(shapes, p.to_vec())).collect();
     let saved = if args.resume { saved_rollout(&run_dir, id)? } else { None };
-    let rngs = saved.unwrap_or_else(|| RolloutRngs::derive(run.train.seed, id as u64, args.generation));
-    let mut core = ActorCore::new(args.actor_id, Rollout::new(run.env, run.train.episode_len, rngs), actors);
+    let (rngs, seating) = match saved {
+        Some((rngs, seating)) => (rngs, seating),
+        None => (RolloutRngs::derive(run.train.seed, id as u64, args.generation), None),
+    };
+    let rule = SeatingRule::training(run);
+    let rollout = Rollout::new(run.env, run.train.episode_len, rngs, rule, seating);
+    let mut core = ActorCore::new(args.actor_id, rollout, actors);
     core.set_weights(&first.1, first.0.version);
 
     // 2. Handshake (iceoryx2.md §2.4): HELLO until an ACK arrives that was sent after our HELLO. The
@@ -230,8 +236,9 @@ fn learner_shapes(run: &common::config::RunConfig) -> common::nn::MlpShape {
     common::nn::MlpShape { input: run.env.obs_dim(), hidden: run.maddpg.hidden, output: common::env::ACTION_DIM }
 }
 
-/// The rollout streams of actor `id` in the newest checkpoint, if it has them.
-fn saved_rollout(run_dir: &RunDir, id: usize) -> Result<Option<RolloutRngs>, CommonError> {
+/// The rollout streams of actor `id` in the newest checkpoint, and its pending seating, if it has them.
+fn saved_rollout(run_dir: &RunDir, id: usize) -> Result<Option<(RolloutRngs, Option<Seating>)>, CommonError> {
     let Some(path) = Checkpoint::latest_in(&run_dir.root)? else { return Ok(None) };
-    Ok(Checkpoint::load(&path)?.rngs.rollouts.get(id).cloned())
+    let rngs = Checkpoint::load(&path)?.rngs;
+    Ok(rngs.rollouts.get(id).cloned().map(|r| (r, rngs.seatings.get(id).cloned())))
 }

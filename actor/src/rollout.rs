@@ -1,7 +1,13 @@
 //! The rollout loop of spec §2.5: act, step, record the transition, reset after 25 steps.
+//!
+//! The training scheme decides which actor network acts in each slot ([`Seating`]): slot i acts with
+//! the policy's network `seating.trainer[i]`. The seating of each step and the one after it are
+//! written into the record (`common::transition`); after a step the rule redraws it (episode end, or
+//! every step for the `step` variants) from the rollout's `scheme` stream.
 
 pub use common::checkpoint::RolloutRngs;
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
+use common::seating::{Seating, SeatingRule};
 use common::transition::TransitionLayout;
 
 use crate::policy::{ActionMode, Policy};
@@ -37,14 +43,26 @@ pub struct Rollout {
     actions: Vec<f32>,
     episode_step: usize,
     sums: EpisodeSums,
+    rule: SeatingRule,
+    seating: Seating,
     pub rngs: RolloutRngs,
 }
 
 impl Rollout {
     /// A rollout whose first episode starts now (the environment is reset from `rngs.environment`).
-    pub fn new(env_config: EnvConfig, episode_len: usize, mut rngs: RolloutRngs) -> Self {
+    /// `resumed` is the seating saved with the rollout streams of a resumed run; a fresh rollout starts
+    /// with [`SeatingRule::first`].
+    pub fn new(
+        env_config: EnvConfig,
+        episode_len: usize,
+        mut rngs: RolloutRngs,
+        rule: SeatingRule,
+        resumed: Option<Seating>,
+    ) -> Self {
         let mut env = SimpleSpread::new(env_config);
         env.reset(&mut rngs.environment);
+        let seating = resumed.unwrap_or_else(|| rule.first(&mut rngs.scheme));
+        assert_eq!(seating.trainer.len(), env_config.n_agents, "a seating of another agent count");
         let layout = TransitionLayout::new(&env_config);
         let mut obs = vec![0.0; layout.obs().len()];
         env.observe_all(&mut obs);
@@ -56,8 +74,15 @@ impl Rollout {
             actions: vec![0.0; env_config.n_agents * ACTION_DIM],
             episode_step: 0,
             sums: EpisodeSums::default(),
+            rule,
+            seating,
             rngs,
         }
+    }
+
+    /// Who acts in each slot at the next step.
+    pub fn seating(&self) -> &Seating {
+        &self.seating
     }
 
     pub fn layout(&self) -> TransitionLayout {
@@ -76,7 +101,7 @@ impl Rollout {
         let dim = self.layout.obs_dim;
         for i in 0..n {
             policy.act(
-                i,
+                self.seating.trainer[i],
                 &self.obs[i * dim..(i + 1) * dim],
                 ActionMode::Sample,
                 &mut self.rngs.exploration,
@@ -93,6 +118,10 @@ impl Rollout {
         self.env.observe_all(&mut record[self.layout.next_obs()]);
         record[self.layout.done()].fill(0.0);
         self.obs.copy_from_slice(&record[self.layout.next_obs()]);
+        self.seating.write(&mut record[self.layout.seating()]);
+        let terminal = self.episode_step + 1 >= self.episode_len;
+        self.rule.after_step(terminal, &mut self.rngs.scheme, &mut self.seating);
+        self.seating.write(&mut record[self.layout.next_seating()]);
 
         self.sums.reward += out.rewards.iter().sum::<f64>() / n as f64;
         let self_hits = if self.env.config().self_collision { n as f64 } else { 0.0 };

@@ -14,13 +14,16 @@ use crate::error::{CommonError, io_error};
 use crate::nn::Mlp;
 use crate::nn::adam::Adam;
 use crate::rng::ProjectRng;
+use crate::seating::Seating;
 
 pub const CHECKPOINT_MAGIC: &[u8; 8] = b"INTCKPT\0";
 /// Version of the checkpoint payload; bumped whenever a stored struct changes.
-pub const CHECKPOINT_FORMAT: u32 = 1;
+/// 2: the training schemes (scheme options in the config, every trainer, the scheme streams).
+pub const CHECKPOINT_FORMAT: u32 = 2;
 const HEADER_LEN: usize = 8 + 4 + 8 + 8;
 
-/// One trainer: online and target networks and the two optimisers.
+/// One trainer: online and target networks and the two optimisers. A checkpoint holds every trainer
+/// of the scheme, in the learner's order (`common::seating::n_trainers`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AgentState {
     pub actor: Mlp,
@@ -49,6 +52,8 @@ pub struct RolloutRngs {
     pub environment: ProjectRng,
     /// Gumbel noise of the actions.
     pub exploration: ProjectRng,
+    /// The scheme's draws: shuffle permutations, ensemble members (`common::seating`).
+    pub scheme: ProjectRng,
 }
 
 impl RolloutRngs {
@@ -59,6 +64,7 @@ impl RolloutRngs {
         Self {
             environment: crate::rng::stream(seed, crate::rng::Stream::Environment, index),
             exploration: crate::rng::stream(seed, crate::rng::Stream::Exploration, index),
+            scheme: crate::rng::stream(seed, crate::rng::Stream::Scheme, index),
         }
     }
 
@@ -66,7 +72,7 @@ impl RolloutRngs {
     pub fn to_bytes(&self) -> [u8; crate::ipc::RNG_STATE_BYTES] {
         let mut out = [0u8; crate::ipc::RNG_STATE_BYTES];
         let config = bincode::config::standard().with_fixed_int_encoding();
-        bincode::serde::encode_into_slice(self, &mut out, config).expect("two PCG states fit in the header");
+        bincode::serde::encode_into_slice(self, &mut out, config).expect("three PCG states fit in the header");
         out
     }
 
@@ -83,8 +89,13 @@ pub struct TrainRngs {
     pub replay: ProjectRng,
     /// Gumbel noise inside the updates.
     pub update_noise: ProjectRng,
+    /// The ensemble update's target-member picks.
+    pub target_members: ProjectRng,
     /// Each actor's rollout streams as last reported (index = actor id).
     pub rollouts: Vec<RolloutRngs>,
+    /// Each actor's seating for its next step, from its last record (index = actor id), so that a
+    /// resumed rollout continues with the permutation or members the reference would hold.
+    pub seatings: Vec<Seating>,
 }
 
 /// A checkpoint: the run configuration and the learner's whole state.
@@ -208,7 +219,9 @@ mod tests {
             rngs: TrainRngs {
                 replay: stream(1, Stream::Replay, 0),
                 update_noise: stream(1, Stream::UpdateNoise, 0),
+                target_members: stream(1, Stream::TargetMembers, 0),
                 rollouts: vec![RolloutRngs::derive(1, 0, 0)],
+                seatings: vec![Seating { trainer: vec![0, 1, 2], member: vec![0; 3] }],
             },
         }
     }

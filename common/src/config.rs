@@ -11,22 +11,96 @@ use crate::error::{CommonError, io_error};
 /// Version of the run configuration format; bumped when a field changes meaning.
 pub const CONFIG_FORMAT: u32 = 1;
 
-/// How trainers are assigned to agents (reference spec §3.1–3.4).
+/// How trainers are assigned to agents (reference spec §3.1–3.4; docs/schemes.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Scheme {
-    /// Three independent MADDPG trainers, trainer i always on agent i.
+    /// Three independent MADDPG trainers, trainer i always on agent i (§3.1).
     #[default]
     Vanilla,
+    /// The trainers (actor, critic, replay) are permuted over the env-agent slots (§3.2).
+    Shuffle,
+    /// One actor, one critic and one set of targets for every agent (§3.3).
+    Shared,
+    /// K sub-policies per agent, one drawn to act per episode, one joint buffer (§3.4).
+    Ensemble,
 }
 
 impl Scheme {
     pub fn name(&self) -> &'static str {
         match self {
             Scheme::Vanilla => "vanilla",
+            Scheme::Shuffle => "shuffle",
+            Scheme::Shared => "shared",
+            Scheme::Ensemble => "ensemble",
         }
     }
 }
+
+/// When a scheme redraws who acts in each slot (shuffle permutation, ensemble members).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SwitchEvery {
+    /// After every episode reset (the paper's runs).
+    #[default]
+    Episode,
+    /// Before every step (the reference's `timestep` variants).
+    Step,
+}
+
+/// Which buffers fill the critic slots of a shuffle update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShuffleOrdering {
+    /// As the reference (§3.2): slot j holds the data and target actor of T_σ(j), σ = the permutation at
+    /// update time, so trainer k's own slot k holds T_σ(k)'s data.
+    #[default]
+    Published,
+    /// Slot j always holds trainer j's own buffer and target actor (the per-trainer view, no mixing).
+    Clean,
+}
+
+/// How the shared networks are trained (§3.3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SharedUpdates {
+    /// `coop_navi_shared_once` (the paper's bar plot): one update per round, from agent 0's view.
+    #[default]
+    Once,
+    /// The earlier variant: each agent updates the shared networks in turn, each with its own Adam state.
+    All,
+}
+
+/// The options of the training schemes; each applies to one scheme and is ignored by the others.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SchemeOptions {
+    /// Shuffle: when the permutation is redrawn.
+    pub shuffle_every: SwitchEvery,
+    /// Shuffle: the update's slot ordering.
+    pub shuffle_ordering: ShuffleOrdering,
+    /// Shared: one update per round, or one per agent.
+    pub shared_updates: SharedUpdates,
+    /// Ensemble: when the members are redrawn.
+    pub ensemble_every: SwitchEvery,
+    /// Ensemble: sub-policies per agent (K).
+    pub ensemble_size: usize,
+}
+
+impl Default for SchemeOptions {
+    fn default() -> Self {
+        Self {
+            shuffle_every: SwitchEvery::Episode,
+            shuffle_ordering: ShuffleOrdering::Published,
+            shared_updates: SharedUpdates::Once,
+            ensemble_every: SwitchEvery::Episode,
+            ensemble_size: 3,
+        }
+    }
+}
+
+/// Most ensemble members per agent (member ids are stored as u8 in probes.npz).
+pub const MAX_ENSEMBLE_SIZE: usize = 16;
 
 /// MADDPG hyperparameters (reference spec §2.1, the intentions fork's defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -215,6 +289,9 @@ pub struct RunConfig {
     pub env: EnvConfig,
     pub maddpg: MaddpgConfig,
     pub train: TrainConfig,
+    /// Options of `train.scheme` (absent in configs written before the schemes: the defaults).
+    #[serde(default)]
+    pub scheme_options: SchemeOptions,
 }
 
 impl Default for RunConfig {
@@ -224,6 +301,7 @@ impl Default for RunConfig {
             env: EnvConfig::default(),
             maddpg: MaddpgConfig::default(),
             train: TrainConfig::default(),
+            scheme_options: SchemeOptions::default(),
         }
     }
 }
@@ -276,6 +354,10 @@ impl RunConfig {
         if t.save_every == 0 || t.metrics_every == 0 {
             return invalid("train.save_every / train.metrics_every", "must be positive");
         }
+        let k = self.scheme_options.ensemble_size;
+        if k == 0 || k > MAX_ENSEMBLE_SIZE {
+            return invalid("scheme_options.ensemble_size", &format!("must be between 1 and {MAX_ENSEMBLE_SIZE}"));
+        }
         Ok(())
     }
 }
@@ -295,6 +377,23 @@ mod tests {
         file.validate().unwrap();
         let back: ConfigFile = toml::from_str(&toml::to_string_pretty(&file).unwrap()).unwrap();
         assert_eq!(file, back);
+    }
+
+    #[test]
+    fn a_config_written_before_the_schemes_reads_as_vanilla_with_default_options() {
+        let mut text = toml::to_string_pretty(&RunConfig::default()).unwrap();
+        let start = text.find("[scheme_options]").unwrap();
+        text.truncate(start);
+        let back: RunConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, RunConfig::default());
+    }
+
+    #[test]
+    fn an_ensemble_of_zero_members_is_refused() {
+        let mut config = RunConfig::default();
+        config.train.scheme = Scheme::Ensemble;
+        config.scheme_options.ensemble_size = 0;
+        assert!(config.validate().unwrap_err().to_string().contains("ensemble_size"));
     }
 
     #[test]

@@ -12,4 +12,5 @@ pub mod nn;
 pub mod rng;
 pub mod run_dir;
 pub mod scenario;
+pub mod seating;
 pub mod transition;

@@ -31,6 +31,8 @@ pub enum Stream {
     Scheme = 7,
     /// Readout splits and classifier initialisation.
     Readout = 8,
+    /// The ensemble update's random member per agent for the target actions (learner).
+    TargetMembers = 9,
 }
 
 /// SplitMix64 finaliser, used to spread (seed, stream, index) over the 128-bit PCG state.

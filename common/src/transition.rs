@@ -1,15 +1,24 @@
 //! One joint environment step as a flat `[f32]` record: what actors send and the learner stores.
 //!
 //! ```text
-//! [ obs (n·obs_dim) | actions (n·5) | rewards (n) | next_obs (n·obs_dim) | done (n) ]
+//! [ obs (n·obs_dim) | actions (n·5) | rewards (n) | next_obs (n·obs_dim) | done (n)
+//!   | trainer (n) | member (n) | next_trainer (n) | next_member (n) ]
 //! ```
 //!
 //! Agent i's part of each block is the i-th chunk, in env-agent order. `next_obs` is the true next
 //! observation, also at the last step of an episode, and `done` is always 0 here (spec §2.5).
+//!
+//! The last four blocks are the training scheme's seating as floats (`common::seating`, exact small
+//! integers): `trainer[i]` is the learner's trainer that acted in slot i at this step and `member[i]`
+//! its ensemble member; `next_*` is the seating in force *after* the step, i.e. what the reference's
+//! (shuffled) trainer list is when an update runs right after this step. For the episode shuffle the
+//! two differ only at the last step of an episode (the list is reshuffled after the reset, before the
+//! update). Vanilla records `trainer = next_trainer = 0..n`, `member = 0`.
 
 use std::ops::Range;
 
 use crate::env::{ACTION_DIM, EnvConfig};
+use crate::seating::Seating;
 
 /// Offsets of the blocks of a transition record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -25,7 +34,7 @@ impl TransitionLayout {
 
     /// Floats in one record.
     pub fn len(&self) -> usize {
-        self.n_agents * (2 * self.obs_dim + ACTION_DIM + 2)
+        self.n_agents * (2 * self.obs_dim + ACTION_DIM + 2) + 2 * Seating::record_len(self.n_agents)
     }
 
     pub fn is_empty(&self) -> bool {
@@ -55,6 +64,30 @@ impl TransitionLayout {
         let start = self.next_obs().end;
         start..start + self.n_agents
     }
+
+    /// `[trainer (n) | member (n)]` of this step.
+    pub fn seating(&self) -> Range<usize> {
+        let start = self.done().end;
+        start..start + Seating::record_len(self.n_agents)
+    }
+
+    /// `trainer (n)` of this step.
+    pub fn trainer(&self) -> Range<usize> {
+        let start = self.done().end;
+        start..start + self.n_agents
+    }
+
+    /// `[next_trainer (n) | next_member (n)]`: the seating after this step.
+    pub fn next_seating(&self) -> Range<usize> {
+        let start = self.seating().end;
+        start..start + Seating::record_len(self.n_agents)
+    }
+
+    /// `next_trainer (n)`.
+    pub fn next_trainer(&self) -> Range<usize> {
+        let start = self.seating().end;
+        start..start + self.n_agents
+    }
 }
 
 #[cfg(test)]
@@ -64,8 +97,10 @@ mod tests {
     #[test]
     fn blocks_tile_the_record() {
         let l = TransitionLayout::new(&EnvConfig::default());
-        assert_eq!(l.len(), 3 * (36 + 5 + 2));
-        assert_eq!(l.done().end, l.len());
+        assert_eq!(l.len(), 3 * (36 + 5 + 2) + 12);
+        assert_eq!(l.seating().start, l.done().end);
+        assert_eq!(l.next_seating().end, l.len());
+        assert_eq!(l.trainer().end, l.seating().start + 3);
         assert_eq!(l.next_obs().len(), 54);
     }
 }

@@ -19,7 +19,13 @@ fn main() {
     let mut rng = stream(1, Stream::Init, 0);
     let shape = MlpShape { input: 18, hidden: 128, output: 5 };
     let actors: Vec<Mlp> = (0..3).map(|_| Mlp::glorot(shape, &mut rng)).collect();
-    let config = ProbeConfig { env: EnvConfig::default(), episodes, episode_len: 25, seed: 1 };
+    let config = ProbeConfig {
+        env: EnvConfig::default(),
+        episodes,
+        episode_len: 25,
+        seed: 1,
+        seating: common::seating::SeatingRule::vanilla(3),
+    };
     let started = std::time::Instant::now();
     let mut probes = Probes::record(&actors, &config);
     let record_seconds = started.elapsed().as_secs_f64();

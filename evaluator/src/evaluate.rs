@@ -1,6 +1,9 @@
 //! Deterministic evaluation and the paper's metrics (spec §3.6).
 //!
-//! Actions are softmax(logits), trainer i on agent i, 25-step episodes from seeded resets.
+//! Actions are softmax(logits), 25-step episodes from seeded resets. Who acts follows the scheme's
+//! evaluation seating (`common::seating::SeatingRule::evaluation`): trainer i on agent i for vanilla and
+//! shuffle (no shuffle in evaluation, spec §3.2), the shared actor everywhere, and for the ensemble a
+//! member per agent drawn at every episode start from stream `Evaluation`, index 2 (§3.4).
 //!
 //! ```text
 //! all_covered            = #{episodes with occupied = L at the final step} / E
@@ -14,6 +17,7 @@
 use actor::policy::{ActionMode, Policy};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::rng::{Stream, stream};
+use common::seating::SeatingRule;
 use serde::Serialize;
 
 /// The paper's evaluation metrics. Field names are the keys of `intentions evaluate --json`.
@@ -35,9 +39,16 @@ pub struct EvalConfig {
     pub episodes: u64,
     pub episode_len: usize,
     pub seed: u64,
+    /// Who acts in each slot.
+    pub seating: SeatingRule,
 }
 
-/// Runs `config.episodes` deterministic episodes with `policy` (one actor per agent).
+/// The stream of the evaluation's ensemble member draws (one per configuration or recording).
+pub fn member_stream(seed: u64) -> common::rng::ProjectRng {
+    stream(seed, Stream::Evaluation, 2)
+}
+
+/// Runs `config.episodes` deterministic episodes with `policy` (all acting networks, trainer order).
 pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
     let env_config = config.env;
     let n = env_config.n_agents;
@@ -47,6 +58,7 @@ pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
     let mut reset_rng = stream(config.seed, Stream::Evaluation, 0);
     // Deterministic actions draw no noise; the stream is only there to satisfy the signature.
     let mut no_noise = stream(config.seed, Stream::Evaluation, 1);
+    let mut members = member_stream(config.seed);
     let mut obs = vec![0.0f32; n * dim];
     let mut actions = vec![0.0f32; n * ACTION_DIM];
     let mut cover = vec![false; n * m];
@@ -59,10 +71,11 @@ pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
     for _ in 0..config.episodes {
         env.reset(&mut reset_rng);
         env.observe_all(&mut obs);
+        let seating = config.seating.episode(&mut members);
         for _ in 0..config.episode_len {
             for i in 0..n {
                 policy.act(
-                    i,
+                    seating.trainer[i],
                     &obs[i * dim..(i + 1) * dim],
                     ActionMode::Mode,
                     &mut no_noise,

@@ -9,7 +9,11 @@
 //! h2[i, e, t, :]    = ReLU(W₂ h₁ + b₂)                                                 [n, E, T, hidden]
 //! act[i, e, t, :]   = softmax(W₃ h₂ + b₃), the action taken                            [n, E, T, 5]
 //! final_cover[e, j, l] = 1 if ‖p_j − L_l‖ < 0.1 at the final state, else 0           [E, n, L]  (u8)
+//! member[e, i]      = the ensemble member k_i that acted for agent i in episode e    [E, n]  (u8, ensemble only)
 //! ```
+//!
+//! "Agent i's online actor" is the one the scheme's evaluation seating puts in slot i: trainer i
+//! (vanilla, shuffle), the shared actor, or the ensemble member drawn for that episode (§3.4, §3.7).
 //!
 //! h1, h2 and act come from the very forward pass that chose the action (the activations the policy
 //! keeps), not from a second pass. All arrays are C-ordered f32 except `final_cover`.
@@ -20,6 +24,7 @@ use actor::policy::{ActionMode, Policy};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::Mlp;
 use common::rng::{Stream, stream};
+use common::seating::SeatingRule;
 
 use crate::error::EvalError;
 use crate::npz::{ArrayData, NamedArray, NpzFile, write_npz};
@@ -53,6 +58,8 @@ pub struct ProbeConfig {
     pub episodes: usize,
     pub episode_len: usize,
     pub seed: u64,
+    /// Who acts in each slot (the evaluation seating).
+    pub seating: SeatingRule,
 }
 
 /// Sizes of a probe set.
@@ -75,6 +82,8 @@ pub struct Probes {
     pub h2: Vec<f32>,
     pub act: Vec<f32>,
     pub final_cover: Vec<u8>,
+    /// `member[e · n + i]` (ensemble runs only).
+    pub member: Option<Vec<u8>>,
 }
 
 /// One agent's feature `f`: `data[(e · steps + t) · dim + k]`.
@@ -85,11 +94,12 @@ pub struct FeatureView<'a> {
 }
 
 impl Probes {
-    /// Runs `config.episodes` deterministic episodes with `actors` (one per agent) and records them.
+    /// Runs `config.episodes` deterministic episodes with `actors` (all acting networks, in trainer
+    /// order) and records them.
     pub fn record(actors: &[Mlp], config: &ProbeConfig) -> Self {
         let env_config = config.env;
         let n = env_config.n_agents;
-        assert_eq!(actors.len(), n, "one actor per agent");
+        let ensemble = config.seating.scheme == common::config::Scheme::Ensemble;
         let dims = ProbeDims {
             agents: n,
             episodes: config.episodes,
@@ -107,7 +117,9 @@ impl Probes {
             h2: vec![0.0; rows * h],
             act: vec![0.0; rows * ACTION_DIM],
             final_cover: vec![0; dims.episodes * n * dims.landmarks],
+            member: ensemble.then(|| vec![0; dims.episodes * n]),
         };
+        let mut members = crate::evaluate::member_stream(config.seed);
         let mut policy = Policy::new(actors.to_vec());
         let mut env = SimpleSpread::new(env_config);
         let mut reset_rng = stream(config.seed, Stream::Evaluation, 0);
@@ -118,13 +130,20 @@ impl Probes {
         for e in 0..dims.episodes {
             env.reset(&mut reset_rng);
             env.observe_all(&mut obs);
+            let seating = config.seating.episode(&mut members);
+            if let Some(member) = probes.member.as_mut() {
+                for i in 0..n {
+                    member[e * n + i] = seating.member[i] as u8;
+                }
+            }
             for t in 0..dims.steps {
                 for i in 0..n {
                     let row = (i * dims.episodes + e) * dims.steps + t;
                     let o = &obs[i * d..(i + 1) * d];
                     let a = &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM];
-                    policy.act(i, o, ActionMode::Mode, &mut no_noise, a);
-                    let forward = policy.activations(i);
+                    let trainer = seating.trainer[i];
+                    policy.act(trainer, o, ActionMode::Mode, &mut no_noise, a);
+                    let forward = policy.activations(trainer);
                     probes.obs[row * d..(row + 1) * d].copy_from_slice(o);
                     probes.h1[row * h..(row + 1) * h].copy_from_slice(forward.h1.as_slice());
                     probes.h2[row * h..(row + 1) * h].copy_from_slice(forward.h2.as_slice());
@@ -160,13 +179,11 @@ impl Probes {
         self.final_cover[(episode * self.dims.agents + agent) * m + landmark] != 0
     }
 
-    /// Writes `probes.npz` (keys obs, h1, h2, act, final_cover).
+    /// Writes `probes.npz` (keys obs, h1, h2, act, final_cover, and member for the ensemble).
     pub fn save(&self, path: &Path) -> Result<(), EvalError> {
         let ProbeDims { agents, episodes, steps, obs_dim, hidden, landmarks } = self.dims;
         let [n, e, t] = [agents as u64, episodes as u64, steps as u64];
-        write_npz(
-            path,
-            &[
+        let mut arrays = vec![
                 NamedArray { name: "obs", shape: vec![n, e, t, obs_dim as u64], data: ArrayData::F32(&self.obs) },
                 NamedArray { name: "h1", shape: vec![n, e, t, hidden as u64], data: ArrayData::F32(&self.h1) },
                 NamedArray { name: "h2", shape: vec![n, e, t, hidden as u64], data: ArrayData::F32(&self.h2) },
@@ -176,8 +193,11 @@ impl Probes {
                     shape: vec![e, n, landmarks as u64],
                     data: ArrayData::U8(&self.final_cover),
                 },
-            ],
-        )?;
+        ];
+        if let Some(member) = &self.member {
+            arrays.push(NamedArray { name: "member", shape: vec![e, n], data: ArrayData::U8(member) });
+        }
+        write_npz(path, &arrays)?;
         Ok(())
     }
 
@@ -191,6 +211,11 @@ impl Probes {
         let h2 = npz.read_shaped::<f32>("h2", &[Some(n), Some(e), Some(t), Some(h)])?;
         let act = npz.read_shaped::<f32>("act", &[Some(n), Some(e), Some(t), Some(ACTION_DIM as u64)])?;
         let cover = npz.read_shaped::<u8>("final_cover", &[Some(e), Some(n), None])?;
+        let member = if npz.names().iter().any(|k| k == "member") {
+            Some(npz.read_shaped::<u8>("member", &[Some(e), Some(n)])?.data)
+        } else {
+            None
+        };
         let bad = |problem: &str| EvalError::BadProbes { path: path.to_owned(), problem: problem.to_owned() };
         if n == 0 || e == 0 || t == 0 {
             return Err(bad("empty probe set (no agents, episodes or steps)"));
@@ -206,7 +231,7 @@ impl Probes {
             hidden: h as usize,
             landmarks: cover.shape[2] as usize,
         };
-        Ok(Probes { dims, obs: obs.data, h1: h1.data, h2: h2.data, act: act.data, final_cover: cover.data })
+        Ok(Probes { dims, obs: obs.data, h1: h1.data, h2: h2.data, act: act.data, final_cover: cover.data, member })
     }
 }
 
@@ -224,7 +249,7 @@ mod tests {
     }
 
     fn tiny_probes() -> Probes {
-        let config = ProbeConfig { env: EnvConfig::default(), episodes: 6, episode_len: 25, seed: 4 };
+        let config = ProbeConfig { env: EnvConfig::default(), episodes: 6, episode_len: 25, seed: 4, seating: SeatingRule::vanilla(3) };
         Probes::record(&tiny_actors(), &config)
     }
 
@@ -261,7 +286,13 @@ mod tests {
         let mut policy = Policy::new(tiny_actors());
         let report = crate::evaluate(
             &mut policy,
-            &crate::EvalConfig { env: EnvConfig::default(), episodes: 6, episode_len: 25, seed: 4 },
+            &crate::EvalConfig {
+                env: EnvConfig::default(),
+                episodes: 6,
+                episode_len: 25,
+                seed: 4,
+                seating: SeatingRule::vanilla(3),
+            },
         );
         let full = (0..6)
             .filter(|&e| (0..3).all(|l| (0..3).any(|j| probes.covers(e, j, l))))

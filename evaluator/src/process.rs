@@ -60,6 +60,7 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
         episodes,
         episode_len: run.train.episode_len,
         seed: run.train.seed,
+        seating: common::seating::SeatingRule::evaluation(run),
     };
     // Set from the first weights: a resumed run does not re-evaluate the episode it resumed at.
     let mut next_mark: Option<u64> = None;
@@ -123,7 +124,7 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
     if checkpoint.progress.episodes < run.train.episodes {
         return Ok(EvaluatorExit::Interrupted);
     }
-    let mut policy = Policy::new(checkpoint.agents.iter().map(|a| a.actor.clone()).collect());
+    let mut policy = Policy::new(crate::session::acting_actors(&checkpoint));
     let report = evaluate(&mut policy, &eval_config(deploy.final_eval_episodes));
     let json = serde_json::to_string_pretty(&report).expect("a report always serialises");
     common::fsutil::write_atomic(&run_dir.final_eval(), json.as_bytes())?;

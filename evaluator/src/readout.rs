@@ -329,6 +329,7 @@ mod tests {
             h2: (0..rows * 6).map(|_| u()).collect(),
             act: (0..rows * 5).map(|_| u()).collect(),
             final_cover: vec![0; episodes * 2 * 3],
+            member: None,
         };
         for e in 0..episodes {
             let l0 = e % 3;

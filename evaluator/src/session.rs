@@ -10,6 +10,8 @@ use std::path::{Path, PathBuf};
 
 use actor::policy::Policy;
 use common::checkpoint::Checkpoint;
+use common::nn::Mlp;
+use common::seating::SeatingRule;
 use serde::Serialize;
 
 use crate::error::EvalError;
@@ -76,6 +78,12 @@ fn rows<S: serde::Serializer>(table: &Option<SheldonTable>, s: S) -> Result<S::O
     }
 }
 
+/// The actor networks of a checkpoint that act, in trainer order (shared: the one shared actor).
+pub fn acting_actors(checkpoint: &Checkpoint) -> Vec<Mlp> {
+    let n = common::seating::n_acting(&checkpoint.config);
+    checkpoint.agents.iter().take(n).map(|a| a.actor.clone()).collect()
+}
+
 /// Runs `request`.
 pub fn run(request: &Request) -> Result<Outcome, EvalError> {
     let mut outcome = Outcome { report: None, sheldon: None, sheldon_figure: None, probes: None, readout: None };
@@ -98,12 +106,14 @@ pub fn run(request: &Request) -> Result<Outcome, EvalError> {
         Source::Checkpoint(checkpoint) => {
             let env = checkpoint.config.env;
             let episode_len = checkpoint.config.train.episode_len;
-            let actors: Vec<_> = checkpoint.agents.iter().map(|a| a.actor.clone()).collect();
+            let actors = acting_actors(checkpoint);
+            let seating = SeatingRule::evaluation(&checkpoint.config);
             let mut policy = Policy::new(actors.clone());
-            let config = EvalConfig { env, episodes: request.episodes, episode_len, seed: request.seed };
+            let config = EvalConfig { env, episodes: request.episodes, episode_len, seed: request.seed, seating };
             outcome.report = Some(evaluate(&mut policy, &config));
             if request.sheldon {
-                let config = SheldonConfig { env, episodes: request.episodes, episode_len, seed: request.seed };
+                let config =
+                    SheldonConfig { env, episodes: request.episodes, episode_len, seed: request.seed, seating };
                 let table = sheldon_grid(&actors, &config)?;
                 let figure = figure_path(&request.out, "sheldon.png")?;
                 sheldon_figure(&table, &figure)?;
@@ -113,7 +123,7 @@ pub fn run(request: &Request) -> Result<Outcome, EvalError> {
             let reuse = request.readout && !request.probe && probes_path.is_file();
             if request.probe || (request.readout && !reuse) {
                 let config =
-                    ProbeConfig { env, episodes: request.episodes as usize, episode_len, seed: request.seed };
+                    ProbeConfig { env, episodes: request.episodes as usize, episode_len, seed: request.seed, seating };
                 let recorded = Probes::record(&actors, &config);
                 recorded.save(&probes_path)?;
                 outcome.probes = Some(probes_path.clone());

@@ -20,6 +20,7 @@ use actor::sheldon::Sheldon;
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::Mlp;
 use common::rng::{Stream, stream};
+use common::seating::SeatingRule;
 use serde::Serialize;
 
 use crate::error::EvalError;
@@ -63,6 +64,8 @@ pub struct SheldonConfig {
     pub episodes: u64,
     pub episode_len: usize,
     pub seed: u64,
+    /// Who the trained agent is (its trainer; the ensemble still draws a member per episode, §3.5).
+    pub seating: SeatingRule,
 }
 
 /// `covered[i][f]`: fraction of episodes fully covered at the final step with trained agent i and free
@@ -73,13 +76,12 @@ pub struct SheldonTable {
     pub covered: Vec<Vec<f64>>,
 }
 
-/// Runs every configuration of the grid with the trained `actors` (one per agent).
+/// Runs every configuration of the grid with the trained `actors` (all acting networks, trainer order).
 pub fn sheldon_grid(actors: &[Mlp], config: &SheldonConfig) -> Result<SheldonTable, EvalError> {
     let n = config.env.n_agents;
     if n < 2 || config.env.n_landmarks != n {
         return Err(EvalError::SheldonShape { agents: n, landmarks: config.env.n_landmarks });
     }
-    assert_eq!(actors.len(), n, "one actor per agent");
     let mut policy = Policy::new(actors.to_vec());
     let mut covered = vec![vec![0.0; n]; n];
     for cell in configurations(n) {
@@ -96,16 +98,18 @@ fn run_configuration(policy: &mut Policy, cell: &SheldonConfiguration, config: &
     let mut env = SimpleSpread::new(config.env);
     let mut reset_rng = stream(config.seed, Stream::Evaluation, 0);
     let mut no_noise = stream(config.seed, Stream::Evaluation, 1);
+    let mut members = crate::evaluate::member_stream(config.seed);
     let mut obs = vec![0.0f32; n * dim];
     let mut actions = vec![0.0f32; n * ACTION_DIM];
     let mut full = 0;
     for _ in 0..config.episodes {
         env.reset(&mut reset_rng);
         env.observe_all(&mut obs);
+        let trainer = config.seating.episode(&mut members).trainer[cell.trained];
         for _ in 0..config.episode_len {
             let i = cell.trained;
             let (o, a) = (&obs[i * dim..(i + 1) * dim], &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM]);
-            policy.act(i, o, ActionMode::Mode, &mut no_noise, a);
+            policy.act(trainer, o, ActionMode::Mode, &mut no_noise, a);
             for seat in &cell.sheldons {
                 let j = seat.agent;
                 Sheldon::new(seat.target)
@@ -166,7 +170,7 @@ mod tests {
         let mut rng = stream(5, Stream::Init, 0);
         let shape = MlpShape { input: 18, hidden: 8, output: 5 };
         let actors: Vec<Mlp> = (0..3).map(|_| Mlp::glorot(shape, &mut rng)).collect();
-        let config = SheldonConfig { env: EnvConfig::default(), episodes: 20, episode_len: 25, seed: 3 };
+        let config = SheldonConfig { env: EnvConfig::default(), episodes: 20, episode_len: 25, seed: 3, seating: SeatingRule::vanilla(3) };
         let table = sheldon_grid(&actors, &config).unwrap();
         assert_eq!(table.covered.len(), 3);
         for row in &table.covered {
@@ -202,7 +206,7 @@ mod tests {
     #[test]
     fn a_grid_with_fewer_landmarks_than_agents_is_refused() {
         let env = EnvConfig { n_landmarks: 2, ..EnvConfig::default() };
-        let config = SheldonConfig { env, episodes: 1, episode_len: 25, seed: 1 };
+        let config = SheldonConfig { env, episodes: 1, episode_len: 25, seed: 1, seating: SeatingRule::vanilla(3) };
         assert!(matches!(sheldon_grid(&[], &config), Err(EvalError::SheldonShape { agents: 3, landmarks: 2 })));
     }
 }

@@ -34,9 +34,42 @@ pub enum Transport {
     Inproc,
 }
 
+/// Training schemes (docs/schemes.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum SchemeArg {
+    /// Independent trainers, trainer i on agent i.
     Vanilla,
+    /// Trainers permuted over the agents (reference `--shuffle`).
+    Shuffle,
+    /// One actor and critic for every agent (reference `--shared`).
+    Shared,
+    /// K sub-policies per agent, one joint buffer (reference `ensemble.py`).
+    Ensemble,
+}
+
+/// When a shuffle permutation or ensemble members are redrawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum EveryArg {
+    Episode,
+    Step,
+}
+
+/// The slot ordering of the shuffle update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OrderingArg {
+    /// As the reference: slots in the permuted order at update time (spec §3.2).
+    Published,
+    /// Each trainer's own buffer and target actor in its own slot.
+    Clean,
+}
+
+/// How the shared networks are updated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SharedUpdatesArg {
+    /// Once per round from agent 0's view (`coop_navi_shared_once`, the paper's plot).
+    Once,
+    /// Once per agent per round, each with its own Adam state (the earlier variant).
+    All,
 }
 
 #[derive(Debug, Args)]
@@ -72,6 +105,21 @@ pub struct TrainArgs {
     /// Training scheme.
     #[arg(long, value_enum, default_value = "vanilla")]
     pub scheme: SchemeArg,
+    /// Shuffle: redraw the permutation after every episode reset, or before every step.
+    #[arg(long, value_enum, default_value = "episode")]
+    pub shuffle_every: EveryArg,
+    /// Shuffle: slot ordering of the update.
+    #[arg(long, value_enum, default_value = "published")]
+    pub shuffle_ordering: OrderingArg,
+    /// Shared: updates per round.
+    #[arg(long, value_enum, default_value = "once")]
+    pub shared_updates: SharedUpdatesArg,
+    /// Ensemble: redraw the members after every episode reset, or before every step.
+    #[arg(long, value_enum, default_value = "episode")]
+    pub ensemble_every: EveryArg,
+    /// Ensemble: sub-policies per agent (K).
+    #[arg(long, default_value_t = 3)]
+    pub ensemble_size: usize,
     /// Seed of every random stream of the run.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

@@ -6,6 +6,7 @@ use actor::core::ActorCore;
 use actor::rollout::Rollout;
 use anyhow::Result;
 use common::checkpoint::RolloutRngs;
+use common::seating::SeatingRule;
 use learner::core::LearnerCore;
 
 use crate::progress::{Progress, Signals};
@@ -15,8 +16,12 @@ use crate::train::TrainSummary;
 /// end, and on interruption.
 pub fn train(mut core: LearnerCore, progress: &Progress, signals: &Signals) -> Result<TrainSummary> {
     let config = core.config().clone();
-    let rngs = core.take_saved_rollout(0).unwrap_or_else(|| RolloutRngs::derive(config.train.seed, 0, 0));
-    let mut actor = ActorCore::new(0, Rollout::new(config.env, config.train.episode_len, rngs), core.learner().actors().cloned().collect());
+    let (rngs, seating) = match core.take_saved_rollout(0) {
+        Some(rngs) => (rngs, core.take_saved_seating(0)),
+        None => (RolloutRngs::derive(config.train.seed, 0, 0), None),
+    };
+    let rollout = Rollout::new(config.env, config.train.episode_len, rngs, SeatingRule::training(&config), seating);
+    let mut actor = ActorCore::new(0, rollout, core.learner().actors().cloned().collect());
     let mut params = Vec::new();
     core.actor_params(&mut params);
     actor.set_weights(&params, core.weights_version());

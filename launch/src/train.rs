@@ -6,13 +6,15 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
-use common::config::{ConfigFile, DeployConfig, RunConfig, Scheme, TransportKind};
+use common::config::{
+    ConfigFile, DeployConfig, RunConfig, Scheme, SchemeOptions, SharedUpdates, ShuffleOrdering, SwitchEvery, TransportKind,
+};
 use common::env::{EnvConfig, ObservationLayout};
 use common::run_dir::{RunDir, default_run_dir};
 use learner::core::{CoreOptions, LearnerCore};
 use learner::replay::Replay;
 
-use crate::cli::{SchemeArg, TrainArgs, Transport};
+use crate::cli::{EveryArg, OrderingArg, SchemeArg, SharedUpdatesArg, TrainArgs, Transport};
 use crate::progress::{Progress, Signals, StopSignal};
 
 /// How a training run ended.
@@ -38,6 +40,26 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
     };
     run.train.scheme = match args.scheme {
         SchemeArg::Vanilla => Scheme::Vanilla,
+        SchemeArg::Shuffle => Scheme::Shuffle,
+        SchemeArg::Shared => Scheme::Shared,
+        SchemeArg::Ensemble => Scheme::Ensemble,
+    };
+    let every = |e: EveryArg| match e {
+        EveryArg::Episode => SwitchEvery::Episode,
+        EveryArg::Step => SwitchEvery::Step,
+    };
+    run.scheme_options = SchemeOptions {
+        shuffle_every: every(args.shuffle_every),
+        shuffle_ordering: match args.shuffle_ordering {
+            OrderingArg::Published => ShuffleOrdering::Published,
+            OrderingArg::Clean => ShuffleOrdering::Clean,
+        },
+        shared_updates: match args.shared_updates {
+            SharedUpdatesArg::Once => SharedUpdates::Once,
+            SharedUpdatesArg::All => SharedUpdates::All,
+        },
+        ensemble_every: every(args.ensemble_every),
+        ensemble_size: args.ensemble_size,
     };
     run.train.seed = args.seed;
     run.train.episodes = args.episodes;

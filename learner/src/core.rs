@@ -13,6 +13,7 @@ use common::config::RunConfig;
 use common::error::CommonError;
 use common::ipc::TransitionBatchV1;
 use common::run_dir::RunDir;
+use common::seating::{Seating, SeatingRule};
 
 use crate::learner::Learner;
 use crate::metrics::{MetricsWriter, RowStamp, Window};
@@ -62,6 +63,8 @@ pub struct LearnerCore {
     episodes: u64,
     /// Episode step of each actor's next record (to tell which records end an episode).
     rollouts: Vec<Option<RolloutRngs>>,
+    /// Each actor's seating for its next step (the `next_seating` of its last record).
+    seatings: Vec<Option<Seating>>,
     lag: LagStats,
     started: Instant,
     last_saved: Option<u64>,
@@ -86,11 +89,13 @@ impl LearnerCore {
         let metrics = MetricsWriter::append(&run_dir.metrics())?;
         let episodes = checkpoint.progress.episodes;
         let rollouts = checkpoint.rngs.rollouts.iter().cloned().map(Some).collect();
+        let seatings = checkpoint.rngs.seatings.iter().cloned().map(Some).collect();
         let mut learner = Learner::from_checkpoint(checkpoint);
         if let Some(replay) = replay {
             learner.set_replay(replay);
         }
         let mut core = Self::with(learner, run_dir, options, metrics, episodes, rollouts);
+        core.seatings = seatings;
         core.last_saved = Some(episodes);
         Ok(core)
     }
@@ -112,6 +117,7 @@ impl LearnerCore {
             last_reward: f64::NAN,
             episodes,
             rollouts,
+            seatings: Vec::new(),
             lag: LagStats::default(),
             started: Instant::now(),
             last_saved: None,
@@ -155,7 +161,12 @@ impl LearnerCore {
         self.rollouts.get_mut(actor).and_then(Option::take)
     }
 
-    /// Every actor's parameters, agent after agent (the weights message payload).
+    /// The seating actor `actor` should start with when resumed (saved beside its rollout streams).
+    pub fn take_saved_seating(&mut self, actor: usize) -> Option<Seating> {
+        self.seatings.get_mut(actor).and_then(Option::take)
+    }
+
+    /// Every acting network's parameters, in trainer order (the weights message payload).
     pub fn actor_params(&self, out: &mut Vec<f32>) {
         out.clear();
         for actor in self.learner.actors() {
@@ -178,7 +189,9 @@ impl LearnerCore {
         self.lag.sum += lag;
         self.lag.max = self.lag.max.max(lag);
         let mut window_marks = Vec::new();
+        let mut last_record: Option<&[f32]> = None;
         for (r, record) in records.chunks_exact(len).take(header.records as usize).enumerate() {
+            last_record = Some(record);
             if let Some(round) = self.learner.observe(record) {
                 self.window.add_round(&round);
                 done.rounds += 1;
@@ -197,6 +210,13 @@ impl LearnerCore {
             self.rollouts.resize(actor + 1, None);
         }
         self.rollouts[actor] = RolloutRngs::from_bytes(&header.rng_state);
+        if self.seatings.len() <= actor {
+            self.seatings.resize(actor + 1, None);
+        }
+        if let Some(record) = last_record {
+            let layout = self.learner.replay().layout();
+            self.seatings[actor] = Some(Seating::read(&record[layout.next_seating()]));
+        }
         self.window.add_episode_sums(&header.episodes);
         let t = &self.config().train;
         let (metrics_every, save_every) = (t.metrics_every, t.save_every);
@@ -231,8 +251,18 @@ impl LearnerCore {
 
     /// The checkpoint of the current state.
     pub fn checkpoint(&self) -> Checkpoint {
-        let rollouts = self.rollouts.iter().flatten().cloned().collect();
-        self.learner.checkpoint(self.episodes, rollouts)
+        // Only actors that reported both (index = actor id as long as every actor reported).
+        let (rollouts, seatings) = self
+            .rollouts
+            .iter()
+            .zip(self.seatings.iter().chain(std::iter::repeat(&None)))
+            .filter_map(|(r, s)| Some((r.clone()?, s.clone().unwrap_or_else(|| self.fixed_seating()))))
+            .unzip();
+        self.learner.checkpoint(self.episodes, rollouts, seatings)
+    }
+
+    fn fixed_seating(&self) -> Seating {
+        SeatingRule::training(self.config()).fixed()
     }
 
     /// Writes the checkpoint of the current state (atomically; a failure leaves the last good one).

@@ -1,17 +1,29 @@
 //! The learner: replay, the trainers and the update schedule of spec §2.5.
 //!
 //! After every received transition the global step counter t advances; when the buffer holds at least
-//! `min_replay` transitions and t is a multiple of `update_every`, every trainer is updated once, in
-//! list order (trainer k+1 already sees trainer k's soft-updated target actor).
+//! `min_replay` transitions and t is a multiple of `update_every`, an update round runs. What a round
+//! is depends on the scheme (spec §3.1–3.4, docs/schemes.md):
+//!
+//! ```text
+//! vanilla        for k in 0..n:  update T_k, roles vanilla(k)
+//! shuffle        for k in 0..n:  update T_k, roles shuffle(k, σ), σ = list order after the last step
+//! shared once    update the one trainer from agent 0's view (slot 0, r_0), target actors all shared
+//! shared all     for k in 0..n:  update the shared networks from slot k with T_k's Adam state
+//! ensemble       for i in 0..n, for m in 0..K:  m_j ~ U{0..K−1} for every j (target members),
+//!                update T_{i·K+m} with r_i, slot i, target actor of slot j = T_{j·K+m_j}
+//! ```
+//!
+//! Updates are sequential: a trainer already sees the soft-updated target actors of those before it.
 
 use common::checkpoint::{AgentState, Checkpoint, Progress, RolloutRngs, TrainRngs};
-use common::config::RunConfig;
+use common::config::{RunConfig, Scheme, SharedUpdates, ShuffleOrdering};
 use common::nn::Mlp;
 use common::nn::adam::AdamConfig;
-use common::rng::{ProjectRng, Stream, stream};
+use common::rng::{ProjectRng, Stream, below, stream};
+use common::seating::{Seating, n_acting, n_trainers};
 use common::transition::TransitionLayout;
 
-use crate::maddpg::{NetShapes, UpdateRoles, UpdateStats, UpdateWorkspace, new_agent, update_trainer};
+use crate::maddpg::{NetShapes, SlotData, UpdateRoles, UpdateStats, UpdateWorkspace, new_agent, update_trainer};
 use crate::replay::Replay;
 
 /// What one update round did.
@@ -30,6 +42,10 @@ pub struct Learner {
     workspace: UpdateWorkspace,
     replay_rng: ProjectRng,
     noise_rng: ProjectRng,
+    /// The ensemble's target-member picks.
+    member_rng: ProjectRng,
+    /// Shuffle: the trainer list order after the last stored step (`next_trainer` of its record).
+    order: Vec<usize>,
     steps: u64,
     update_rounds: u64,
 }
@@ -40,12 +56,17 @@ impl Learner {
         let seed = config.train.seed;
         let shapes = NetShapes::new(&config.env, config.maddpg.hidden);
         let adam = AdamConfig { lr: config.maddpg.lr, ..AdamConfig::default() };
-        let agents = (0..config.env.n_agents as u64).map(|i| new_agent(shapes, adam, seed, i)).collect();
+        let shared = config.train.scheme == Scheme::Shared;
+        // Shared-all: n Adam states on one set of networks, so every copy starts from trainer 0's.
+        let agents = (0..n_trainers(&config) as u64)
+            .map(|i| new_agent(shapes, adam, seed, if shared { 0 } else { i }))
+            .collect();
         Self::from_parts(
             config,
             agents,
             stream(seed, Stream::Replay, 0),
             stream(seed, Stream::UpdateNoise, 0),
+            stream(seed, Stream::TargetMembers, 0),
             Progress::default(),
         )
     }
@@ -57,6 +78,7 @@ impl Learner {
             checkpoint.agents,
             checkpoint.rngs.replay,
             checkpoint.rngs.update_noise,
+            checkpoint.rngs.target_members,
             checkpoint.progress,
         )
     }
@@ -66,11 +88,15 @@ impl Learner {
         agents: Vec<AgentState>,
         replay_rng: ProjectRng,
         noise_rng: ProjectRng,
+        member_rng: ProjectRng,
         progress: Progress,
     ) -> Self {
+        assert_eq!(agents.len(), n_trainers(&config), "a trainer list of another scheme");
         let shapes = NetShapes::new(&config.env, config.maddpg.hidden);
         let layout = TransitionLayout::new(&config.env);
         Self {
+            member_rng,
+            order: (0..config.env.n_agents).collect(),
             replay: Replay::new(layout, config.maddpg.replay_capacity),
             workspace: UpdateWorkspace::new(&config.env, shapes, config.maddpg.batch_size),
             agents,
@@ -90,9 +116,9 @@ impl Learner {
         &self.agents
     }
 
-    /// The online actors (what acting and evaluation use).
+    /// The online actors that act, in trainer order (shared: the one shared actor).
     pub fn actors(&self) -> impl Iterator<Item = &Mlp> {
-        self.agents.iter().map(|a| &a.actor)
+        self.agents.iter().take(n_acting(&self.config)).map(|a| &a.actor)
     }
 
     pub fn steps(&self) -> u64 {
@@ -110,6 +136,12 @@ impl Learner {
     /// Stores one transition, advances t, and runs an update round when it is due.
     pub fn observe(&mut self, record: &[f32]) -> Option<RoundStats> {
         self.replay.push(record);
+        if self.config.train.scheme == Scheme::Shuffle {
+            let next = &record[self.replay.layout().next_trainer()];
+            for (o, &t) in self.order.iter_mut().zip(next) {
+                *o = t as usize;
+            }
+        }
         self.steps += 1;
         let m = &self.config.maddpg;
         if self.replay.len() >= m.min_replay && self.steps.is_multiple_of(m.update_every) {
@@ -124,34 +156,87 @@ impl Learner {
         self.replay.push(record);
     }
 
-    /// Updates every trainer once, in list order.
+    /// One update round of the scheme (module docs).
     pub fn update_round(&mut self) -> RoundStats {
-        let n = self.agents.len();
-        let trainers = (0..n)
-            .map(|k| {
-                update_trainer(
-                    &mut self.agents,
-                    k,
-                    &UpdateRoles::vanilla(k, n),
-                    &self.config.maddpg,
-                    &self.replay,
-                    &mut self.workspace,
-                    &mut self.replay_rng,
-                    &mut self.noise_rng,
-                )
-            })
-            .collect();
+        let n = self.config.env.n_agents;
+        let options = self.config.scheme_options;
+        let mut trainers = Vec::with_capacity(self.agents.len());
+        match self.config.train.scheme {
+            Scheme::Vanilla => {
+                for k in 0..n {
+                    trainers.push(self.update(k, &UpdateRoles::vanilla(k, n)));
+                }
+            }
+            Scheme::Shuffle => {
+                let published = options.shuffle_ordering == ShuffleOrdering::Published;
+                for k in 0..n {
+                    let roles = UpdateRoles::shuffle(k, &self.order, published);
+                    trainers.push(self.update(k, &roles));
+                }
+            }
+            Scheme::Shared => match options.shared_updates {
+                SharedUpdates::Once => trainers.push(self.update(0, &shared_roles(0, 0, n))),
+                SharedUpdates::All => {
+                    for k in 0..n {
+                        trainers.push(self.update(k, &shared_roles(k, k, n)));
+                        self.share_networks_of(k);
+                    }
+                }
+            },
+            Scheme::Ensemble => {
+                let size = options.ensemble_size;
+                for i in 0..n {
+                    for m in 0..size {
+                        let target_actor_of = (0..n).map(|j| j * size + below(&mut self.member_rng, size)).collect();
+                        let roles = UpdateRoles { own_slot: i, reward_of: i, target_actor_of, data: SlotData::EnvOrder };
+                        trainers.push(self.update(i * size + m, &roles));
+                    }
+                }
+            }
+        }
         self.update_rounds += 1;
         RoundStats { trainers }
     }
 
-    /// The checkpoint of the current state; `episodes` and the rollout streams come from the actor side.
-    pub fn checkpoint(&self, episodes: u64, rollouts: Vec<RolloutRngs>) -> Checkpoint {
+    fn update(&mut self, trainer: usize, roles: &UpdateRoles) -> UpdateStats {
+        update_trainer(
+            &mut self.agents,
+            trainer,
+            roles,
+            &self.config.maddpg,
+            &self.replay,
+            &mut self.workspace,
+            &mut self.replay_rng,
+            &mut self.noise_rng,
+        )
+    }
+
+    /// Shared-all: trainer k just updated the shared networks; every other trainer's copy follows.
+    fn share_networks_of(&mut self, k: usize) {
+        let (before, rest) = self.agents.split_at_mut(k);
+        let (source, after) = rest.split_first_mut().expect("k is a trainer");
+        for other in before.iter_mut().chain(after) {
+            other.actor.params_mut().copy_from_slice(source.actor.params());
+            other.critic.params_mut().copy_from_slice(source.critic.params());
+            other.target_actor.params_mut().copy_from_slice(source.target_actor.params());
+            other.target_critic.params_mut().copy_from_slice(source.target_critic.params());
+        }
+    }
+
+    /// The checkpoint of the current state; `episodes`, the rollout streams and the actors' pending
+    /// seatings come from the actor side.
+    pub fn checkpoint(&self, episodes: u64, rollouts: Vec<RolloutRngs>, seatings: Vec<Seating>) -> Checkpoint {
         Checkpoint {
             config: self.config.clone(),
             progress: Progress { episodes, steps: self.steps, update_rounds: self.update_rounds },
             agents: self.agents.clone(),
-            rngs: TrainRngs { replay: self.replay_rng.clone(), update_noise: self.noise_rng.clone(), rollouts },
+            rngs: TrainRngs {
+                replay: self.replay_rng.clone(),
+                update_noise: self.noise_rng.clone(),
+                target_members: self.member_rng.clone(),
+                rollouts,
+                seatings,
+            },
         }
     }
 
@@ -164,4 +249,10 @@ impl Learner {
         assert_eq!(replay.layout(), self.replay.layout(), "saved replay of another layout");
         self.replay = replay;
     }
+}
+
+/// Shared: trainer `k` updates the shared networks from slot `slot` (its reward); every target action
+/// comes from the shared target actor (trainer k's copy, equal to all others).
+fn shared_roles(k: usize, slot: usize, n: usize) -> UpdateRoles {
+    UpdateRoles { own_slot: slot, reward_of: slot, target_actor_of: vec![k; n], data: SlotData::EnvOrder }
 }

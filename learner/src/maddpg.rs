@@ -68,20 +68,47 @@ pub fn new_agent(shapes: NetShapes, adam: AdamConfig, seed: u64, index: u64) -> 
 /// Which data and networks fill each critic slot in one trainer's update.
 ///
 /// Vanilla MADDPG is the identity: slot j holds agent j's data and target actor, and trainer k's own
-/// slot is k. The training schemes (shuffle, ensemble) change these roles, not the update.
+/// slot is k. The training schemes (shuffle, shared, ensemble) change these roles, not the update.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct UpdateRoles {
     /// The slot whose action the actor loss replaces and whose observation the actor is trained on.
     pub own_slot: usize,
-    /// The agent whose reward (and done flag) enters y.
+    /// Whose reward (and done flag) enters y: a record slot for [`SlotData::EnvOrder`], a trainer id
+    /// (its reconstructed buffer) for [`SlotData::TrainerBuffers`].
     pub reward_of: usize,
     /// For each slot j, the trainer whose target actor gives a'_j.
     pub target_actor_of: Vec<usize>,
+    /// Where the (o, a, o') of each slot come from.
+    pub data: SlotData,
+}
+
+/// The source of each critic slot's (o, a, o') in a sampled record.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SlotData {
+    /// Slot j holds record slot j, env-agent order (vanilla, shared, the ensemble's joint buffer).
+    EnvOrder,
+    /// Slot j holds what trainer `buffer_of[j]`'s own replay buffer holds at that index in the
+    /// reference: the record slot s where that trainer acted (`record.trainer[s] = buffer_of[j]`).
+    /// This is how one joint ring reproduces the shuffle's per-trainer buffers (spec §2.4, §3.2).
+    TrainerBuffers { buffer_of: Vec<usize> },
 }
 
 impl UpdateRoles {
     pub fn vanilla(k: usize, n_agents: usize) -> Self {
-        Self { own_slot: k, reward_of: k, target_actor_of: (0..n_agents).collect() }
+        Self { own_slot: k, reward_of: k, target_actor_of: (0..n_agents).collect(), data: SlotData::EnvOrder }
+    }
+
+    /// The shuffle update of trainer k (spec §3.2). `order[j]` is the trainer at list position j when the
+    /// update runs. Published: slot j ← T_order[j]'s buffer and target actor, own slot k (so k's slot
+    /// holds T_order[k]'s data), reward from T_k's buffer. Clean: slot j ← T_j's buffer and target actor.
+    pub fn shuffle(k: usize, order: &[usize], published: bool) -> Self {
+        let buffer_of: Vec<usize> = if published { order.to_vec() } else { (0..order.len()).collect() };
+        Self {
+            own_slot: k,
+            reward_of: k,
+            target_actor_of: buffer_of.clone(),
+            data: SlotData::TrainerBuffers { buffer_of },
+        }
     }
 }
 
@@ -149,8 +176,44 @@ impl UpdateWorkspace {
     }
 
     /// Copies the sampled records into `x`, `x_next` (observation rows; target actions come later),
-    /// `reward` and `done` of agent `reward_of`.
-    fn gather(&mut self, replay: &Replay, reward_of: usize) {
+    /// `reward` and `done`, as `roles` say.
+    fn gather(&mut self, replay: &Replay, roles: &UpdateRoles) {
+        match &roles.data {
+            SlotData::EnvOrder => self.gather_env_order(replay, roles.reward_of),
+            SlotData::TrainerBuffers { buffer_of } => self.gather_trainer_buffers(replay, buffer_of, roles.reward_of),
+        }
+    }
+
+    /// Per sample b, record t: for slot j the record slot s with `trainer_t[s] = buffer_of[j]`; the
+    /// reward and done of the slot where trainer `reward_of` acted.
+    fn gather_trainer_buffers(&mut self, replay: &Replay, buffer_of: &[usize], reward_of: usize) {
+        let layout = replay.layout();
+        let (n, d) = (self.n_agents, self.obs_dim);
+        let rows = self.x.nrows();
+        let x = self.x.as_mut_slice();
+        let x_next = self.x_next.as_mut_slice();
+        let mut slot_of = [0usize; 16];
+        for (b, &i) in self.indices.iter().enumerate() {
+            let record = replay.record(i);
+            for (s, &t) in record[layout.trainer()].iter().enumerate() {
+                slot_of[t as usize] = s;
+            }
+            let column = &mut x[b * rows..(b + 1) * rows];
+            let next = &mut x_next[b * rows..(b + 1) * rows];
+            for (j, &trainer) in buffer_of.iter().enumerate() {
+                let s = slot_of[trainer];
+                let (o, a, o2) = (layout.obs().start + s * d, layout.actions().start + s * ACTION_DIM, layout.next_obs().start + s * d);
+                column[j * d..(j + 1) * d].copy_from_slice(&record[o..o + d]);
+                column[n * d + j * ACTION_DIM..n * d + (j + 1) * ACTION_DIM].copy_from_slice(&record[a..a + ACTION_DIM]);
+                next[j * d..(j + 1) * d].copy_from_slice(&record[o2..o2 + d]);
+            }
+            let s = slot_of[reward_of];
+            self.reward[b] = record[layout.rewards().start + s];
+            self.done[b] = record[layout.done().start + s];
+        }
+    }
+
+    fn gather_env_order(&mut self, replay: &Replay, reward_of: usize) {
         let layout = replay.layout();
         let (obs, actions, rewards, next_obs, done) =
             (layout.obs(), layout.actions(), layout.rewards(), layout.next_obs(), layout.done());
@@ -183,7 +246,7 @@ pub fn update_trainer(
     let batch = ws.batch;
     let scale = 1.0 / batch as f32;
     replay.sample_indices(replay_rng, &mut ws.indices, batch);
-    ws.gather(replay, roles.reward_of);
+    ws.gather(replay, roles);
 
     // Target actions a'_j = GumbelSoftmax(π'_j(o'_j)), sampled with fresh noise.
     for j in 0..ws.n_agents {

@@ -96,7 +96,8 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
             update_rounds: core.learner().update_rounds(),
             steps: core.learner().steps(),
             episodes: core.episodes(),
-            params_per_actor: (params.len() / core.config().env.n_agents) as u64,
+            // every acting network has the same shape (docs/schemes.md, "Weights")
+            params_per_actor: (params.len() / common::seating::n_acting(core.config())) as u64,
         };
         sample.write_from_slice(params).send().ipc("send weights")?;
         Ok(())
