@@ -144,3 +144,71 @@ impl Rollout {
         Some(stats)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::config::{RunConfig, Scheme};
+    use common::nn::{Mlp, MlpShape};
+    use common::rng::{Stream, stream};
+
+    fn records(scheme: Scheme, steps: usize) -> (TransitionLayout, Vec<Vec<f32>>) {
+        let mut run = RunConfig::default();
+        run.train.scheme = scheme;
+        let rule = SeatingRule::training(&run);
+        let shape = MlpShape { input: 18, hidden: 8, output: ACTION_DIM };
+        let mut init = stream(1, Stream::Init, 0);
+        let actors = (0..common::seating::n_acting(&run)).map(|_| Mlp::glorot(shape, &mut init)).collect();
+        let mut policy = Policy::new(actors);
+        let mut rollout = Rollout::new(run.env, 25, RolloutRngs::derive(3, 0, 0), rule, None);
+        let layout = rollout.layout();
+        let out = (0..steps)
+            .map(|_| {
+                let mut record = vec![0.0; layout.len()];
+                rollout.step(&mut policy, &mut record);
+                record
+            })
+            .collect();
+        (layout, out)
+    }
+
+    #[test]
+    fn the_shuffle_records_the_identity_in_episode_one_and_the_next_permutation_at_its_end() {
+        let (layout, records) = records(Scheme::Shuffle, 25 * 40);
+        let trainer = |r: &[f32]| Seating::read(&r[layout.seating()]).trainer;
+        let next = |r: &[f32]| Seating::read(&r[layout.next_seating()]).trainer;
+        for r in &records[..24] {
+            assert_eq!(trainer(r), vec![0, 1, 2]);
+            assert_eq!(next(r), vec![0, 1, 2]);
+        }
+        let mut changed = 0;
+        for e in 0..39 {
+            let last = &records[25 * e + 24];
+            // the permutation after the reset is the next episode's, constant through it
+            for r in &records[25 * (e + 1)..25 * (e + 2)] {
+                assert_eq!(trainer(r), next(last));
+            }
+            changed += usize::from(trainer(last) != next(last));
+        }
+        assert!(changed > 15, "about 5/6 of the redraws change the order: {changed} of 39");
+    }
+
+    #[test]
+    fn the_ensemble_records_members_drawn_per_episode_and_vanilla_records_the_identity() {
+        let (layout, ensemble) = records(Scheme::Ensemble, 25 * 4);
+        for e in 0..4 {
+            let first = Seating::read(&ensemble[25 * e][layout.seating()]);
+            for i in 0..3 {
+                assert_eq!(first.trainer[i], 3 * i + first.member[i]);
+            }
+            for r in &ensemble[25 * e..25 * (e + 1)] {
+                assert_eq!(Seating::read(&r[layout.seating()]), first);
+            }
+        }
+        let (layout, vanilla) = records(Scheme::Vanilla, 30);
+        for r in &vanilla {
+            assert_eq!(&r[layout.seating()], &[0.0, 1.0, 2.0, 0.0, 0.0, 0.0]);
+            assert_eq!(&r[layout.next_seating()], &[0.0, 1.0, 2.0, 0.0, 0.0, 0.0]);
+        }
+    }
+}
