@@ -52,3 +52,100 @@ fn vanilla_checkpoints_are_bit_identical_to_those_before_the_schemes() {
     eprintln!("vanilla state hashes: {hashes:?}");
     assert_eq!(hashes, VANILLA_REFERENCE);
 }
+
+/// The scheme flags of every variant the tests train.
+const VARIANTS: &[(&str, &[&str])] = &[
+    ("shuffle", &["--scheme", "shuffle"]),
+    ("shuffle-step-clean", &["--scheme", "shuffle", "--shuffle-every", "step", "--shuffle-ordering", "clean"]),
+    ("shared", &["--scheme", "shared"]),
+    ("shared-all", &["--scheme", "shared", "--shared-updates", "all"]),
+    ("ensemble", &["--scheme", "ensemble"]),
+    ("ensemble-step-k2", &["--scheme", "ensemble", "--ensemble-every", "step", "--ensemble-size", "2"]),
+];
+
+#[test]
+fn every_scheme_trains_inproc_and_lockstep_with_one_actor_gives_the_same_checkpoints() {
+    let tmp = TempDir::new("schemes-lockstep");
+    let common = ["--episodes", "48", "--save-every", "24", "--seed", "13"];
+    for (name, flags) in VARIANTS {
+        let (a, b) = (tmp.path.join(format!("{name}-inproc")), tmp.path.join(format!("{name}-lockstep")));
+        let out = train(&a, &[&["--transport", "inproc"][..], &common, flags].concat());
+        assert!(out.status.success(), "{name} inproc: {}", stderr(&out));
+        let out = train(&b, &[&["--actors", "1", "--lockstep", "--final-eval-episodes", "20"][..], &common, flags].concat());
+        assert!(out.status.success(), "{name} lockstep: {}", stderr(&out));
+        for ckpt in ["ckpt-000000024.bin", "ckpt-000000048.bin"] {
+            let x = std::fs::read(a.join("checkpoints").join(ckpt)).unwrap();
+            let y = std::fs::read(b.join("checkpoints").join(ckpt)).unwrap();
+            assert!(x == y, "{name}: {ckpt} differs between inproc and lockstep");
+        }
+        let c = Checkpoint::load(&a.join("checkpoints/ckpt-000000048.bin")).unwrap();
+        let trainers = match *name {
+            "shared" => 1,
+            "ensemble" => 9,
+            "ensemble-step-k2" => 6,
+            _ => 3,
+        };
+        assert_eq!(c.agents.len(), trainers, "{name}");
+        assert!(c.progress.update_rounds > 0, "{name}: no update ran");
+        assert!(b.join("eval-final.json").is_file(), "{name}: the evaluator ran on the final checkpoint");
+    }
+}
+
+#[test]
+fn every_scheme_trains_with_two_free_running_actors() {
+    let tmp = TempDir::new("schemes-distributed");
+    for (name, flags) in [VARIANTS[0], VARIANTS[2], VARIANTS[4]] {
+        let run = tmp.path.join(name);
+        let args = [&["--actors", "2", "--episodes", "48", "--save-every", "48", "--final-eval-episodes", "20"][..], flags].concat();
+        let out = train(&run, &args);
+        assert!(out.status.success(), "{name}: {}", stderr(&out));
+        assert!(run.join("checkpoints/ckpt-000000048.bin").is_file(), "{name}");
+    }
+}
+
+#[test]
+fn evaluate_sheldon_and_probe_run_on_a_checkpoint_of_every_scheme() {
+    let tmp = TempDir::new("schemes-eval");
+    for (name, flags) in [("vanilla", &[][..]), VARIANTS[0], VARIANTS[2], VARIANTS[3], VARIANTS[4]] {
+        let run = tmp.path.join(name);
+        let out = train(&run, &[&["--transport", "inproc", "--episodes", "24", "--save-every", "24"][..], flags].concat());
+        assert!(out.status.success(), "{name}: {}", stderr(&out));
+        let out = intentions(&["evaluate", run.to_str().unwrap(), "--episodes", "12", "--sheldon", "--probe", "--json"]);
+        assert!(out.status.success(), "{name}: {}", stderr(&out));
+        let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(json["episodes"], 12, "{name}");
+        assert_eq!(json["sheldon"].as_array().map(Vec::len), Some(3), "{name}");
+        // zip entries are named in the clear: the ensemble's probes carry the active members
+        let probes = std::fs::read(run.join("probes.npz")).unwrap();
+        let has_member = probes.windows(10).any(|w| w == b"member.npy");
+        assert_eq!(has_member, name == "ensemble", "{name}: member key");
+    }
+}
+
+/// A resumed rollout continues with the seating saved in the checkpoint: its streams and pending
+/// seating at the end equal those of the uninterrupted run (the networks differ: no replay was saved).
+/// The ensemble shows it, since a fresh start would draw new members and shift the scheme stream.
+#[test]
+fn a_resumed_ensemble_rollout_continues_with_the_members_it_was_interrupted_at() {
+    let tmp = TempDir::new("schemes-resume");
+    let (whole, split) = (tmp.path.join("whole"), tmp.path.join("split"));
+    let flags = ["--transport", "inproc", "--scheme", "ensemble", "--seed", "3", "--save-every", "24", "--episodes", "48"];
+    let out = train(&whole, &flags);
+    assert!(out.status.success(), "{}", stderr(&out));
+    std::fs::create_dir_all(split.join("checkpoints")).unwrap();
+    std::fs::copy(whole.join("config.toml"), split.join("config.toml")).unwrap();
+    std::fs::copy(whole.join("metrics.csv"), split.join("metrics.csv")).unwrap();
+    std::fs::copy(whole.join("checkpoints/ckpt-000000024.bin"), split.join("checkpoints/ckpt-000000024.bin")).unwrap();
+    let out = intentions(&["train", "--resume", split.to_str().unwrap(), "--quiet"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let a = Checkpoint::load(&whole.join("checkpoints/ckpt-000000048.bin")).unwrap();
+    let b = Checkpoint::load(&split.join("checkpoints/ckpt-000000048.bin")).unwrap();
+    let (ra, rb) = (&a.rngs.rollouts[0], &b.rngs.rollouts[0]);
+    // (The environment stream is not compared: a resumed `Rollout::new` resets the environment once
+    // more, after the reset the interrupted run did at its last terminal step; that predates the schemes.)
+    assert!(ra.exploration == rb.exploration);
+    assert!(ra.scheme == rb.scheme, "the scheme stream continues");
+    assert_eq!(a.rngs.seatings, b.rngs.seatings);
+    let mid = Checkpoint::load(&whole.join("checkpoints/ckpt-000000024.bin")).unwrap();
+    assert_ne!(mid.rngs.seatings, a.rngs.seatings, "members were redrawn in between");
+}
