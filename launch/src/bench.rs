@@ -5,14 +5,15 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Result;
-use common::config::RunConfig;
+use common::config::{RunConfig, Scheme};
+use common::seating::SeatingRule;
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::rng::{Stream, open_unit_f32, stream, uniform_f64};
 use learner::Learner;
 use learner::maddpg::{NetShapes, round_flops};
 use serde::Serialize;
 
-use crate::cli::{BenchArgs, BenchTarget};
+use crate::cli::{BenchArgs, BenchTarget, SchemeArg};
 
 #[derive(Debug, Serialize)]
 struct EnvBench {
@@ -71,9 +72,12 @@ fn bench_env(repeats: usize) -> EnvBench {
     EnvBench { steps_per_second: median(rates), steps_per_repeat: steps }
 }
 
-/// Update rounds of the default configuration on a replay filled with 30 000 random transitions.
-fn bench_update(repeats: usize) -> UpdateBench {
-    let config = RunConfig::default();
+/// Update rounds of the default configuration of `scheme` on a replay filled with 30 000 random
+/// transitions (random permutations in the trainer blocks for the shuffle, identity otherwise).
+fn bench_update(repeats: usize, scheme: Scheme) -> UpdateBench {
+    let mut config = RunConfig::default();
+    config.train.scheme = scheme;
+    let rule = SeatingRule::training(&config);
     let mut learner = Learner::new(config.clone());
     let layout = common::transition::TransitionLayout::new(&config.env);
     let mut rng = stream(0, Stream::Replay, 9);
@@ -86,6 +90,11 @@ fn bench_update(repeats: usize) -> UpdateBench {
             let sum: f32 = a.iter().map(|v| v.abs()).sum();
             a.iter_mut().for_each(|v| *v = v.abs() / sum);
         }
+        let mut seating = rule.fixed();
+        rule.draw(&mut rng, &mut seating);
+        seating.write(&mut record[layout.seating()]);
+        rule.draw(&mut rng, &mut seating);
+        seating.write(&mut record[layout.next_seating()]);
         // push without triggering the schedule: the bench calls the round itself
         learner.push_only(&record);
     }
@@ -100,7 +109,9 @@ fn bench_update(repeats: usize) -> UpdateBench {
         times.push(start.elapsed().as_secs_f64() / rounds_per_repeat as f64);
     }
     let shapes = NetShapes::new(&config.env, config.maddpg.hidden);
-    let flops = round_flops(shapes, config.env.n_agents, config.maddpg.batch_size);
+    // round_flops counts n trainer updates; a round of this scheme runs n_trainers of them
+    let updates = common::seating::n_trainers(&config) as f64 / config.env.n_agents as f64;
+    let flops = updates * round_flops(shapes, config.env.n_agents, config.maddpg.batch_size);
     let min = times.iter().copied().fold(f64::INFINITY, f64::min);
     let med = median(times);
     UpdateBench { round_ms: med * 1e3, round_ms_min: min * 1e3, gflop_per_round: flops / 1e9, gflops: flops / med / 1e9 }
@@ -113,11 +124,24 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     if let (Some(e), false) = (&env, args.json) {
         println!("env     {:>12.0} steps/s  (median of {}, {} steps each, policy excluded)", e.steps_per_second, args.repeats, e.steps_per_repeat);
     }
-    let update = want_update.then(|| bench_update(args.repeats));
+    let scheme = match args.scheme {
+        SchemeArg::Vanilla => Scheme::Vanilla,
+        SchemeArg::Shuffle => Scheme::Shuffle,
+        SchemeArg::Shared => Scheme::Shared,
+        SchemeArg::Ensemble => Scheme::Ensemble,
+    };
+    let update = want_update.then(|| bench_update(args.repeats, scheme));
     if let (Some(u), false) = (&update, args.json) {
+        let mut config = RunConfig::default();
+        config.train.scheme = scheme;
         println!(
-            "update  {:>9.2} ms/round (min {:.2})  {:.3} GFLOP/round  {:.1} GFLOP/s  (3 agents, batch 1024, 128 units)",
-            u.round_ms, u.round_ms_min, u.gflop_per_round, u.gflops
+            "update  {:>9.2} ms/round (min {:.2})  {:.3} GFLOP/round  {:.1} GFLOP/s  ({}: {} trainer updates, batch 1024, 128 units)",
+            u.round_ms,
+            u.round_ms_min,
+            u.gflop_per_round,
+            u.gflops,
+            scheme.name(),
+            common::seating::n_trainers(&config)
         );
     }
     if args.json {

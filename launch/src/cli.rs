@@ -212,6 +212,9 @@ pub struct BenchArgs {
     /// What to measure.
     #[arg(value_enum, default_value = "all")]
     pub target: BenchTarget,
+    /// The scheme whose update round is measured (its defaults: ensemble = 9 trainer updates).
+    #[arg(long, value_enum, default_value = "vanilla")]
+    pub scheme: SchemeArg,
     /// Repetitions; the median is reported.
     #[arg(long, default_value_t = 7)]
     pub repeats: usize,
