@@ -279,6 +279,30 @@ mod tests {
     }
 
     #[test]
+    fn ensemble_probes_record_the_member_of_each_episode_and_its_hidden_states() {
+        let mut run = common::config::RunConfig::default();
+        run.train.scheme = common::config::Scheme::Ensemble;
+        let mut rng = stream(9, Stream::Init, 1);
+        let shape = MlpShape { input: 18, hidden: 16, output: 5 };
+        let actors: Vec<Mlp> = (0..9).map(|_| Mlp::glorot(shape, &mut rng)).collect();
+        let config =
+            ProbeConfig { env: EnvConfig::default(), episodes: 30, episode_len: 25, seed: 4, seating: SeatingRule::evaluation(&run) };
+        let probes = Probes::record(&actors, &config);
+        let member = probes.member.as_ref().expect("an ensemble records its members");
+        assert!((0..3).all(|k| member.contains(&k)), "{member:?}");
+        let mut act = Activations::new(shape, 1);
+        for i in 0..3 {
+            let (obs, h1) = (probes.feature(Feature::Obs, i), probes.feature(Feature::H1, i));
+            for e in [0, 7, 29] {
+                let row = e * 25 + 3;
+                let x = DMatrix::from_column_slice(18, 1, &obs.data[row * 18..(row + 1) * 18]);
+                actors[3 * i + member[e * 3 + i] as usize].forward(&x, &mut act);
+                assert_eq!(act.h1.as_slice(), &h1.data[row * 16..(row + 1) * 16]);
+            }
+        }
+    }
+
+    #[test]
     fn the_first_observation_is_the_reset_and_coverage_matches_the_evaluation() {
         let probes = tiny_probes();
         let obs = probes.feature(Feature::Obs, 0);
