@@ -149,3 +149,16 @@ fn a_resumed_ensemble_rollout_continues_with_the_members_it_was_interrupted_at()
     let mid = Checkpoint::load(&whole.join("checkpoints/ckpt-000000024.bin")).unwrap();
     assert_ne!(mid.rngs.seatings, a.rngs.seatings, "members were redrawn in between");
 }
+
+#[test]
+fn a_bad_scheme_option_is_refused_naming_the_field_and_the_options_are_in_the_help() {
+    let tmp = TempDir::new("schemes-bad");
+    let out = train(&tmp.path.join("run"), &["--transport", "inproc", "--scheme", "ensemble", "--ensemble-size", "0"]);
+    assert!(!out.status.success());
+    let err = stderr(&out);
+    assert!(err.contains("scheme_options.ensemble_size") && !err.contains("panicked"), "{err}");
+    let help = tests::stdout(&intentions(&["train", "--help"]));
+    for flag in ["--shuffle-every", "--shuffle-ordering", "--shared-updates", "--ensemble-every", "--ensemble-size"] {
+        assert!(help.contains(flag), "{flag} missing from --help");
+    }
+}
