@@ -69,11 +69,20 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
     }
     let mut schemes: Vec<String> = args.schemes.iter().map(|&s| scheme_name(s)).collect();
     schemes.dedup();
-    let jobs: VecDeque<Job> = schemes
+    let mut jobs: Vec<Job> = schemes
         .iter()
         .flat_map(|s| (1..=args.seeds).map(move |seed| (s.clone(), seed)))
         .map(|(scheme, seed)| Job { dir: runs.join(format!("{scheme}-{seed}")), scheme, seed })
         .collect();
+    // Longest first, so that the two cores finish together: an ensemble round updates 3·K trainers,
+    // shared-once one, the others three.
+    let cost = |scheme: &str| match scheme {
+        "ensemble" => 3,
+        "shared" => 0,
+        _ => 1,
+    };
+    jobs.sort_by_key(|j| std::cmp::Reverse(cost(&j.scheme)));
+    let jobs: VecDeque<Job> = jobs.into();
     let shared = Shared {
         args,
         total: jobs.len(),
