@@ -110,6 +110,15 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
             last_heard = Instant::now();
         } else if last_heard.elapsed() > Duration::from_secs(2) {
             if !ipc::node_alive(&deploy.run_id, "learner") {
+                // A short run can end before the learner's control publisher connected this
+                // subscriber, so the stop never arrives: a final checkpoint on disk says it finished.
+                let finished = match Checkpoint::latest_in(&run_dir.root)? {
+                    Some(path) => Checkpoint::load(&path)?.progress.episodes >= run.train.episodes,
+                    None => false,
+                };
+                if finished {
+                    break true;
+                }
                 return Err(EvaluatorError::LearnerGone("its node is dead".into()));
             }
             last_heard = Instant::now();
