@@ -93,8 +93,14 @@ fn two_concurrent_runs_on_one_machine_stay_apart() {
 
 /// Whether the run has written a checkpoint (with two actors, a mark is crossed at a batch end, so
 /// the episode count in the name need not be a multiple of 250).
+/// A finished checkpoint exists (not only the temporary file of one being written).
 fn has_checkpoint(run: &Path) -> bool {
-    std::fs::read_dir(run.join("checkpoints")).is_ok_and(|mut d| d.next().is_some())
+    std::fs::read_dir(run.join("checkpoints")).is_ok_and(|d| {
+        d.flatten().any(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            name.starts_with("ckpt-") && name.ends_with(".bin")
+        })
+    })
 }
 
 /// A run long enough to be interfered with: a few seconds.
