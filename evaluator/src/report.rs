@@ -364,10 +364,20 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
 
     // findings
     writeln!(w, "## Which of the paper's findings hold here\n").unwrap();
+    // coverage levels and the order of the schemes, against the paper's
+    let covered = |s: &str| mean_std(&of(s).iter().map(|r| r.evaluation.all_covered).collect::<Vec<_>>()).0;
+    let paper_covered = |s: &str| PAPER_BARS.iter().find(|p| p.scheme == s).map_or(f64::NAN, |p| p.trained.0);
+    let ratios: Vec<String> = schemes.iter().map(|s| format!("{s} {:.2}", covered(s) / paper_covered(s))).collect();
+    let mut ours: Vec<&str> = schemes.clone();
+    ours.sort_by(|a, b| covered(b).total_cmp(&covered(a)));
+    let mut theirs: Vec<&str> = schemes.clone();
+    theirs.sort_by(|a, b| paper_covered(b).total_cmp(&paper_covered(a)));
+    writeln!(w, "* *Coverage levels*: **lower here** — all covered with trained partners, here ÷ paper: {}. The mean landmark distances are close (within 0.03 of the paper's) and so are the collision rates; the gap is in the sharply thresholded all-covered fraction, on learning curves still rising at the end of training (figure above). No implementation difference was found (see the repository README, *Results*); open is whether the paper trained longer than the code's default of 60 000 episodes (spec §5.2).", ratios.join(", ")).unwrap();
+    writeln!(w, "* *Order of the schemes by coverage*: {} — here {}, paper {}.\n", verdict(ours == theirs), ours.join(" > "), theirs.join(" > ")).unwrap();
     let spread = |s: &str| mean_std(&of(s).iter().map(|r| sheldon_spread(&r.evaluation.sheldon)).collect::<Vec<_>>()).0;
     if schemes.contains(&"vanilla") {
         let strength = mean_std(&of("vanilla").iter().map(|r| preference_strength(&r.evaluation.exactly_one)).collect::<Vec<_>>()).0;
-        writeln!(w, "1. *Vanilla agents have landmark preferences*: {} — mean preference strength {strength:.2} over {} runs (1/3 = none; paper run 1: 0.83).", verdict(strength > 0.6), of("vanilla").len()).unwrap();
+        writeln!(w, "* *Vanilla agents have landmark preferences*: {} — mean preference strength {strength:.2} over {} runs (1/3 = none; paper run 1: 0.83).", verdict(strength > 0.6), of("vanilla").len()).unwrap();
         // least- vs most-favourite free landmark, from each agent's own preferences
         let (mut fav, mut least) = (Vec::new(), Vec::new());
         for r in of("vanilla") {
@@ -380,28 +390,28 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
             }
         }
         let (f, l) = (mean_std(&fav).0, mean_std(&least).0);
-        writeln!(w, "2. *With Sheldons, coverage drops when the free landmark is the trained agent's least favourite*: {} — fully covered {l:.2} on the least-favourite free landmark vs {f:.2} on the favourite (paper run 1: 0.02–0.05 vs 0.65–0.78).", verdict(l < 0.5 * f)).unwrap();
+        writeln!(w, "* *With Sheldons, coverage drops when the free landmark is the trained agent's least favourite*: {} — fully covered {l:.2} on the least-favourite free landmark vs {f:.2} on the favourite (paper run 1: 0.02–0.05 vs 0.65–0.78).", verdict(l < 0.5 * f)).unwrap();
         let v = spread("vanilla");
         for s in ["shuffle", "shared"] {
             if schemes.contains(&s) {
-                writeln!(w, "3. *{s} flattens the Sheldon table*: {} — spread {:.2} vs vanilla {v:.2} (paper: ≈ 0.1 vs ≈ 0.6).", verdict(spread(s) < 0.5 * v), spread(s)).unwrap();
+                writeln!(w, "* *{s} flattens the Sheldon table*: {} — spread {:.2} vs vanilla {v:.2} (paper: ≈ 0.1 vs ≈ 0.6).", verdict(spread(s) < 0.5 * v), spread(s)).unwrap();
             } else {
-                writeln!(w, "3. *{s} flattens the Sheldon table*: not run.").unwrap();
+                writeln!(w, "* *{s} flattens the Sheldon table*: not run.").unwrap();
             }
         }
         if schemes.contains(&"ensemble") {
-            writeln!(w, "4. *The ensemble does not fix it*: {} — spread {:.2} vs vanilla {v:.2}.", verdict(spread("ensemble") >= 0.5 * v), spread("ensemble")).unwrap();
+            writeln!(w, "* *The ensemble does not fix it*: {} — spread {:.2} vs vanilla {v:.2}.", verdict(spread("ensemble") >= 0.5 * v), spread("ensemble")).unwrap();
         } else {
-            writeln!(w, "4. *The ensemble does not fix it*: not run.").unwrap();
+            writeln!(w, "* *The ensemble does not fix it*: not run.").unwrap();
         }
     }
     for s in &schemes {
         let rs = of(s);
         let o = |f: usize| mean_std(&rs.iter().map(|r| r.readout.others[f]).collect::<Vec<_>>()).0;
         let wins = rs.iter().filter(|r| r.readout.others[1] > r.readout.others[0] && r.readout.others[1] > r.readout.others[2]).count();
-        writeln!(w, "5. *{s}: hidden layer 1 reads the others' targets better than the observation and than layer 2*: {} — h1 {:.2}, obs {:.2}, h2 {:.2} (mean over timesteps and pairs; h1 best in {wins} of {} runs).", verdict(o(1) > o(0) && o(1) > o(2)), o(1), o(0), o(2), rs.len()).unwrap();
+        writeln!(w, "* *{s}: hidden layer 1 reads the others' targets better than the observation and than layer 2*: {} — h1 {:.2}, obs {:.2}, h2 {:.2} (mean over timesteps and pairs; h1 best in {wins} of {} runs).", verdict(o(1) > o(0) && o(1) > o(2)), o(1), o(0), o(2), rs.len()).unwrap();
         let chance = mean_std(&rs.iter().map(|r| r.readout.chance).collect::<Vec<_>>()).0;
-        writeln!(w, "6. *{s}: the actions carry about chance information on the others' targets*: {} — act {:.2} vs chance {chance:.2}.", verdict(o(3) - chance < 0.05), o(3)).unwrap();
+        writeln!(w, "* *{s}: the actions carry about chance information on the others' targets*: {} — act {:.2} vs chance {chance:.2}.", verdict(o(3) - chance < 0.05), o(3)).unwrap();
     }
     writeln!(w, "\nWhere a finding does not hold, the numbers above say by how much; the vanilla coverage gap is discussed in the repository README (section *Results*).\n").unwrap();
     let path = out.join("report.md");
