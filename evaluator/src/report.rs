@@ -372,7 +372,21 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
     ours.sort_by(|a, b| covered(b).total_cmp(&covered(a)));
     let mut theirs: Vec<&str> = schemes.clone();
     theirs.sort_by(|a, b| paper_covered(b).total_cmp(&paper_covered(a)));
-    writeln!(w, "* *Coverage levels*: **lower here** — all covered with trained partners, here ÷ paper: {}. The mean landmark distances are close (within 0.03 of the paper's) and so are the collision rates; the gap is in the sharply thresholded all-covered fraction, on learning curves still rising at the end of training (figure above). No implementation difference was found (see the repository README, *Results*); open is whether the paper trained longer than the code's default of 60 000 episodes (spec §5.2).", ratios.join(", ")).unwrap();
+    let dist_gap = schemes
+        .iter()
+        .map(|s| {
+            let d = mean_std(&of(s).iter().map(|r| r.evaluation.mean_min_dist).collect::<Vec<_>>()).0;
+            (d - PAPER_BARS.iter().find(|p| p.scheme == *s).map_or(d, |p| p.min_dist)).abs()
+        })
+        .fold(0.0, f64::max);
+    let lower = schemes.iter().all(|s| covered(s) < paper_covered(s));
+    writeln!(
+        w,
+        "* *Coverage levels*: {} — all covered with trained partners, here ÷ paper: {}. The mean landmark distances are within {dist_gap:.3} of the paper's; the gap is in the sharply thresholded all-covered fraction, on learning curves still rising at the end of training (figures above). No implementation difference was found (see the repository README, *Results*); open is whether the paper trained longer than the code's default of 60 000 episodes (spec §5.2).",
+        if lower { "**lower here**" } else { "**mixed**" },
+        ratios.join(", ")
+    )
+    .unwrap();
     writeln!(w, "* *Order of the schemes by coverage*: {} — here {}, paper {}.\n", verdict(ours == theirs), ours.join(" > "), theirs.join(" > ")).unwrap();
     let spread = |s: &str| mean_std(&of(s).iter().map(|r| sheldon_spread(&r.evaluation.sheldon)).collect::<Vec<_>>()).0;
     if schemes.contains(&"vanilla") {
