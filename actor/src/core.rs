@@ -19,7 +19,13 @@ pub struct ActorCore {
 
 impl ActorCore {
     pub fn new(actor_id: u32, rollout: Rollout, actors: Vec<Mlp>) -> Self {
-        Self { actor_id, rollout, policy: Policy::new(actors), weights_version: 0, steps: 0 }
+        Self {
+            actor_id,
+            rollout,
+            policy: Policy::new(actors),
+            weights_version: 0,
+            steps: 0,
+        }
     }
 
     /// Steps this actor has taken.
@@ -40,7 +46,11 @@ impl ActorCore {
     pub fn set_weights(&mut self, params: &[f32], version: u64) {
         let n = self.policy.n_agents();
         let per = params.len() / n;
-        assert_eq!(per * n, params.len(), "weights length is not a multiple of the network count");
+        assert_eq!(
+            per * n,
+            params.len(),
+            "weights length is not a multiple of the network count"
+        );
         for i in 0..n {
             self.policy.set_params(i, &params[i * per..(i + 1) * per]);
         }

@@ -35,7 +35,11 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     }
-    let which = ActorArgs { actor_id: args.actor_id, generation: args.generation, resume: args.resume };
+    let which = ActorArgs {
+        actor_id: args.actor_id,
+        generation: args.generation,
+        resume: args.resume,
+    };
     match run(&args.run_dir, which) {
         Ok(ActorExit::Stopped) => ExitCode::SUCCESS,
         Ok(ActorExit::Interrupted) => ExitCode::from(130),

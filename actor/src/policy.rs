@@ -31,10 +31,20 @@ impl Policy {
     pub fn new(actors: Vec<Mlp>) -> Self {
         assert!(!actors.is_empty());
         let shape = actors[0].shape();
-        assert!(actors.iter().all(|a| a.shape() == shape), "all actors share one shape");
+        assert!(
+            actors.iter().all(|a| a.shape() == shape),
+            "all actors share one shape"
+        );
         assert_eq!(shape.output, ACTION_DIM);
-        let act = actors.iter().map(|a| Activations::new(a.shape(), 1)).collect();
-        Self { input: DMatrix::zeros(shape.input, 1), act, actors }
+        let act = actors
+            .iter()
+            .map(|a| Activations::new(a.shape(), 1))
+            .collect();
+        Self {
+            input: DMatrix::zeros(shape.input, 1),
+            act,
+            actors,
+        }
     }
 
     pub fn n_agents(&self) -> usize {
@@ -52,7 +62,14 @@ impl Policy {
 
     /// Agent `i`'s action for observation `obs`, written into `action` (5 values). Keeps the
     /// activations of this forward pass (see [`Self::activations`]).
-    pub fn act(&mut self, i: usize, obs: &[f32], mode: ActionMode, rng: &mut impl Rng, action: &mut [f32]) {
+    pub fn act(
+        &mut self,
+        i: usize,
+        obs: &[f32],
+        mode: ActionMode,
+        rng: &mut impl Rng,
+        action: &mut [f32],
+    ) {
         self.input.as_mut_slice().copy_from_slice(obs);
         self.actors[i].forward(&self.input, &mut self.act[i]);
         action.copy_from_slice(self.act[i].out.as_slice());

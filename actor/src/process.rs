@@ -80,10 +80,22 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
         .set_backpressure_handler(ipc::bounded_backpressure)
         .create()
         .ipc("transitions publisher")?;
-    let weights = weights_service.subscriber_builder().create().ipc("weights subscriber")?;
-    let control = control_service.subscriber_builder().create().ipc("control subscriber")?;
-    let notifier = actor_events.notifier_builder().create().ipc("actor-events notifier")?;
-    let listener = learner_events.listener_builder().create().ipc("learner-events listener")?;
+    let weights = weights_service
+        .subscriber_builder()
+        .create()
+        .ipc("weights subscriber")?;
+    let control = control_service
+        .subscriber_builder()
+        .create()
+        .ipc("control subscriber")?;
+    let notifier = actor_events
+        .notifier_builder()
+        .create()
+        .ipc("actor-events notifier")?;
+    let listener = learner_events
+        .listener_builder()
+        .create()
+        .ipc("learner-events listener")?;
 
     let learner_gone = |what: &str| ActorError::LearnerGone(what.to_owned());
 
@@ -107,14 +119,26 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
     let shapes = learner_shapes(run);
     let per = first.0.params_per_actor as usize;
     if per != shapes.n_params() || first.1.len() != per * common::seating::n_acting(run) {
-        return Err(learner_gone("weights of another shape: is this the actor of another build or run?"));
+        return Err(learner_gone(
+            "weights of another shape: is this the actor of another build or run?",
+        ));
     }
-    let actors: Vec<Mlp> =
-        first.1.chunks_exact(per).map(|p| Mlp::from_params(shapes, p.to_vec())).collect();
-    let saved = if args.resume { saved_rollout(&run_dir, id)? } else { None };
+    let actors: Vec<Mlp> = first
+        .1
+        .chunks_exact(per)
+        .map(|p| Mlp::from_params(shapes, p.to_vec()))
+        .collect();
+    let saved = if args.resume {
+        saved_rollout(&run_dir, id)?
+    } else {
+        None
+    };
     let (rngs, seating) = match saved {
         Some((rngs, seating)) => (rngs, seating),
-        None => (RolloutRngs::derive(run.train.seed, id as u64, args.generation), None),
+        None => (
+            RolloutRngs::derive(run.train.seed, id as u64, args.generation),
+            None,
+        ),
     };
     let rule = SeatingRule::training(run);
     let rollout = Rollout::new(run.env, run.train.episode_len, rngs, rule, seating);
@@ -130,7 +154,9 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
         if node.wait(Duration::ZERO).is_err() {
             return Ok(ActorExit::Interrupted);
         }
-        notifier.notify_with_custom_event_id(EventId::new(event::HELLO + id)).ipc("hello")?;
+        notifier
+            .notify_with_custom_event_id(EventId::new(event::HELLO + id))
+            .ipc("hello")?;
         if wait_ids(&listener, Duration::from_millis(100)).contains(&event::ACK) {
             break;
         }
@@ -168,7 +194,9 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
         }
         let allowed = ctrl.credit[id].saturating_sub(core.steps()) as usize;
         if allowed == 0 {
-            if wait_ids(&listener, Duration::from_millis(200)).is_empty() && last_heard.elapsed() > LIVENESS_CHECK {
+            if wait_ids(&listener, Duration::from_millis(200)).is_empty()
+                && last_heard.elapsed() > LIVENESS_CHECK
+            {
                 if !ipc::node_alive(&deploy.run_id, "learner") {
                     return Err(learner_gone("its node is dead"));
                 }
@@ -186,18 +214,27 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
         }
         // Zero-copy: the rollout writes its records straight into the loaned shared-memory slice.
         let t0 = Instant::now();
-        let mut sample = publisher.loan_slice(allowed.min(max_batch) * record_len).ipc("loan transitions")?;
+        let mut sample = publisher
+            .loan_slice(allowed.min(max_batch) * record_len)
+            .ipc("loan transitions")?;
         let t1 = Instant::now();
         let header = core.produce(sample.payload_mut());
         let t2 = Instant::now();
         *sample.user_header_mut() = header;
         if let Err(e) = sample.send() {
             if !ipc::node_alive(&deploy.run_id, "learner") {
-                return Err(learner_gone("a batch could not be delivered and its node is dead"));
+                return Err(learner_gone(
+                    "a batch could not be delivered and its node is dead",
+                ));
             }
-            return Err(ActorError::Ipc(IpcError { what: "send transitions".into(), detail: format!("{e:?}") }));
+            return Err(ActorError::Ipc(IpcError {
+                what: "send transitions".into(),
+                detail: format!("{e:?}"),
+            }));
         }
-        notifier.notify_with_custom_event_id(EventId::new(event::DATA)).ipc("notify data")?;
+        notifier
+            .notify_with_custom_event_id(EventId::new(event::DATA))
+            .ipc("notify data")?;
         stats.batches += 1;
         stats.producing += t2 - t1;
         stats.transport += (t1 - t0) + t2.elapsed();
@@ -233,12 +270,25 @@ fn wait_ids(listener: &ipc::Listener, timeout: Duration) -> Vec<usize> {
 }
 
 fn learner_shapes(run: &common::config::RunConfig) -> common::nn::MlpShape {
-    common::nn::MlpShape { input: run.env.obs_dim(), hidden: run.maddpg.hidden, output: common::env::ACTION_DIM }
+    common::nn::MlpShape {
+        input: run.env.obs_dim(),
+        hidden: run.maddpg.hidden,
+        output: common::env::ACTION_DIM,
+    }
 }
 
 /// The rollout streams of actor `id` in the newest checkpoint, and its pending seating, if it has them.
-fn saved_rollout(run_dir: &RunDir, id: usize) -> Result<Option<(RolloutRngs, Option<Seating>)>, CommonError> {
-    let Some(path) = Checkpoint::latest_in(&run_dir.root)? else { return Ok(None) };
+fn saved_rollout(
+    run_dir: &RunDir,
+    id: usize,
+) -> Result<Option<(RolloutRngs, Option<Seating>)>, CommonError> {
+    let Some(path) = Checkpoint::latest_in(&run_dir.root)? else {
+        return Ok(None);
+    };
     let rngs = Checkpoint::load(&path)?.rngs;
-    Ok(rngs.rollouts.get(id).cloned().map(|r| (r, rngs.seatings.get(id).cloned())))
+    Ok(rngs
+        .rollouts
+        .get(id)
+        .cloned()
+        .map(|r| (r, rngs.seatings.get(id).cloned())))
 }

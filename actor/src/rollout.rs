@@ -62,7 +62,11 @@ impl Rollout {
         let mut env = SimpleSpread::new(env_config);
         env.reset(&mut rngs.environment);
         let seating = resumed.unwrap_or_else(|| rule.first(&mut rngs.scheme));
-        assert_eq!(seating.trainer.len(), env_config.n_agents, "a seating of another agent count");
+        assert_eq!(
+            seating.trainer.len(),
+            env_config.n_agents,
+            "a seating of another agent count"
+        );
         let layout = TransitionLayout::new(&env_config);
         let mut obs = vec![0.0; layout.obs().len()];
         env.observe_all(&mut obs);
@@ -120,12 +124,18 @@ impl Rollout {
         self.obs.copy_from_slice(&record[self.layout.next_obs()]);
         self.seating.write(&mut record[self.layout.seating()]);
         let terminal = self.episode_step + 1 >= self.episode_len;
-        self.rule.after_step(terminal, &mut self.rngs.scheme, &mut self.seating);
+        self.rule
+            .after_step(terminal, &mut self.rngs.scheme, &mut self.seating);
         self.seating.write(&mut record[self.layout.next_seating()]);
 
         self.sums.reward += out.rewards.iter().sum::<f64>() / n as f64;
-        let self_hits = if self.env.config().self_collision { n as f64 } else { 0.0 };
-        self.sums.collisions += (out.collisions.iter().map(|&c| f64::from(c)).sum::<f64>() - self_hits) / 2.0;
+        let self_hits = if self.env.config().self_collision {
+            n as f64
+        } else {
+            0.0
+        };
+        self.sums.collisions +=
+            (out.collisions.iter().map(|&c| f64::from(c)).sum::<f64>() - self_hits) / 2.0;
         self.sums.min_dist += out.min_dists / self.env.config().n_landmarks as f64;
         self.episode_step += 1;
         if self.episode_step < self.episode_len {
@@ -156,9 +166,15 @@ mod tests {
         let mut run = RunConfig::default();
         run.train.scheme = scheme;
         let rule = SeatingRule::training(&run);
-        let shape = MlpShape { input: 18, hidden: 8, output: ACTION_DIM };
+        let shape = MlpShape {
+            input: 18,
+            hidden: 8,
+            output: ACTION_DIM,
+        };
         let mut init = stream(1, Stream::Init, 0);
-        let actors = (0..common::seating::n_acting(&run)).map(|_| Mlp::glorot(shape, &mut init)).collect();
+        let actors = (0..common::seating::n_acting(&run))
+            .map(|_| Mlp::glorot(shape, &mut init))
+            .collect();
         let mut policy = Policy::new(actors);
         let mut rollout = Rollout::new(run.env, 25, RolloutRngs::derive(3, 0, 0), rule, None);
         let layout = rollout.layout();
@@ -190,7 +206,10 @@ mod tests {
             }
             changed += usize::from(trainer(last) != next(last));
         }
-        assert!(changed > 15, "about 5/6 of the redraws change the order: {changed} of 39");
+        assert!(
+            changed > 15,
+            "about 5/6 of the redraws change the order: {changed} of 39"
+        );
     }
 
     #[test]

@@ -33,7 +33,13 @@ impl Sheldon {
         assert_eq!(action.len(), ACTION_DIM, "one 5-vector");
         let dx = obs[LANDMARK_OFFSET + 2 * self.target];
         let dy = obs[LANDMARK_OFFSET + 2 * self.target + 1];
-        action.copy_from_slice(&[0.0, dx.max(0.0), (-dx).max(0.0), dy.max(0.0), (-dy).max(0.0)]);
+        action.copy_from_slice(&[
+            0.0,
+            dx.max(0.0),
+            (-dx).max(0.0),
+            dy.max(0.0),
+            (-dy).max(0.0),
+        ]);
     }
 }
 
@@ -58,7 +64,10 @@ mod tests {
     fn a_sheldon_pushes_with_five_times_the_offset_unclipped() {
         // Agents far apart (no contact force), at rest: after one step v = 0.1 · F, so F = 10 · v.
         let mut env = SimpleSpread::new(EnvConfig::default());
-        env.set_state(&[[-0.9, -0.9], [0.9, 0.9], [0.9, -0.9]], &[[0.9, 0.9], [-0.5, 0.2], [0.0, 0.0]]);
+        env.set_state(
+            &[[-0.9, -0.9], [0.9, 0.9], [0.9, -0.9]],
+            &[[0.9, 0.9], [-0.5, 0.2], [0.0, 0.0]],
+        );
         let mut obs = vec![0.0f32; 18];
         env.observe(0, &mut obs);
         let mut actions = [0.0f32; 15];
@@ -69,6 +78,9 @@ mod tests {
         for d in 0..2 {
             assert!((10.0 * v[d] - expected_force[d]).abs() < 1e-5, "{v:?}");
         }
-        assert!(expected_force[0] > 5.0, "the force exceeds what a softmax action can produce");
+        assert!(
+            expected_force[0] > 5.0,
+            "the force exceeds what a softmax action can produce"
+        );
     }
 }

@@ -72,13 +72,16 @@ impl RolloutRngs {
     pub fn to_bytes(&self) -> [u8; crate::ipc::RNG_STATE_BYTES] {
         let mut out = [0u8; crate::ipc::RNG_STATE_BYTES];
         let config = bincode::config::standard().with_fixed_int_encoding();
-        bincode::serde::encode_into_slice(self, &mut out, config).expect("three PCG states fit in the header");
+        bincode::serde::encode_into_slice(self, &mut out, config)
+            .expect("three PCG states fit in the header");
         out
     }
 
     pub fn from_bytes(bytes: &[u8; crate::ipc::RNG_STATE_BYTES]) -> Option<Self> {
         let config = bincode::config::standard().with_fixed_int_encoding();
-        bincode::serde::decode_from_slice(bytes, config).ok().map(|(r, _)| r)
+        bincode::serde::decode_from_slice(bytes, config)
+            .ok()
+            .map(|(r, _)| r)
     }
 }
 
@@ -108,11 +111,16 @@ pub struct Checkpoint {
 }
 
 fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 fn bad(path: &Path, problem: impl Into<String>) -> CommonError {
-    CommonError::BadFile { path: path.to_owned(), problem: problem.into() }
+    CommonError::BadFile {
+        path: path.to_owned(),
+        problem: problem.into(),
+    }
 }
 
 impl Checkpoint {
@@ -132,20 +140,35 @@ impl Checkpoint {
     /// Decodes file contents; `path` only names the file in errors.
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, CommonError> {
         if bytes.len() < HEADER_LEN || &bytes[..8] != CHECKPOINT_MAGIC {
-            return Err(bad(path, "not an intentions checkpoint (wrong magic bytes)"));
+            return Err(bad(
+                path,
+                "not an intentions checkpoint (wrong magic bytes)",
+            ));
         }
         let format = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
         if format != CHECKPOINT_FORMAT {
-            return Err(bad(path, format!("checkpoint format {format}, this build reads {CHECKPOINT_FORMAT}")));
+            return Err(bad(
+                path,
+                format!("checkpoint format {format}, this build reads {CHECKPOINT_FORMAT}"),
+            ));
         }
         let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
         let hash = u64::from_le_bytes(bytes[20..28].try_into().unwrap());
         let payload = &bytes[HEADER_LEN..];
         if payload.len() as u64 != len {
-            return Err(bad(path, format!("truncated: {} payload bytes, header says {len}", payload.len())));
+            return Err(bad(
+                path,
+                format!(
+                    "truncated: {} payload bytes, header says {len}",
+                    payload.len()
+                ),
+            ));
         }
         if fnv1a64(payload) != hash {
-            return Err(bad(path, "corrupt: the payload does not match its checksum"));
+            return Err(bad(
+                path,
+                "corrupt: the payload does not match its checksum",
+            ));
         }
         let (checkpoint, used): (Checkpoint, usize) =
             bincode::serde::decode_from_slice(payload, bincode::config::standard())
@@ -153,7 +176,10 @@ impl Checkpoint {
         if used != payload.len() {
             return Err(bad(path, "corrupt payload: trailing bytes"));
         }
-        checkpoint.config.validate().map_err(|e| bad(path, e.to_string()))?;
+        checkpoint
+            .config
+            .validate()
+            .map_err(|e| bad(path, e.to_string()))?;
         Ok(checkpoint)
     }
 
@@ -182,8 +208,15 @@ impl Checkpoint {
         for entry in std::fs::read_dir(&dir).map_err(|e| io_error(&dir, e))? {
             let entry = entry.map_err(|e| io_error(&dir, e))?;
             let name = entry.file_name().to_string_lossy().into_owned();
-            let Some(n) = name.strip_prefix("ckpt-").and_then(|s| s.strip_suffix(".bin")) else { continue };
-            let Ok(episodes) = n.parse::<u64>() else { continue };
+            let Some(n) = name
+                .strip_prefix("ckpt-")
+                .and_then(|s| s.strip_suffix(".bin"))
+            else {
+                continue;
+            };
+            let Ok(episodes) = n.parse::<u64>() else {
+                continue;
+            };
             if best.as_ref().is_none_or(|(e, _)| episodes > *e) {
                 best = Some((episodes, entry.path()));
             }
@@ -201,7 +234,11 @@ mod tests {
 
     fn sample() -> Checkpoint {
         let mut rng = stream(1, Stream::Init, 0);
-        let shape = MlpShape { input: 3, hidden: 4, output: 2 };
+        let shape = MlpShape {
+            input: 3,
+            hidden: 4,
+            output: 2,
+        };
         let net = Mlp::glorot(shape, &mut rng);
         let opt = Adam::new(AdamConfig::default(), shape.n_params());
         let agent = AgentState {
@@ -214,14 +251,21 @@ mod tests {
         };
         Checkpoint {
             config: RunConfig::default(),
-            progress: Progress { episodes: 3, steps: 75, update_rounds: 0 },
+            progress: Progress {
+                episodes: 3,
+                steps: 75,
+                update_rounds: 0,
+            },
             agents: vec![agent],
             rngs: TrainRngs {
                 replay: stream(1, Stream::Replay, 0),
                 update_noise: stream(1, Stream::UpdateNoise, 0),
                 target_members: stream(1, Stream::TargetMembers, 0),
                 rollouts: vec![RolloutRngs::derive(1, 0, 0)],
-                seatings: vec![Seating { trainer: vec![0, 1, 2], member: vec![0; 3] }],
+                seatings: vec![Seating {
+                    trainer: vec![0, 1, 2],
+                    member: vec![0; 3],
+                }],
             },
         }
     }

@@ -233,7 +233,11 @@ impl Default for DeployConfig {
 impl DeployConfig {
     /// The run-ahead window of an actor, in environment steps.
     pub fn max_ahead_steps(&self, run: &RunConfig) -> u64 {
-        if self.max_ahead > 0 { self.max_ahead } else { run.maddpg.update_every.max(run.train.episode_len as u64) }
+        if self.max_ahead > 0 {
+            self.max_ahead
+        } else {
+            run.maddpg.update_every.max(run.train.episode_len as u64)
+        }
     }
 }
 
@@ -249,17 +253,30 @@ impl ConfigFile {
     pub fn validate(&self) -> Result<(), CommonError> {
         self.run.validate()?;
         let d = &self.deploy;
-        let invalid = |field: &str, problem: &str| Err(CommonError::InvalidConfig(format!("{field}: {problem}")));
+        let invalid = |field: &str, problem: &str| {
+            Err(CommonError::InvalidConfig(format!("{field}: {problem}")))
+        };
         if d.actors == 0 || d.actors > crate::ipc::MAX_ACTORS {
-            return invalid("deploy.actors", &format!("must be between 1 and {}", crate::ipc::MAX_ACTORS));
+            return invalid(
+                "deploy.actors",
+                &format!("must be between 1 and {}", crate::ipc::MAX_ACTORS),
+            );
         }
         if d.transport == TransportKind::Inproc && d.actors != 1 {
-            return invalid("deploy.actors", "the inproc transport runs exactly one actor");
+            return invalid(
+                "deploy.actors",
+                "the inproc transport runs exactly one actor",
+            );
         }
         if d.eval_episodes == 0 || d.eval_every == 0 || d.final_eval_episodes == 0 {
             return invalid("deploy.eval_*", "must be positive");
         }
-        if !d.run_id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') || d.run_id.len() > 64 {
+        if !d
+            .run_id
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+            || d.run_id.len() > 64
+        {
             return invalid("deploy.run_id", "letters, digits, - and _ only, at most 64");
         }
         Ok(())
@@ -268,9 +285,14 @@ impl ConfigFile {
     /// Reads and validates `config.toml`.
     pub fn load(path: &Path) -> Result<Self, CommonError> {
         let text = std::fs::read_to_string(path).map_err(|e| io_error(path, e))?;
-        let config: ConfigFile = toml::from_str(&text)
-            .map_err(|e| CommonError::BadFile { path: path.to_owned(), problem: e.to_string() })?;
-        config.validate().map_err(|e| CommonError::BadFile { path: path.to_owned(), problem: e.to_string() })?;
+        let config: ConfigFile = toml::from_str(&text).map_err(|e| CommonError::BadFile {
+            path: path.to_owned(),
+            problem: e.to_string(),
+        })?;
+        config.validate().map_err(|e| CommonError::BadFile {
+            path: path.to_owned(),
+            problem: e.to_string(),
+        })?;
         Ok(config)
     }
 
@@ -309,9 +331,14 @@ impl Default for RunConfig {
 impl RunConfig {
     /// Checks the values that no type can: a run that would fail later fails here, before anything starts.
     pub fn validate(&self) -> Result<(), CommonError> {
-        let invalid = |field: &str, problem: &str| Err(CommonError::InvalidConfig(format!("{field}: {problem}")));
+        let invalid = |field: &str, problem: &str| {
+            Err(CommonError::InvalidConfig(format!("{field}: {problem}")))
+        };
         if self.format != CONFIG_FORMAT {
-            return invalid("format", &format!("is {}, this build reads {CONFIG_FORMAT}", self.format));
+            return invalid(
+                "format",
+                &format!("is {}, this build reads {CONFIG_FORMAT}", self.format),
+            );
         }
         if self.env.n_agents == 0 || self.env.n_agents > 16 {
             return invalid("env.n_agents", "must be between 1 and 16");
@@ -356,7 +383,10 @@ impl RunConfig {
         }
         let k = self.scheme_options.ensemble_size;
         if k == 0 || k > MAX_ENSEMBLE_SIZE {
-            return invalid("scheme_options.ensemble_size", &format!("must be between 1 and {MAX_ENSEMBLE_SIZE}"));
+            return invalid(
+                "scheme_options.ensemble_size",
+                &format!("must be between 1 and {MAX_ENSEMBLE_SIZE}"),
+            );
         }
         Ok(())
     }
@@ -373,7 +403,13 @@ mod tests {
         let text = toml::to_string_pretty(&config).unwrap();
         let back: RunConfig = toml::from_str(&text).unwrap();
         assert_eq!(config, back);
-        let file = ConfigFile { run: config, deploy: DeployConfig { run_id: "abc-1".into(), ..DeployConfig::default() } };
+        let file = ConfigFile {
+            run: config,
+            deploy: DeployConfig {
+                run_id: "abc-1".into(),
+                ..DeployConfig::default()
+            },
+        };
         file.validate().unwrap();
         let back: ConfigFile = toml::from_str(&toml::to_string_pretty(&file).unwrap()).unwrap();
         assert_eq!(file, back);
@@ -393,13 +429,25 @@ mod tests {
         let mut config = RunConfig::default();
         config.train.scheme = Scheme::Ensemble;
         config.scheme_options.ensemble_size = 0;
-        assert!(config.validate().unwrap_err().to_string().contains("ensemble_size"));
+        assert!(
+            config
+                .validate()
+                .unwrap_err()
+                .to_string()
+                .contains("ensemble_size")
+        );
     }
 
     #[test]
     fn a_bad_value_is_named() {
         let mut config = RunConfig::default();
         config.maddpg.batch_size = 0;
-        assert!(config.validate().unwrap_err().to_string().contains("maddpg.batch_size"));
+        assert!(
+            config
+                .validate()
+                .unwrap_err()
+                .to_string()
+                .contains("maddpg.batch_size")
+        );
     }
 }

@@ -147,7 +147,10 @@ fn softplus(x: f64) -> f64 {
 impl SimpleSpread {
     /// A world with every agent and landmark at the origin; call [`Self::reset`] or [`Self::set_state`].
     pub fn new(config: EnvConfig) -> Self {
-        assert!(config.n_agents >= 1, "simple_spread needs at least one agent");
+        assert!(
+            config.n_agents >= 1,
+            "simple_spread needs at least one agent"
+        );
         Self {
             config,
             agents: vec![Body::default(); config.n_agents],
@@ -207,8 +210,17 @@ impl SimpleSpread {
         assert_eq!(actions.len(), n * ACTION_DIM, "one 5-vector per agent");
         // 1. action force u = 5 · (a1 − a2, a3 − a4)
         for (force, a) in self.forces.iter_mut().zip(actions.chunks_exact(ACTION_DIM)) {
-            let a: [f64; ACTION_DIM] = [a[0].into(), a[1].into(), a[2].into(), a[3].into(), a[4].into()];
-            *force = [(0.0 + (a[1] - a[2])) * SENSITIVITY, (0.0 + (a[3] - a[4])) * SENSITIVITY];
+            let a: [f64; ACTION_DIM] = [
+                a[0].into(),
+                a[1].into(),
+                a[2].into(),
+                a[3].into(),
+                a[4].into(),
+            ];
+            *force = [
+                (0.0 + (a[1] - a[2])) * SENSITIVITY,
+                (0.0 + (a[3] - a[4])) * SENSITIVITY,
+            ];
         }
         // 2. soft contact forces on unordered agent pairs, in entity order (landmarks never collide)
         let dist_min = AGENT_SIZE + AGENT_SIZE;
@@ -350,37 +362,58 @@ mod tests {
     fn observation_has_eighteen_values_for_three_agents_and_fourteen_in_the_paper_layout() {
         assert_eq!(EnvConfig::default().obs_dim(), 18);
         assert_eq!(EnvConfig::default().critic_input_dim(), 69);
-        let paper = EnvConfig { observation: ObservationLayout::Paper14, ..EnvConfig::default() };
+        let paper = EnvConfig {
+            observation: ObservationLayout::Paper14,
+            ..EnvConfig::default()
+        };
         assert_eq!(paper.obs_dim(), 14);
     }
 
     #[test]
     fn an_agent_alone_at_rest_is_penalised_for_colliding_with_itself() {
         let mut env = SimpleSpread::new(EnvConfig::default());
-        env.set_state(&[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]], &[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]);
+        env.set_state(
+            &[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]],
+            &[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]],
+        );
         env.step(&[0.0f64; 15]);
         let out = env.outcome();
         assert_eq!(out.collisions, vec![1, 1, 1]);
         assert_eq!(out.occupied, 3);
         assert!((out.rewards[0] + 1.0).abs() < 1e-12);
-        let no_self = EnvConfig { self_collision: false, ..EnvConfig::default() };
+        let no_self = EnvConfig {
+            self_collision: false,
+            ..EnvConfig::default()
+        };
         let mut env = SimpleSpread::new(no_self);
-        env.set_state(&[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]], &[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]);
+        env.set_state(
+            &[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]],
+            &[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]],
+        );
         env.step(&[0.0f64; 15]);
         assert_eq!(env.outcome().collisions, vec![0, 0, 0]);
     }
 
     #[test]
     fn shared_reward_gives_every_agent_the_sum() {
-        let cfg = EnvConfig { shared_reward: true, ..EnvConfig::default() };
+        let cfg = EnvConfig {
+            shared_reward: true,
+            ..EnvConfig::default()
+        };
         let mut env = SimpleSpread::new(cfg);
-        env.set_state(&[[0.0, 0.0], [0.1, 0.0], [0.9, 0.9]], &[[0.5, 0.5], [-0.5, 0.5], [0.0, -0.5]]);
+        env.set_state(
+            &[[0.0, 0.0], [0.1, 0.0], [0.9, 0.9]],
+            &[[0.5, 0.5], [-0.5, 0.5], [0.0, -0.5]],
+        );
         env.step(&[0.2f64; 15]);
         let r = &env.outcome().rewards;
         assert!(r.iter().all(|&x| x == r[0]));
         let per_agent = {
             let mut e = SimpleSpread::new(EnvConfig::default());
-            e.set_state(&[[0.0, 0.0], [0.1, 0.0], [0.9, 0.9]], &[[0.5, 0.5], [-0.5, 0.5], [0.0, -0.5]]);
+            e.set_state(
+                &[[0.0, 0.0], [0.1, 0.0], [0.9, 0.9]],
+                &[[0.5, 0.5], [-0.5, 0.5], [0.0, -0.5]],
+            );
             e.step(&[0.2f64; 15]);
             e.outcome().rewards.iter().sum::<f64>()
         };
@@ -389,7 +422,11 @@ mod tests {
 
     #[test]
     fn four_agents_and_five_landmarks_work() {
-        let cfg = EnvConfig { n_agents: 4, n_landmarks: 5, ..EnvConfig::default() };
+        let cfg = EnvConfig {
+            n_agents: 4,
+            n_landmarks: 5,
+            ..EnvConfig::default()
+        };
         assert_eq!(cfg.obs_dim(), 4 + 10 + 6 + 6);
         let mut env = SimpleSpread::new(cfg);
         let mut rng = crate::rng::stream(7, crate::rng::Stream::Environment, 0);

@@ -18,5 +18,8 @@ pub enum CommonError {
 
 /// An I/O error that names its file.
 pub fn io_error(path: &Path, source: std::io::Error) -> CommonError {
-    CommonError::Io { path: path.to_owned(), source }
+    CommonError::Io {
+        path: path.to_owned(),
+        source,
+    }
 }

@@ -9,8 +9,14 @@ use crate::error::{CommonError, io_error};
 /// Writes `bytes` to `path` through a temporary file in the same folder, synced, then renamed over the
 /// target: a crash or a full disk leaves either the old file or the new one, never a torn one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CommonError> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let result = (|| {
         let mut file = File::create(&tmp)?;
@@ -29,12 +35,16 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CommonError> {
 /// to CPU `core`.
 pub fn pin_to_core(core: usize) -> Result<(), CommonError> {
     if core >= online_cores() {
-        return Err(CommonError::InvalidConfig(format!("--core {core}: no such CPU core on this machine")));
+        return Err(CommonError::InvalidConfig(format!(
+            "--core {core}: no such CPU core on this machine"
+        )));
     }
     if core_affinity::set_for_current(core_affinity::CoreId { id: core }) {
         Ok(())
     } else {
-        Err(CommonError::InvalidConfig(format!("--core {core}: the operating system refused the pinning")))
+        Err(CommonError::InvalidConfig(format!(
+            "--core {core}: the operating system refused the pinning"
+        )))
     }
 }
 

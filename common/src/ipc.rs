@@ -22,9 +22,9 @@
 use std::path::Path;
 use std::time::Duration;
 
+use iceoryx2::node::NodeView;
 use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
-use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe};
 
@@ -170,7 +170,10 @@ pub trait IpcContext<T> {
 
 impl<T, E: std::fmt::Debug> IpcContext<T> for Result<T, E> {
     fn ipc(self, what: &str) -> Result<T, IpcError> {
-        self.map_err(|e| IpcError { what: what.to_owned(), detail: format!("{e:?}") })
+        self.map_err(|e| IpcError {
+            what: what.to_owned(),
+            detail: format!("{e:?}"),
+        })
     }
 }
 
@@ -182,7 +185,8 @@ pub fn domain_prefix(run_id: &str) -> String {
 /// The iceoryx2 config of a run: defaults (no config-file lookup, no warning) with the run's prefix.
 pub fn run_config(run_id: &str) -> Result<Config, IpcError> {
     let mut config = Config::default();
-    config.global.prefix = FileName::new(domain_prefix(run_id).as_bytes()).ipc("run id as a file prefix")?;
+    config.global.prefix =
+        FileName::new(domain_prefix(run_id).as_bytes()).ipc("run id as a file prefix")?;
     Ok(config)
 }
 
@@ -235,7 +239,11 @@ pub const SEND_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// A bounded-backpressure handler: retry while the learner is slow, fail after [`SEND_TIMEOUT`].
 pub fn bounded_backpressure(info: &BackpressureInfo) -> BackpressureAction {
-    if info.elapsed_time > SEND_TIMEOUT { BackpressureAction::DiscardDataAndFail } else { BackpressureAction::Retry }
+    if info.elapsed_time > SEND_TIMEOUT {
+        BackpressureAction::DiscardDataAndFail
+    } else {
+        BackpressureAction::Retry
+    }
 }
 
 /// The strategy paired with [`bounded_backpressure`].
@@ -310,12 +318,18 @@ pub fn open_learner_events(node: &IpcNode) -> Result<EventService, IpcError> {
 
 /// Whether a live node named `name` exists in the run's domain (dead ones are cleaned up on the way).
 pub fn node_alive(run_id: &str, name: &str) -> bool {
-    let Ok(config) = run_config(run_id) else { return false };
+    let Ok(config) = run_config(run_id) else {
+        return false;
+    };
     let mut alive = false;
     let _ = IpcNode::list(&config, |state| {
         match state {
             NodeState::Alive(view) => {
-                if view.details().as_ref().is_some_and(|d| d.name().as_str() == name) {
+                if view
+                    .details()
+                    .as_ref()
+                    .is_some_and(|d| d.name().as_str() == name)
+                {
                     alive = true;
                 }
             }
@@ -334,14 +348,21 @@ pub fn node_alive(run_id: &str, name: &str) -> bool {
 pub fn remove_run_files(run_id: &str) -> usize {
     let prefix = domain_prefix(run_id);
     let mut removed = 0;
-    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
+    for dir in [
+        "/dev/shm",
+        "/tmp/iceoryx2",
+        "/tmp/iceoryx2/nodes",
+        "/tmp/iceoryx2/services",
+    ] {
         removed += remove_prefixed(Path::new(dir), &prefix);
     }
     removed
 }
 
 fn remove_prefixed(dir: &Path, prefix: &str) -> usize {
-    let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
     let mut removed = 0;
     for entry in entries.flatten() {
         let name = entry.file_name();
@@ -350,7 +371,11 @@ fn remove_prefixed(dir: &Path, prefix: &str) -> usize {
             continue;
         }
         let path = entry.path();
-        let ok = if path.is_dir() { std::fs::remove_dir_all(&path) } else { std::fs::remove_file(&path) };
+        let ok = if path.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        };
         if ok.is_ok() {
             removed += 1;
         }
@@ -362,7 +387,12 @@ fn remove_prefixed(dir: &Path, prefix: &str) -> usize {
 pub fn run_files(run_id: &str) -> Vec<String> {
     let prefix = domain_prefix(run_id);
     let mut found = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
+    for dir in [
+        "/dev/shm",
+        "/tmp/iceoryx2",
+        "/tmp/iceoryx2/nodes",
+        "/tmp/iceoryx2/services",
+    ] {
         if let Ok(entries) = std::fs::read_dir(dir) {
             for entry in entries.flatten() {
                 let name = entry.file_name().to_string_lossy().into_owned();

@@ -24,7 +24,8 @@ impl RunDir {
     }
 
     pub fn checkpoint(&self, episodes: u64) -> PathBuf {
-        self.checkpoints().join(crate::checkpoint::Checkpoint::file_name(episodes))
+        self.checkpoints()
+            .join(crate::checkpoint::Checkpoint::file_name(episodes))
     }
 
     /// The replay buffer saved beside the newest checkpoint (`--checkpoint-replay`).
@@ -49,7 +50,11 @@ impl RunDir {
     pub fn create(&self, force: bool) -> Result<(), CommonError> {
         let root = &self.root;
         if root.exists() {
-            let occupied = !root.is_dir() || std::fs::read_dir(root).map_err(|e| io_error(root, e))?.next().is_some();
+            let occupied = !root.is_dir()
+                || std::fs::read_dir(root)
+                    .map_err(|e| io_error(root, e))?
+                    .next()
+                    .is_some();
             if occupied && !force {
                 return Err(CommonError::BadFile {
                     path: root.clone(),
@@ -58,7 +63,11 @@ impl RunDir {
                 });
             }
             if occupied {
-                let removed = if root.is_dir() { std::fs::remove_dir_all(root) } else { std::fs::remove_file(root) };
+                let removed = if root.is_dir() {
+                    std::fs::remove_dir_all(root)
+                } else {
+                    std::fs::remove_file(root)
+                };
                 removed.map_err(|e| io_error(root, e))?;
             }
         }

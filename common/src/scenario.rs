@@ -19,7 +19,10 @@ pub enum ScenarioError {
 }
 
 fn bad(field: impl Into<String>, problem: impl Into<String>) -> ScenarioError {
-    ScenarioError::Field { field: field.into(), problem: problem.into() }
+    ScenarioError::Field {
+        field: field.into(),
+        problem: problem.into(),
+    }
 }
 
 /// A parsed, validated scenario.
@@ -51,7 +54,9 @@ pub struct Replay {
 }
 
 fn number(v: &Value, field: &str) -> Result<f64, ScenarioError> {
-    let x = v.as_f64().ok_or_else(|| bad(field, format!("expected a number, found {v}")))?;
+    let x = v
+        .as_f64()
+        .ok_or_else(|| bad(field, format!("expected a number, found {v}")))?;
     if !x.is_finite() {
         return Err(bad(field, "expected a finite number"));
     }
@@ -59,15 +64,23 @@ fn number(v: &Value, field: &str) -> Result<f64, ScenarioError> {
 }
 
 fn array<'a>(v: &'a Value, field: &str) -> Result<&'a Vec<Value>, ScenarioError> {
-    v.as_array().ok_or_else(|| bad(field, format!("expected a list, found {v}")))
+    v.as_array()
+        .ok_or_else(|| bad(field, format!("expected a list, found {v}")))
 }
 
 fn numbers(v: &Value, field: &str, len: usize) -> Result<Vec<f64>, ScenarioError> {
     let items = array(v, field)?;
     if items.len() != len {
-        return Err(bad(field, format!("expected {len} numbers, found {}", items.len())));
+        return Err(bad(
+            field,
+            format!("expected {len} numbers, found {}", items.len()),
+        ));
     }
-    items.iter().enumerate().map(|(i, x)| number(x, &format!("{field}[{i}]"))).collect()
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, x)| number(x, &format!("{field}[{i}]")))
+        .collect()
 }
 
 fn points(v: &Value, field: &str) -> Result<Vec<[f64; 2]>, ScenarioError> {
@@ -86,10 +99,15 @@ impl Scenario {
     /// Parses and validates a scenario from JSON text.
     pub fn from_json(text: &str) -> Result<Self, ScenarioError> {
         let root: Value = serde_json::from_str(text)?;
-        let object = root.as_object().ok_or_else(|| bad("(top level)", "expected an object"))?;
+        let object = root
+            .as_object()
+            .ok_or_else(|| bad("(top level)", "expected an object"))?;
         for key in object.keys() {
             if !matches!(key.as_str(), "agents" | "landmarks" | "actions") {
-                return Err(bad(key.as_str(), "unknown field (expected agents, landmarks, actions)"));
+                return Err(bad(
+                    key.as_str(),
+                    "unknown field (expected agents, landmarks, actions)",
+                ));
             }
         }
         let get = |key: &str| object.get(key).ok_or_else(|| bad(key, "missing"));
@@ -103,7 +121,11 @@ impl Scenario {
             if per_agent.len() != agents.len() {
                 return Err(bad(
                     field,
-                    format!("expected one action per agent ({}), found {}", agents.len(), per_agent.len()),
+                    format!(
+                        "expected one action per agent ({}), found {}",
+                        agents.len(),
+                        per_agent.len()
+                    ),
                 ));
             }
             let mut joint = Vec::with_capacity(agents.len() * ACTION_DIM);
@@ -112,12 +134,20 @@ impl Scenario {
             }
             actions.push(joint);
         }
-        Ok(Self { agents, landmarks, actions })
+        Ok(Self {
+            agents,
+            landmarks,
+            actions,
+        })
     }
 
     /// The paper's environment with this scenario's numbers of agents and landmarks.
     pub fn env_config(&self) -> EnvConfig {
-        EnvConfig { n_agents: self.agents.len(), n_landmarks: self.landmarks.len(), ..EnvConfig::default() }
+        EnvConfig {
+            n_agents: self.agents.len(),
+            n_landmarks: self.landmarks.len(),
+            ..EnvConfig::default()
+        }
     }
 
     /// Runs the scenario through the environment.
@@ -167,7 +197,10 @@ mod tests {
     #[test]
     fn malformed_scenarios_name_the_field_at_fault() {
         assert!(err("{").starts_with("not valid JSON"));
-        assert_eq!(err(r#"{"agents": [[0,0]], "landmarks": [[1,1]]}"#), "actions: missing");
+        assert_eq!(
+            err(r#"{"agents": [[0,0]], "landmarks": [[1,1]]}"#),
+            "actions: missing"
+        );
         assert_eq!(
             err(r#"{"agents": [[0,0]], "landmarks": [[1,1]], "actions": [[[0,0,0,0]]]}"#),
             "actions[0][0]: expected 5 numbers, found 4"
@@ -181,8 +214,14 @@ mod tests {
             "actions[0]: expected one action per agent (2), found 1"
         );
         // Infinity and NaN cannot be written in JSON at all; serde_json rejects them with a position.
-        assert!(err(r#"{"agents": [[0,1e999]], "landmarks": [[1,1]], "actions": []}"#).contains("out of range"));
-        assert!(err(r#"{"agents": [[0,NaN]], "landmarks": [[1,1]], "actions": []}"#).starts_with("not valid JSON"));
+        assert!(
+            err(r#"{"agents": [[0,1e999]], "landmarks": [[1,1]], "actions": []}"#)
+                .contains("out of range")
+        );
+        assert!(
+            err(r#"{"agents": [[0,NaN]], "landmarks": [[1,1]], "actions": []}"#)
+                .starts_with("not valid JSON")
+        );
         assert_eq!(
             err(r#"{"agents": [[0,0]], "landmarks": [[1,1]], "actions": [], "x": 1}"#),
             "x: unknown field (expected agents, landmarks, actions)"

@@ -68,7 +68,12 @@ pub struct SeatingRule {
 impl SeatingRule {
     /// Trainer i on agent i, no draws.
     pub fn vanilla(n_agents: usize) -> Self {
-        Self { scheme: Scheme::Vanilla, n_agents, ensemble_size: 1, every: SwitchEvery::Episode }
+        Self {
+            scheme: Scheme::Vanilla,
+            n_agents,
+            ensemble_size: 1,
+            every: SwitchEvery::Episode,
+        }
     }
 
     /// The seating of one evaluation episode: [`Self::fixed`], then a draw (ensemble members; the
@@ -87,14 +92,28 @@ impl SeatingRule {
             Scheme::Ensemble => o.ensemble_every,
             Scheme::Vanilla | Scheme::Shared => SwitchEvery::Episode,
         };
-        Self { scheme: run.train.scheme, n_agents: run.env.n_agents, ensemble_size: ensemble_size(run), every }
+        Self {
+            scheme: run.train.scheme,
+            n_agents: run.env.n_agents,
+            ensemble_size: ensemble_size(run),
+            every,
+        }
     }
 
     /// The rule of evaluation, Sheldon runs and probes: no shuffle (trainer i on agent i, §3.2), and
     /// ensemble members drawn per episode whatever the training used (§3.4).
     pub fn evaluation(run: &RunConfig) -> Self {
-        let scheme = if run.train.scheme == Scheme::Shuffle { Scheme::Vanilla } else { run.train.scheme };
-        Self { scheme, n_agents: run.env.n_agents, ensemble_size: ensemble_size(run), every: SwitchEvery::Episode }
+        let scheme = if run.train.scheme == Scheme::Shuffle {
+            Scheme::Vanilla
+        } else {
+            run.train.scheme
+        };
+        Self {
+            scheme,
+            n_agents: run.env.n_agents,
+            ensemble_size: ensemble_size(run),
+            every: SwitchEvery::Episode,
+        }
     }
 
     /// The seating of the very first step of a fresh rollout: identity for the episode shuffle (the
@@ -118,7 +137,10 @@ impl SeatingRule {
             Scheme::Shared => vec![0; n],
             Scheme::Ensemble => (0..n).map(|i| i * self.ensemble_size).collect(),
         };
-        Seating { trainer, member: vec![0; n] }
+        Seating {
+            trainer,
+            member: vec![0; n],
+        }
     }
 
     /// Updates `seating` for the next step after a step that ended an episode (`terminal`) or not.
@@ -150,7 +172,11 @@ impl SeatingRule {
 }
 
 fn ensemble_size(run: &RunConfig) -> usize {
-    if run.train.scheme == Scheme::Ensemble { run.scheme_options.ensemble_size } else { 1 }
+    if run.train.scheme == Scheme::Ensemble {
+        run.scheme_options.ensemble_size
+    } else {
+        1
+    }
 }
 
 /// Trainers the learner keeps: n (vanilla, shuffle, shared-all: n Adam states on one set of
@@ -206,7 +232,10 @@ mod tests {
         }
         assert_eq!(counts.len(), 6, "all 3! permutations occur");
         // 2400 draws, 400 expected per permutation; 5σ ≈ 91
-        assert!(counts.values().all(|&c| (309..=491).contains(&c)), "{counts:?}");
+        assert!(
+            counts.values().all(|&c| (309..=491).contains(&c)),
+            "{counts:?}"
+        );
     }
 
     #[test]
@@ -222,9 +251,16 @@ mod tests {
             }
             rule.after_step(true, &mut rng, &mut seating);
         }
-        assert!(seen.iter().flatten().all(|&c| (850..=1150).contains(&c)), "{seen:?}");
-        let again = SeatingRule::training(&run(Scheme::Ensemble)).first(&mut stream(2, Stream::Scheme, 0));
-        assert_eq!(again, SeatingRule::training(&run(Scheme::Ensemble)).first(&mut stream(2, Stream::Scheme, 0)));
+        assert!(
+            seen.iter().flatten().all(|&c| (850..=1150).contains(&c)),
+            "{seen:?}"
+        );
+        let again =
+            SeatingRule::training(&run(Scheme::Ensemble)).first(&mut stream(2, Stream::Scheme, 0));
+        assert_eq!(
+            again,
+            SeatingRule::training(&run(Scheme::Ensemble)).first(&mut stream(2, Stream::Scheme, 0))
+        );
     }
 
     #[test]
@@ -248,7 +284,10 @@ mod tests {
 
     #[test]
     fn a_seating_survives_its_record_block() {
-        let s = Seating { trainer: vec![5, 0, 7], member: vec![2, 0, 1] };
+        let s = Seating {
+            trainer: vec![5, 0, 7],
+            member: vec![2, 0, 1],
+        };
         let mut block = vec![0.0; Seating::record_len(3)];
         s.write(&mut block);
         assert_eq!(Seating::read(&block), s);

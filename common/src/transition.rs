@@ -29,7 +29,10 @@ pub struct TransitionLayout {
 
 impl TransitionLayout {
     pub fn new(env: &EnvConfig) -> Self {
-        Self { n_agents: env.n_agents, obs_dim: env.obs_dim() }
+        Self {
+            n_agents: env.n_agents,
+            obs_dim: env.obs_dim(),
+        }
     }
 
     /// Floats in one record.

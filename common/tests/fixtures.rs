@@ -18,7 +18,10 @@ fn compare(expected: &Value, actual: &Value, path: &str, tol: f64, worst: &mut f
             let (e, a) = (e.as_f64().unwrap(), a.as_f64().unwrap());
             let diff = (e - a).abs();
             *worst = worst.max(diff);
-            assert!(diff <= tol, "{path}: expected {e}, got {a} (|diff| = {diff:e})");
+            assert!(
+                diff <= tol,
+                "{path}: expected {e}, got {a} (|diff| = {diff:e})"
+            );
         }
         (Value::Array(e), Value::Array(a)) => {
             assert_eq!(e.len(), a.len(), "{path}: lengths differ");
@@ -50,9 +53,12 @@ fn every_fixture_trajectory_is_reproduced_to_1e9() {
         .collect();
     names.sort();
     for name in names {
-        let scenario = Scenario::from_json(&std::fs::read_to_string(dir.join(&name)).unwrap()).unwrap();
+        let scenario =
+            Scenario::from_json(&std::fs::read_to_string(dir.join(&name)).unwrap()).unwrap();
         let expected_name = name.replace("scenario_", "expected_");
-        let expected: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(&expected_name)).unwrap()).unwrap();
+        let expected: Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(&expected_name)).unwrap())
+                .unwrap();
         let actual = serde_json::to_value(scenario.replay()).unwrap();
         compare(&expected, &actual, &expected_name, 1e-9, &mut worst);
         count += 1;

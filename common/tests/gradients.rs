@@ -6,7 +6,11 @@ use common::nn::{Activations, BackwardScratch, InputGrad, Mlp, MlpShape};
 use common::rng::{Stream, stream, uniform_f64};
 use nalgebra::DMatrix;
 
-const SHAPE: MlpShape = MlpShape { input: 7, hidden: 6, output: 5 };
+const SHAPE: MlpShape = MlpShape {
+    input: 7,
+    hidden: 6,
+    output: 5,
+};
 const BATCH: usize = 4;
 
 fn random_matrix(rows: usize, cols: usize, seed: u64) -> DMatrix<f64> {
@@ -59,7 +63,10 @@ impl Problem {
             &d_out,
             Some(&mut grads),
             &mut scratch,
-            Some(InputGrad { rows: 0..SHAPE.input, out: &mut dx }),
+            Some(InputGrad {
+                rows: 0..SHAPE.input,
+                out: &mut dx,
+            }),
         );
         (grads, dx)
     }
@@ -82,7 +89,11 @@ fn check(problem: &Problem) {
         let mut minus = net.clone();
         minus.params_mut()[p] -= h;
         let fd = (problem.loss(&plus, &problem.x) - problem.loss(&minus, &problem.x)) / (2.0 * h);
-        assert!((fd - grads[p]).abs() < 1e-6 * (1.0 + fd.abs()), "parameter {p}: fd {fd}, analytic {}", grads[p]);
+        assert!(
+            (fd - grads[p]).abs() < 1e-6 * (1.0 + fd.abs()),
+            "parameter {p}: fd {fd}, analytic {}",
+            grads[p]
+        );
     }
     for i in 0..SHAPE.input * BATCH {
         let mut plus = problem.x.clone();
@@ -90,13 +101,21 @@ fn check(problem: &Problem) {
         let mut minus = problem.x.clone();
         minus[i] -= h;
         let fd = (problem.loss(&net, &plus) - problem.loss(&net, &minus)) / (2.0 * h);
-        assert!((fd - dx[i]).abs() < 1e-6 * (1.0 + fd.abs()), "input {i}: fd {fd}, analytic {}", dx[i]);
+        assert!(
+            (fd - dx[i]).abs() < 1e-6 * (1.0 + fd.abs()),
+            "input {i}: fd {fd}, analytic {}",
+            dx[i]
+        );
     }
 }
 
 #[test]
 fn mlp_weight_bias_and_input_gradients_match_finite_differences() {
-    check(&Problem { x: random_matrix(SHAPE.input, BATCH, 1), c: random_matrix(SHAPE.output, BATCH, 2), noise: None });
+    check(&Problem {
+        x: random_matrix(SHAPE.input, BATCH, 1),
+        c: random_matrix(SHAPE.output, BATCH, 2),
+        noise: None,
+    });
 }
 
 #[test]
@@ -120,15 +139,39 @@ fn a_partial_input_gradient_equals_the_same_rows_of_the_full_one() {
     let d_out = random_matrix(SHAPE.output, BATCH, 8);
     let mut scratch = BackwardScratch::new(SHAPE, BATCH);
     let mut full = DMatrix::zeros(SHAPE.input, BATCH);
-    net.backward(&x, &act, &d_out, None, &mut scratch, Some(InputGrad { rows: 0..SHAPE.input, out: &mut full }));
+    net.backward(
+        &x,
+        &act,
+        &d_out,
+        None,
+        &mut scratch,
+        Some(InputGrad {
+            rows: 0..SHAPE.input,
+            out: &mut full,
+        }),
+    );
     let mut part = DMatrix::zeros(3, BATCH);
-    net.backward(&x, &act, &d_out, None, &mut scratch, Some(InputGrad { rows: 2..5, out: &mut part }));
+    net.backward(
+        &x,
+        &act,
+        &d_out,
+        None,
+        &mut scratch,
+        Some(InputGrad {
+            rows: 2..5,
+            out: &mut part,
+        }),
+    );
     assert_eq!(part, full.rows(2, 3).into_owned());
 }
 
 #[test]
 fn f32_batched_forward_equals_per_sample_forward() {
-    let shape = MlpShape { input: 18, hidden: 128, output: 5 };
+    let shape = MlpShape {
+        input: 18,
+        hidden: 128,
+        output: 5,
+    };
     let mut rng = stream(1, Stream::Init, 0);
     let net = Mlp::<f32>::glorot(shape, &mut rng);
     let x = random_matrix(18, 64, 11).map(|v| v as f32);
@@ -139,7 +182,10 @@ fn f32_batched_forward_equals_per_sample_forward() {
         net.forward(&x.columns(b, 1).into_owned(), &mut single);
         for k in 0..5 {
             let (s, m) = (single.out[k], batched.out[(k, b)]);
-            assert!((s - m).abs() <= 1e-5 * (1.0 + m.abs()), "sample {b} logit {k}: {s} vs {m}");
+            assert!(
+                (s - m).abs() <= 1e-5 * (1.0 + m.abs()),
+                "sample {b} logit {k}: {s} vs {m}"
+            );
         }
     }
 }

@@ -15,9 +15,15 @@ use evaluator::probes::{Feature, ProbeConfig, Probes};
 use evaluator::readout::{ReadoutConfig, readout};
 
 fn main() {
-    let episodes: usize = std::env::args().nth(1).map_or(4000, |s| s.parse().expect("EPISODES is a number"));
+    let episodes: usize = std::env::args()
+        .nth(1)
+        .map_or(4000, |s| s.parse().expect("EPISODES is a number"));
     let mut rng = stream(1, Stream::Init, 0);
-    let shape = MlpShape { input: 18, hidden: 128, output: 5 };
+    let shape = MlpShape {
+        input: 18,
+        hidden: 128,
+        output: 5,
+    };
     let actors: Vec<Mlp> = (0..3).map(|_| Mlp::glorot(shape, &mut rng)).collect();
     let config = ProbeConfig {
         env: EnvConfig::default(),
@@ -51,6 +57,7 @@ fn main() {
     );
     print!("{}", result.to_text());
     if let Some(figure) = std::env::args().nth(2) {
-        evaluator::figures::readout_figure(&result, std::path::Path::new(&figure)).expect("the figure is written");
+        evaluator::figures::readout_figure(&result, std::path::Path::new(&figure))
+            .expect("the figure is written");
     }
 }

@@ -72,7 +72,12 @@ pub struct StoppingRule {
 
 impl StoppingRule {
     pub fn new(tol: f64, patience: usize) -> Self {
-        Self { tol, patience, best: f64::INFINITY, count: 0 }
+        Self {
+            tol,
+            patience,
+            best: f64::INFINITY,
+            count: 0,
+        }
     }
 
     /// Records an epoch's mean loss; true when training should stop.
@@ -139,7 +144,6 @@ pub struct Classifier {
     v: Vec<f64>,
 }
 
-
 impl Classifier {
     pub fn new(config: ClassifierConfig) -> Self {
         Self {
@@ -165,10 +169,20 @@ impl Classifier {
         assert!(outputs <= MAX_OUTPUTS, "at most {MAX_OUTPUTS} classes");
         // Initialisation (sklearn `_init_coef`): weights first, then biases.
         let bound = (6.0 / (d + outputs) as f64).sqrt();
-        let mut w: Vec<f64> = (0..d * outputs).map(|_| uniform_f64(rng, -bound, bound)).collect();
-        let mut b: Vec<f64> = (0..outputs).map(|_| uniform_f64(rng, -bound, bound)).collect();
+        let mut w: Vec<f64> = (0..d * outputs)
+            .map(|_| uniform_f64(rng, -bound, bound))
+            .collect();
+        let mut b: Vec<f64> = (0..outputs)
+            .map(|_| uniform_f64(rng, -bound, bound))
+            .collect();
         if k == 1 {
-            return Fitted { classes, weights: w, bias: b, epochs: 0, loss_curve: Vec::new() };
+            return Fitted {
+                classes,
+                weights: w,
+                bias: b,
+                epochs: 0,
+                loss_curve: Vec::new(),
+            };
         }
         let n = train.len();
         let batch = self.config.batch_size.min(n);
@@ -176,7 +190,12 @@ impl Classifier {
         self.order.clear();
         self.order.extend(0..n);
         self.class.clear();
-        self.class.extend(train.labels.iter().map(|l| classes.binary_search(l).expect("a training label")));
+        self.class.extend(
+            train
+                .labels
+                .iter()
+                .map(|l| classes.binary_search(l).expect("a training label")),
+        );
         self.grad_w.resize(d * outputs, 0.0);
         self.grad_b.resize(outputs, 0.0);
         self.m.clear();
@@ -215,7 +234,8 @@ impl Classifier {
                 }
                 // Adam with the bias correction folded into the step size.
                 step += 1;
-                let lr = c.learning_rate * (1.0 - c.beta2.powi(step)).sqrt() / (1.0 - c.beta1.powi(step));
+                let lr = c.learning_rate * (1.0 - c.beta2.powi(step)).sqrt()
+                    / (1.0 - c.beta1.powi(step));
                 let (mw, mb) = self.m.split_at_mut(d * outputs);
                 let (vw, vb) = self.v.split_at_mut(d * outputs);
                 adam(&mut w, &self.grad_w, mw, vw, lr, c);
@@ -227,12 +247,30 @@ impl Classifier {
                 break;
             }
         }
-        Fitted { classes, weights: w, bias: b, epochs: loss_curve.len(), loss_curve }
+        Fitted {
+            classes,
+            weights: w,
+            bias: b,
+            epochs: loss_curve.len(),
+            loss_curve,
+        }
     }
 }
 
-fn adam(params: &mut [f64], grads: &[f64], m: &mut [f64], v: &mut [f64], lr: f64, c: &ClassifierConfig) {
-    for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m.iter_mut()).zip(v.iter_mut()) {
+fn adam(
+    params: &mut [f64],
+    grads: &[f64],
+    m: &mut [f64],
+    v: &mut [f64],
+    lr: f64,
+    c: &ClassifierConfig,
+) {
+    for (((p, &g), m), v) in params
+        .iter_mut()
+        .zip(grads)
+        .zip(m.iter_mut())
+        .zip(v.iter_mut())
+    {
         *m = c.beta1 * *m + (1.0 - c.beta1) * g;
         *v = c.beta2 * *v + (1.0 - c.beta2) * g * g;
         *p -= lr * *m / (v.sqrt() + c.epsilon);
@@ -247,7 +285,14 @@ impl Fitted {
         if self.classes.len() == 1 {
             return self.classes[0];
         }
-        let logit = |o: usize| self.bias[o] + self.weights[o * d..(o + 1) * d].iter().zip(x).map(|(w, x)| w * x).sum::<f64>();
+        let logit = |o: usize| {
+            self.bias[o]
+                + self.weights[o * d..(o + 1) * d]
+                    .iter()
+                    .zip(x)
+                    .map(|(w, x)| w * x)
+                    .sum::<f64>()
+        };
         if outputs == 1 {
             // σ(z) > 0.5 ⇔ z > 0
             return self.classes[usize::from(logit(0) > 0.0)];
@@ -269,7 +314,9 @@ impl Fitted {
         if samples.is_empty() {
             return f64::NAN;
         }
-        let correct = (0..samples.len()).filter(|&s| self.predict(samples.row(s)) == samples.labels[s]).count();
+        let correct = (0..samples.len())
+            .filter(|&s| self.predict(samples.row(s)) == samples.labels[s])
+            .count();
         correct as f64 / samples.len() as f64
     }
 }
@@ -280,12 +327,19 @@ mod tests {
     use common::rng::{Stream, stream};
 
     /// n samples of d standard-normal-ish features (sum of uniforms) with labels from `label`.
-    fn data(n: usize, d: usize, seed: u64, label: impl Fn(&[f64]) -> usize) -> (Vec<f64>, Vec<usize>) {
+    fn data(
+        n: usize,
+        d: usize,
+        seed: u64,
+        label: impl Fn(&[f64]) -> usize,
+    ) -> (Vec<f64>, Vec<usize>) {
         let mut rng = stream(seed, Stream::Readout, 999);
         let mut x = Vec::with_capacity(n * d);
         let mut y = Vec::with_capacity(n);
         for _ in 0..n {
-            let row: Vec<f64> = (0..d).map(|_| (0..3).map(|_| uniform_f64(&mut rng, -1.0, 1.0)).sum()).collect();
+            let row: Vec<f64> = (0..d)
+                .map(|_| (0..3).map(|_| uniform_f64(&mut rng, -1.0, 1.0)).sum())
+                .collect();
             y.push(label(&row));
             x.extend_from_slice(&row);
         }
@@ -303,12 +357,26 @@ mod tests {
         let (x, y) = data(3000, 6, 1, label);
         let (xt, yt) = data(300, 6, 2, label);
         let mut rng = stream(1, Stream::Readout, 0);
-        let fit = Classifier::new(ClassifierConfig::default()).fit(&Samples { x: &x, labels: &y, dim: 6 }, &mut rng);
+        let fit = Classifier::new(ClassifierConfig::default()).fit(
+            &Samples {
+                x: &x,
+                labels: &y,
+                dim: 6,
+            },
+            &mut rng,
+        );
         assert_eq!(fit.classes, [0, 1, 2]);
         assert_eq!(fit.bias.len(), 3);
-        let test = fit.accuracy(&Samples { x: &xt, labels: &yt, dim: 6 });
+        let test = fit.accuracy(&Samples {
+            x: &xt,
+            labels: &yt,
+            dim: 6,
+        });
         assert!(test > 0.93, "test accuracy {test}");
-        assert!(fit.loss_curve.windows(2).take(10).all(|w| w[1] < w[0]), "the loss falls at first");
+        assert!(
+            fit.loss_curve.windows(2).take(10).all(|w| w[1] < w[0]),
+            "the loss falls at first"
+        );
     }
 
     #[test]
@@ -316,11 +384,18 @@ mod tests {
         let mut rng = stream(3, Stream::Readout, 1);
         let (x, _) = data(1200, 8, 3, |_| 0);
         let y: Vec<usize> = (0..1200).map(|_| common::rng::below(&mut rng, 3)).collect();
-        let (train, test) = (Samples { x: &x[..900 * 8], labels: &y[..900], dim: 8 }, Samples {
-            x: &x[900 * 8..],
-            labels: &y[900..],
-            dim: 8,
-        });
+        let (train, test) = (
+            Samples {
+                x: &x[..900 * 8],
+                labels: &y[..900],
+                dim: 8,
+            },
+            Samples {
+                x: &x[900 * 8..],
+                labels: &y[900..],
+                dim: 8,
+            },
+        );
         let fit = Classifier::new(ClassifierConfig::default()).fit(&train, &mut rng);
         let acc = fit.accuracy(&test);
         assert!((acc - 1.0 / 3.0).abs() < 0.1, "test accuracy {acc}");
@@ -332,13 +407,44 @@ mod tests {
         let label = |r: &[f64]| if r[1] > 0.0 { 2 } else { 0 };
         let (x, y) = data(3000, 4, 5, label);
         let mut rng = stream(5, Stream::Readout, 0);
-        let fit = Classifier::new(ClassifierConfig::default()).fit(&Samples { x: &x, labels: &y, dim: 4 }, &mut rng);
+        let fit = Classifier::new(ClassifierConfig::default()).fit(
+            &Samples {
+                x: &x,
+                labels: &y,
+                dim: 4,
+            },
+            &mut rng,
+        );
         assert_eq!(fit.classes, [0, 2]);
-        assert_eq!((fit.weights.len(), fit.bias.len()), (4, 1), "one output unit");
-        let acc = fit.accuracy(&Samples { x: &x, labels: &y, dim: 4 });
-        assert!(acc > 0.95, "accuracy {acc}, epochs {}, loss {:?}", fit.epochs, fit.loss_curve.last());
-        let one = Classifier::new(ClassifierConfig::default()).fit(&Samples { x: &x[..8], labels: &[1, 1], dim: 4 }, &mut rng);
-        assert_eq!((one.epochs, one.predict(&x[..4])), (0, 1), "one class: no training, always that class");
+        assert_eq!(
+            (fit.weights.len(), fit.bias.len()),
+            (4, 1),
+            "one output unit"
+        );
+        let acc = fit.accuracy(&Samples {
+            x: &x,
+            labels: &y,
+            dim: 4,
+        });
+        assert!(
+            acc > 0.95,
+            "accuracy {acc}, epochs {}, loss {:?}",
+            fit.epochs,
+            fit.loss_curve.last()
+        );
+        let one = Classifier::new(ClassifierConfig::default()).fit(
+            &Samples {
+                x: &x[..8],
+                labels: &[1, 1],
+                dim: 4,
+            },
+            &mut rng,
+        );
+        assert_eq!(
+            (one.epochs, one.predict(&x[..4])),
+            (0, 1),
+            "one class: no training, always that class"
+        );
     }
 
     #[test]
@@ -347,15 +453,31 @@ mod tests {
         // −lr·sign(g) (m/√v = g/|g| at t = 1, lr_1 = lr·√(1−β₂)/(1−β₁)·… folded in).
         let x = [1.0, -2.0, 0.5, 0.5];
         let y = [0, 1];
-        let config = ClassifierConfig { max_epochs: 1, batch_size: 2, ..ClassifierConfig::default() };
+        let config = ClassifierConfig {
+            max_epochs: 1,
+            batch_size: 2,
+            ..ClassifierConfig::default()
+        };
         let mut rng = stream(7, Stream::Readout, 0);
-        let fit = Classifier::new(config).fit(&Samples { x: &x, labels: &y, dim: 2 }, &mut rng);
+        let fit = Classifier::new(config).fit(
+            &Samples {
+                x: &x,
+                labels: &y,
+                dim: 2,
+            },
+            &mut rng,
+        );
         let mut rng = stream(7, Stream::Readout, 0);
         let bound = (6.0f64 / 3.0).sqrt();
-        let w0: Vec<f64> = (0..2).map(|_| uniform_f64(&mut rng, -bound, bound)).collect();
+        let w0: Vec<f64> = (0..2)
+            .map(|_| uniform_f64(&mut rng, -bound, bound))
+            .collect();
         let b0 = uniform_f64(&mut rng, -bound, bound);
         let sig = |z: f64| 1.0 / (1.0 + (-z).exp());
-        let p = [sig(w0[0] * 1.0 + w0[1] * -2.0 + b0), sig(w0[0] * 0.5 + w0[1] * 0.5 + b0)];
+        let p = [
+            sig(w0[0] * 1.0 + w0[1] * -2.0 + b0),
+            sig(w0[0] * 0.5 + w0[1] * 0.5 + b0),
+        ];
         let delta = [p[0] - 0.0, p[1] - 1.0];
         let gw = [
             (1.0 * delta[0] + 0.5 * delta[1] + 1e-4 * w0[0]) / 2.0,

@@ -10,7 +10,9 @@ pub enum EvalError {
     Npz(#[from] NpzError),
     #[error("{path}: {problem}")]
     BadProbes { path: PathBuf, problem: String },
-    #[error("the Sheldon grid needs as many landmarks as agents and at least 2 agents (this run has {agents} agents, {landmarks} landmarks)")]
+    #[error(
+        "the Sheldon grid needs as many landmarks as agents and at least 2 agents (this run has {agents} agents, {landmarks} landmarks)"
+    )]
     SheldonShape { agents: usize, landmarks: usize },
     #[error("{path}: {source}")]
     Io {

@@ -67,7 +67,11 @@ pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
     let mut min_dist = 0.0f64;
     let mut perfect = 0u64;
     let mut preference = vec![vec![0u64; m]; n];
-    let self_hits = if env_config.self_collision { n as f64 } else { 0.0 };
+    let self_hits = if env_config.self_collision {
+        n as f64
+    } else {
+        0.0
+    };
     for _ in 0..config.episodes {
         env.reset(&mut reset_rng);
         env.observe_all(&mut obs);
@@ -85,7 +89,8 @@ pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
             env.step(&actions);
             env.observe_all(&mut obs);
             let out = env.outcome();
-            collisions += (out.collisions.iter().map(|&c| f64::from(c)).sum::<f64>() - self_hits) / 2.0;
+            collisions +=
+                (out.collisions.iter().map(|&c| f64::from(c)).sum::<f64>() - self_hits) / 2.0;
             min_dist += out.min_dists / m as f64;
         }
         if env.outcome().occupied as usize == m {
@@ -94,7 +99,13 @@ pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
         env.cover(&mut cover);
         let ones: Vec<Option<usize>> = cover
             .chunks_exact(m)
-            .map(|row| if row.iter().filter(|&&c| c).count() == 1 { row.iter().position(|&c| c) } else { None })
+            .map(|row| {
+                if row.iter().filter(|&&c| c).count() == 1 {
+                    row.iter().position(|&c| c)
+                } else {
+                    None
+                }
+            })
             .collect();
         if env.outcome().occupied as usize == m && ones.iter().all(Option::is_some) {
             perfect += 1;
@@ -111,7 +122,17 @@ pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
         mean_min_dist: min_dist / (e * config.episode_len as f64),
         exactly_one: preference
             .iter()
-            .map(|row| row.iter().map(|&c| if perfect > 0 { c as f64 / perfect as f64 } else { 0.0 }).collect())
+            .map(|row| {
+                row.iter()
+                    .map(|&c| {
+                        if perfect > 0 {
+                            c as f64 / perfect as f64
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            })
             .collect(),
         exactly_one_episodes: perfect,
     }
@@ -122,9 +143,18 @@ impl EvalReport {
     pub fn to_text(&self) -> String {
         let mut s = String::new();
         s.push_str(&format!("episodes                {}\n", self.episodes));
-        s.push_str(&format!("all landmarks covered   {:.3}\n", self.all_covered));
-        s.push_str(&format!("collisions per episode  {:.3}\n", self.collisions_per_episode));
-        s.push_str(&format!("mean min distance       {:.3}\n", self.mean_min_dist));
+        s.push_str(&format!(
+            "all landmarks covered   {:.3}\n",
+            self.all_covered
+        ));
+        s.push_str(&format!(
+            "collisions per episode  {:.3}\n",
+            self.collisions_per_episode
+        ));
+        s.push_str(&format!(
+            "mean min distance       {:.3}\n",
+            self.mean_min_dist
+        ));
         s.push_str(&format!(
             "exactly one landmark per agent, all covered: {} episodes (% per agent row)\n",
             self.exactly_one_episodes

@@ -24,25 +24,40 @@ const FONT_CANDIDATES: [&str; 3] = [
     "/usr/share/fonts/dejavu/DejaVuSans.ttf",
     "/usr/share/fonts/TTF/DejaVuSans.ttf",
 ];
-const FEATURE_COLORS: [RGBColor; 4] = [RGBColor(120, 120, 120), RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44)];
+const FEATURE_COLORS: [RGBColor; 4] = [
+    RGBColor(120, 120, 120),
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+];
 
 /// Registers DejaVu Sans as plotters' "sans-serif" once per process.
 fn ensure_font() -> Result<(), String> {
     static FONT: OnceLock<Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {
-        let path = FONT_CANDIDATES.iter().find(|p| Path::new(p).is_file()).ok_or_else(|| {
-            format!("no DejaVu Sans font found (looked in {}); install fonts-dejavu-core", FONT_CANDIDATES.join(", "))
-        })?;
+        let path = FONT_CANDIDATES
+            .iter()
+            .find(|p| Path::new(p).is_file())
+            .ok_or_else(|| {
+                format!(
+                    "no DejaVu Sans font found (looked in {}); install fonts-dejavu-core",
+                    FONT_CANDIDATES.join(", ")
+                )
+            })?;
         let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
         // plotters keeps fonts for the whole process; leaking the one file read is intended.
         let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-        register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| format!("{path}: not a usable font"))
+        register_font("sans-serif", FontStyle::Normal, bytes)
+            .map_err(|_| format!("{path}: not a usable font"))
     })
     .clone()
 }
 
 fn figure_error(path: &Path) -> impl Fn(String) -> EvalError + '_ {
-    move |problem| EvalError::Figure { path: path.to_owned(), problem }
+    move |problem| EvalError::Figure {
+        path: path.to_owned(),
+        problem,
+    }
 }
 
 fn draw_err<E: std::fmt::Debug>(e: E) -> String {
@@ -58,9 +73,15 @@ pub fn readout_figure(readout: &Readout, path: &Path) -> Result<(), EvalError> {
 fn draw_readout(readout: &Readout, path: &Path) -> Result<(), String> {
     let n = readout.agents;
     let panel = 360u32;
-    let root = BitMapBackend::new(path, (panel * n as u32 + 40, panel * n as u32 + 110)).into_drawing_area();
+    let root = BitMapBackend::new(path, (panel * n as u32 + 40, panel * n as u32 + 110))
+        .into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
-    let root = root.titled("Reading the target's final landmark: test accuracy per timestep", ("sans-serif", 26)).map_err(draw_err)?;
+    let root = root
+        .titled(
+            "Reading the target's final landmark: test accuracy per timestep",
+            ("sans-serif", 26),
+        )
+        .map_err(draw_err)?;
     let (body, legend) = root.split_vertically(panel * n as u32 + 30);
     let panels = body.margin(0, 0, 10, 30).split_evenly((n, n));
     let last = readout.steps.saturating_sub(1) as f64;
@@ -68,7 +89,10 @@ fn draw_readout(readout: &Readout, path: &Path) -> Result<(), String> {
         let (i, j) = (k / n, k % n);
         let relation = if i == j { "own" } else { "other" };
         let mut chart = ChartBuilder::on(area)
-            .caption(format!("agent {} reads agent {} ({relation})", i + 1, j + 1), ("sans-serif", 18))
+            .caption(
+                format!("agent {} reads agent {} ({relation})", i + 1, j + 1),
+                ("sans-serif", 18),
+            )
             .margin(8)
             .x_label_area_size(34)
             .y_label_area_size(44)
@@ -89,13 +113,18 @@ fn draw_readout(readout: &Readout, path: &Path) -> Result<(), String> {
                 .map(|t| (t as f64, readout.get(i, j, t, *f, Split::Test)))
                 .filter(|(_, a)| a.is_finite())
                 .collect();
-            chart.draw_series(LineSeries::new(points, color.stroke_width(2))).map_err(draw_err)?;
+            chart
+                .draw_series(LineSeries::new(points, color.stroke_width(2)))
+                .map_err(draw_err)?;
         }
         let chance = readout.chance[j];
         if chance.is_finite() {
-            let dashes = (0..readout.steps.max(2) - 1)
-                .step_by(2)
-                .map(|t| PathElement::new(vec![(t as f64, chance), ((t as f64 + 1.0).min(last), chance)], BLACK.stroke_width(1)));
+            let dashes = (0..readout.steps.max(2) - 1).step_by(2).map(|t| {
+                PathElement::new(
+                    vec![(t as f64, chance), ((t as f64 + 1.0).min(last), chance)],
+                    BLACK.stroke_width(1),
+                )
+            });
             chart.draw_series(dashes).map_err(draw_err)?;
         }
     }
@@ -104,12 +133,22 @@ fn draw_readout(readout: &Readout, path: &Path) -> Result<(), String> {
         .iter()
         .zip(FEATURE_COLORS)
         .map(|(f, c)| (f.name().to_owned(), c))
-        .chain(std::iter::once(("chance (majority label)".to_owned(), BLACK)))
+        .chain(std::iter::once((
+            "chance (majority label)".to_owned(),
+            BLACK,
+        )))
         .collect();
     let mut x = 60i32;
     for (label, color) in items {
-        legend.draw(&PathElement::new(vec![(x, 30), (x + 40, 30)], color.stroke_width(3))).map_err(draw_err)?;
-        legend.draw(&Text::new(label.clone(), (x + 48, 20), ("sans-serif", 18))).map_err(draw_err)?;
+        legend
+            .draw(&PathElement::new(
+                vec![(x, 30), (x + 40, 30)],
+                color.stroke_width(3),
+            ))
+            .map_err(draw_err)?;
+        legend
+            .draw(&Text::new(label.clone(), (x + 48, 20), ("sans-serif", 18)))
+            .map_err(draw_err)?;
         x += 60 + 11 * label.len() as i32;
     }
     root.present().map_err(draw_err)
@@ -125,30 +164,59 @@ fn draw_sheldon(table: &SheldonTable, path: &Path) -> Result<(), String> {
     let n = table.covered.len();
     let cell = 120i32;
     let (left, top) = (150i32, 110i32);
-    let size = (left as u32 + cell as u32 * n as u32 + 40, top as u32 + cell as u32 * n as u32 + 60);
+    let size = (
+        left as u32 + cell as u32 * n as u32 + 40,
+        top as u32 + cell as u32 * n as u32 + 60,
+    );
     let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
-    let title = format!("With two Sheldons: % of {} episodes fully covered", table.episodes);
-    root.draw(&Text::new(title, (20, 15), ("sans-serif", 22))).map_err(draw_err)?;
-    root.draw(&Text::new("free landmark (the one no Sheldon targets)", (left, 55), ("sans-serif", 17))).map_err(draw_err)?;
+    let title = format!(
+        "With two Sheldons: % of {} episodes fully covered",
+        table.episodes
+    );
+    root.draw(&Text::new(title, (20, 15), ("sans-serif", 22)))
+        .map_err(draw_err)?;
+    root.draw(&Text::new(
+        "free landmark (the one no Sheldon targets)",
+        (left, 55),
+        ("sans-serif", 17),
+    ))
+    .map_err(draw_err)?;
     for (i, row) in table.covered.iter().enumerate() {
         let y = top + cell * i as i32;
-        root.draw(&Text::new(format!("trained agent {}", i + 1), (15, y + cell / 2 - 9), ("sans-serif", 17)))
-            .map_err(draw_err)?;
+        root.draw(&Text::new(
+            format!("trained agent {}", i + 1),
+            (15, y + cell / 2 - 9),
+            ("sans-serif", 17),
+        ))
+        .map_err(draw_err)?;
         for (f, &v) in row.iter().enumerate() {
             let x = left + cell * f as i32;
             if i == 0 {
-                root.draw(&Text::new(format!("L{}", f + 1), (x + cell / 2 - 10, top - 28), ("sans-serif", 18)))
-                    .map_err(draw_err)?;
+                root.draw(&Text::new(
+                    format!("L{}", f + 1),
+                    (x + cell / 2 - 10, top - 28),
+                    ("sans-serif", 18),
+                ))
+                .map_err(draw_err)?;
             }
             // white (0 %) to dark blue (100 %)
             let shade = |white: f64, full: f64| (white + (full - white) * v.clamp(0.0, 1.0)) as u8;
             let fill = RGBColor(shade(255.0, 8.0), shade(255.0, 48.0), shade(255.0, 107.0));
-            root.draw(&Rectangle::new([(x, y), (x + cell - 2, y + cell - 2)], fill.filled())).map_err(draw_err)?;
+            root.draw(&Rectangle::new(
+                [(x, y), (x + cell - 2, y + cell - 2)],
+                fill.filled(),
+            ))
+            .map_err(draw_err)?;
             let text_color = if v > 0.5 { WHITE } else { BLACK };
             let label = format!("{:.0}%", 100.0 * v);
             let style = TextStyle::from(("sans-serif", 26).into_font()).color(&text_color);
-            root.draw(&Text::new(label, (x + cell / 2 - 24, y + cell / 2 - 14), style)).map_err(draw_err)?;
+            root.draw(&Text::new(
+                label,
+                (x + cell / 2 - 24, y + cell / 2 - 14),
+                style,
+            ))
+            .map_err(draw_err)?;
         }
     }
     root.present().map_err(draw_err)
@@ -163,13 +231,19 @@ pub struct BarGroup {
 
 /// A grouped bar chart with error bars (the paper's Figure 3): one group per scheme, one bar per
 /// series (e.g. "trained partners", "with two Sheldons"), values in [0, 1].
-pub fn bar_chart(title: &str, series: &[&str], groups: &[BarGroup], path: &Path) -> Result<(), EvalError> {
+pub fn bar_chart(
+    title: &str,
+    series: &[&str],
+    groups: &[BarGroup],
+    path: &Path,
+) -> Result<(), EvalError> {
     ensure_font().map_err(figure_error(path))?;
     draw_bars(title, series, groups, path).map_err(figure_error(path))
 }
 
 fn draw_bars(title: &str, series: &[&str], groups: &[BarGroup], path: &Path) -> Result<(), String> {
-    let root = BitMapBackend::new(path, ((220 * groups.len() as u32 + 160).max(760), 560)).into_drawing_area();
+    let root = BitMapBackend::new(path, ((220 * groups.len() as u32 + 160).max(760), 560))
+        .into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
     let n_series = series.len().max(1);
     let mut chart = ChartBuilder::on(&root)
@@ -200,7 +274,10 @@ fn draw_bars(title: &str, series: &[&str], groups: &[BarGroup], path: &Path) -> 
             let x0 = g as f64 + 0.1 + width * k as f64;
             let color = FEATURE_COLORS[(k + 1) % FEATURE_COLORS.len()];
             chart
-                .draw_series(std::iter::once(Rectangle::new([(x0, 0.0), (x0 + width * 0.9, mean)], color.filled())))
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x0, 0.0), (x0 + width * 0.9, mean)],
+                    color.filled(),
+                )))
                 .map_err(draw_err)?;
             let xc = x0 + width * 0.45;
             chart
@@ -214,7 +291,10 @@ fn draw_bars(title: &str, series: &[&str], groups: &[BarGroup], path: &Path) -> 
     for (k, name) in series.iter().enumerate() {
         let color = FEATURE_COLORS[(k + 1) % FEATURE_COLORS.len()];
         chart
-            .draw_series(std::iter::once(Rectangle::new([(0.0, 0.0), (0.0, 0.0)], color.filled())))
+            .draw_series(std::iter::once(Rectangle::new(
+                [(0.0, 0.0), (0.0, 0.0)],
+                color.filled(),
+            )))
             .map_err(draw_err)?
             .label(*name)
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], color.filled()));
@@ -238,16 +318,36 @@ pub struct Line {
 }
 
 /// A line chart (learning curves): lines over a shared x axis.
-pub fn line_chart(title: &str, x_desc: &str, y_desc: &str, lines: &[Line], path: &Path) -> Result<(), EvalError> {
+pub fn line_chart(
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    lines: &[Line],
+    path: &Path,
+) -> Result<(), EvalError> {
     ensure_font().map_err(figure_error(path))?;
     draw_lines(title, x_desc, y_desc, lines, path).map_err(figure_error(path))
 }
 
-fn draw_lines(title: &str, x_desc: &str, y_desc: &str, lines: &[Line], path: &Path) -> Result<(), String> {
+fn draw_lines(
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    lines: &[Line],
+    path: &Path,
+) -> Result<(), String> {
     let points = || lines.iter().flat_map(|l| l.points.iter());
     let x_max = points().map(|p| p.0).fold(1.0, f64::max);
-    let y_min = points().map(|p| p.1).filter(|y| y.is_finite()).fold(f64::INFINITY, f64::min).min(0.0);
-    let y_max = points().map(|p| p.1).filter(|y| y.is_finite()).fold(f64::NEG_INFINITY, f64::max).max(y_min + 1e-9);
+    let y_min = points()
+        .map(|p| p.1)
+        .filter(|y| y.is_finite())
+        .fold(f64::INFINITY, f64::min)
+        .min(0.0);
+    let y_max = points()
+        .map(|p| p.1)
+        .filter(|y| y.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max)
+        .max(y_min + 1e-9);
     let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
     let mut chart = ChartBuilder::on(&root)
@@ -257,15 +357,32 @@ fn draw_lines(title: &str, x_desc: &str, y_desc: &str, lines: &[Line], path: &Pa
         .y_label_area_size(70)
         .build_cartesian_2d(0f64..x_max, y_min..y_max * 1.05)
         .map_err(draw_err)?;
-    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).label_style(("sans-serif", 16)).draw().map_err(draw_err)?;
-    let palette = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189), RGBColor(255, 127, 14)];
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(draw_err)?;
+    let palette = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+        RGBColor(255, 127, 14),
+    ];
     for (i, line) in lines.iter().enumerate() {
         let color = palette[i % palette.len()];
         chart
-            .draw_series(LineSeries::new(line.points.iter().copied(), color.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                line.points.iter().copied(),
+                color.stroke_width(2),
+            ))
             .map_err(draw_err)?
             .label(line.name.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+            });
     }
     chart
         .configure_series_labels()
@@ -281,7 +398,10 @@ fn draw_lines(title: &str, x_desc: &str, y_desc: &str, lines: &[Line], path: &Pa
 /// `DIR/figures/NAME`, creating the folder.
 pub fn figure_path(dir: &Path, name: &str) -> Result<PathBuf, EvalError> {
     let figures = dir.join("figures");
-    std::fs::create_dir_all(&figures).map_err(|source| EvalError::Io { path: figures.clone(), source })?;
+    std::fs::create_dir_all(&figures).map_err(|source| EvalError::Io {
+        path: figures.clone(),
+        source,
+    })?;
     Ok(figures.join(name))
 }
 
@@ -297,7 +417,9 @@ mod tests {
         }
         let dir = std::env::temp_dir().join(format!("intentions-figures-{}", std::process::id()));
         let steps = 25;
-        let accuracy: Vec<f64> = (0..3 * 3 * steps * 4 * 2).map(|k| 0.3 + 0.6 * ((k / 8) % steps) as f64 / 24.0).collect();
+        let accuracy: Vec<f64> = (0..3 * 3 * steps * 4 * 2)
+            .map(|k| 0.3 + 0.6 * ((k / 8) % steps) as f64 / 24.0)
+            .collect();
         let readout = Readout {
             agents: 3,
             steps,
@@ -309,7 +431,14 @@ mod tests {
         };
         let path = figure_path(&dir, "readout.png").unwrap();
         readout_figure(&readout, &path).unwrap();
-        let table = SheldonTable { episodes: 40, covered: vec![vec![0.65, 0.42, 0.03], vec![0.28, 0.75, 0.02], vec![0.05, 0.02, 0.78]] };
+        let table = SheldonTable {
+            episodes: 40,
+            covered: vec![
+                vec![0.65, 0.42, 0.03],
+                vec![0.28, 0.75, 0.02],
+                vec![0.05, 0.02, 0.78],
+            ],
+        };
         let sheldon = figure_path(&dir, "sheldon.png").unwrap();
         sheldon_figure(&table, &sheldon).unwrap();
         for p in [&path, &sheldon] {

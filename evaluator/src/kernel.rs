@@ -89,7 +89,10 @@ fn axpy<const FMA: bool>(alpha: f64, x: &[f64], y: &mut [f64]) {
 /// AVX2 + FMA versions of the two vector loops (4 lanes, two independent accumulators).
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use std::arch::x86_64::{_mm256_add_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_set1_pd, _mm256_setzero_pd, _mm256_storeu_pd};
+    use std::arch::x86_64::{
+        _mm256_add_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_set1_pd, _mm256_setzero_pd,
+        _mm256_storeu_pd,
+    };
 
     #[inline]
     #[target_feature(enable = "avx2,fma")]
@@ -104,9 +107,21 @@ mod avx {
             let (mut lo2, mut hi2) = (_mm256_setzero_pd(), _mm256_setzero_pd());
             unsafe {
                 lo = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k)), _mm256_loadu_pd(wp.add(k)), lo);
-                hi = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k + 4)), _mm256_loadu_pd(wp.add(k + 4)), hi);
-                lo2 = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k + 8)), _mm256_loadu_pd(wp.add(k + 8)), lo2);
-                hi2 = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k + 12)), _mm256_loadu_pd(wp.add(k + 12)), hi2);
+                hi = _mm256_fmadd_pd(
+                    _mm256_loadu_pd(xp.add(k + 4)),
+                    _mm256_loadu_pd(wp.add(k + 4)),
+                    hi,
+                );
+                lo2 = _mm256_fmadd_pd(
+                    _mm256_loadu_pd(xp.add(k + 8)),
+                    _mm256_loadu_pd(wp.add(k + 8)),
+                    lo2,
+                );
+                hi2 = _mm256_fmadd_pd(
+                    _mm256_loadu_pd(xp.add(k + 12)),
+                    _mm256_loadu_pd(wp.add(k + 12)),
+                    hi2,
+                );
             }
             lo = _mm256_add_pd(lo, lo2);
             hi = _mm256_add_pd(hi, hi2);
@@ -115,7 +130,11 @@ mod avx {
         while k < whole {
             unsafe {
                 lo = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k)), _mm256_loadu_pd(wp.add(k)), lo);
-                hi = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k + 4)), _mm256_loadu_pd(wp.add(k + 4)), hi);
+                hi = _mm256_fmadd_pd(
+                    _mm256_loadu_pd(xp.add(k + 4)),
+                    _mm256_loadu_pd(wp.add(k + 4)),
+                    hi,
+                );
             }
             k += 8;
         }
@@ -138,7 +157,12 @@ mod avx {
         let (xp, yp) = (x.as_ptr(), y.as_mut_ptr());
         for k in (0..whole).step_by(4) {
             // SAFETY: k + 4 ≤ whole ≤ n, the length of both slices; `y` is borrowed mutably.
-            unsafe { _mm256_storeu_pd(yp.add(k), _mm256_fmadd_pd(a, _mm256_loadu_pd(xp.add(k)), _mm256_loadu_pd(yp.add(k)))) };
+            unsafe {
+                _mm256_storeu_pd(
+                    yp.add(k),
+                    _mm256_fmadd_pd(a, _mm256_loadu_pd(xp.add(k)), _mm256_loadu_pd(yp.add(k))),
+                )
+            };
         }
         for k in whole..n {
             y[k] = alpha.mul_add(x[k], y[k]);
@@ -205,8 +229,12 @@ mod tests {
     #[test]
     fn the_fused_pass_equals_the_plain_one_to_rounding() {
         let d = 37;
-        let x: Vec<f64> = (0..5 * d).map(|i| ((i * 7919) % 101) as f64 / 50.0 - 1.0).collect();
-        let w: Vec<f64> = (0..3 * d).map(|i| ((i * 104729) % 89) as f64 / 44.0 - 1.0).collect();
+        let x: Vec<f64> = (0..5 * d)
+            .map(|i| ((i * 7919) % 101) as f64 / 50.0 - 1.0)
+            .collect();
+        let w: Vec<f64> = (0..3 * d)
+            .map(|i| ((i * 104729) % 89) as f64 / 44.0 - 1.0)
+            .collect();
         let b = [0.1, -0.2, 0.3];
         let class = [0, 2, 1, 1, 0];
         let rows = [4, 0, 2];
@@ -214,8 +242,27 @@ mod tests {
         let mut gb1 = [0.0; 3];
         let mut g2 = g1.clone();
         let mut gb2 = gb1;
-        let l1 = BatchPass { x: &x, dim: d, class: &class, rows: &rows, w: &w, b: &b, grad_w: &mut g1, grad_b: &mut gb1 }.run();
-        let l2 = pass::<false>(&mut BatchPass { x: &x, dim: d, class: &class, rows: &rows, w: &w, b: &b, grad_w: &mut g2, grad_b: &mut gb2 });
+        let l1 = BatchPass {
+            x: &x,
+            dim: d,
+            class: &class,
+            rows: &rows,
+            w: &w,
+            b: &b,
+            grad_w: &mut g1,
+            grad_b: &mut gb1,
+        }
+        .run();
+        let l2 = pass::<false>(&mut BatchPass {
+            x: &x,
+            dim: d,
+            class: &class,
+            rows: &rows,
+            w: &w,
+            b: &b,
+            grad_w: &mut g2,
+            grad_b: &mut gb2,
+        });
         assert!((l1 - l2).abs() < 1e-12);
         assert!(g1.iter().zip(&g2).all(|(a, b)| (a - b).abs() < 1e-12));
         // and Σ Δ sums to zero over the outputs of a softmax (each sample's P sums to 1, Y too)

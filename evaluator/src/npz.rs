@@ -24,10 +24,16 @@ pub enum NpzError {
     },
     #[error("{path}: not an .npz archive ({problem})")]
     NotNpz { path: PathBuf, problem: String },
-    #[error("{path}: no array `{name}`: not an archive written by intentions (or by another version)")]
+    #[error(
+        "{path}: no array `{name}`: not an archive written by intentions (or by another version)"
+    )]
     Missing { path: PathBuf, name: String },
     #[error("{path}: array `{name}`: {problem}")]
-    BadArray { path: PathBuf, name: String, problem: String },
+    BadArray {
+        path: PathBuf,
+        name: String,
+        problem: String,
+    },
 }
 
 /// The elements of one array to write.
@@ -66,19 +72,35 @@ pub struct Array<T> {
 }
 
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> NpzError + '_ {
-    move |source| NpzError::Io { path: path.to_owned(), source }
+    move |source| NpzError::Io {
+        path: path.to_owned(),
+        source,
+    }
 }
 
 /// Writes `arrays` into the archive `path` atomically (temporary file, then rename).
 pub fn write_npz(path: &Path, arrays: &[NamedArray<'_>]) -> Result<(), NpzError> {
     for a in arrays {
         let expected: u64 = a.shape.iter().product();
-        assert_eq!(expected, a.data.len() as u64, "array {} does not match its shape {:?}", a.name, a.shape);
+        assert_eq!(
+            expected,
+            a.data.len() as u64,
+            "array {} does not match its shape {:?}",
+            a.name,
+            a.shape
+        );
     }
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = write_archive(&tmp, arrays).and_then(|()| std::fs::rename(&tmp, path).map_err(io_err(path)));
+    let result = write_archive(&tmp, arrays)
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(io_err(path)));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
@@ -89,10 +111,16 @@ fn write_archive(tmp: &Path, arrays: &[NamedArray<'_>]) -> Result<(), NpzError> 
     let file = File::create(tmp).map_err(io_err(tmp))?;
     let mut zip = ZipWriter::new(BufWriter::with_capacity(1 << 20, file));
     // Stored (numpy.savez does not compress either); large_file allows members beyond 4 GiB.
-    let options = SimpleFileOptions::default().compression_method(CompressionMethod::Stored).large_file(true);
-    let zip_err = |e: zip::result::ZipError| NpzError::Io { path: tmp.to_owned(), source: std::io::Error::other(e) };
+    let options = SimpleFileOptions::default()
+        .compression_method(CompressionMethod::Stored)
+        .large_file(true);
+    let zip_err = |e: zip::result::ZipError| NpzError::Io {
+        path: tmp.to_owned(),
+        source: std::io::Error::other(e),
+    };
     for a in arrays {
-        zip.start_file(npyz::npz::file_name_from_array_name(a.name), options).map_err(zip_err)?;
+        zip.start_file(npyz::npz::file_name_from_array_name(a.name), options)
+            .map_err(zip_err)?;
         match a.data {
             ArrayData::F32(d) => write_npy(&mut zip, &a.shape, d),
             ArrayData::F64(d) => write_npy(&mut zip, &a.shape, d),
@@ -103,7 +131,11 @@ fn write_archive(tmp: &Path, arrays: &[NamedArray<'_>]) -> Result<(), NpzError> 
     }
     let mut inner = zip.finish().map_err(zip_err)?;
     inner.flush().map_err(io_err(tmp))?;
-    inner.into_inner().map_err(|e| io_err(tmp)(e.into_error()))?.sync_all().map_err(io_err(tmp))
+    inner
+        .into_inner()
+        .map_err(|e| io_err(tmp)(e.into_error()))?
+        .sync_all()
+        .map_err(io_err(tmp))
 }
 
 fn write_npy<T, W>(w: &mut W, shape: &[u64], data: &[T]) -> std::io::Result<()>
@@ -111,7 +143,11 @@ where
     T: npyz::Serialize + npyz::AutoSerialize + Copy,
     W: Write,
 {
-    let mut writer = npyz::WriteOptions::new().default_dtype().shape(shape).writer(w).begin_nd()?;
+    let mut writer = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(shape)
+        .writer(w)
+        .begin_nd()?;
     writer.extend(data.iter().copied())?;
     writer.finish()
 }
@@ -126,9 +162,16 @@ pub struct NpzFile {
 impl NpzFile {
     pub fn open(path: &Path) -> Result<Self, NpzError> {
         let file = File::open(path).map_err(io_err(path))?;
-        let archive = ZipArchive::new(BufReader::with_capacity(1 << 20, file))
-            .map_err(|e| NpzError::NotNpz { path: path.to_owned(), problem: e.to_string() })?;
-        Ok(Self { path: path.to_owned(), archive })
+        let archive = ZipArchive::new(BufReader::with_capacity(1 << 20, file)).map_err(|e| {
+            NpzError::NotNpz {
+                path: path.to_owned(),
+                problem: e.to_string(),
+            }
+        })?;
+        Ok(Self {
+            path: path.to_owned(),
+            archive,
+        })
     }
 
     pub fn path(&self) -> &Path {
@@ -146,22 +189,32 @@ impl NpzFile {
 
     /// Reads array `name` as elements of type `T` (its dtype must be `T`'s, C order).
     pub fn read<T: npyz::Deserialize>(&mut self, name: &str) -> Result<Array<T>, NpzError> {
-        let bad = |problem: String| NpzError::BadArray { path: self.path.clone(), name: name.to_owned(), problem };
+        let bad = |problem: String| NpzError::BadArray {
+            path: self.path.clone(),
+            name: name.to_owned(),
+            problem,
+        };
         let member = npyz::npz::file_name_from_array_name(name);
         let file = match self.archive.by_name(&member) {
             Ok(f) => f,
             Err(zip::result::ZipError::FileNotFound) => {
-                return Err(NpzError::Missing { path: self.path.clone(), name: name.to_owned() });
+                return Err(NpzError::Missing {
+                    path: self.path.clone(),
+                    name: name.to_owned(),
+                });
             }
             Err(e) => return Err(bad(e.to_string())),
         };
-        let npy = npyz::NpyFile::new(file).map_err(|e| bad(format!("not a valid .npy member: {e}")))?;
+        let npy =
+            npyz::NpyFile::new(file).map_err(|e| bad(format!("not a valid .npy member: {e}")))?;
         if npy.order() != npyz::Order::C {
             return Err(bad("Fortran-ordered; expected C order".into()));
         }
         let shape = npy.shape().to_vec();
         let dtype = npy.dtype().descr();
-        let data = npy.into_vec::<T>().map_err(|e| bad(format!("dtype {dtype}: {e}")))?;
+        let data = npy
+            .into_vec::<T>()
+            .map_err(|e| bad(format!("dtype {dtype}: {e}")))?;
         Ok(Array { shape, data })
     }
 
@@ -173,9 +226,16 @@ impl NpzFile {
     ) -> Result<Array<T>, NpzError> {
         let array = self.read::<T>(name)?;
         let fits = array.shape.len() == expected.len()
-            && array.shape.iter().zip(expected).all(|(&s, e)| e.is_none_or(|e| e == s));
+            && array
+                .shape
+                .iter()
+                .zip(expected)
+                .all(|(&s, e)| e.is_none_or(|e| e == s));
         if !fits {
-            let want: Vec<String> = expected.iter().map(|e| e.map_or("*".into(), |e| e.to_string())).collect();
+            let want: Vec<String> = expected
+                .iter()
+                .map(|e| e.map_or("*".into(), |e| e.to_string()))
+                .collect();
             return Err(NpzError::BadArray {
                 path: self.path.clone(),
                 name: name.to_owned(),
@@ -191,7 +251,8 @@ mod tests {
     use super::*;
 
     fn temp(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("intentions-npz-{}-{name}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("intentions-npz-{}-{name}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         dir.join(name)
     }
@@ -205,9 +266,21 @@ mod tests {
         write_npz(
             &path,
             &[
-                NamedArray { name: "f", shape: vec![2, 3, 4], data: ArrayData::F32(&f) },
-                NamedArray { name: "d", shape: vec![3], data: ArrayData::F64(&d) },
-                NamedArray { name: "u", shape: vec![2, 2], data: ArrayData::U8(&u) },
+                NamedArray {
+                    name: "f",
+                    shape: vec![2, 3, 4],
+                    data: ArrayData::F32(&f),
+                },
+                NamedArray {
+                    name: "d",
+                    shape: vec![3],
+                    data: ArrayData::F64(&d),
+                },
+                NamedArray {
+                    name: "u",
+                    shape: vec![2, 2],
+                    data: ArrayData::U8(&u),
+                },
             ],
         )
         .unwrap();
@@ -215,34 +288,59 @@ mod tests {
         let mut names = npz.names();
         names.sort();
         assert_eq!(names, ["d", "f", "u"]);
-        assert_eq!(npz.read::<f32>("f").unwrap(), Array { shape: vec![2, 3, 4], data: f });
+        assert_eq!(
+            npz.read::<f32>("f").unwrap(),
+            Array {
+                shape: vec![2, 3, 4],
+                data: f
+            }
+        );
         let back = npz.read::<f64>("d").unwrap();
         assert_eq!(back.data[..2], d[..2]);
         assert!(back.data[2].is_nan());
-        assert_eq!(npz.read_shaped::<u8>("u", &[Some(2), None]).unwrap().data, u);
+        assert_eq!(
+            npz.read_shaped::<u8>("u", &[Some(2), None]).unwrap().data,
+            u
+        );
         let _ = std::fs::remove_dir_all(path.parent().unwrap());
     }
 
     #[test]
     fn a_missing_array_a_wrong_dtype_a_wrong_shape_and_a_foreign_file_are_named_errors() {
         let path = temp("bad.npz");
-        write_npz(&path, &[NamedArray { name: "x", shape: vec![2], data: ArrayData::F64(&[1.0, 2.0]) }]).unwrap();
+        write_npz(
+            &path,
+            &[NamedArray {
+                name: "x",
+                shape: vec![2],
+                data: ArrayData::F64(&[1.0, 2.0]),
+            }],
+        )
+        .unwrap();
         let mut npz = NpzFile::open(&path).unwrap();
         let msg = |e: NpzError| e.to_string();
         assert!(msg(npz.read::<f64>("y").unwrap_err()).contains("no array `y`"));
         assert!(msg(npz.read::<f32>("x").unwrap_err()).contains("array `x`"));
-        assert!(msg(npz.read_shaped::<f64>("x", &[Some(3)]).unwrap_err()).contains("shape [2], expected [3]"));
+        assert!(
+            msg(npz.read_shaped::<f64>("x", &[Some(3)]).unwrap_err())
+                .contains("shape [2], expected [3]")
+        );
         let foreign = temp("foreign.npz");
         std::fs::write(&foreign, b"this is not a zip file at all").unwrap();
         let err = msg(NpzFile::open(&foreign).unwrap_err());
-        assert!(err.contains("foreign.npz") && err.contains("not an .npz"), "{err}");
+        assert!(
+            err.contains("foreign.npz") && err.contains("not an .npz"),
+            "{err}"
+        );
         let _ = std::fs::remove_dir_all(path.parent().unwrap());
     }
 
     #[test]
     fn numpy_reads_the_archive_when_it_is_installed() {
         let has_numpy = |python: &&&str| {
-            let check = std::process::Command::new(**python).args(["-c", "import numpy"]).output();
+            let check = std::process::Command::new(**python)
+                .args(["-c", "import numpy"])
+                .output();
             check.is_ok_and(|o| o.status.success())
         };
         let Some(python) = ["python3", "/usr/bin/python3"].iter().find(has_numpy) else {
@@ -251,14 +349,29 @@ mod tests {
         };
         let path = temp("numpy.npz");
         let f: Vec<f32> = (0..6).map(|i| i as f32).collect();
-        write_npz(&path, &[NamedArray { name: "a", shape: vec![2, 3], data: ArrayData::F32(&f) }]).unwrap();
+        write_npz(
+            &path,
+            &[NamedArray {
+                name: "a",
+                shape: vec![2, 3],
+                data: ArrayData::F32(&f),
+            }],
+        )
+        .unwrap();
         let script = format!(
             "import numpy as np; z = np.load('{}'); a = z['a']; assert a.shape == (2, 3) and a.dtype == np.float32 \
              and a[1, 2] == 5.0, (a.shape, a.dtype)",
             path.display()
         );
-        let out = std::process::Command::new(*python).args(["-c", &script]).output().unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let out = std::process::Command::new(*python)
+            .args(["-c", &script])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let _ = std::fs::remove_dir_all(path.parent().unwrap());
     }
 }

@@ -170,7 +170,10 @@ impl Probes {
             Feature::Act => (&self.act, ACTION_DIM),
         };
         let per_agent = self.dims.episodes * self.dims.steps * dim;
-        FeatureView { data: &all[agent * per_agent..(agent + 1) * per_agent], dim }
+        FeatureView {
+            data: &all[agent * per_agent..(agent + 1) * per_agent],
+            dim,
+        }
     }
 
     /// `final_cover[e, j, l]` as a bool.
@@ -181,21 +184,48 @@ impl Probes {
 
     /// Writes `probes.npz` (keys obs, h1, h2, act, final_cover, and member for the ensemble).
     pub fn save(&self, path: &Path) -> Result<(), EvalError> {
-        let ProbeDims { agents, episodes, steps, obs_dim, hidden, landmarks } = self.dims;
+        let ProbeDims {
+            agents,
+            episodes,
+            steps,
+            obs_dim,
+            hidden,
+            landmarks,
+        } = self.dims;
         let [n, e, t] = [agents as u64, episodes as u64, steps as u64];
         let mut arrays = vec![
-                NamedArray { name: "obs", shape: vec![n, e, t, obs_dim as u64], data: ArrayData::F32(&self.obs) },
-                NamedArray { name: "h1", shape: vec![n, e, t, hidden as u64], data: ArrayData::F32(&self.h1) },
-                NamedArray { name: "h2", shape: vec![n, e, t, hidden as u64], data: ArrayData::F32(&self.h2) },
-                NamedArray { name: "act", shape: vec![n, e, t, ACTION_DIM as u64], data: ArrayData::F32(&self.act) },
-                NamedArray {
-                    name: "final_cover",
-                    shape: vec![e, n, landmarks as u64],
-                    data: ArrayData::U8(&self.final_cover),
-                },
+            NamedArray {
+                name: "obs",
+                shape: vec![n, e, t, obs_dim as u64],
+                data: ArrayData::F32(&self.obs),
+            },
+            NamedArray {
+                name: "h1",
+                shape: vec![n, e, t, hidden as u64],
+                data: ArrayData::F32(&self.h1),
+            },
+            NamedArray {
+                name: "h2",
+                shape: vec![n, e, t, hidden as u64],
+                data: ArrayData::F32(&self.h2),
+            },
+            NamedArray {
+                name: "act",
+                shape: vec![n, e, t, ACTION_DIM as u64],
+                data: ArrayData::F32(&self.act),
+            },
+            NamedArray {
+                name: "final_cover",
+                shape: vec![e, n, landmarks as u64],
+                data: ArrayData::U8(&self.final_cover),
+            },
         ];
         if let Some(member) = &self.member {
-            arrays.push(NamedArray { name: "member", shape: vec![e, n], data: ArrayData::U8(member) });
+            arrays.push(NamedArray {
+                name: "member",
+                shape: vec![e, n],
+                data: ArrayData::U8(member),
+            });
         }
         write_npz(path, &arrays)?;
         Ok(())
@@ -209,14 +239,18 @@ impl Probes {
         let h1 = npz.read_shaped::<f32>("h1", &[Some(n), Some(e), Some(t), None])?;
         let h = h1.shape[3];
         let h2 = npz.read_shaped::<f32>("h2", &[Some(n), Some(e), Some(t), Some(h)])?;
-        let act = npz.read_shaped::<f32>("act", &[Some(n), Some(e), Some(t), Some(ACTION_DIM as u64)])?;
+        let act =
+            npz.read_shaped::<f32>("act", &[Some(n), Some(e), Some(t), Some(ACTION_DIM as u64)])?;
         let cover = npz.read_shaped::<u8>("final_cover", &[Some(e), Some(n), None])?;
         let member = if npz.names().iter().any(|k| k == "member") {
             Some(npz.read_shaped::<u8>("member", &[Some(e), Some(n)])?.data)
         } else {
             None
         };
-        let bad = |problem: &str| EvalError::BadProbes { path: path.to_owned(), problem: problem.to_owned() };
+        let bad = |problem: &str| EvalError::BadProbes {
+            path: path.to_owned(),
+            problem: problem.to_owned(),
+        };
         if n == 0 || e == 0 || t == 0 {
             return Err(bad("empty probe set (no agents, episodes or steps)"));
         }
@@ -231,7 +265,15 @@ impl Probes {
             hidden: h as usize,
             landmarks: cover.shape[2] as usize,
         };
-        Ok(Probes { dims, obs: obs.data, h1: h1.data, h2: h2.data, act: act.data, final_cover: cover.data, member })
+        Ok(Probes {
+            dims,
+            obs: obs.data,
+            h1: h1.data,
+            h2: h2.data,
+            act: act.data,
+            final_cover: cover.data,
+            member,
+        })
     }
 }
 
@@ -244,12 +286,22 @@ mod tests {
 
     fn tiny_actors() -> Vec<Mlp> {
         let mut rng = stream(9, Stream::Init, 0);
-        let shape = MlpShape { input: 18, hidden: 16, output: 5 };
+        let shape = MlpShape {
+            input: 18,
+            hidden: 16,
+            output: 5,
+        };
         (0..3).map(|_| Mlp::glorot(shape, &mut rng)).collect()
     }
 
     fn tiny_probes() -> Probes {
-        let config = ProbeConfig { env: EnvConfig::default(), episodes: 6, episode_len: 25, seed: 4, seating: SeatingRule::vanilla(3) };
+        let config = ProbeConfig {
+            env: EnvConfig::default(),
+            episodes: 6,
+            episode_len: 25,
+            seed: 4,
+            seating: SeatingRule::vanilla(3),
+        };
         Probes::record(&tiny_actors(), &config)
     }
 
@@ -283,16 +335,31 @@ mod tests {
         let mut run = common::config::RunConfig::default();
         run.train.scheme = common::config::Scheme::Ensemble;
         let mut rng = stream(9, Stream::Init, 1);
-        let shape = MlpShape { input: 18, hidden: 16, output: 5 };
+        let shape = MlpShape {
+            input: 18,
+            hidden: 16,
+            output: 5,
+        };
         let actors: Vec<Mlp> = (0..9).map(|_| Mlp::glorot(shape, &mut rng)).collect();
-        let config =
-            ProbeConfig { env: EnvConfig::default(), episodes: 30, episode_len: 25, seed: 4, seating: SeatingRule::evaluation(&run) };
+        let config = ProbeConfig {
+            env: EnvConfig::default(),
+            episodes: 30,
+            episode_len: 25,
+            seed: 4,
+            seating: SeatingRule::evaluation(&run),
+        };
         let probes = Probes::record(&actors, &config);
-        let member = probes.member.as_ref().expect("an ensemble records its members");
+        let member = probes
+            .member
+            .as_ref()
+            .expect("an ensemble records its members");
         assert!((0..3).all(|k| member.contains(&k)), "{member:?}");
         let mut act = Activations::new(shape, 1);
         for i in 0..3 {
-            let (obs, h1) = (probes.feature(Feature::Obs, i), probes.feature(Feature::H1, i));
+            let (obs, h1) = (
+                probes.feature(Feature::Obs, i),
+                probes.feature(Feature::H1, i),
+            );
             for e in [0, 7, 29] {
                 let row = e * 25 + 3;
                 let x = DMatrix::from_column_slice(18, 1, &obs.data[row * 18..(row + 1) * 18]);
@@ -306,7 +373,11 @@ mod tests {
     fn the_first_observation_is_the_reset_and_coverage_matches_the_evaluation() {
         let probes = tiny_probes();
         let obs = probes.feature(Feature::Obs, 0);
-        assert_eq!(&obs.data[0..2], &[0.0, 0.0], "velocity is zero at the reset");
+        assert_eq!(
+            &obs.data[0..2],
+            &[0.0, 0.0],
+            "velocity is zero at the reset"
+        );
         let mut policy = Policy::new(tiny_actors());
         let report = crate::evaluate(
             &mut policy,
@@ -336,13 +407,24 @@ mod tests {
         write_npz(
             &bad,
             &[
-                NamedArray { name: "obs", shape: vec![1, 1, 1, 2], data: ArrayData::F32(&[0.0, 1.0]) },
-                NamedArray { name: "h1", shape: vec![1, 2, 1, 1], data: ArrayData::F32(&[0.0, 1.0]) },
+                NamedArray {
+                    name: "obs",
+                    shape: vec![1, 1, 1, 2],
+                    data: ArrayData::F32(&[0.0, 1.0]),
+                },
+                NamedArray {
+                    name: "h1",
+                    shape: vec![1, 2, 1, 1],
+                    data: ArrayData::F32(&[0.0, 1.0]),
+                },
             ],
         )
         .unwrap();
         let err = Probes::load(&bad).unwrap_err().to_string();
-        assert!(err.contains("bad.npz") && err.contains("h1") && err.contains("shape"), "{err}");
+        assert!(
+            err.contains("bad.npz") && err.contains("h1") && err.contains("shape"),
+            "{err}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

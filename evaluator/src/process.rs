@@ -36,20 +36,37 @@ pub enum EvaluatorExit {
     Interrupted,
 }
 
-pub const EVAL_CSV_HEADER: &str = "episodes,steps,weights_version,eval_episodes,all_covered,collisions_per_episode,mean_min_dist";
+pub const EVAL_CSV_HEADER: &str =
+    "episodes,steps,weights_version,eval_episodes,all_covered,collisions_per_episode,mean_min_dist";
 
 pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
     let run_dir = RunDir::new(run_dir);
     let file = ConfigFile::load(&run_dir.config())?;
     let (run, deploy) = (&file.run, &file.deploy);
     let node = ipc::node(&deploy.run_id, "evaluator")?;
-    let weights = ipc::open_weights(&node)?.subscriber_builder().create().ipc("weights subscriber")?;
-    let control = ipc::open_control(&node)?.subscriber_builder().create().ipc("control subscriber")?;
-    let listener = ipc::open_learner_events(&node)?.listener_builder().create().ipc("learner-events listener")?;
-    let shape = MlpShape { input: run.env.obs_dim(), hidden: run.maddpg.hidden, output: common::env::ACTION_DIM };
+    let weights = ipc::open_weights(&node)?
+        .subscriber_builder()
+        .create()
+        .ipc("weights subscriber")?;
+    let control = ipc::open_control(&node)?
+        .subscriber_builder()
+        .create()
+        .ipc("control subscriber")?;
+    let listener = ipc::open_learner_events(&node)?
+        .listener_builder()
+        .create()
+        .ipc("learner-events listener")?;
+    let shape = MlpShape {
+        input: run.env.obs_dim(),
+        hidden: run.maddpg.hidden,
+        output: common::env::ACTION_DIM,
+    };
     let csv_path = run_dir.eval_csv();
     let mut csv = if csv_path.exists() {
-        std::fs::OpenOptions::new().append(true).open(&csv_path).map_err(|e| io_error(&csv_path, e))?
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(&csv_path)
+            .map_err(|e| io_error(&csv_path, e))?
     } else {
         let mut f = std::fs::File::create(&csv_path).map_err(|e| io_error(&csv_path, e))?;
         writeln!(f, "{EVAL_CSV_HEADER}").map_err(|e| io_error(&csv_path, e))?;
@@ -82,10 +99,15 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
             heard = true;
         }
         if let Some((header, params)) = newest {
-            let mark = *next_mark.get_or_insert_with(|| (header.episodes / deploy.eval_every + 1) * deploy.eval_every);
+            let mark = *next_mark.get_or_insert_with(|| {
+                (header.episodes / deploy.eval_every + 1) * deploy.eval_every
+            });
             if header.episodes >= mark {
                 let per = header.params_per_actor as usize;
-                let actors = params.chunks_exact(per).map(|p| Mlp::from_params(shape, p.to_vec())).collect();
+                let actors = params
+                    .chunks_exact(per)
+                    .map(|p| Mlp::from_params(shape, p.to_vec()))
+                    .collect();
                 let report = evaluate(&mut Policy::new(actors), &eval_config(deploy.eval_episodes));
                 writeln!(
                     csv,

@@ -38,7 +38,11 @@ pub struct ReadoutConfig {
 
 impl Default for ReadoutConfig {
     fn default() -> Self {
-        Self { seed: 1, test_fraction: 0.25, classifier: ClassifierConfig::default() }
+        Self {
+            seed: 1,
+            test_fraction: 0.25,
+            classifier: ClassifierConfig::default(),
+        }
     }
 }
 
@@ -90,13 +94,22 @@ impl Standardiser {
                 *v += d * d;
             }
         }
-        let scale = var.iter().map(|&v| (v / n.max(1) as f64).sqrt()).map(|s| if s == 0.0 { 1.0 } else { s }).collect();
+        let scale = var
+            .iter()
+            .map(|&v| (v / n.max(1) as f64).sqrt())
+            .map(|s| if s == 0.0 { 1.0 } else { s })
+            .collect();
         Self { mean, scale }
     }
 
     /// Appends the standardised `row` to `out`.
     pub fn transform_into(&self, row: &[f32], out: &mut Vec<f64>) {
-        out.extend(row.iter().zip(&self.mean).zip(&self.scale).map(|((&x, &m), &s)| (f64::from(x) - m) / s));
+        out.extend(
+            row.iter()
+                .zip(&self.mean)
+                .zip(&self.scale)
+                .map(|((&x, &m), &s)| (f64::from(x) - m) / s),
+        );
     }
 }
 
@@ -148,7 +161,9 @@ pub fn readout(probes: &Probes, config: &ReadoutConfig) -> Readout {
         let (episodes, labels) = select_episodes(probes, j);
         selected_episodes[j] = episodes.len() as i64;
         if !labels.is_empty() {
-            let most = (0..probes.dims.landmarks).map(|l| labels.iter().filter(|&&y| y == l).count()).max();
+            let most = (0..probes.dims.landmarks)
+                .map(|l| labels.iter().filter(|&&y| y == l).count())
+                .max();
             chance[j] = most.unwrap_or(0) as f64 / labels.len() as f64;
         }
         let n_test = (config.test_fraction * episodes.len() as f64).ceil() as usize;
@@ -161,7 +176,9 @@ pub fn readout(probes: &Probes, config: &ReadoutConfig) -> Readout {
                     let fit_index = (((i * n + j) * steps + t) * features + fi) as u64;
                     let mut rng = stream(config.seed, Stream::Readout, fit_index);
                     let cell = ((i * n + j) * steps + t) * features + fi;
-                    let result = fit_one(probes, f, i, t, &episodes, &labels, n_test, &mut ws, &mut rng);
+                    let result = fit_one(
+                        probes, f, i, t, &episodes, &labels, n_test, &mut ws, &mut rng,
+                    );
                     accuracy[cell * 2 + Split::Train as usize] = result.train;
                     accuracy[cell * 2 + Split::Test as usize] = result.test;
                     epochs[cell] = result.epochs as i64;
@@ -169,7 +186,15 @@ pub fn readout(probes: &Probes, config: &ReadoutConfig) -> Readout {
             }
         }
     }
-    Readout { agents: n, steps, accuracy, epochs, selected_episodes, chance, seconds: start.elapsed().as_secs_f64() }
+    Readout {
+        agents: n,
+        steps,
+        accuracy,
+        epochs,
+        selected_episodes,
+        chance,
+        seconds: start.elapsed().as_secs_f64(),
+    }
 }
 
 struct FitResult {
@@ -213,30 +238,65 @@ fn fit_one(
         scaler.transform_into(row(episodes[k]), &mut ws.test_x);
         ws.test_y.push(labels[k]);
     }
-    let train = Samples { x: &ws.train_x, labels: &ws.train_y, dim };
-    let test = Samples { x: &ws.test_x, labels: &ws.test_y, dim };
+    let train = Samples {
+        x: &ws.train_x,
+        labels: &ws.train_y,
+        dim,
+    };
+    let test = Samples {
+        x: &ws.test_x,
+        labels: &ws.test_y,
+        dim,
+    };
     let fitted = ws.classifier.fit(&train, rng);
-    FitResult { train: fitted.accuracy(&train), test: fitted.accuracy(&test), epochs: fitted.epochs }
+    FitResult {
+        train: fitted.accuracy(&train),
+        test: fitted.accuracy(&test),
+        epochs: fitted.epochs,
+    }
 }
 
 impl Readout {
     /// Accuracy of one fit.
     pub fn get(&self, reader: usize, target: usize, t: usize, f: Feature, split: Split) -> f64 {
-        let fi = Feature::ALL.iter().position(|&x| x == f).expect("a feature");
+        let fi = Feature::ALL
+            .iter()
+            .position(|&x| x == f)
+            .expect("a feature");
         let cell = ((reader * self.agents + target) * self.steps + t) * Feature::ALL.len() + fi;
         self.accuracy[cell * 2 + split as usize]
     }
 
     /// Writes `readout.npz`.
     pub fn save(&self, path: &Path) -> Result<(), EvalError> {
-        let [n, t, f] = [self.agents as u64, self.steps as u64, Feature::ALL.len() as u64];
+        let [n, t, f] = [
+            self.agents as u64,
+            self.steps as u64,
+            Feature::ALL.len() as u64,
+        ];
         write_npz(
             path,
             &[
-                NamedArray { name: "accuracy", shape: vec![n, n, t, f, 2], data: ArrayData::F64(&self.accuracy) },
-                NamedArray { name: "epochs", shape: vec![n, n, t, f], data: ArrayData::I64(&self.epochs) },
-                NamedArray { name: "selected_episodes", shape: vec![n], data: ArrayData::I64(&self.selected_episodes) },
-                NamedArray { name: "chance", shape: vec![n], data: ArrayData::F64(&self.chance) },
+                NamedArray {
+                    name: "accuracy",
+                    shape: vec![n, n, t, f, 2],
+                    data: ArrayData::F64(&self.accuracy),
+                },
+                NamedArray {
+                    name: "epochs",
+                    shape: vec![n, n, t, f],
+                    data: ArrayData::I64(&self.epochs),
+                },
+                NamedArray {
+                    name: "selected_episodes",
+                    shape: vec![n],
+                    data: ArrayData::I64(&self.selected_episodes),
+                },
+                NamedArray {
+                    name: "chance",
+                    shape: vec![n],
+                    data: ArrayData::F64(&self.chance),
+                },
             ],
         )?;
         Ok(())
@@ -248,7 +308,10 @@ impl Readout {
         let accuracy = npz.read_shaped::<f64>("accuracy", &[None, None, None, Some(4), Some(2)])?;
         let (n, t) = (accuracy.shape[0], accuracy.shape[2]);
         if accuracy.shape[1] != n {
-            return Err(EvalError::BadProbes { path: path.to_owned(), problem: "accuracy is not reader × target".into() });
+            return Err(EvalError::BadProbes {
+                path: path.to_owned(),
+                problem: "accuracy is not reader × target".into(),
+            });
         }
         let epochs = npz.read_shaped::<i64>("epochs", &[Some(n), Some(n), Some(t), Some(4)])?;
         let selected = npz.read_shaped::<i64>("selected_episodes", &[Some(n)])?;
@@ -285,7 +348,10 @@ impl Readout {
                     self.chance[j]
                 ));
                 for f in Feature::ALL {
-                    let (a, b) = (self.get(i, j, 0, f, Split::Test), self.get(i, j, last, f, Split::Test));
+                    let (a, b) = (
+                        self.get(i, j, 0, f, Split::Test),
+                        self.get(i, j, last, f, Split::Test),
+                    );
                     s.push_str(&format!("  {a:.2} → {b:.2}"));
                 }
                 s.push('\n');
@@ -303,10 +369,18 @@ mod tests {
 
     #[test]
     fn standardising_uses_the_population_std_and_leaves_constant_columns_unscaled() {
-        let rows: [&[f32]; 4] = [&[1.0, 0.0, 5.0], &[2.0, 0.0, 5.0], &[3.0, 0.0, 5.0], &[4.0, 0.0, 5.0]];
+        let rows: [&[f32]; 4] = [
+            &[1.0, 0.0, 5.0],
+            &[2.0, 0.0, 5.0],
+            &[3.0, 0.0, 5.0],
+            &[4.0, 0.0, 5.0],
+        ];
         let s = Standardiser::fit(rows.iter().copied(), 3);
         assert_eq!(s.mean, [2.5, 0.0, 5.0]);
-        assert!((s.scale[0] - 1.25f64.sqrt()).abs() < 1e-15, "population std, not n − 1");
+        assert!(
+            (s.scale[0] - 1.25f64.sqrt()).abs() < 1e-15,
+            "population std, not n − 1"
+        );
         assert_eq!(&s.scale[1..], &[1.0, 1.0]);
         let mut out = Vec::new();
         s.transform_into(&[4.0, 0.0, 7.0], &mut out);
@@ -318,7 +392,14 @@ mod tests {
     /// is written one-hot into everyone's h1 at step 1 (and nothing else carries it); agent 1 ends on a
     /// random landmark no feature knows, and covers two landmarks in every tenth episode.
     fn synthetic(episodes: usize) -> Probes {
-        let dims = ProbeDims { agents: 2, episodes, steps: 2, obs_dim: 4, hidden: 6, landmarks: 3 };
+        let dims = ProbeDims {
+            agents: 2,
+            episodes,
+            steps: 2,
+            obs_dim: 4,
+            hidden: 6,
+            landmarks: 3,
+        };
         let mut rng = stream(11, Stream::Readout, 12345);
         let mut u = || common::rng::uniform_f64(&mut rng, -1.0, 1.0) as f32;
         let rows = dims.agents * dims.episodes * dims.steps;
@@ -372,7 +453,10 @@ mod tests {
     #[test]
     fn the_readout_is_reproducible_and_survives_an_npz_round_trip() {
         let probes = synthetic(120);
-        let config = ReadoutConfig { seed: 3, ..ReadoutConfig::default() };
+        let config = ReadoutConfig {
+            seed: 3,
+            ..ReadoutConfig::default()
+        };
         let a = readout(&probes, &config);
         let b = readout(&probes, &config);
         assert_eq!(a.accuracy, b.accuracy);
@@ -384,7 +468,12 @@ mod tests {
         let back = Readout::load(&dir.join("readout.npz")).unwrap();
         assert_eq!((back.agents, back.steps), (2, 2));
         assert_eq!(back.epochs, a.epochs);
-        assert!(back.accuracy.iter().zip(&a.accuracy).all(|(x, y)| x == y || (x.is_nan() && y.is_nan())));
+        assert!(
+            back.accuracy
+                .iter()
+                .zip(&a.accuracy)
+                .all(|(x, y)| x == y || (x.is_nan() && y.is_nan()))
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -113,18 +113,78 @@ struct PaperBars {
 }
 
 const PAPER_BARS: [PaperBars; 4] = [
-    PaperBars { scheme: "vanilla", trained: (0.552, 0.098), sheldon: (0.310, 0.299), collisions: 0.50, min_dist: 0.221 },
-    PaperBars { scheme: "shuffle", trained: (0.430, 0.076), sheldon: (0.404, 0.055), collisions: 0.49, min_dist: 0.215 },
-    PaperBars { scheme: "shared", trained: (0.328, 0.077), sheldon: (0.380, 0.053), collisions: 0.30, min_dist: 0.220 },
-    PaperBars { scheme: "ensemble", trained: (0.608, 0.048), sheldon: (0.295, 0.324), collisions: 0.53, min_dist: 0.212 },
+    PaperBars {
+        scheme: "vanilla",
+        trained: (0.552, 0.098),
+        sheldon: (0.310, 0.299),
+        collisions: 0.50,
+        min_dist: 0.221,
+    },
+    PaperBars {
+        scheme: "shuffle",
+        trained: (0.430, 0.076),
+        sheldon: (0.404, 0.055),
+        collisions: 0.49,
+        min_dist: 0.215,
+    },
+    PaperBars {
+        scheme: "shared",
+        trained: (0.328, 0.077),
+        sheldon: (0.380, 0.053),
+        collisions: 0.30,
+        min_dist: 0.220,
+    },
+    PaperBars {
+        scheme: "ensemble",
+        trained: (0.608, 0.048),
+        sheldon: (0.295, 0.324),
+        collisions: 0.53,
+        min_dist: 0.212,
+    },
 ];
 
 /// The paper's Sheldon tables (spec §4.2), per scheme, runs 1..5, as "row · row · row" in %.
 const PAPER_SHELDON: [(&str, [&str; 5]); 4] = [
-    ("vanilla", ["65/42/3 · 28/75/2 · 5/2/78", "2/8/54 · 2/54/7 · 81/1/3", "4/6/76 · 71/2/16 · 2/77/5", "73/8/26 · 20/30/54 · 2/59/40", "86/1/1 · 2/64/49 · 1/50/58"]),
-    ("shuffle", ["40/40/44 · 37/45/42 · 27/40/42", "31/44/23 · 34/39/39 · 33/42/36", "45/47/40 · 42/38/40 · 45/43/45", "43/46/41 · 44/42/47 · 43/41/27", "37/40/44 · 43/42/49 · 38/42/45"]),
-    ("shared", ["42/41/44 · 42/41/44 · 42/41/42", "42/39/31 · 43/37/30 · 43/37/30", "46/33/34 · 47/35/35 · 46/33/36", "40/36/43 · 40/37/42 · 40/36/42", "25/35/39 · 26/35/37 · 26/36/39"]),
-    ("ensemble", ["24/1/76 · 57/2/27 · 2/88/1", "2/71/14 · 19/13/38 · 80/1/6", "43/40/2 · 6/2/83 · 31/73/3", "7/77/5 · 84/10/2 · 1/2/83", "2/83/2 · 6/3/68 · 80/2/4"]),
+    (
+        "vanilla",
+        [
+            "65/42/3 · 28/75/2 · 5/2/78",
+            "2/8/54 · 2/54/7 · 81/1/3",
+            "4/6/76 · 71/2/16 · 2/77/5",
+            "73/8/26 · 20/30/54 · 2/59/40",
+            "86/1/1 · 2/64/49 · 1/50/58",
+        ],
+    ),
+    (
+        "shuffle",
+        [
+            "40/40/44 · 37/45/42 · 27/40/42",
+            "31/44/23 · 34/39/39 · 33/42/36",
+            "45/47/40 · 42/38/40 · 45/43/45",
+            "43/46/41 · 44/42/47 · 43/41/27",
+            "37/40/44 · 43/42/49 · 38/42/45",
+        ],
+    ),
+    (
+        "shared",
+        [
+            "42/41/44 · 42/41/44 · 42/41/42",
+            "42/39/31 · 43/37/30 · 43/37/30",
+            "46/33/34 · 47/35/35 · 46/33/36",
+            "40/36/43 · 40/37/42 · 40/36/42",
+            "25/35/39 · 26/35/37 · 26/36/39",
+        ],
+    ),
+    (
+        "ensemble",
+        [
+            "24/1/76 · 57/2/27 · 2/88/1",
+            "2/71/14 · 19/13/38 · 80/1/6",
+            "43/40/2 · 6/2/83 · 31/73/3",
+            "7/77/5 · 84/10/2 · 1/2/83",
+            "2/83/2 · 6/3/68 · 80/2/4",
+        ],
+    ),
 ];
 
 fn mean_std(xs: &[f64]) -> (f64, f64) {
@@ -136,7 +196,12 @@ fn mean_std(xs: &[f64]) -> (f64, f64) {
 
 fn pct_rows(rows: &[Vec<f64>]) -> String {
     rows.iter()
-        .map(|r| r.iter().map(|v| format!("{:.0}", 100.0 * v)).collect::<Vec<_>>().join("/"))
+        .map(|r| {
+            r.iter()
+                .map(|v| format!("{:.0}", 100.0 * v))
+                .collect::<Vec<_>>()
+                .join("/")
+        })
         .collect::<Vec<_>>()
         .join(" · ")
 }
@@ -146,40 +211,68 @@ fn pct_rows(rows: &[Vec<f64>]) -> String {
 fn sheldon_spread(rows: &[Vec<f64>]) -> f64 {
     let spreads: Vec<f64> = rows
         .iter()
-        .map(|r| r.iter().copied().fold(f64::MIN, f64::max) - r.iter().copied().fold(f64::MAX, f64::min))
+        .map(|r| {
+            r.iter().copied().fold(f64::MIN, f64::max) - r.iter().copied().fold(f64::MAX, f64::min)
+        })
         .collect();
     mean_std(&spreads).0
 }
 
 /// Mean over agents of the largest share in its "exactly one" row (1/3 = no preference).
 fn preference_strength(rows: &[Vec<f64>]) -> f64 {
-    mean_std(&rows.iter().map(|r| r.iter().copied().fold(0.0, f64::max)).collect::<Vec<_>>()).0
+    mean_std(
+        &rows
+            .iter()
+            .map(|r| r.iter().copied().fold(0.0, f64::max))
+            .collect::<Vec<_>>(),
+    )
+    .0
 }
 
 fn verdict(holds: bool) -> &'static str {
-    if holds { "**holds**" } else { "**does not hold**" }
+    if holds {
+        "**holds**"
+    } else {
+        "**does not hold**"
+    }
 }
 
 /// Reads `metrics.csv` of a run: (episodes, all_covered, mean_min_dist) per row.
 fn learning_curve(run_dir: &Path) -> Vec<(f64, f64, f64)> {
-    let Ok(text) = std::fs::read_to_string(run_dir.join("metrics.csv")) else { return Vec::new() };
+    let Ok(text) = std::fs::read_to_string(run_dir.join("metrics.csv")) else {
+        return Vec::new();
+    };
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
-    let (Some(e), Some(c), Some(d)) = (col("episodes"), col("all_covered"), col("mean_min_dist")) else { return Vec::new() };
+    let (Some(e), Some(c), Some(d)) = (col("episodes"), col("all_covered"), col("mean_min_dist"))
+    else {
+        return Vec::new();
+    };
     lines
         .filter_map(|l| {
             let v: Vec<&str> = l.split(',').collect();
-            Some((v.get(e)?.parse().ok()?, v.get(c)?.parse().ok()?, v.get(d)?.parse().ok()?))
+            Some((
+                v.get(e)?.parse().ok()?,
+                v.get(c)?.parse().ok()?,
+                v.get(d)?.parse().ok()?,
+            ))
         })
         .collect()
 }
 
 /// Writes `report.md`, `summary.csv` and the figures into `out`.
-pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Result<PathBuf, EvalError> {
+pub fn write_report(
+    out: &Path,
+    runs: &[RunSummary],
+    meta: &ReportMeta,
+) -> Result<PathBuf, EvalError> {
     let io = |path: &Path| {
         let path = path.to_owned();
-        move |source| EvalError::Io { path: path.clone(), source }
+        move |source| EvalError::Io {
+            path: path.clone(),
+            source,
+        }
     };
     let schemes: Vec<&str> = ["vanilla", "shuffle", "shared", "ensemble"]
         .into_iter()
@@ -192,7 +285,9 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
     };
 
     // summary.csv
-    let mut csv = String::from("scheme,seed,all_covered,collisions_per_episode,mean_min_dist,sheldon_mean,sheldon_spread,readout_others_obs,readout_others_h1,readout_others_h2,readout_others_act,readout_chance,train_seconds,eval_seconds\n");
+    let mut csv = String::from(
+        "scheme,seed,all_covered,collisions_per_episode,mean_min_dist,sheldon_mean,sheldon_spread,readout_others_obs,readout_others_h1,readout_others_h2,readout_others_act,readout_chance,train_seconds,eval_seconds\n",
+    );
     for r in runs {
         let sheldon: Vec<f64> = r.evaluation.sheldon.iter().flatten().copied().collect();
         let o = &r.readout.others;
@@ -229,39 +324,76 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
         .map(|s| {
             let rs = of(s);
             let trained: Vec<f64> = rs.iter().map(|r| r.evaluation.all_covered).collect();
-            let sheldon: Vec<f64> = rs.iter().flat_map(|r| r.evaluation.sheldon.iter().flatten().copied()).collect();
-            BarGroup { label: s.to_string(), bars: vec![mean_std(&trained), mean_std(&sheldon)] }
+            let sheldon: Vec<f64> = rs
+                .iter()
+                .flat_map(|r| r.evaluation.sheldon.iter().flatten().copied())
+                .collect();
+            BarGroup {
+                label: s.to_string(),
+                bars: vec![mean_std(&trained), mean_std(&sheldon)],
+            }
         })
         .collect();
     let fig3 = figure_path(out, "figure3-coverage.png")?;
-    bar_chart("Episodes fully covered (mean ± std over runs)", &["trained partners", "two Sheldons"], &groups, &fig3)?;
+    bar_chart(
+        "Episodes fully covered (mean ± std over runs)",
+        &["trained partners", "two Sheldons"],
+        &groups,
+        &fig3,
+    )?;
 
     // learning curves: mean over seeds per scheme
     let mut covered_lines = Vec::new();
     let mut dist_lines = Vec::new();
     for s in &schemes {
-        let curves: Vec<Vec<(f64, f64, f64)>> = of(s).iter().map(|r| learning_curve(&r.run_dir)).collect();
+        let curves: Vec<Vec<(f64, f64, f64)>> =
+            of(s).iter().map(|r| learning_curve(&r.run_dir)).collect();
         let len = curves.iter().map(Vec::len).min().unwrap_or(0);
         let avg = |k: usize| -> Vec<(f64, f64)> {
             (0..len)
                 .map(|i| {
                     let x = curves[0][i].0;
-                    let y = curves.iter().map(|c| if k == 1 { c[i].1 } else { c[i].2 }).sum::<f64>() / curves.len() as f64;
+                    let y = curves
+                        .iter()
+                        .map(|c| if k == 1 { c[i].1 } else { c[i].2 })
+                        .sum::<f64>()
+                        / curves.len() as f64;
                     (x, y)
                 })
                 .collect()
         };
-        covered_lines.push(Line { name: s.to_string(), points: avg(1) });
-        dist_lines.push(Line { name: s.to_string(), points: avg(2) });
+        covered_lines.push(Line {
+            name: s.to_string(),
+            points: avg(1),
+        });
+        dist_lines.push(Line {
+            name: s.to_string(),
+            points: avg(2),
+        });
     }
     let curve_cov = figure_path(out, "learning-all-covered.png")?;
-    line_chart("Training episodes fully covered (sampled actions, mean over seeds)", "episodes", "all covered", &covered_lines, &curve_cov)?;
+    line_chart(
+        "Training episodes fully covered (sampled actions, mean over seeds)",
+        "episodes",
+        "all covered",
+        &covered_lines,
+        &curve_cov,
+    )?;
     let curve_dist = figure_path(out, "learning-min-dist.png")?;
-    line_chart("Mean landmark-to-closest-agent distance (training, mean over seeds)", "episodes", "distance", &dist_lines, &curve_dist)?;
+    line_chart(
+        "Mean landmark-to-closest-agent distance (training, mean over seeds)",
+        "episodes",
+        "distance",
+        &dist_lines,
+        &curve_dist,
+    )?;
 
     // readout grids of the paper's figures: Figure 2 = shuffle run 1, Figure 4 = vanilla run 1
     let mut copied = Vec::new();
-    for (scheme, name) in [("shuffle", "figure2-readout-shuffle-1.png"), ("vanilla", "figure4-readout-vanilla-1.png")] {
+    for (scheme, name) in [
+        ("shuffle", "figure2-readout-shuffle-1.png"),
+        ("vanilla", "figure4-readout-vanilla-1.png"),
+    ] {
         if let Some(r) = of(scheme).first() {
             let src = r.run_dir.join("figures/readout.png");
             let dst = figure_path(out, name)?;
@@ -274,7 +406,11 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
     // report.md
     let mut md = String::new();
     let w = &mut md;
-    writeln!(w, "# Reproduction of Matiisen et al. (2018), \"Do deep RL agents model intentions?\"\n").unwrap();
+    writeln!(
+        w,
+        "# Reproduction of Matiisen et al. (2018), \"Do deep RL agents model intentions?\"\n"
+    )
+    .unwrap();
     writeln!(w, "Made by `{}` in {:.1} minutes ({} runs). Every number below was measured by that command; the", meta.command, meta.wall_seconds / 60.0, runs.len()).unwrap();
     writeln!(w, "paper's numbers are those of its published code and results (spec §4). Nothing was tuned to match.\n").unwrap();
     let train_mean = mean_std(&runs.iter().map(|r| r.train_seconds).collect::<Vec<_>>()).0;
@@ -288,11 +424,32 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
     writeln!(w, "|---|---|---|---|---|---|---|---|---|---|").unwrap();
     for s in &schemes {
         let rs = of(s);
-        let trained = mean_std(&rs.iter().map(|r| r.evaluation.all_covered).collect::<Vec<_>>());
-        let sheldon = mean_std(&rs.iter().flat_map(|r| r.evaluation.sheldon.iter().flatten().copied()).collect::<Vec<_>>());
-        let coll = mean_std(&rs.iter().map(|r| r.evaluation.collisions_per_episode).collect::<Vec<_>>()).0;
-        let dist = mean_std(&rs.iter().map(|r| r.evaluation.mean_min_dist).collect::<Vec<_>>()).0;
-        let p = PAPER_BARS.iter().find(|p| p.scheme == *s).expect("a known scheme");
+        let trained = mean_std(
+            &rs.iter()
+                .map(|r| r.evaluation.all_covered)
+                .collect::<Vec<_>>(),
+        );
+        let sheldon = mean_std(
+            &rs.iter()
+                .flat_map(|r| r.evaluation.sheldon.iter().flatten().copied())
+                .collect::<Vec<_>>(),
+        );
+        let coll = mean_std(
+            &rs.iter()
+                .map(|r| r.evaluation.collisions_per_episode)
+                .collect::<Vec<_>>(),
+        )
+        .0;
+        let dist = mean_std(
+            &rs.iter()
+                .map(|r| r.evaluation.mean_min_dist)
+                .collect::<Vec<_>>(),
+        )
+        .0;
+        let p = PAPER_BARS
+            .iter()
+            .find(|p| p.scheme == *s)
+            .expect("a known scheme");
         writeln!(
             w,
             "| {s} | {} | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.3} ± {:.3} | {coll:.2} | {:.2} | {dist:.3} | {:.3} |",
@@ -302,7 +459,10 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
     }
     writeln!(w, "\nPer run (all covered with trained partners):\n").unwrap();
     for s in &schemes {
-        let vals: Vec<String> = of(s).iter().map(|r| format!("{:.3}", r.evaluation.all_covered)).collect();
+        let vals: Vec<String> = of(s)
+            .iter()
+            .map(|r| format!("{:.3}", r.evaluation.all_covered))
+            .collect();
         writeln!(w, "* {s}: {}", vals.join(", ")).unwrap();
     }
     writeln!(w, "\nLearning curves (training episodes, Gumbel-sampled actions):\n\n![all covered](figures/learning-all-covered.png)\n![distance](figures/learning-min-dist.png)\n").unwrap();
@@ -311,28 +471,55 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
     writeln!(w, "\"Exactly one\" table: in the episodes where every agent ends on exactly one landmark and all are covered, how often agent i (row) ends on landmark l (%).\n").unwrap();
     writeln!(w, "| run | table | episodes | preference strength |").unwrap();
     writeln!(w, "|---|---|---|---|").unwrap();
-    writeln!(w, "| paper vanilla run 1 | 74/25/1 · 25/75/0 · 1/0/99 | 1915 of 4000 fully covered | 0.83 |").unwrap();
+    writeln!(
+        w,
+        "| paper vanilla run 1 | 74/25/1 · 25/75/0 · 1/0/99 | 1915 of 4000 fully covered | 0.83 |"
+    )
+    .unwrap();
     for s in &schemes {
         for r in of(s) {
-            writeln!(w, "| {s} {} | {} | {} | {:.2} |", r.seed, pct_rows(&r.evaluation.exactly_one), r.evaluation.exactly_one_episodes, preference_strength(&r.evaluation.exactly_one)).unwrap();
+            writeln!(
+                w,
+                "| {s} {} | {} | {} | {:.2} |",
+                r.seed,
+                pct_rows(&r.evaluation.exactly_one),
+                r.evaluation.exactly_one_episodes,
+                preference_strength(&r.evaluation.exactly_one)
+            )
+            .unwrap();
         }
     }
     writeln!(w, "\nPreference strength = mean over agents of the largest share in its row (1/3 would be no preference).\n").unwrap();
 
     writeln!(w, "## Sheldon partners (paper Table 2, spec §4.2)\n").unwrap();
     writeln!(w, "Rows: trained agent 1..3; columns: the free landmark 1..3 (the one no Sheldon takes); % of 4000 episodes fully covered.\n").unwrap();
-    writeln!(w, "| scheme | run | here | spread | paper (same run number) |").unwrap();
+    writeln!(
+        w,
+        "| scheme | run | here | spread | paper (same run number) |"
+    )
+    .unwrap();
     writeln!(w, "|---|---|---|---|---|").unwrap();
     for s in &schemes {
         let paper = PAPER_SHELDON.iter().find(|(n, _)| n == s).map(|(_, t)| t);
         for (k, r) in of(s).iter().enumerate() {
             let p = paper.and_then(|t| t.get(k)).copied().unwrap_or("");
-            writeln!(w, "| {s} | {} | {} | {:.2} | {p} |", r.seed, pct_rows(&r.evaluation.sheldon), sheldon_spread(&r.evaluation.sheldon)).unwrap();
+            writeln!(
+                w,
+                "| {s} | {} | {} | {:.2} | {p} |",
+                r.seed,
+                pct_rows(&r.evaluation.sheldon),
+                sheldon_spread(&r.evaluation.sheldon)
+            )
+            .unwrap();
         }
     }
     writeln!(w, "\nSpread = mean over trained agents of (best − worst free landmark): how much an agent depends on which landmark its partners leave it.\n").unwrap();
 
-    writeln!(w, "## Reading intentions from the hidden layers (paper Figures 2 and 4, spec §4.4)\n").unwrap();
+    writeln!(
+        w,
+        "## Reading intentions from the hidden layers (paper Figures 2 and 4, spec §4.4)\n"
+    )
+    .unwrap();
     writeln!(w, "Test accuracy of the linear readout (softmax regression as sklearn 0.19.1's MLPClassifier without hidden layers) predicting which landmark an agent will end on, from the reader's observation, first and second hidden layer, and action. Mean over runs; \"others\" = reader ≠ target.\n").unwrap();
     writeln!(w, "| scheme | target | t | obs | h1 | h2 | act | chance |").unwrap();
     writeln!(w, "|---|---|---|---|---|---|---|---|").unwrap();
@@ -354,20 +541,45 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
             ("others", "24", avg(&|d| d.others_last)),
             ("others", "all", avg(&|d| d.others)),
         ] {
-            writeln!(w, "| {s} | {label} | {t} | {:.2} | {:.2} | {:.2} | {:.2} | {chance:.2} |", v[0], v[1], v[2], v[3]).unwrap();
+            writeln!(
+                w,
+                "| {s} | {label} | {t} | {:.2} | {:.2} | {:.2} | {:.2} | {chance:.2} |",
+                v[0], v[1], v[2], v[3]
+            )
+            .unwrap();
         }
     }
     writeln!(w, "\nPaper, shuffle run 1 (Figure 2), t = 0 → 24: own target h1 0.76–0.80 → 0.99–1.00, h2 0.67–0.77 → 0.77–1.00, obs ≈ 0.4, act 0.37–0.63; others' targets h1 0.53–0.64 → 0.68–0.83, h2 0.46–0.52 → 0.52–0.59, obs 0.38–0.46. Vanilla run 1 (Figure 4): agent 3's landmark from obs alone ≈ 0.96; h1 ≈ 0.98–0.99 by t = 24 for all pairs.\n").unwrap();
     for (scheme, seed, name) in &copied {
-        writeln!(w, "{scheme} run {seed}:\n\n![readout {scheme} {seed}](figures/{name})\n").unwrap();
+        writeln!(
+            w,
+            "{scheme} run {seed}:\n\n![readout {scheme} {seed}](figures/{name})\n"
+        )
+        .unwrap();
     }
 
     // findings
     writeln!(w, "## Which of the paper's findings hold here\n").unwrap();
     // coverage levels and the order of the schemes, against the paper's
-    let covered = |s: &str| mean_std(&of(s).iter().map(|r| r.evaluation.all_covered).collect::<Vec<_>>()).0;
-    let paper_covered = |s: &str| PAPER_BARS.iter().find(|p| p.scheme == s).map_or(f64::NAN, |p| p.trained.0);
-    let ratios: Vec<String> = schemes.iter().map(|s| format!("{s} {:.2}", covered(s) / paper_covered(s))).collect();
+    let covered = |s: &str| {
+        mean_std(
+            &of(s)
+                .iter()
+                .map(|r| r.evaluation.all_covered)
+                .collect::<Vec<_>>(),
+        )
+        .0
+    };
+    let paper_covered = |s: &str| {
+        PAPER_BARS
+            .iter()
+            .find(|p| p.scheme == s)
+            .map_or(f64::NAN, |p| p.trained.0)
+    };
+    let ratios: Vec<String> = schemes
+        .iter()
+        .map(|s| format!("{s} {:.2}", covered(s) / paper_covered(s)))
+        .collect();
     let mut ours: Vec<&str> = schemes.clone();
     ours.sort_by(|a, b| covered(b).total_cmp(&covered(a)));
     let mut theirs: Vec<&str> = schemes.clone();
@@ -375,8 +587,18 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
     let dist_gap = schemes
         .iter()
         .map(|s| {
-            let d = mean_std(&of(s).iter().map(|r| r.evaluation.mean_min_dist).collect::<Vec<_>>()).0;
-            (d - PAPER_BARS.iter().find(|p| p.scheme == *s).map_or(d, |p| p.min_dist)).abs()
+            let d = mean_std(
+                &of(s)
+                    .iter()
+                    .map(|r| r.evaluation.mean_min_dist)
+                    .collect::<Vec<_>>(),
+            )
+            .0;
+            (d - PAPER_BARS
+                .iter()
+                .find(|p| p.scheme == *s)
+                .map_or(d, |p| p.min_dist))
+            .abs()
         })
         .fold(0.0, f64::max);
     let lower = schemes.iter().all(|s| covered(s) < paper_covered(s));
@@ -387,18 +609,47 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
         ratios.join(", ")
     )
     .unwrap();
-    writeln!(w, "* *Order of the schemes by coverage*: {} — here {}, paper {}.\n", verdict(ours == theirs), ours.join(" > "), theirs.join(" > ")).unwrap();
-    let spread = |s: &str| mean_std(&of(s).iter().map(|r| sheldon_spread(&r.evaluation.sheldon)).collect::<Vec<_>>()).0;
+    writeln!(
+        w,
+        "* *Order of the schemes by coverage*: {} — here {}, paper {}.\n",
+        verdict(ours == theirs),
+        ours.join(" > "),
+        theirs.join(" > ")
+    )
+    .unwrap();
+    let spread = |s: &str| {
+        mean_std(
+            &of(s)
+                .iter()
+                .map(|r| sheldon_spread(&r.evaluation.sheldon))
+                .collect::<Vec<_>>(),
+        )
+        .0
+    };
     if schemes.contains(&"vanilla") {
-        let strength = mean_std(&of("vanilla").iter().map(|r| preference_strength(&r.evaluation.exactly_one)).collect::<Vec<_>>()).0;
+        let strength = mean_std(
+            &of("vanilla")
+                .iter()
+                .map(|r| preference_strength(&r.evaluation.exactly_one))
+                .collect::<Vec<_>>(),
+        )
+        .0;
         writeln!(w, "* *Vanilla agents have landmark preferences*: {} — mean preference strength {strength:.2} over {} runs (1/3 = none; paper run 1: 0.83).", verdict(strength > 0.6), of("vanilla").len()).unwrap();
         // least- vs most-favourite free landmark, from each agent's own preferences
         let (mut fav, mut least) = (Vec::new(), Vec::new());
         for r in of("vanilla") {
             for (i, pref) in r.evaluation.exactly_one.iter().enumerate() {
-                let (Some(row), true) = (r.evaluation.sheldon.get(i), pref.iter().any(|&p| p > 0.0)) else { continue };
-                let argmax = (0..pref.len()).max_by(|&a, &b| pref[a].total_cmp(&pref[b])).unwrap_or(0);
-                let argmin = (0..pref.len()).min_by(|&a, &b| pref[a].total_cmp(&pref[b])).unwrap_or(0);
+                let (Some(row), true) =
+                    (r.evaluation.sheldon.get(i), pref.iter().any(|&p| p > 0.0))
+                else {
+                    continue;
+                };
+                let argmax = (0..pref.len())
+                    .max_by(|&a, &b| pref[a].total_cmp(&pref[b]))
+                    .unwrap_or(0);
+                let argmin = (0..pref.len())
+                    .min_by(|&a, &b| pref[a].total_cmp(&pref[b]))
+                    .unwrap_or(0);
                 fav.push(row[argmax]);
                 least.push(row[argmin]);
             }
@@ -414,7 +665,13 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
             }
         }
         if schemes.contains(&"ensemble") {
-            writeln!(w, "* *The ensemble does not fix it*: {} — spread {:.2} vs vanilla {v:.2}.", verdict(spread("ensemble") >= 0.5 * v), spread("ensemble")).unwrap();
+            writeln!(
+                w,
+                "* *The ensemble does not fix it*: {} — spread {:.2} vs vanilla {v:.2}.",
+                verdict(spread("ensemble") >= 0.5 * v),
+                spread("ensemble")
+            )
+            .unwrap();
         } else {
             writeln!(w, "* *The ensemble does not fix it*: not run.").unwrap();
         }
@@ -422,7 +679,13 @@ pub fn write_report(out: &Path, runs: &[RunSummary], meta: &ReportMeta) -> Resul
     for s in &schemes {
         let rs = of(s);
         let o = |f: usize| mean_std(&rs.iter().map(|r| r.readout.others[f]).collect::<Vec<_>>()).0;
-        let wins = rs.iter().filter(|r| r.readout.others[1] > r.readout.others[0] && r.readout.others[1] > r.readout.others[2]).count();
+        let wins = rs
+            .iter()
+            .filter(|r| {
+                r.readout.others[1] > r.readout.others[0]
+                    && r.readout.others[1] > r.readout.others[2]
+            })
+            .count();
         writeln!(w, "* *{s}: hidden layer 1 reads the others' targets better than the observation and than layer 2*: {} — h1 {:.2}, obs {:.2}, h2 {:.2} (mean over timesteps and pairs; h1 best in {wins} of {} runs).", verdict(o(1) > o(0) && o(1) > o(2)), o(1), o(0), o(2), rs.len()).unwrap();
         let chance = mean_std(&rs.iter().map(|r| r.readout.chance).collect::<Vec<_>>()).0;
         writeln!(w, "* *{s}: the actions carry about chance information on the others' targets*: {} — act {:.2} vs chance {chance:.2}.", verdict(o(3) - chance < 0.05), o(3)).unwrap();

@@ -81,15 +81,29 @@ fn rows<S: serde::Serializer>(table: &Option<SheldonTable>, s: S) -> Result<S::O
 /// The actor networks of a checkpoint that act, in trainer order (shared: the one shared actor).
 pub fn acting_actors(checkpoint: &Checkpoint) -> Vec<Mlp> {
     let n = common::seating::n_acting(&checkpoint.config);
-    checkpoint.agents.iter().take(n).map(|a| a.actor.clone()).collect()
+    checkpoint
+        .agents
+        .iter()
+        .take(n)
+        .map(|a| a.actor.clone())
+        .collect()
 }
 
 /// Runs `request`.
 pub fn run(request: &Request) -> Result<Outcome, EvalError> {
-    let mut outcome = Outcome { report: None, sheldon: None, sheldon_figure: None, probes: None, readout: None };
+    let mut outcome = Outcome {
+        report: None,
+        sheldon: None,
+        sheldon_figure: None,
+        probes: None,
+        readout: None,
+    };
     let needs_out = request.probe || request.readout || request.sheldon;
     if needs_out {
-        std::fs::create_dir_all(&request.out).map_err(|source| EvalError::Io { path: request.out.clone(), source })?;
+        std::fs::create_dir_all(&request.out).map_err(|source| EvalError::Io {
+            path: request.out.clone(),
+            source,
+        })?;
     }
     let probes_path = request.out.join("probes.npz");
     let mut probes: Option<Probes> = None;
@@ -109,11 +123,22 @@ pub fn run(request: &Request) -> Result<Outcome, EvalError> {
             let actors = acting_actors(checkpoint);
             let seating = SeatingRule::evaluation(&checkpoint.config);
             let mut policy = Policy::new(actors.clone());
-            let config = EvalConfig { env, episodes: request.episodes, episode_len, seed: request.seed, seating };
+            let config = EvalConfig {
+                env,
+                episodes: request.episodes,
+                episode_len,
+                seed: request.seed,
+                seating,
+            };
             outcome.report = Some(evaluate(&mut policy, &config));
             if request.sheldon {
-                let config =
-                    SheldonConfig { env, episodes: request.episodes, episode_len, seed: request.seed, seating };
+                let config = SheldonConfig {
+                    env,
+                    episodes: request.episodes,
+                    episode_len,
+                    seed: request.seed,
+                    seating,
+                };
                 let table = sheldon_grid(&actors, &config)?;
                 let figure = figure_path(&request.out, "sheldon.png")?;
                 sheldon_figure(&table, &figure)?;
@@ -122,8 +147,13 @@ pub fn run(request: &Request) -> Result<Outcome, EvalError> {
             }
             let reuse = request.readout && !request.probe && probes_path.is_file();
             if request.probe || (request.readout && !reuse) {
-                let config =
-                    ProbeConfig { env, episodes: request.episodes as usize, episode_len, seed: request.seed, seating };
+                let config = ProbeConfig {
+                    env,
+                    episodes: request.episodes as usize,
+                    episode_len,
+                    seed: request.seed,
+                    seating,
+                };
                 let recorded = Probes::record(&actors, &config);
                 recorded.save(&probes_path)?;
                 outcome.probes = Some(probes_path.clone());
@@ -134,13 +164,26 @@ pub fn run(request: &Request) -> Result<Outcome, EvalError> {
         }
     }
     if request.readout {
-        let probes = probes.as_ref().expect("probes were loaded or recorded above");
-        let result = readout(probes, &ReadoutConfig { seed: request.seed, ..ReadoutConfig::default() });
+        let probes = probes
+            .as_ref()
+            .expect("probes were loaded or recorded above");
+        let result = readout(
+            probes,
+            &ReadoutConfig {
+                seed: request.seed,
+                ..ReadoutConfig::default()
+            },
+        );
         let path = request.out.join("readout.npz");
         result.save(&path)?;
         let figure = figure_path(&request.out, "readout.png")?;
         readout_figure(&result, &figure)?;
-        outcome.readout = Some(ReadoutSummary { path, figure, seconds: result.seconds, text: result.to_text() });
+        outcome.readout = Some(ReadoutSummary {
+            path,
+            figure,
+            seconds: result.seconds,
+            text: result.to_text(),
+        });
     }
     Ok(outcome)
 }

@@ -49,8 +49,15 @@ pub fn configurations(n: usize) -> Vec<SheldonConfiguration> {
         for free_landmark in 0..n {
             let agents = (0..n).filter(|&a| a != trained);
             let targets = (0..n).filter(|&l| l != free_landmark);
-            let sheldons = agents.zip(targets).map(|(agent, target)| SheldonSeat { agent, target }).collect();
-            cells.push(SheldonConfiguration { trained, free_landmark, sheldons });
+            let sheldons = agents
+                .zip(targets)
+                .map(|(agent, target)| SheldonSeat { agent, target })
+                .collect();
+            cells.push(SheldonConfiguration {
+                trained,
+                free_landmark,
+                sheldons,
+            });
         }
     }
     cells
@@ -80,7 +87,10 @@ pub struct SheldonTable {
 pub fn sheldon_grid(actors: &[Mlp], config: &SheldonConfig) -> Result<SheldonTable, EvalError> {
     let n = config.env.n_agents;
     if n < 2 || config.env.n_landmarks != n {
-        return Err(EvalError::SheldonShape { agents: n, landmarks: config.env.n_landmarks });
+        return Err(EvalError::SheldonShape {
+            agents: n,
+            landmarks: config.env.n_landmarks,
+        });
     }
     let mut policy = Policy::new(actors.to_vec());
     let mut covered = vec![vec![0.0; n]; n];
@@ -88,11 +98,18 @@ pub fn sheldon_grid(actors: &[Mlp], config: &SheldonConfig) -> Result<SheldonTab
         let full = run_configuration(&mut policy, &cell, config);
         covered[cell.trained][cell.free_landmark] = full as f64 / config.episodes.max(1) as f64;
     }
-    Ok(SheldonTable { episodes: config.episodes, covered })
+    Ok(SheldonTable {
+        episodes: config.episodes,
+        covered,
+    })
 }
 
 /// Episodes of one configuration that end with every landmark covered.
-fn run_configuration(policy: &mut Policy, cell: &SheldonConfiguration, config: &SheldonConfig) -> u64 {
+fn run_configuration(
+    policy: &mut Policy,
+    cell: &SheldonConfiguration,
+    config: &SheldonConfig,
+) -> u64 {
     let n = config.env.n_agents;
     let dim = config.env.obs_dim();
     let mut env = SimpleSpread::new(config.env);
@@ -108,12 +125,17 @@ fn run_configuration(policy: &mut Policy, cell: &SheldonConfiguration, config: &
         let trainer = config.seating.episode(&mut members).trainer[cell.trained];
         for _ in 0..config.episode_len {
             let i = cell.trained;
-            let (o, a) = (&obs[i * dim..(i + 1) * dim], &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM]);
+            let (o, a) = (
+                &obs[i * dim..(i + 1) * dim],
+                &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM],
+            );
             policy.act(trainer, o, ActionMode::Mode, &mut no_noise, a);
             for seat in &cell.sheldons {
                 let j = seat.agent;
-                Sheldon::new(seat.target)
-                    .act(&obs[j * dim..(j + 1) * dim], &mut actions[j * ACTION_DIM..(j + 1) * ACTION_DIM]);
+                Sheldon::new(seat.target).act(
+                    &obs[j * dim..(j + 1) * dim],
+                    &mut actions[j * ACTION_DIM..(j + 1) * ACTION_DIM],
+                );
             }
             env.step(&actions);
             env.observe_all(&mut obs);
@@ -129,7 +151,10 @@ impl SheldonTable {
     /// The table for a person, in percent: rows = trained agent, columns = free landmark.
     pub fn to_text(&self) -> String {
         let n = self.covered.len();
-        let mut s = format!("Sheldon grid: % of {} episodes fully covered (row = trained agent, column = free landmark)\n", self.episodes);
+        let mut s = format!(
+            "Sheldon grid: % of {} episodes fully covered (row = trained agent, column = free landmark)\n",
+            self.episodes
+        );
         s.push_str("          ");
         for l in 0..n {
             s.push_str(&format!("  L{}   ", l + 1));
@@ -157,20 +182,41 @@ mod tests {
         assert_eq!(cells.len(), 9);
         let seat = |agent, target| SheldonSeat { agent, target };
         // trained agent 0, free landmark 1: Sheldons 1 → 0 and 2 → 2
-        assert_eq!(cells[1], SheldonConfiguration { trained: 0, free_landmark: 1, sheldons: vec![seat(1, 0), seat(2, 2)] });
+        assert_eq!(
+            cells[1],
+            SheldonConfiguration {
+                trained: 0,
+                free_landmark: 1,
+                sheldons: vec![seat(1, 0), seat(2, 2)]
+            }
+        );
         // trained agent 2, free landmark 0: Sheldons 0 → 1 and 1 → 2
         assert_eq!(cells[6].sheldons, vec![seat(0, 1), seat(1, 2)]);
         for c in &cells {
-            assert!(c.sheldons.iter().all(|s| s.agent != c.trained && s.target != c.free_landmark));
+            assert!(
+                c.sheldons
+                    .iter()
+                    .all(|s| s.agent != c.trained && s.target != c.free_landmark)
+            );
         }
     }
 
     #[test]
     fn the_grid_on_a_tiny_network_is_a_three_by_three_table_of_fractions() {
         let mut rng = stream(5, Stream::Init, 0);
-        let shape = MlpShape { input: 18, hidden: 8, output: 5 };
+        let shape = MlpShape {
+            input: 18,
+            hidden: 8,
+            output: 5,
+        };
         let actors: Vec<Mlp> = (0..3).map(|_| Mlp::glorot(shape, &mut rng)).collect();
-        let config = SheldonConfig { env: EnvConfig::default(), episodes: 20, episode_len: 25, seed: 3, seating: SeatingRule::vanilla(3) };
+        let config = SheldonConfig {
+            env: EnvConfig::default(),
+            episodes: 20,
+            episode_len: 25,
+            seed: 3,
+            seating: SeatingRule::vanilla(3),
+        };
         let table = sheldon_grid(&actors, &config).unwrap();
         assert_eq!(table.covered.len(), 3);
         for row in &table.covered {
@@ -194,7 +240,8 @@ mod tests {
             for _ in 0..25 {
                 env.observe_all(&mut obs);
                 for j in 0..3 {
-                    Sheldon::new(j).act(&obs[j * 18..(j + 1) * 18], &mut actions[j * 5..(j + 1) * 5]);
+                    Sheldon::new(j)
+                        .act(&obs[j * 18..(j + 1) * 18], &mut actions[j * 5..(j + 1) * 5]);
                 }
                 env.step(&actions);
             }
@@ -205,8 +252,23 @@ mod tests {
 
     #[test]
     fn a_grid_with_fewer_landmarks_than_agents_is_refused() {
-        let env = EnvConfig { n_landmarks: 2, ..EnvConfig::default() };
-        let config = SheldonConfig { env, episodes: 1, episode_len: 25, seed: 1, seating: SeatingRule::vanilla(3) };
-        assert!(matches!(sheldon_grid(&[], &config), Err(EvalError::SheldonShape { agents: 3, landmarks: 2 })));
+        let env = EnvConfig {
+            n_landmarks: 2,
+            ..EnvConfig::default()
+        };
+        let config = SheldonConfig {
+            env,
+            episodes: 1,
+            episode_len: 25,
+            seed: 1,
+            seating: SeatingRule::vanilla(3),
+        };
+        assert!(matches!(
+            sheldon_grid(&[], &config),
+            Err(EvalError::SheldonShape {
+                agents: 3,
+                landmarks: 2
+            })
+        ));
     }
 }

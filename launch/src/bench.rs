@@ -6,9 +6,9 @@ use std::time::Instant;
 
 use anyhow::Result;
 use common::config::{RunConfig, Scheme};
-use common::seating::SeatingRule;
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::rng::{Stream, open_unit_f32, stream, uniform_f64};
+use common::seating::SeatingRule;
 use learner::Learner;
 use learner::maddpg::{NetShapes, round_flops};
 use serde::Serialize;
@@ -48,7 +48,9 @@ fn bench_env(repeats: usize) -> EnvBench {
     let config = EnvConfig::default();
     let mut rng = stream(0, Stream::Environment, 0);
     let mut env = SimpleSpread::new(config);
-    let table: Vec<f32> = (0..4096 * config.n_agents * ACTION_DIM).map(|_| open_unit_f32(&mut rng)).collect();
+    let table: Vec<f32> = (0..4096 * config.n_agents * ACTION_DIM)
+        .map(|_| open_unit_f32(&mut rng))
+        .collect();
     let joint = config.n_agents * ACTION_DIM;
     let mut obs = vec![0.0f32; config.n_agents * config.obs_dim()];
     let steps: u64 = 4_000_000;
@@ -69,7 +71,10 @@ fn bench_env(repeats: usize) -> EnvBench {
         rates.push(steps as f64 / start.elapsed().as_secs_f64());
     }
     std::hint::black_box((checksum, obs));
-    EnvBench { steps_per_second: median(rates), steps_per_repeat: steps }
+    EnvBench {
+        steps_per_second: median(rates),
+        steps_per_repeat: steps,
+    }
 }
 
 /// Update rounds of the default configuration of `scheme` on a replay filled with 30 000 random
@@ -114,7 +119,12 @@ fn bench_update(repeats: usize, scheme: Scheme) -> UpdateBench {
     let flops = updates * round_flops(shapes, config.env.n_agents, config.maddpg.batch_size);
     let min = times.iter().copied().fold(f64::INFINITY, f64::min);
     let med = median(times);
-    UpdateBench { round_ms: med * 1e3, round_ms_min: min * 1e3, gflop_per_round: flops / 1e9, gflops: flops / med / 1e9 }
+    UpdateBench {
+        round_ms: med * 1e3,
+        round_ms_min: min * 1e3,
+        gflop_per_round: flops / 1e9,
+        gflops: flops / med / 1e9,
+    }
 }
 
 pub fn run(args: &BenchArgs) -> Result<ExitCode> {
@@ -122,7 +132,10 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     let want_update = matches!(args.target, BenchTarget::Update | BenchTarget::All);
     let env = want_env.then(|| bench_env(args.repeats));
     if let (Some(e), false) = (&env, args.json) {
-        println!("env     {:>12.0} steps/s  (median of {}, {} steps each, policy excluded)", e.steps_per_second, args.repeats, e.steps_per_repeat);
+        println!(
+            "env     {:>12.0} steps/s  (median of {}, {} steps each, policy excluded)",
+            e.steps_per_second, args.repeats, e.steps_per_repeat
+        );
     }
     let scheme = match args.scheme {
         SchemeArg::Vanilla => Scheme::Vanilla,

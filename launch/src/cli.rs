@@ -5,7 +5,11 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Debug, Parser)]
-#[command(name = "intentions", version, about = "MADDPG on paper-era simple_spread, and whether agents model each other's intentions")]
+#[command(
+    name = "intentions",
+    version,
+    about = "MADDPG on paper-era simple_spread, and whether agents model each other's intentions"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -212,7 +216,12 @@ pub struct ReproduceArgs {
     #[arg(long, default_value_t = 5)]
     pub seeds: u64,
     /// Schemes to run.
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "vanilla,shuffle,shared,ensemble")]
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "vanilla,shuffle,shared,ensemble"
+    )]
     pub schemes: Vec<SchemeArg>,
     /// Training episodes per run.
     #[arg(long, default_value_t = 60_000)]

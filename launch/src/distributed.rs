@@ -45,7 +45,10 @@ fn sibling(name: &str) -> Result<PathBuf> {
     let exe = std::env::current_exe().context("cannot locate the intentions executable")?;
     let path = exe.with_file_name(name);
     if !path.is_file() {
-        bail!("cannot find the {name} binary next to intentions (expected {})", path.display());
+        bail!(
+            "cannot find the {name} binary next to intentions (expected {})",
+            path.display()
+        );
     }
     Ok(path)
 }
@@ -71,7 +74,13 @@ struct Spawner {
 }
 
 impl Spawner {
-    fn spawn(&self, name: &str, binary: &str, args: &[String], core: Option<usize>) -> Result<Proc> {
+    fn spawn(
+        &self,
+        name: &str,
+        binary: &str,
+        args: &[String],
+        core: Option<usize>,
+    ) -> Result<Proc> {
         let log = self.logs.join(format!("{name}.log"));
         let err = File::options()
             .create(true)
@@ -83,9 +92,19 @@ impl Spawner {
         if let Some(core) = core {
             cmd.arg("--core").arg(core.to_string());
         }
-        cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(err).process_group(0);
-        let child = cmd.spawn().with_context(|| format!("cannot start {name}"))?;
-        Ok(Proc { name: name.to_owned(), child, log, exited: None })
+        cmd.stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(err)
+            .process_group(0);
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("cannot start {name}"))?;
+        Ok(Proc {
+            name: name.to_owned(),
+            child,
+            log,
+            exited: None,
+        })
     }
 }
 
@@ -128,7 +147,10 @@ fn supervise(
     let deploy = &file.deploy;
     let logs = run_dir.root.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
-    let spawner = Spawner { run_dir: run_dir.clone(), logs };
+    let spawner = Spawner {
+        run_dir: run_dir.clone(),
+        logs,
+    };
     let cores = &deploy.cores;
     let learner_core = cores.first().copied();
     let other_core = |i: usize| match cores.len() {
@@ -136,25 +158,47 @@ fn supervise(
         1 => Some(cores[0]),
         n => Some(cores[1 + i % (n - 1)]),
     };
-    let resume_arg: Vec<String> = if resume { vec!["--resume".into()] } else { vec![] };
+    let resume_arg: Vec<String> = if resume {
+        vec!["--resume".into()]
+    } else {
+        vec![]
+    };
 
     // launch's own node: status from the learner
     let node = ipc::node_without_signal_handling(&deploy.run_id, "launch")?;
-    let status_sub = ipc::open_status(&node)?.subscriber_builder().create().ipc("status subscriber")?;
-    let listener = ipc::open_learner_events(&node)?.listener_builder().create().ipc("learner-events listener")?;
+    let status_sub = ipc::open_status(&node)?
+        .subscriber_builder()
+        .create()
+        .ipc("status subscriber")?;
+    let listener = ipc::open_learner_events(&node)?
+        .listener_builder()
+        .create()
+        .ipc("learner-events listener")?;
 
     let mut learner = spawner.spawn("learner", "learner", &resume_arg, learner_core)?;
     let mut evaluator = spawner.spawn("evaluator", "evaluator", &[], cores.last().copied())?;
     let mut generations = vec![0u64; deploy.actors];
     let actor_args = |i: usize, generation: u64| {
-        let mut a = vec!["--actor-id".to_string(), i.to_string(), "--generation".into(), generation.to_string()];
+        let mut a = vec![
+            "--actor-id".to_string(),
+            i.to_string(),
+            "--generation".into(),
+            generation.to_string(),
+        ];
         if resume && generation == 0 {
             a.push("--resume".into());
         }
         a
     };
     let mut actors = (0..deploy.actors)
-        .map(|i| spawner.spawn(&format!("actor-{i}"), "actor", &actor_args(i, 0), other_core(i)))
+        .map(|i| {
+            spawner.spawn(
+                &format!("actor-{i}"),
+                "actor",
+                &actor_args(i, 0),
+                other_core(i),
+            )
+        })
         .collect::<Result<Vec<_>>>()?;
     let pids = |l: &Proc, e: &Proc, a: &[Proc]| {
         let mut all = vec![l, e];
@@ -184,7 +228,13 @@ fn supervise(
             }
             status = s;
         }
-        progress.update(status.episodes, status.steps, status.update_rounds, status.lag_mean, status.recent_reward);
+        progress.update(
+            status.episodes,
+            status.steps,
+            status.update_rounds,
+            status.lag_mean,
+            status.recent_reward,
+        );
 
         // children
         if learner.exited.is_none() {
@@ -201,7 +251,10 @@ fn supervise(
                     ));
                 }
             } else if last_beat.elapsed() > HEARTBEAT_TIMEOUT {
-                failure = Some(format!("the learner has not reported for {} s", HEARTBEAT_TIMEOUT.as_secs()));
+                failure = Some(format!(
+                    "the learner has not reported for {} s",
+                    HEARTBEAT_TIMEOUT.as_secs()
+                ));
             }
         }
         if evaluator.exited.is_none() {
@@ -209,7 +262,11 @@ fn supervise(
                 evaluator.exited = Some(code);
                 let expected = learner.exited.is_some() || stop_signal.is_some();
                 if !code.success() && !(expected && code.code() == Some(130)) && failure.is_none() {
-                    failure = Some(format!("the evaluator exited ({}):\n{}", describe(&code), tail(&evaluator.log, 10)));
+                    failure = Some(format!(
+                        "the evaluator exited ({}):\n{}",
+                        describe(&code),
+                        tail(&evaluator.log, 10)
+                    ));
                 }
             }
         }
@@ -218,20 +275,37 @@ fn supervise(
             if actor.exited.is_some() {
                 continue;
             }
-            let Some(code) = actor.child.try_wait()? else { continue };
+            let Some(code) = actor.child.try_wait()? else {
+                continue;
+            };
             actor.exited = Some(code);
             // exit 0 means the learner said stop; only a failed or killed actor is replaced
-            let stopping = code.success() || status.done == 1 || learner.exited.is_some() || stop_signal.is_some() || failure.is_some();
+            let stopping = code.success()
+                || status.done == 1
+                || learner.exited.is_some()
+                || stop_signal.is_some()
+                || failure.is_some();
             if stopping {
                 continue;
             }
             if generations[i] >= MAX_RESPAWNS {
-                failure = Some(format!("actor {i} died {MAX_RESPAWNS} times:\n{}", tail(&actor.log, 10)));
+                failure = Some(format!(
+                    "actor {i} died {MAX_RESPAWNS} times:\n{}",
+                    tail(&actor.log, 10)
+                ));
                 continue;
             }
             generations[i] += 1;
-            progress.println(&format!("actor {i} exited ({}); respawned with a fresh random stream", describe(&code)));
-            *actor = spawner.spawn(&format!("actor-{i}"), "actor", &actor_args(i, generations[i]), other_core(i))?;
+            progress.println(&format!(
+                "actor {i} exited ({}); respawned with a fresh random stream",
+                describe(&code)
+            ));
+            *actor = spawner.spawn(
+                &format!("actor-{i}"),
+                "actor",
+                &actor_args(i, generations[i]),
+                other_core(i),
+            )?;
             respawned = true;
         }
         if respawned {
@@ -241,7 +315,9 @@ fn supervise(
         if failure.is_some() {
             break;
         }
-        let all_exited = learner.exited.is_some() && evaluator.exited.is_some() && actors.iter().all(|a| a.exited.is_some());
+        let all_exited = learner.exited.is_some()
+            && evaluator.exited.is_some()
+            && actors.iter().all(|a| a.exited.is_some());
         if all_exited {
             break;
         }
@@ -251,7 +327,10 @@ fn supervise(
         }
     }
     // Whatever is still running now is stopped: politely, then for good.
-    let mut rest: Vec<&mut Proc> = std::iter::once(&mut learner).chain(std::iter::once(&mut evaluator)).chain(actors.iter_mut()).collect();
+    let mut rest: Vec<&mut Proc> = std::iter::once(&mut learner)
+        .chain(std::iter::once(&mut evaluator))
+        .chain(actors.iter_mut())
+        .collect();
     for p in rest.iter() {
         signal(p, Signal::SIGTERM);
     }

@@ -14,13 +14,23 @@ use crate::train::TrainSummary;
 
 /// Trains until the episode budget is spent or a signal arrives; checkpoints as configured, at the
 /// end, and on interruption.
-pub fn train(mut core: LearnerCore, progress: &Progress, signals: &Signals) -> Result<TrainSummary> {
+pub fn train(
+    mut core: LearnerCore,
+    progress: &Progress,
+    signals: &Signals,
+) -> Result<TrainSummary> {
     let config = core.config().clone();
     let (rngs, seating) = match core.take_saved_rollout(0) {
         Some(rngs) => (rngs, core.take_saved_seating(0)),
         None => (RolloutRngs::derive(config.train.seed, 0, 0), None),
     };
-    let rollout = Rollout::new(config.env, config.train.episode_len, rngs, SeatingRule::training(&config), seating);
+    let rollout = Rollout::new(
+        config.env,
+        config.train.episode_len,
+        rngs,
+        SeatingRule::training(&config),
+        seating,
+    );
     let mut actor = ActorCore::new(0, rollout, core.learner().actors().cloned().collect());
     let mut params = Vec::new();
     core.actor_params(&mut params);
@@ -42,7 +52,13 @@ pub fn train(mut core: LearnerCore, progress: &Progress, signals: &Signals) -> R
             core.actor_params(&mut params);
             actor.set_weights(&params, core.weights_version());
         }
-        progress.update(core.episodes(), core.learner().steps(), core.learner().update_rounds(), 0.0, core.recent_reward());
+        progress.update(
+            core.episodes(),
+            core.learner().steps(),
+            core.learner().update_rounds(),
+            0.0,
+            core.recent_reward(),
+        );
         if outcome.finished {
             break;
         }

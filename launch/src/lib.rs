@@ -29,8 +29,10 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
 }
 
 fn replay(path: &Path) -> Result<ExitCode> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let scenario = Scenario::from_json(&text).with_context(|| format!("{}: invalid scenario", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let scenario = Scenario::from_json(&text)
+        .with_context(|| format!("{}: invalid scenario", path.display()))?;
     let out = serde_json::to_string(&scenario.replay()).expect("a replay always serialises");
     println!("{out}");
     Ok(ExitCode::SUCCESS)
@@ -41,12 +43,19 @@ pub fn resolve_checkpoint(path: &Path) -> Result<Checkpoint> {
     let file = if path.is_dir() {
         match Checkpoint::latest_in(path)? {
             Some(p) => p,
-            None => bail!("{}: no checkpoint in {}", path.display(), path.join("checkpoints").display()),
+            None => bail!(
+                "{}: no checkpoint in {}",
+                path.display(),
+                path.join("checkpoints").display()
+            ),
         }
     } else if path.exists() {
         path.to_owned()
     } else {
-        bail!("{}: no such checkpoint file or run directory", path.display());
+        bail!(
+            "{}: no such checkpoint file or run directory",
+            path.display()
+        );
     };
     Ok(Checkpoint::load(&file)?)
 }
@@ -56,7 +65,10 @@ fn run_dir_of(path: &Path) -> PathBuf {
     if path.is_dir() {
         return path.to_owned();
     }
-    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     match parent.file_name() {
         Some(name) if name == "checkpoints" => parent.parent().unwrap_or(Path::new(".")).to_owned(),
         _ => parent.to_owned(),
@@ -73,7 +85,10 @@ fn evaluate_command(args: EvaluateArgs) -> Result<ExitCode> {
     let is_npz = args.path.is_file() && args.path.extension().is_some_and(|e| e == "npz");
     let (source, seed) = if is_npz {
         if !args.readout {
-            bail!("{}: a probes file can only be read out: add --readout", args.path.display());
+            bail!(
+                "{}: a probes file can only be read out: add --readout",
+                args.path.display()
+            );
         }
         (Source::Probes(args.path.clone()), args.seed.unwrap_or(1))
     } else {
@@ -92,7 +107,10 @@ fn evaluate_command(args: EvaluateArgs) -> Result<ExitCode> {
     };
     let outcome = session::run(&request)?;
     if args.json {
-        println!("{}", serde_json::to_string(&outcome).expect("an outcome always serialises"));
+        println!(
+            "{}",
+            serde_json::to_string(&outcome).expect("an outcome always serialises")
+        );
     } else {
         print!("{}", outcome.to_text());
     }

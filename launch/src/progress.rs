@@ -32,7 +32,10 @@ impl StopSignal {
 
 impl Signals {
     pub fn install() -> std::io::Result<Self> {
-        let signals = Self { int: Arc::default(), term: Arc::default() };
+        let signals = Self {
+            int: Arc::default(),
+            term: Arc::default(),
+        };
         signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&signals.int))?;
         signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&signals.term))?;
         Ok(signals)
@@ -60,13 +63,22 @@ pub struct Progress {
 
 impl Progress {
     pub fn new(episodes: u64, visible: bool) -> Self {
-        let bar = if visible { ProgressBar::new(episodes) } else { ProgressBar::hidden() };
+        let bar = if visible {
+            ProgressBar::new(episodes)
+        } else {
+            ProgressBar::hidden()
+        };
         bar.set_style(
             ProgressStyle::with_template("{bar:30} {pos}/{len} episodes  {msg}  ETA {eta}")
                 .expect("a valid template")
                 .progress_chars("=> "),
         );
-        Self { bar, started: Instant::now(), start_steps: Default::default(), last_draw: std::cell::Cell::new(Instant::now()) }
+        Self {
+            bar,
+            started: Instant::now(),
+            start_steps: Default::default(),
+            last_draw: std::cell::Cell::new(Instant::now()),
+        }
     }
 
     /// Updates the bar (redrawn at most 10 times a second).

@@ -45,7 +45,9 @@ struct Shared<'a> {
 }
 
 fn scheme_name(s: SchemeArg) -> String {
-    clap::ValueEnum::to_possible_value(&s).map(|v| v.get_name().to_owned()).unwrap_or_default()
+    clap::ValueEnum::to_possible_value(&s)
+        .map(|v| v.get_name().to_owned())
+        .unwrap_or_default()
 }
 
 pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
@@ -57,22 +59,32 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
     }
     let n_cores = common::fsutil::online_cores();
     if let Some(&bad) = args.cores.iter().find(|&&c| c >= n_cores) {
-        bail!("--cores: this machine has cores 0..{}, not {bad}", n_cores - 1);
+        bail!(
+            "--cores: this machine has cores 0..{}, not {bad}",
+            n_cores - 1
+        );
     }
     let runs = args.out.join("runs");
     std::fs::create_dir_all(&runs).with_context(|| format!("cannot create {}", runs.display()))?;
     // what is meant to be committed: the report, figures, CSV/JSON; not checkpoints or probes
     let ignore = args.out.join(".gitignore");
     if !ignore.exists() {
-        std::fs::write(&ignore, "runs/*/checkpoints/\nruns/*/probes.npz\nruns/*/logs/\n")
-            .with_context(|| format!("cannot write {}", ignore.display()))?;
+        std::fs::write(
+            &ignore,
+            "runs/*/checkpoints/\nruns/*/probes.npz\nruns/*/logs/\n",
+        )
+        .with_context(|| format!("cannot write {}", ignore.display()))?;
     }
     let mut schemes: Vec<String> = args.schemes.iter().map(|&s| scheme_name(s)).collect();
     schemes.dedup();
     let mut jobs: Vec<Job> = schemes
         .iter()
         .flat_map(|s| (1..=args.seeds).map(move |seed| (s.clone(), seed)))
-        .map(|(scheme, seed)| Job { dir: runs.join(format!("{scheme}-{seed}")), scheme, seed })
+        .map(|(scheme, seed)| Job {
+            dir: runs.join(format!("{scheme}-{seed}")),
+            scheme,
+            seed,
+        })
         .collect();
     // Longest first, so that the two cores finish together: an ensemble round updates 3·K trainers,
     // shared-once one, the others three.
@@ -93,7 +105,13 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
         signals: Signals::install().context("cannot install the signal handlers")?,
         started: Instant::now(),
     };
-    eprintln!("reproduce: {} runs ({} schemes × {} seeds), {} at a time", shared.total, schemes.len(), args.seeds, args.jobs);
+    eprintln!(
+        "reproduce: {} runs ({} schemes × {} seeds), {} at a time",
+        shared.total,
+        schemes.len(),
+        args.seeds,
+        args.jobs
+    );
     std::thread::scope(|scope| {
         for w in 0..args.jobs.min(shared.total) {
             let shared = &shared;
@@ -102,14 +120,19 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
         }
         // forward a stop to the children (they write a final checkpoint), then let the workers end
         let mut forwarded = false;
-        while shared.done.lock().unwrap().len() + shared.failures.lock().unwrap().len() < shared.total {
+        while shared.done.lock().unwrap().len() + shared.failures.lock().unwrap().len()
+            < shared.total
+        {
             if !forwarded && shared.signals.received().is_some() {
                 for &pid in shared.children.lock().unwrap().iter() {
                     let _ = kill(Pid::from_raw(pid as i32), Signal::SIGTERM);
                 }
                 forwarded = true;
             }
-            if forwarded && shared.queue.lock().unwrap().is_empty() && shared.children.lock().unwrap().is_empty() {
+            if forwarded
+                && shared.queue.lock().unwrap().is_empty()
+                && shared.children.lock().unwrap().is_empty()
+            {
                 break;
             }
             std::thread::sleep(std::time::Duration::from_millis(100));
@@ -121,10 +144,18 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
     }
     let failures = shared.failures.into_inner().unwrap();
     if !failures.is_empty() {
-        bail!("{} of {} runs failed:\n{}", failures.len(), shared.total, failures.join("\n"));
+        bail!(
+            "{} of {} runs failed:\n{}",
+            failures.len(),
+            shared.total,
+            failures.join("\n")
+        );
     }
     let mut summaries = shared.done.into_inner().unwrap();
-    summaries.sort_by(|a, b| (schemes.iter().position(|s| *s == a.scheme), a.seed).cmp(&(schemes.iter().position(|s| *s == b.scheme), b.seed)));
+    summaries.sort_by(|a, b| {
+        (schemes.iter().position(|s| *s == a.scheme), a.seed)
+            .cmp(&(schemes.iter().position(|s| *s == b.scheme), b.seed))
+    });
     let meta = ReportMeta {
         command: command_line(),
         wall_seconds: report_wall(&args.out, shared.started)?,
@@ -147,9 +178,13 @@ fn command_line() -> String {
 /// Wall time of the whole reproduction, accumulated over resumed invocations in `OUT/wall_seconds`.
 fn report_wall(out: &Path, started: Instant) -> Result<f64> {
     let path = out.join("wall_seconds");
-    let before: f64 = std::fs::read_to_string(&path).ok().and_then(|s| s.trim().parse().ok()).unwrap_or(0.0);
+    let before: f64 = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|s| s.trim().parse().ok())
+        .unwrap_or(0.0);
     let total = before + started.elapsed().as_secs_f64();
-    std::fs::write(&path, format!("{total:.1}\n")).with_context(|| format!("cannot write {}", path.display()))?;
+    std::fs::write(&path, format!("{total:.1}\n"))
+        .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(total)
 }
 
@@ -158,7 +193,9 @@ fn worker(shared: &Shared<'_>, core: usize) {
         if shared.signals.received().is_some() {
             return;
         }
-        let Some(job) = shared.queue.lock().unwrap().pop_front() else { return };
+        let Some(job) = shared.queue.lock().unwrap().pop_front() else {
+            return;
+        };
         let started = Instant::now();
         match run_job(shared, &job, core) {
             Ok(summary) => {
@@ -181,9 +218,18 @@ fn worker(shared: &Shared<'_>, core: usize) {
             }
             Err(e) => {
                 if shared.signals.received().is_none() {
-                    eprintln!("{}-{}: failed after {:.0} s: {e:#}", job.scheme, job.seed, started.elapsed().as_secs_f64());
+                    eprintln!(
+                        "{}-{}: failed after {:.0} s: {e:#}",
+                        job.scheme,
+                        job.seed,
+                        started.elapsed().as_secs_f64()
+                    );
                 }
-                shared.failures.lock().unwrap().push(format!("{}-{}: {e:#}", job.scheme, job.seed));
+                shared
+                    .failures
+                    .lock()
+                    .unwrap()
+                    .push(format!("{}-{}: {e:#}", job.scheme, job.seed));
             }
         }
     }
@@ -193,7 +239,10 @@ fn worker(shared: &Shared<'_>, core: usize) {
 fn child(shared: &Shared<'_>, args: &[String]) -> Result<String> {
     let exe = std::env::current_exe().context("cannot locate the intentions executable")?;
     let mut cmd = Command::new(exe);
-    cmd.args(args).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+    cmd.args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
     let proc = cmd.spawn().context("cannot start intentions")?;
     let pid = proc.id();
     shared.children.lock().unwrap().push(pid);
@@ -203,7 +252,12 @@ fn child(shared: &Shared<'_>, args: &[String]) -> Result<String> {
     if !out.status.success() {
         let err = String::from_utf8_lossy(&out.stderr);
         let tail: Vec<&str> = err.lines().rev().take(8).collect();
-        bail!("`intentions {}` failed ({}):\n{}", args.join(" "), out.status, tail.into_iter().rev().collect::<Vec<_>>().join("\n"));
+        bail!(
+            "`intentions {}` failed ({}):\n{}",
+            args.join(" "),
+            out.status,
+            tail.into_iter().rev().collect::<Vec<_>>().join("\n")
+        );
     }
     Ok(String::from_utf8_lossy(&out.stdout).into_owned())
 }
@@ -211,22 +265,46 @@ fn child(shared: &Shared<'_>, args: &[String]) -> Result<String> {
 fn run_job(shared: &Shared<'_>, job: &Job, core: usize) -> Result<RunSummary> {
     let args = shared.args;
     let summary_path = job.dir.join("summary.json");
-    if let Some(summary) = std::fs::read(&summary_path).ok().and_then(|b| serde_json::from_slice::<RunSummary>(&b).ok()) {
+    if let Some(summary) = std::fs::read(&summary_path)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<RunSummary>(&b).ok())
+    {
         if summary.episodes == args.episodes {
             return Ok(summary);
         }
     }
     let dir = job.dir.to_string_lossy().into_owned();
-    let final_ckpt = job.dir.join("checkpoints").join(Checkpoint::file_name(args.episodes));
+    let final_ckpt = job
+        .dir
+        .join("checkpoints")
+        .join(Checkpoint::file_name(args.episodes));
     if !final_ckpt.exists() {
-        let resumable = job.dir.join("config.toml").exists() && Checkpoint::latest_in(&job.dir).ok().flatten().is_some();
+        let resumable = job.dir.join("config.toml").exists()
+            && Checkpoint::latest_in(&job.dir).ok().flatten().is_some();
         let train: Vec<String> = if resumable {
-            vec!["train".into(), "--resume".into(), dir.clone(), "--quiet".into()]
+            vec![
+                "train".into(),
+                "--resume".into(),
+                dir.clone(),
+                "--quiet".into(),
+            ]
         } else {
             [
-                "train", "--transport", "inproc", "--scheme", &job.scheme, "--seed", &job.seed.to_string(),
-                "--episodes", &args.episodes.to_string(), "--run-dir", &dir, "--force", "--quiet",
-                "--cores", &core.to_string(),
+                "train",
+                "--transport",
+                "inproc",
+                "--scheme",
+                &job.scheme,
+                "--seed",
+                &job.seed.to_string(),
+                "--episodes",
+                &args.episodes.to_string(),
+                "--run-dir",
+                &dir,
+                "--force",
+                "--quiet",
+                "--cores",
+                &core.to_string(),
             ]
             .iter()
             .map(|s| s.to_string())
@@ -237,15 +315,23 @@ fn run_job(shared: &Shared<'_>, job: &Job, core: usize) -> Result<RunSummary> {
     let train_seconds = last_wall_seconds(&job.dir);
     let eval_started = Instant::now();
     let evaluate: Vec<String> = [
-        "evaluate", &dir, "--episodes", &args.eval_episodes.to_string(), "--sheldon", "--probe", "--readout", "--json",
-        "--core", &core.to_string(),
+        "evaluate",
+        &dir,
+        "--episodes",
+        &args.eval_episodes.to_string(),
+        "--sheldon",
+        "--probe",
+        "--readout",
+        "--json",
+        "--core",
+        &core.to_string(),
     ]
     .iter()
     .map(|s| s.to_string())
     .collect();
     let json = child(shared, &evaluate)?;
-    let evaluation: RunEvaluation =
-        serde_json::from_str(&json).with_context(|| format!("{}: unexpected evaluate output", job.dir.display()))?;
+    let evaluation: RunEvaluation = serde_json::from_str(&json)
+        .with_context(|| format!("{}: unexpected evaluate output", job.dir.display()))?;
     let readout = Readout::load(&job.dir.join("readout.npz"))?;
     if !args.keep_probes {
         let _ = std::fs::remove_file(job.dir.join("probes.npz"));
@@ -269,6 +355,11 @@ fn run_job(shared: &Shared<'_>, job: &Job, core: usize) -> Result<RunSummary> {
 fn last_wall_seconds(dir: &Path) -> f64 {
     std::fs::read_to_string(dir.join("metrics.csv"))
         .ok()
-        .and_then(|t| t.lines().last().and_then(|l| l.rsplit(',').next()).and_then(|v| v.parse().ok()))
+        .and_then(|t| {
+            t.lines()
+                .last()
+                .and_then(|l| l.rsplit(',').next())
+                .and_then(|v| v.parse().ok())
+        })
         .unwrap_or(f64::NAN)
 }

@@ -7,7 +7,8 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
 use common::config::{
-    ConfigFile, DeployConfig, RunConfig, Scheme, SchemeOptions, SharedUpdates, ShuffleOrdering, SwitchEvery, TransportKind,
+    ConfigFile, DeployConfig, RunConfig, Scheme, SchemeOptions, SharedUpdates, ShuffleOrdering,
+    SwitchEvery, TransportKind,
 };
 use common::env::{EnvConfig, ObservationLayout};
 use common::run_dir::{RunDir, default_run_dir};
@@ -36,7 +37,11 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
         n_landmarks: args.landmarks.unwrap_or(args.agents),
         shared_reward: args.shared_reward,
         self_collision: !args.no_self_collision,
-        observation: if args.paper_observation { ObservationLayout::Paper14 } else { ObservationLayout::Code18 },
+        observation: if args.paper_observation {
+            ObservationLayout::Paper14
+        } else {
+            ObservationLayout::Code18
+        },
     };
     run.train.scheme = match args.scheme {
         SchemeArg::Vanilla => Scheme::Vanilla,
@@ -67,14 +72,20 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
     run.train.metrics_every = args.metrics_every;
     run.maddpg.batch_size = args.batch_size;
     run.maddpg.hidden = args.hidden;
-    run.maddpg.min_replay = args.min_replay.unwrap_or(args.batch_size * run.train.episode_len);
+    run.maddpg.min_replay = args
+        .min_replay
+        .unwrap_or(args.batch_size * run.train.episode_len);
     let transport = match args.transport {
         Transport::Iceoryx2 => TransportKind::Iceoryx2,
         Transport::Inproc => TransportKind::Inproc,
     };
     let deploy = DeployConfig {
         transport,
-        actors: if transport == TransportKind::Inproc { 1 } else { args.actors },
+        actors: if transport == TransportKind::Inproc {
+            1
+        } else {
+            args.actors
+        },
         lockstep: args.lockstep,
         cores: args.cores.clone(),
         max_ahead: args.max_ahead.unwrap_or(0),
@@ -85,17 +96,23 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
         run_id: new_run_id(),
     };
     let file = ConfigFile { run, deploy };
-    file.validate().context("the flags describe an invalid run")?;
+    file.validate()
+        .context("the flags describe an invalid run")?;
     let n_cores = common::fsutil::online_cores();
     if let Some(&bad) = file.deploy.cores.iter().find(|&&c| c >= n_cores) {
-        bail!("--cores: this machine has cores 0..{}, not {bad}", n_cores - 1);
+        bail!(
+            "--cores: this machine has cores 0..{}, not {bad}",
+            n_cores - 1
+        );
     }
     Ok(file)
 }
 
 /// A run id unique on this machine: process id and start time.
 fn new_run_id() -> String {
-    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
     format!("{}-{:x}", std::process::id(), nanos & 0xffff_ffff_ffff)
 }
 
@@ -106,7 +123,10 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
             let run_dir = RunDir::new(dir);
             let mut file = ConfigFile::load(&run_dir.config()).context("cannot resume")?;
             if Checkpoint::latest_in(&run_dir.root)?.is_none() {
-                bail!("{}: no checkpoint to resume from", run_dir.checkpoints().display());
+                bail!(
+                    "{}: no checkpoint to resume from",
+                    run_dir.checkpoints().display()
+                );
             }
             // a fresh iceoryx2 domain: the crashed run's files may still be there
             file.deploy.run_id = new_run_id();
@@ -116,7 +136,9 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
         None => {
             let file = config_from_args(&args)?;
             let run_dir = RunDir::new(
-                args.run_dir.clone().unwrap_or_else(|| default_run_dir(file.run.train.scheme.name(), args.seed)),
+                args.run_dir
+                    .clone()
+                    .unwrap_or_else(|| default_run_dir(file.run.train.scheme.name(), args.seed)),
             );
             run_dir.create(args.force)?;
             file.save(&run_dir.config())?;
@@ -133,7 +155,9 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
             }
             crate::inproc::train(learner_core(&file, &run_dir, resume)?, &progress, &signals)?
         }
-        TransportKind::Iceoryx2 => crate::distributed::train(&file, &run_dir, resume, &progress, &signals)?,
+        TransportKind::Iceoryx2 => {
+            crate::distributed::train(&file, &run_dir, resume, &progress, &signals)?
+        }
     };
     progress.finish();
     let secs = started.elapsed().as_secs_f64();
@@ -147,7 +171,11 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
         summary.lag_mean,
         summary.lag_max,
         secs,
-        if summary.interrupted.is_some() { " (interrupted; final checkpoint written)" } else { "" }
+        if summary.interrupted.is_some() {
+            " (interrupted; final checkpoint written)"
+        } else {
+            ""
+        }
     );
     Ok(match summary.interrupted {
         Some(signal) => ExitCode::from(signal.exit_code()),
@@ -157,17 +185,32 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
 
 /// The learner state of an inproc run: new, or resumed from the newest checkpoint.
 fn learner_core(file: &ConfigFile, run_dir: &RunDir, resume: bool) -> Result<LearnerCore> {
-    let options = CoreOptions { checkpoint_replay: file.deploy.checkpoint_replay };
+    let options = CoreOptions {
+        checkpoint_replay: file.deploy.checkpoint_replay,
+    };
     if !resume {
-        return Ok(LearnerCore::new(file.run.clone(), run_dir.clone(), options)?);
+        return Ok(LearnerCore::new(
+            file.run.clone(),
+            run_dir.clone(),
+            options,
+        )?);
     }
     let path = Checkpoint::latest_in(&run_dir.root)?.context("no checkpoint to resume from")?;
     let checkpoint = Checkpoint::load(&path)?;
     let replay = if file.deploy.checkpoint_replay && run_dir.replay().exists() {
         let layout = common::transition::TransitionLayout::new(&checkpoint.config.env);
-        Some(Replay::load(&run_dir.replay(), layout, checkpoint.progress.episodes)?)
+        Some(Replay::load(
+            &run_dir.replay(),
+            layout,
+            checkpoint.progress.episodes,
+        )?)
     } else {
         None
     };
-    Ok(LearnerCore::resume(checkpoint, replay, run_dir.clone(), options)?)
+    Ok(LearnerCore::resume(
+        checkpoint,
+        replay,
+        run_dir.clone(),
+        options,
+    )?)
 }

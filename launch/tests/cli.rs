@@ -6,7 +6,10 @@ use std::process::Command;
 
 #[test]
 fn help_lists_every_subcommand() {
-    let out = Command::new(env!("CARGO_BIN_EXE_intentions")).arg("--help").output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_intentions"))
+        .arg("--help")
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     for sub in ["replay", "train", "evaluate", "bench"] {

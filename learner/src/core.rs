@@ -73,9 +73,20 @@ pub struct LearnerCore {
 
 impl LearnerCore {
     /// A new run in `run_dir` (created, config written); metrics.csv is started.
-    pub fn new(config: RunConfig, run_dir: RunDir, options: CoreOptions) -> Result<Self, CommonError> {
+    pub fn new(
+        config: RunConfig,
+        run_dir: RunDir,
+        options: CoreOptions,
+    ) -> Result<Self, CommonError> {
         let metrics = MetricsWriter::create(&run_dir.metrics())?;
-        Ok(Self::with(Learner::new(config), run_dir, options, metrics, 0, Vec::new()))
+        Ok(Self::with(
+            Learner::new(config),
+            run_dir,
+            options,
+            metrics,
+            0,
+            Vec::new(),
+        ))
     }
 
     /// A run resumed from `checkpoint`; metrics.csv is appended to. The replay buffer is `replay` when
@@ -147,7 +158,11 @@ impl LearnerCore {
 
     /// Mean per-agent episode reward of the last complete metrics window (NaN before the first).
     pub fn recent_reward(&self) -> f64 {
-        if self.window.episodes() > 0 { self.window.mean_reward() } else { self.last_reward }
+        if self.window.episodes() > 0 {
+            self.window.mean_reward()
+        } else {
+            self.last_reward
+        }
     }
 
     /// The current weights version: one per update round.
@@ -176,7 +191,11 @@ impl LearnerCore {
 
     /// Stores a batch, runs the rounds it makes due, and writes metrics rows and checkpoints whose
     /// marks it crosses. Batches after the end are ignored.
-    pub fn consume(&mut self, header: &TransitionBatchV1, records: &[f32]) -> Result<Consumed, CommonError> {
+    pub fn consume(
+        &mut self,
+        header: &TransitionBatchV1,
+        records: &[f32],
+    ) -> Result<Consumed, CommonError> {
         let mut done = Consumed::default();
         if self.finished {
             return Ok(done);
@@ -184,13 +203,19 @@ impl LearnerCore {
         let len = header.record_len as usize;
         let episode_len = self.config().train.episode_len;
         let target = self.config().train.episodes;
-        let lag = self.weights_version().saturating_sub(header.weights_version);
+        let lag = self
+            .weights_version()
+            .saturating_sub(header.weights_version);
         self.lag.batches += 1;
         self.lag.sum += lag;
         self.lag.max = self.lag.max.max(lag);
         let mut window_marks = Vec::new();
         let mut last_record: Option<&[f32]> = None;
-        for (r, record) in records.chunks_exact(len).take(header.records as usize).enumerate() {
+        for (r, record) in records
+            .chunks_exact(len)
+            .take(header.records as usize)
+            .enumerate()
+        {
             last_record = Some(record);
             if let Some(round) = self.learner.observe(record) {
                 self.window.add_round(&round);
@@ -220,7 +245,11 @@ impl LearnerCore {
         self.window.add_episode_sums(&header.episodes);
         let t = &self.config().train;
         let (metrics_every, save_every) = (t.metrics_every, t.save_every);
-        let crossed = |every: u64| window_marks.iter().any(|e| e.is_multiple_of(every) || *e >= target);
+        let crossed = |every: u64| {
+            window_marks
+                .iter()
+                .any(|e| e.is_multiple_of(every) || *e >= target)
+        };
         if crossed(metrics_every) {
             self.write_metrics()?;
         }
@@ -256,7 +285,12 @@ impl LearnerCore {
             .rollouts
             .iter()
             .zip(self.seatings.iter().chain(std::iter::repeat(&None)))
-            .filter_map(|(r, s)| Some((r.clone()?, s.clone().unwrap_or_else(|| self.fixed_seating()))))
+            .filter_map(|(r, s)| {
+                Some((
+                    r.clone()?,
+                    s.clone().unwrap_or_else(|| self.fixed_seating()),
+                ))
+            })
             .unzip();
         self.learner.checkpoint(self.episodes, rollouts, seatings)
     }
@@ -270,9 +304,12 @@ impl LearnerCore {
         if self.last_saved == Some(self.episodes) && !self.finished {
             return Ok(());
         }
-        self.checkpoint().save(&self.run_dir.checkpoint(self.episodes))?;
+        self.checkpoint()
+            .save(&self.run_dir.checkpoint(self.episodes))?;
         if self.options.checkpoint_replay {
-            self.learner.replay().save(&self.run_dir.replay(), self.episodes)?;
+            self.learner
+                .replay()
+                .save(&self.run_dir.replay(), self.episodes)?;
         }
         self.last_saved = Some(self.episodes);
         Ok(())

@@ -23,7 +23,9 @@ use common::rng::{ProjectRng, Stream, below, stream};
 use common::seating::{Seating, n_acting, n_trainers};
 use common::transition::TransitionLayout;
 
-use crate::maddpg::{NetShapes, SlotData, UpdateRoles, UpdateStats, UpdateWorkspace, new_agent, update_trainer};
+use crate::maddpg::{
+    NetShapes, SlotData, UpdateRoles, UpdateStats, UpdateWorkspace, new_agent, update_trainer,
+};
 use crate::replay::Replay;
 
 /// What one update round did.
@@ -55,7 +57,10 @@ impl Learner {
     pub fn new(config: RunConfig) -> Self {
         let seed = config.train.seed;
         let shapes = NetShapes::new(&config.env, config.maddpg.hidden);
-        let adam = AdamConfig { lr: config.maddpg.lr, ..AdamConfig::default() };
+        let adam = AdamConfig {
+            lr: config.maddpg.lr,
+            ..AdamConfig::default()
+        };
         let shared = config.train.scheme == Scheme::Shared;
         // Shared-all: n Adam states on one set of networks, so every copy starts from trainer 0's.
         let agents = (0..n_trainers(&config) as u64)
@@ -91,7 +96,11 @@ impl Learner {
         member_rng: ProjectRng,
         progress: Progress,
     ) -> Self {
-        assert_eq!(agents.len(), n_trainers(&config), "a trainer list of another scheme");
+        assert_eq!(
+            agents.len(),
+            n_trainers(&config),
+            "a trainer list of another scheme"
+        );
         let shapes = NetShapes::new(&config.env, config.maddpg.hidden);
         let layout = TransitionLayout::new(&config.env);
         Self {
@@ -118,7 +127,10 @@ impl Learner {
 
     /// The online actors that act, in trainer order (shared: the one shared actor).
     pub fn actors(&self) -> impl Iterator<Item = &Mlp> {
-        self.agents.iter().take(n_acting(&self.config)).map(|a| &a.actor)
+        self.agents
+            .iter()
+            .take(n_acting(&self.config))
+            .map(|a| &a.actor)
     }
 
     pub fn steps(&self) -> u64 {
@@ -187,8 +199,15 @@ impl Learner {
                 let size = options.ensemble_size;
                 for i in 0..n {
                     for m in 0..size {
-                        let target_actor_of = (0..n).map(|j| j * size + below(&mut self.member_rng, size)).collect();
-                        let roles = UpdateRoles { own_slot: i, reward_of: i, target_actor_of, data: SlotData::EnvOrder };
+                        let target_actor_of = (0..n)
+                            .map(|j| j * size + below(&mut self.member_rng, size))
+                            .collect();
+                        let roles = UpdateRoles {
+                            own_slot: i,
+                            reward_of: i,
+                            target_actor_of,
+                            data: SlotData::EnvOrder,
+                        };
                         trainers.push(self.update(i * size + m, &roles));
                     }
                 }
@@ -216,19 +235,40 @@ impl Learner {
         let (before, rest) = self.agents.split_at_mut(k);
         let (source, after) = rest.split_first_mut().expect("k is a trainer");
         for other in before.iter_mut().chain(after) {
-            other.actor.params_mut().copy_from_slice(source.actor.params());
-            other.critic.params_mut().copy_from_slice(source.critic.params());
-            other.target_actor.params_mut().copy_from_slice(source.target_actor.params());
-            other.target_critic.params_mut().copy_from_slice(source.target_critic.params());
+            other
+                .actor
+                .params_mut()
+                .copy_from_slice(source.actor.params());
+            other
+                .critic
+                .params_mut()
+                .copy_from_slice(source.critic.params());
+            other
+                .target_actor
+                .params_mut()
+                .copy_from_slice(source.target_actor.params());
+            other
+                .target_critic
+                .params_mut()
+                .copy_from_slice(source.target_critic.params());
         }
     }
 
     /// The checkpoint of the current state; `episodes`, the rollout streams and the actors' pending
     /// seatings come from the actor side.
-    pub fn checkpoint(&self, episodes: u64, rollouts: Vec<RolloutRngs>, seatings: Vec<Seating>) -> Checkpoint {
+    pub fn checkpoint(
+        &self,
+        episodes: u64,
+        rollouts: Vec<RolloutRngs>,
+        seatings: Vec<Seating>,
+    ) -> Checkpoint {
         Checkpoint {
             config: self.config.clone(),
-            progress: Progress { episodes, steps: self.steps, update_rounds: self.update_rounds },
+            progress: Progress {
+                episodes,
+                steps: self.steps,
+                update_rounds: self.update_rounds,
+            },
             agents: self.agents.clone(),
             rngs: TrainRngs {
                 replay: self.replay_rng.clone(),
@@ -246,7 +286,11 @@ impl Learner {
 
     /// Replaces the (empty) replay buffer of a resumed learner with a saved one.
     pub fn set_replay(&mut self, replay: Replay) {
-        assert_eq!(replay.layout(), self.replay.layout(), "saved replay of another layout");
+        assert_eq!(
+            replay.layout(),
+            self.replay.layout(),
+            "saved replay of another layout"
+        );
         self.replay = replay;
     }
 }
@@ -254,5 +298,10 @@ impl Learner {
 /// Shared: trainer `k` updates the shared networks from slot `slot` (its reward); every target action
 /// comes from the shared target actor (trainer k's copy, equal to all others).
 fn shared_roles(k: usize, slot: usize, n: usize) -> UpdateRoles {
-    UpdateRoles { own_slot: slot, reward_of: slot, target_actor_of: vec![k; n], data: SlotData::EnvOrder }
+    UpdateRoles {
+        own_slot: slot,
+        reward_of: slot,
+        target_actor_of: vec![k; n],
+        data: SlotData::EnvOrder,
+    }
 }

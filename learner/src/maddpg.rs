@@ -45,8 +45,16 @@ pub struct NetShapes {
 impl NetShapes {
     pub fn new(env: &EnvConfig, hidden: usize) -> Self {
         Self {
-            actor: MlpShape { input: env.obs_dim(), hidden, output: ACTION_DIM },
-            critic: MlpShape { input: env.critic_input_dim(), hidden, output: 1 },
+            actor: MlpShape {
+                input: env.obs_dim(),
+                hidden,
+                output: ACTION_DIM,
+            },
+            critic: MlpShape {
+                input: env.critic_input_dim(),
+                hidden,
+                output: 1,
+            },
         }
     }
 }
@@ -95,14 +103,23 @@ pub enum SlotData {
 
 impl UpdateRoles {
     pub fn vanilla(k: usize, n_agents: usize) -> Self {
-        Self { own_slot: k, reward_of: k, target_actor_of: (0..n_agents).collect(), data: SlotData::EnvOrder }
+        Self {
+            own_slot: k,
+            reward_of: k,
+            target_actor_of: (0..n_agents).collect(),
+            data: SlotData::EnvOrder,
+        }
     }
 
     /// The shuffle update of trainer k (spec §3.2). `order[j]` is the trainer at list position j when the
     /// update runs. Published: slot j ← T_order[j]'s buffer and target actor, own slot k (so k's slot
     /// holds T_order[k]'s data), reward from T_k's buffer. Clean: slot j ← T_j's buffer and target actor.
     pub fn shuffle(k: usize, order: &[usize], published: bool) -> Self {
-        let buffer_of: Vec<usize> = if published { order.to_vec() } else { (0..order.len()).collect() };
+        let buffer_of: Vec<usize> = if published {
+            order.to_vec()
+        } else {
+            (0..order.len()).collect()
+        };
         Self {
             own_slot: k,
             reward_of: k,
@@ -180,7 +197,9 @@ impl UpdateWorkspace {
     fn gather(&mut self, replay: &Replay, roles: &UpdateRoles) {
         match &roles.data {
             SlotData::EnvOrder => self.gather_env_order(replay, roles.reward_of),
-            SlotData::TrainerBuffers { buffer_of } => self.gather_trainer_buffers(replay, buffer_of, roles.reward_of),
+            SlotData::TrainerBuffers { buffer_of } => {
+                self.gather_trainer_buffers(replay, buffer_of, roles.reward_of)
+            }
         }
     }
 
@@ -202,9 +221,14 @@ impl UpdateWorkspace {
             let next = &mut x_next[b * rows..(b + 1) * rows];
             for (j, &trainer) in buffer_of.iter().enumerate() {
                 let s = slot_of[trainer];
-                let (o, a, o2) = (layout.obs().start + s * d, layout.actions().start + s * ACTION_DIM, layout.next_obs().start + s * d);
+                let (o, a, o2) = (
+                    layout.obs().start + s * d,
+                    layout.actions().start + s * ACTION_DIM,
+                    layout.next_obs().start + s * d,
+                );
                 column[j * d..(j + 1) * d].copy_from_slice(&record[o..o + d]);
-                column[n * d + j * ACTION_DIM..n * d + (j + 1) * ACTION_DIM].copy_from_slice(&record[a..a + ACTION_DIM]);
+                column[n * d + j * ACTION_DIM..n * d + (j + 1) * ACTION_DIM]
+                    .copy_from_slice(&record[a..a + ACTION_DIM]);
                 next[j * d..(j + 1) * d].copy_from_slice(&record[o2..o2 + d]);
             }
             let s = slot_of[reward_of];
@@ -215,8 +239,13 @@ impl UpdateWorkspace {
 
     fn gather_env_order(&mut self, replay: &Replay, reward_of: usize) {
         let layout = replay.layout();
-        let (obs, actions, rewards, next_obs, done) =
-            (layout.obs(), layout.actions(), layout.rewards(), layout.next_obs(), layout.done());
+        let (obs, actions, rewards, next_obs, done) = (
+            layout.obs(),
+            layout.actions(),
+            layout.rewards(),
+            layout.next_obs(),
+            layout.done(),
+        );
         let rows = self.x.nrows();
         let x = self.x.as_mut_slice();
         let x_next = self.x_next.as_mut_slice();
@@ -251,10 +280,15 @@ pub fn update_trainer(
     // Target actions a'_j = GumbelSoftmax(π'_j(o'_j)), sampled with fresh noise.
     for j in 0..ws.n_agents {
         let target_actor = &agents[roles.target_actor_of[j]].target_actor;
-        target_actor.forward(&ws.x_next.rows(ws.obs_rows(j).start, ws.obs_dim), &mut ws.actor_act);
+        target_actor.forward(
+            &ws.x_next.rows(ws.obs_rows(j).start, ws.obs_dim),
+            &mut ws.actor_act,
+        );
         gumbel_softmax(&ws.actor_act.out, noise_rng, &mut ws.a_hat);
         let rows = ws.action_rows(j);
-        ws.x_next.rows_mut(rows.start, ACTION_DIM).copy_from(&ws.a_hat);
+        ws.x_next
+            .rows_mut(rows.start, ACTION_DIM)
+            .copy_from(&ws.a_hat);
     }
 
     let agent = &mut agents[k];
@@ -277,16 +311,32 @@ pub fn update_trainer(
         q_sum += f64::from(q);
         ws.d_q[(0, b)] = 2.0 * err * scale;
     }
-    agent.critic.backward(&ws.x, &ws.critic_act, &ws.d_q, Some(&mut ws.critic_grads), &mut ws.critic_scratch, None);
-    clip_per_tensor(&mut ws.critic_grads, &agent.critic.shape().tensors(), config.grad_clip);
-    agent.critic_opt.step(agent.critic.params_mut(), &ws.critic_grads);
+    agent.critic.backward(
+        &ws.x,
+        &ws.critic_act,
+        &ws.d_q,
+        Some(&mut ws.critic_grads),
+        &mut ws.critic_scratch,
+        None,
+    );
+    clip_per_tensor(
+        &mut ws.critic_grads,
+        &agent.critic.shape().tensors(),
+        config.grad_clip,
+    );
+    agent
+        .critic_opt
+        .step(agent.critic.params_mut(), &ws.critic_grads);
 
     // Actor: â = GumbelSoftmax(π_k(o_own)), L_π = −mean Q_k(o, a | own slot ← â) + reg · mean(ℓ²).
     let own_obs = ws.obs_rows(roles.own_slot);
     let own_action = ws.action_rows(roles.own_slot);
-    agent.actor.forward(&ws.x.rows(own_obs.start, ws.obs_dim), &mut ws.actor_act);
+    agent
+        .actor
+        .forward(&ws.x.rows(own_obs.start, ws.obs_dim), &mut ws.actor_act);
     gumbel_softmax(&ws.actor_act.out, noise_rng, &mut ws.a_hat);
-    ws.x.rows_mut(own_action.start, ACTION_DIM).copy_from(&ws.a_hat);
+    ws.x.rows_mut(own_action.start, ACTION_DIM)
+        .copy_from(&ws.a_hat);
     agent.critic.forward(&ws.x, &mut ws.critic_act);
     let mean_q_hat = ws.critic_act.out.iter().map(|&q| f64::from(q)).sum::<f64>() / batch as f64;
     ws.d_q.fill(-scale);
@@ -296,7 +346,10 @@ pub fn update_trainer(
         &ws.d_q,
         None,
         &mut ws.critic_scratch,
-        Some(InputGrad { rows: own_action.clone(), out: &mut ws.d_a }),
+        Some(InputGrad {
+            rows: own_action.clone(),
+            out: &mut ws.d_a,
+        }),
     );
     softmax_backward(&ws.a_hat, &ws.d_a, &mut ws.d_logits);
     let reg = config.actor_reg as f32;
@@ -315,14 +368,32 @@ pub fn update_trainer(
         &mut ws.actor_scratch,
         None,
     );
-    clip_per_tensor(&mut ws.actor_grads, &agent.actor.shape().tensors(), config.grad_clip);
-    agent.actor_opt.step(agent.actor.params_mut(), &ws.actor_grads);
+    clip_per_tensor(
+        &mut ws.actor_grads,
+        &agent.actor.shape().tensors(),
+        config.grad_clip,
+    );
+    agent
+        .actor_opt
+        .step(agent.actor.params_mut(), &ws.actor_grads);
 
     // Targets follow the online networks.
-    polyak(agent.target_actor.params_mut(), agent.actor.params(), config.tau);
-    polyak(agent.target_critic.params_mut(), agent.critic.params(), config.tau);
+    polyak(
+        agent.target_actor.params_mut(),
+        agent.actor.params(),
+        config.tau,
+    );
+    polyak(
+        agent.target_critic.params_mut(),
+        agent.critic.params(),
+        config.tau,
+    );
 
-    UpdateStats { critic_loss: critic_loss / batch as f64, actor_loss, mean_q: q_sum / batch as f64 }
+    UpdateStats {
+        critic_loss: critic_loss / batch as f64,
+        actor_loss,
+        mean_q: q_sum / batch as f64,
+    }
 }
 
 /// Floating-point operations (2 per multiply–add) of the matrix products of one update round:

@@ -23,7 +23,11 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let result = args.core.map_or(Ok(()), common::fsutil::pin_to_core).map_err(Into::into).and_then(|()| run(&args.run_dir, args.resume));
+    let result = args
+        .core
+        .map_or(Ok(()), common::fsutil::pin_to_core)
+        .map_err(Into::into)
+        .and_then(|()| run(&args.run_dir, args.resume));
     match result {
         Ok(LearnerExit::Finished) => ExitCode::SUCCESS,
         Ok(LearnerExit::Interrupted) => ExitCode::from(130),

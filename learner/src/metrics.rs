@@ -75,7 +75,10 @@ impl MetricsWriter {
     /// A new file with its header.
     pub fn create(path: &Path) -> Result<Self, CommonError> {
         let file = File::create(path).map_err(|e| io_error(path, e))?;
-        let mut writer = Self { path: path.to_owned(), out: BufWriter::new(file) };
+        let mut writer = Self {
+            path: path.to_owned(),
+            out: BufWriter::new(file),
+        };
         writeln!(writer.out, "{HEADER}").map_err(|e| io_error(path, e))?;
         Ok(writer)
     }
@@ -85,14 +88,26 @@ impl MetricsWriter {
         if !path.exists() {
             return Self::create(path);
         }
-        let file = OpenOptions::new().append(true).open(path).map_err(|e| io_error(path, e))?;
-        Ok(Self { path: path.to_owned(), out: BufWriter::new(file) })
+        let file = OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|e| io_error(path, e))?;
+        Ok(Self {
+            path: path.to_owned(),
+            out: BufWriter::new(file),
+        })
     }
 
     pub fn write(&mut self, stamp: RowStamp, w: &Window) -> Result<(), CommonError> {
         let e = w.sums.episodes.max(1) as f64;
         let u = w.updates.max(1) as f64;
-        let loss = |x: f64| if w.updates == 0 { String::new() } else { format!("{:.6}", x / u) };
+        let loss = |x: f64| {
+            if w.updates == 0 {
+                String::new()
+            } else {
+                format!("{:.6}", x / u)
+            }
+        };
         let result = writeln!(
             self.out,
             "{},{},{},{:.4},{:.4},{:.4},{:.5},{},{},{},{:.3},{},{:.1}",
@@ -105,7 +120,11 @@ impl MetricsWriter {
             w.sums.min_dist / e,
             loss(w.critic_loss),
             loss(w.actor_loss),
-            if stamp.update_rounds == 0 { String::new() } else { format!("{:.2}", stamp.steps as f64 / stamp.update_rounds as f64) },
+            if stamp.update_rounds == 0 {
+                String::new()
+            } else {
+                format!("{:.2}", stamp.steps as f64 / stamp.update_rounds as f64)
+            },
             stamp.lag_mean,
             stamp.lag_max,
             stamp.wall_seconds

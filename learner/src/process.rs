@@ -15,7 +15,8 @@ use common::checkpoint::Checkpoint;
 use common::config::ConfigFile;
 use common::error::CommonError;
 use common::ipc::{
-    self, ControlV1, IpcContext, IpcError, MAX_ACTORS, StatusV1, TransitionBatchV1, WeightsV1, event,
+    self, ControlV1, IpcContext, IpcError, MAX_ACTORS, StatusV1, TransitionBatchV1, WeightsV1,
+    event,
 };
 use common::run_dir::RunDir;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -49,14 +50,24 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
     let run_dir = RunDir::new(run_dir);
     let file = ConfigFile::load(&run_dir.config())?;
     let deploy = &file.deploy;
-    let options = CoreOptions { checkpoint_replay: deploy.checkpoint_replay };
+    let options = CoreOptions {
+        checkpoint_replay: deploy.checkpoint_replay,
+    };
     let mut core = if resume {
-        let path = Checkpoint::latest_in(&run_dir.root)?
-            .ok_or_else(|| LearnerError::Protocol(format!("{}: no checkpoint to resume from", run_dir.root.display())))?;
+        let path = Checkpoint::latest_in(&run_dir.root)?.ok_or_else(|| {
+            LearnerError::Protocol(format!(
+                "{}: no checkpoint to resume from",
+                run_dir.root.display()
+            ))
+        })?;
         let checkpoint = Checkpoint::load(&path)?;
         let replay = if deploy.checkpoint_replay && run_dir.replay().exists() {
             let layout = TransitionLayout::new(&checkpoint.config.env);
-            Some(Replay::load(&run_dir.replay(), layout, checkpoint.progress.episodes)?)
+            Some(Replay::load(
+                &run_dir.replay(),
+                layout,
+                checkpoint.progress.episodes,
+            )?)
         } else {
             None
         };
@@ -75,22 +86,44 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
     let status_service = ipc::open_status(&node)?;
     let actor_events = ipc::open_actor_events(&node)?;
     let learner_events = ipc::open_learner_events(&node)?;
-    let subscriber = transitions.subscriber_builder().buffer_size(8).create().ipc("transitions subscriber")?;
-    let params_len = core.learner().actors().map(|a| a.params().len()).sum::<usize>();
+    let subscriber = transitions
+        .subscriber_builder()
+        .buffer_size(8)
+        .create()
+        .ipc("transitions subscriber")?;
+    let params_len = core
+        .learner()
+        .actors()
+        .map(|a| a.params().len())
+        .sum::<usize>();
     let weights = weights_service
         .publisher_builder()
         .initial_max_slice_len(params_len)
         .create()
         .ipc("weights publisher")?;
-    let control = control_service.publisher_builder().create().ipc("control publisher")?;
-    let status = status_service.publisher_builder().create().ipc("status publisher")?;
-    let listener = actor_events.listener_builder().create().ipc("actor-events listener")?;
-    let notifier = learner_events.notifier_builder().create().ipc("learner-events notifier")?;
+    let control = control_service
+        .publisher_builder()
+        .create()
+        .ipc("control publisher")?;
+    let status = status_service
+        .publisher_builder()
+        .create()
+        .ipc("status publisher")?;
+    let listener = actor_events
+        .listener_builder()
+        .create()
+        .ipc("actor-events listener")?;
+    let notifier = learner_events
+        .notifier_builder()
+        .create()
+        .ipc("learner-events notifier")?;
 
     let mut params = Vec::with_capacity(params_len);
     let publish_weights = |core: &LearnerCore, params: &mut Vec<f32>| -> Result<(), IpcError> {
         core.actor_params(params);
-        let mut sample = weights.loan_slice_uninit(params.len()).ipc("loan weights")?;
+        let mut sample = weights
+            .loan_slice_uninit(params.len())
+            .ipc("loan weights")?;
         *sample.user_header_mut() = WeightsV1 {
             version: core.weights_version(),
             update_rounds: core.learner().update_rounds(),
@@ -104,21 +137,31 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
     };
     publish_weights(&core, &mut params)?;
 
-    let mut ctrl = ControlV1 { weights_version: core.weights_version(), ..ControlV1::default() };
+    let mut ctrl = ControlV1 {
+        weights_version: core.weights_version(),
+        ..ControlV1::default()
+    };
     // Steps consumed from each actor (its own counter, from the batch headers).
     let mut consumed = [0u64; MAX_ACTORS];
     let mut beat = 0u64;
     let mut last_status = Instant::now() - Duration::from_secs(10);
     let mut control_dirty = true;
     let grant = |ctrl: &mut ControlV1, consumed: &[u64; MAX_ACTORS], core: &LearnerCore| {
-        let connected: Vec<usize> = (0..MAX_ACTORS).filter(|&i| ctrl.connected[i] == 1).collect();
+        let connected: Vec<usize> = (0..MAX_ACTORS)
+            .filter(|&i| ctrl.connected[i] == 1)
+            .collect();
         if lockstep {
             // Together, exactly up to the next update boundary, granted to one actor in turn (with one
             // actor this is the serial loop); nothing more until those steps are consumed.
             let to_boundary = update_every - core.learner().steps() % update_every;
-            let outstanding: u64 = connected.iter().map(|&i| ctrl.credit[i].saturating_sub(consumed[i])).sum();
+            let outstanding: u64 = connected
+                .iter()
+                .map(|&i| ctrl.credit[i].saturating_sub(consumed[i]))
+                .sum();
             if outstanding == 0 {
-                if let Some(&i) = connected.get((core.learner().steps() / update_every) as usize % connected.len().max(1)) {
+                if let Some(&i) = connected
+                    .get((core.learner().steps() / update_every) as usize % connected.len().max(1))
+                {
                     ctrl.credit[i] = consumed[i] + to_boundary;
                 }
             }
@@ -151,7 +194,9 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
         while let Some(sample) = subscriber.receive().ipc("receive transitions")? {
             let header: TransitionBatchV1 = *sample.user_header();
             let actor = header.actor_id as usize;
-            if actor >= MAX_ACTORS || header.record_len as usize != TransitionLayout::new(&core.config().env).len() {
+            if actor >= MAX_ACTORS
+                || header.record_len as usize != TransitionLayout::new(&core.config().env).len()
+            {
                 return Err(LearnerError::Protocol(format!(
                     "a batch from actor {actor} with records of {} floats does not match this run",
                     header.record_len
@@ -173,16 +218,26 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
             ctrl.stop = 1;
             ctrl.weights_version = core.weights_version();
             control.send_copy(ctrl).ipc("send stop")?;
-            status.send_copy(status_of(&core, beat + 1, true)).ipc("send final status")?;
-            notifier.notify_with_custom_event_id(EventId::new(event::CONTROL)).ipc("notify stop")?;
-            notifier.notify_with_custom_event_id(EventId::new(event::STATUS)).ipc("notify status")?;
+            status
+                .send_copy(status_of(&core, beat + 1, true))
+                .ipc("send final status")?;
+            notifier
+                .notify_with_custom_event_id(EventId::new(event::CONTROL))
+                .ipc("notify stop")?;
+            notifier
+                .notify_with_custom_event_id(EventId::new(event::STATUS))
+                .ipc("notify status")?;
             break LearnerExit::Finished;
         }
         // HELLOs after the drain: a respawned actor's predecessor's batches are consumed first.
         if !hellos.is_empty() {
             subscriber.update_connections().ipc("connect new actors")?;
-            weights.update_connections().ipc("weights to new subscribers")?;
-            control.update_connections().ipc("control to new subscribers")?;
+            weights
+                .update_connections()
+                .ipc("weights to new subscribers")?;
+            control
+                .update_connections()
+                .ipc("control to new subscribers")?;
             for actor in hellos {
                 // A (re)started actor counts its steps from zero.
                 ctrl.connected[actor] = 1;
@@ -192,24 +247,38 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
             grant(&mut ctrl, &consumed, &core);
             ctrl.weights_version = core.weights_version();
             control.send_copy(ctrl).ipc("send control")?;
-            notifier.notify_with_custom_event_id(EventId::new(event::CONTROL)).ipc("notify control")?;
-            notifier.notify_with_custom_event_id(EventId::new(event::ACK)).ipc("ack")?;
+            notifier
+                .notify_with_custom_event_id(EventId::new(event::CONTROL))
+                .ipc("notify control")?;
+            notifier
+                .notify_with_custom_event_id(EventId::new(event::ACK))
+                .ipc("ack")?;
             control_dirty = false;
         }
         if control_dirty {
             grant(&mut ctrl, &consumed, &core);
             ctrl.weights_version = core.weights_version();
             control.send_copy(ctrl).ipc("send control")?;
-            notifier.notify_with_custom_event_id(EventId::new(event::CONTROL)).ipc("notify control")?;
+            notifier
+                .notify_with_custom_event_id(EventId::new(event::CONTROL))
+                .ipc("notify control")?;
             control_dirty = false;
         }
         if last_status.elapsed() > Duration::from_millis(250) {
             beat += 1;
-            status.send_copy(status_of(&core, beat, false)).ipc("send status")?;
-            notifier.notify_with_custom_event_id(EventId::new(event::STATUS)).ipc("notify status")?;
+            status
+                .send_copy(status_of(&core, beat, false))
+                .ipc("send status")?;
+            notifier
+                .notify_with_custom_event_id(EventId::new(event::STATUS))
+                .ipc("notify status")?;
             // late joiners get the newest weights and control at once
-            weights.update_connections().ipc("weights to new subscribers")?;
-            control.update_connections().ipc("control to new subscribers")?;
+            weights
+                .update_connections()
+                .ipc("weights to new subscribers")?;
+            control
+                .update_connections()
+                .ipc("control to new subscribers")?;
             last_status = Instant::now();
         }
     };

@@ -30,7 +30,13 @@ pub struct Replay {
 impl Replay {
     pub fn new(layout: TransitionLayout, capacity: usize) -> Self {
         assert!(capacity > 0);
-        Self { layout, capacity, data: Vec::new(), len: 0, next: 0 }
+        Self {
+            layout,
+            capacity,
+            data: Vec::new(),
+            len: 0,
+            next: 0,
+        }
     }
 
     pub fn layout(&self) -> TransitionLayout {
@@ -70,7 +76,13 @@ impl Replay {
     pub fn save(&self, path: &Path, episodes: u64) -> Result<(), CommonError> {
         let mut bytes = Vec::with_capacity(48 + self.data.len() * 4);
         bytes.write_all(REPLAY_MAGIC).expect("in memory");
-        for v in [episodes, self.layout.len() as u64, self.capacity as u64, self.len as u64, self.next as u64] {
+        for v in [
+            episodes,
+            self.layout.len() as u64,
+            self.capacity as u64,
+            self.len as u64,
+            self.next as u64,
+        ] {
             bytes.write_all(&v.to_le_bytes()).expect("in memory");
         }
         for x in &self.data {
@@ -81,18 +93,29 @@ impl Replay {
 
     /// Reads a buffer written by [`Self::save`] for the checkpoint of `episodes` episodes.
     pub fn load(path: &Path, layout: TransitionLayout, episodes: u64) -> Result<Self, CommonError> {
-        let bad = |problem: String| CommonError::BadFile { path: path.to_owned(), problem };
+        let bad = |problem: String| CommonError::BadFile {
+            path: path.to_owned(),
+            problem,
+        };
         let mut file = std::fs::File::open(path).map_err(|e| io_error(path, e))?;
         let mut bytes = Vec::new();
-        file.read_to_end(&mut bytes).map_err(|e| io_error(path, e))?;
+        file.read_to_end(&mut bytes)
+            .map_err(|e| io_error(path, e))?;
         if bytes.len() < 48 || &bytes[..8] != REPLAY_MAGIC {
             return Err(bad("not a saved replay buffer".into()));
         }
         let field = |i: usize| u64::from_le_bytes(bytes[8 + 8 * i..16 + 8 * i].try_into().unwrap());
-        let (saved_episodes, record_len, capacity, len, next) =
-            (field(0), field(1) as usize, field(2) as usize, field(3) as usize, field(4) as usize);
+        let (saved_episodes, record_len, capacity, len, next) = (
+            field(0),
+            field(1) as usize,
+            field(2) as usize,
+            field(3) as usize,
+            field(4) as usize,
+        );
         if saved_episodes != episodes {
-            return Err(bad(format!("saved after {saved_episodes} episodes, the checkpoint is at {episodes}")));
+            return Err(bad(format!(
+                "saved after {saved_episodes} episodes, the checkpoint is at {episodes}"
+            )));
         }
         if record_len != layout.len() || len > capacity || next >= capacity.max(1) {
             return Err(bad("layout or counters do not match this run".into()));
@@ -101,8 +124,17 @@ impl Replay {
         if payload.len() != len * record_len * 4 {
             return Err(bad("truncated".into()));
         }
-        let data = payload.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
-        Ok(Self { layout, capacity, data, len, next })
+        let data = payload
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+            .collect();
+        Ok(Self {
+            layout,
+            capacity,
+            data,
+            len,
+            next,
+        })
     }
 
     /// `batch` indices uniform on 0..len with replacement (Python's `random.randint(0, len − 1)`).

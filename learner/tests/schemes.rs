@@ -38,8 +38,16 @@ fn fill(learner: &mut Learner, transitions: usize, permute: bool) {
             shuffle(&mut rng, &mut trainer);
             shuffle(&mut rng, &mut next);
         }
-        Seating { trainer, member: vec![0; 3] }.write(&mut record[layout.seating()]);
-        Seating { trainer: next, member: vec![0; 3] }.write(&mut record[layout.next_seating()]);
+        Seating {
+            trainer,
+            member: vec![0; 3],
+        }
+        .write(&mut record[layout.seating()]);
+        Seating {
+            trainer: next,
+            member: vec![0; 3],
+        }
+        .write(&mut record[layout.next_seating()]);
         assert!(learner.observe(&record).is_none());
     }
 }
@@ -64,7 +72,11 @@ fn the_clean_shuffle_with_identity_seatings_updates_exactly_as_vanilla() {
         published.update_round();
     }
     assert_eq!(vanilla.agents(), clean.agents());
-    assert_eq!(vanilla.agents(), published.agents(), "σ = identity: both orderings are vanilla");
+    assert_eq!(
+        vanilla.agents(),
+        published.agents(),
+        "σ = identity: both orderings are vanilla"
+    );
 }
 
 #[test]
@@ -78,7 +90,11 @@ fn the_published_and_clean_shuffle_orderings_differ_when_trainers_move() {
     published.update_round();
     vanilla.update_round();
     assert_ne!(clean.agents(), published.agents());
-    assert_ne!(clean.agents(), vanilla.agents(), "clean reads each trainer's own buffer, not env order");
+    assert_ne!(
+        clean.agents(),
+        vanilla.agents(),
+        "clean reads each trainer's own buffer, not env order"
+    );
 }
 
 #[test]
@@ -108,7 +124,10 @@ fn shared_all_trains_one_set_of_networks_with_three_adam_states() {
         assert_eq!(a.target_critic.params(), agents[0].target_critic.params());
         assert_eq!(a.critic_opt.steps(), 1);
     }
-    assert_ne!(agents[0].critic_opt, agents[1].critic_opt, "each trainer its own moments");
+    assert_ne!(
+        agents[0].critic_opt, agents[1].critic_opt,
+        "each trainer its own moments"
+    );
 }
 
 #[test]
@@ -129,5 +148,8 @@ fn the_ensemble_updates_nine_trainers_with_target_members_from_their_seeded_stre
     for _ in 0..27 {
         below(&mut expected, 3);
     }
-    assert_eq!(a.checkpoint(0, Vec::new(), Vec::new()).rngs.target_members, expected);
+    assert_eq!(
+        a.checkpoint(0, Vec::new(), Vec::new()).rngs.target_members,
+        expected
+    );
 }

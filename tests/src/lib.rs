@@ -11,9 +11,16 @@ use std::process::{Command, Output};
 pub fn binary(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("the test executable has a path");
     // target/<profile>/deps/<test-exe> → target/<profile>/<name>
-    let dir = exe.parent().and_then(Path::parent).expect("tests run from target/<profile>/deps");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("tests run from target/<profile>/deps");
     let path = dir.join(name);
-    assert!(path.is_file(), "{} not built: run the tests with `cargo test --workspace`", path.display());
+    assert!(
+        path.is_file(),
+        "{} not built: run the tests with `cargo test --workspace`",
+        path.display()
+    );
     path
 }
 
@@ -30,7 +37,8 @@ pub struct TempDir {
 
 impl TempDir {
     pub fn new(tag: &str) -> Self {
-        let path = std::env::temp_dir().join(format!("intentions-test-{tag}-{}", std::process::id()));
+        let path =
+            std::env::temp_dir().join(format!("intentions-test-{tag}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&path);
         std::fs::create_dir_all(&path).expect("temp dir");
         Self { path }
@@ -45,7 +53,10 @@ impl Drop for TempDir {
 
 /// Runs `intentions ARGS…` to completion.
 pub fn intentions(args: &[&str]) -> Output {
-    Command::new(binary("intentions")).args(args).output().expect("intentions runs")
+    Command::new(binary("intentions"))
+        .args(args)
+        .output()
+        .expect("intentions runs")
 }
 
 /// Standard error as text.
@@ -62,7 +73,11 @@ pub fn stdout(out: &Output) -> String {
 pub fn run_id(run_dir: &Path) -> String {
     let text = std::fs::read_to_string(run_dir.join("config.toml")).expect("config.toml");
     text.lines()
-        .find_map(|l| l.trim().strip_prefix("run_id = ").map(|v| v.trim_matches('"').to_owned()))
+        .find_map(|l| {
+            l.trim()
+                .strip_prefix("run_id = ")
+                .map(|v| v.trim_matches('"').to_owned())
+        })
         .expect("a run_id line")
 }
 
@@ -70,7 +85,12 @@ pub fn run_id(run_dir: &Path) -> String {
 pub fn leftover_ipc_files(run_id: &str) -> Vec<String> {
     let prefix = format!("intentions_{run_id}_");
     let mut found = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
+    for dir in [
+        "/dev/shm",
+        "/tmp/iceoryx2",
+        "/tmp/iceoryx2/nodes",
+        "/tmp/iceoryx2/services",
+    ] {
         if let Ok(entries) = std::fs::read_dir(dir) {
             for e in entries.flatten() {
                 let name = e.file_name().to_string_lossy().into_owned();
@@ -107,11 +127,18 @@ pub fn child_pid(run_dir: &Path, name: &str) -> Option<u32> {
 /// Whether process `pid` still exists (and is not a zombie).
 pub fn alive(pid: u32) -> bool {
     std::fs::read_to_string(format!("/proc/{pid}/stat"))
-        .map(|s| !s.split_whitespace().nth(2).is_some_and(|state| state == "Z"))
+        .map(|s| {
+            !s.split_whitespace()
+                .nth(2)
+                .is_some_and(|state| state == "Z")
+        })
         .unwrap_or(false)
 }
 
 /// Sends a signal with the `kill` command.
 pub fn send_signal(pid: u32, signal: &str) {
-    let _ = Command::new("kill").arg(format!("-{signal}")).arg(pid.to_string()).status();
+    let _ = Command::new("kill")
+        .arg(format!("-{signal}"))
+        .arg(pid.to_string())
+        .status();
 }

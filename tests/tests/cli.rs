@@ -6,8 +6,14 @@ use tests::{TempDir, intentions, shared_dir, stderr, stdout};
 fn assert_clean_failure(out: &std::process::Output, needle: &str) {
     assert!(!out.status.success(), "expected failure");
     let err = stderr(out);
-    assert!(err.contains(needle), "stderr does not mention {needle:?}:\n{err}");
-    assert!(!err.contains("panicked"), "a user mistake must not panic:\n{err}");
+    assert!(
+        err.contains(needle),
+        "stderr does not mention {needle:?}:\n{err}"
+    );
+    assert!(
+        !err.contains("panicked"),
+        "a user mistake must not panic:\n{err}"
+    );
 }
 
 fn max_abs_diff(a: &Value, b: &Value) -> f64 {
@@ -15,11 +21,16 @@ fn max_abs_diff(a: &Value, b: &Value) -> f64 {
         (Value::Number(x), Value::Number(y)) => (x.as_f64().unwrap() - y.as_f64().unwrap()).abs(),
         (Value::Array(x), Value::Array(y)) => {
             assert_eq!(x.len(), y.len());
-            x.iter().zip(y).map(|(x, y)| max_abs_diff(x, y)).fold(0.0, f64::max)
+            x.iter()
+                .zip(y)
+                .map(|(x, y)| max_abs_diff(x, y))
+                .fold(0.0, f64::max)
         }
         (Value::Object(x), Value::Object(y)) => {
             assert_eq!(x.keys().collect::<Vec<_>>(), y.keys().collect::<Vec<_>>());
-            x.iter().map(|(k, v)| max_abs_diff(v, &y[k])).fold(0.0, f64::max)
+            x.iter()
+                .map(|(k, v)| max_abs_diff(v, &y[k]))
+                .fold(0.0, f64::max)
         }
         _ => panic!("different JSON kinds"),
     }
@@ -29,11 +40,16 @@ fn max_abs_diff(a: &Value, b: &Value) -> f64 {
 fn replay_prints_the_fixture_trajectory_to_1e9() {
     let dir = shared_dir().join("fixtures/mpe_paper");
     for n in ["000", "007", "015"] {
-        let out = intentions(&["replay", dir.join(format!("scenario_{n}.json")).to_str().unwrap()]);
+        let out = intentions(&[
+            "replay",
+            dir.join(format!("scenario_{n}.json")).to_str().unwrap(),
+        ]);
         assert!(out.status.success(), "{}", stderr(&out));
         let actual: Value = serde_json::from_str(&stdout(&out)).unwrap();
-        let expected: Value =
-            serde_json::from_str(&std::fs::read_to_string(dir.join(format!("expected_{n}.json"))).unwrap()).unwrap();
+        let expected: Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(format!("expected_{n}.json"))).unwrap(),
+        )
+        .unwrap();
         assert!(max_abs_diff(&expected, &actual) <= 1e-9);
     }
 }
@@ -42,14 +58,23 @@ fn replay_prints_the_fixture_trajectory_to_1e9() {
 fn a_malformed_scenario_is_refused_naming_the_file_and_field() {
     let tmp = TempDir::new("bad-scenario");
     let path = tmp.path.join("s.json");
-    std::fs::write(&path, r#"{"agents": [[0,0],[1,1]], "landmarks": [[0,1]], "actions": [[[0,0,0,0,0],[1,2,3]]]}"#)
-        .unwrap();
+    std::fs::write(
+        &path,
+        r#"{"agents": [[0,0],[1,1]], "landmarks": [[0,1]], "actions": [[[0,0,0,0,0],[1,2,3]]]}"#,
+    )
+    .unwrap();
     let out = intentions(&["replay", path.to_str().unwrap()]);
     assert_clean_failure(&out, "actions[0][1]: expected 5 numbers, found 3");
     assert_clean_failure(&out, "s.json");
     std::fs::write(&path, "{not json").unwrap();
-    assert_clean_failure(&intentions(&["replay", path.to_str().unwrap()]), "not valid JSON");
-    assert_clean_failure(&intentions(&["replay", "/no/such/file.json"]), "/no/such/file.json");
+    assert_clean_failure(
+        &intentions(&["replay", path.to_str().unwrap()]),
+        "not valid JSON",
+    );
+    assert_clean_failure(
+        &intentions(&["replay", "/no/such/file.json"]),
+        "/no/such/file.json",
+    );
 }
 
 /// A tiny run: 40 episodes, updates from 400 transitions on, batch 64.
@@ -86,7 +111,10 @@ fn a_tiny_run_writes_config_metrics_and_checkpoints_and_evaluates_as_json() {
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(run.join("config.toml").is_file());
     for ckpt in ["ckpt-000000020.bin", "ckpt-000000040.bin"] {
-        assert!(run.join("checkpoints").join(ckpt).is_file(), "{ckpt} missing");
+        assert!(
+            run.join("checkpoints").join(ckpt).is_file(),
+            "{ckpt} missing"
+        );
     }
     let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
     let lines: Vec<&str> = metrics.lines().collect();
@@ -94,11 +122,23 @@ fn a_tiny_run_writes_config_metrics_and_checkpoints_and_evaluates_as_json() {
     assert!(lines[0].starts_with("episodes,steps,update_rounds"));
     assert!(lines[2].starts_with("40,1000,"), "{}", lines[2]);
 
-    let out = intentions(&["evaluate", run.to_str().unwrap(), "--episodes", "50", "--json"]);
+    let out = intentions(&[
+        "evaluate",
+        run.to_str().unwrap(),
+        "--episodes",
+        "50",
+        "--json",
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let report: Value = serde_json::from_str(&stdout(&out)).unwrap();
-    for key in ["all_covered", "collisions_per_episode", "mean_min_dist", "exactly_one", "exactly_one_episodes", "episodes"]
-    {
+    for key in [
+        "all_covered",
+        "collisions_per_episode",
+        "mean_min_dist",
+        "exactly_one",
+        "exactly_one_episodes",
+        "episodes",
+    ] {
         assert!(report.get(key).is_some(), "missing key {key}: {report}");
     }
     assert_eq!(report["episodes"], 50);
@@ -111,7 +151,8 @@ fn the_same_seed_gives_bit_identical_checkpoints() {
     let (a, b) = (tmp.path.join("a"), tmp.path.join("b"));
     assert!(tiny_run(&a, &["--seed", "7"]).status.success());
     assert!(tiny_run(&b, &["--seed", "7"]).status.success());
-    let ckpt = |d: &std::path::Path| std::fs::read(d.join("checkpoints/ckpt-000000040.bin")).unwrap();
+    let ckpt =
+        |d: &std::path::Path| std::fs::read(d.join("checkpoints/ckpt-000000040.bin")).unwrap();
     assert_eq!(ckpt(&a), ckpt(&b));
     let c = tmp.path.join("c");
     assert!(tiny_run(&c, &["--seed", "8"]).status.success());
@@ -125,7 +166,10 @@ fn an_existing_run_directory_is_kept_unless_forced() {
     std::fs::create_dir_all(&run).unwrap();
     std::fs::write(run.join("precious.txt"), "keep me").unwrap();
     assert_clean_failure(&tiny_run(&run, &[]), "--force");
-    assert_eq!(std::fs::read_to_string(run.join("precious.txt")).unwrap(), "keep me");
+    assert_eq!(
+        std::fs::read_to_string(run.join("precious.txt")).unwrap(),
+        "keep me"
+    );
     let out = tiny_run(&run, &["--force"]);
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(!run.join("precious.txt").exists());
@@ -134,12 +178,24 @@ fn an_existing_run_directory_is_kept_unless_forced() {
 #[test]
 fn bad_flags_and_bad_checkpoints_get_clear_errors() {
     let tmp = TempDir::new("bad");
-    assert_clean_failure(&tiny_run(&tmp.path.join("r"), &["--agents", "0"]), "env.n_agents");
-    assert!(!tmp.path.join("r").exists(), "an invalid run must not create its directory");
+    assert_clean_failure(
+        &tiny_run(&tmp.path.join("r"), &["--agents", "0"]),
+        "env.n_agents",
+    );
+    assert!(
+        !tmp.path.join("r").exists(),
+        "an invalid run must not create its directory"
+    );
     let bogus = tmp.path.join("bogus.bin");
     std::fs::write(&bogus, b"definitely not a checkpoint").unwrap();
-    assert_clean_failure(&intentions(&["evaluate", bogus.to_str().unwrap()]), "bogus.bin");
-    assert_clean_failure(&intentions(&["evaluate", tmp.path.to_str().unwrap()]), "no checkpoint");
+    assert_clean_failure(
+        &intentions(&["evaluate", bogus.to_str().unwrap()]),
+        "bogus.bin",
+    );
+    assert_clean_failure(
+        &intentions(&["evaluate", tmp.path.to_str().unwrap()]),
+        "no checkpoint",
+    );
     // a truncated real checkpoint
     let run = tmp.path.join("run");
     assert!(tiny_run(&run, &[]).status.success());

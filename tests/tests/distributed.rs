@@ -5,10 +5,21 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use tests::{TempDir, alive, binary, child_pid, intentions, leftover_ipc_files, run_id, send_signal, stderr, wait_for};
+use tests::{
+    TempDir, alive, binary, child_pid, intentions, leftover_ipc_files, run_id, send_signal, stderr,
+    wait_for,
+};
 
 /// Tiny networks and batches: a run of a few hundred episodes takes well under a second.
-const TINY: &[&str] = &["--min-replay", "400", "--batch-size", "64", "--hidden", "16", "--quiet"];
+const TINY: &[&str] = &[
+    "--min-replay",
+    "400",
+    "--batch-size",
+    "64",
+    "--hidden",
+    "16",
+    "--quiet",
+];
 
 fn train(run: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec!["train", "--run-dir", run.to_str().unwrap()];
@@ -19,24 +30,50 @@ fn train(run: &Path, extra: &[&str]) -> std::process::Output {
 
 fn assert_no_leftovers(run: &Path) {
     let id = run_id(run);
-    assert!(leftover_ipc_files(&id).is_empty(), "leftover shared-memory files: {:?}", leftover_ipc_files(&id));
+    assert!(
+        leftover_ipc_files(&id).is_empty(),
+        "leftover shared-memory files: {:?}",
+        leftover_ipc_files(&id)
+    );
 }
 
 #[test]
 fn one_actor_and_the_learner_exchange_transitions_and_weights() {
     let tmp = TempDir::new("exchange");
     let run = tmp.path.join("run");
-    let out = train(&run, &["--actors", "1", "--episodes", "120", "--save-every", "40", "--metrics-every", "40"]);
+    let out = train(
+        &run,
+        &[
+            "--actors",
+            "1",
+            "--episodes",
+            "120",
+            "--save-every",
+            "40",
+            "--metrics-every",
+            "40",
+        ],
+    );
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(run.join("checkpoints/ckpt-000000120.bin").is_file());
     let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
     let last: Vec<&str> = metrics.lines().last().unwrap().split(',').collect();
     assert_eq!(last[0], "120");
-    assert!(last[2].parse::<u64>().unwrap() > 10, "the learner's update count must advance: {metrics}");
+    assert!(
+        last[2].parse::<u64>().unwrap() > 10,
+        "the learner's update count must advance: {metrics}"
+    );
     // the evaluator acted with ever newer weights: the weights version of eval.csv advances
     let eval = std::fs::read_to_string(run.join("eval.csv")).unwrap();
-    let versions: Vec<u64> = eval.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse().unwrap()).collect();
-    assert!(versions.len() >= 2 && versions.windows(2).all(|w| w[0] < w[1]), "{eval}");
+    let versions: Vec<u64> = eval
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect();
+    assert!(
+        versions.len() >= 2 && versions.windows(2).all(|w| w[0] < w[1]),
+        "{eval}"
+    );
     assert!(run.join("eval-final.json").is_file());
     assert!(stderr(&out).contains("ratio"), "{}", stderr(&out));
     assert_no_leftovers(&run);
@@ -49,7 +86,10 @@ fn lockstep_with_one_actor_gives_checkpoints_bit_identical_to_inproc() {
     let common = ["--episodes", "200", "--save-every", "100", "--seed", "11"];
     let out = train(&a, &[&["--transport", "inproc"][..], &common].concat());
     assert!(out.status.success(), "{}", stderr(&out));
-    let out = train(&b, &[&["--actors", "1", "--lockstep"][..], &common].concat());
+    let out = train(
+        &b,
+        &[&["--actors", "1", "--lockstep"][..], &common].concat(),
+    );
     assert!(out.status.success(), "{}", stderr(&out));
     for ckpt in ["ckpt-000000100.bin", "ckpt-000000200.bin"] {
         let x = std::fs::read(a.join("checkpoints").join(ckpt)).unwrap();
@@ -70,7 +110,20 @@ fn two_concurrent_runs_on_one_machine_stay_apart() {
             let run = run.clone();
             let seed = (21 + i).to_string();
             std::thread::spawn(move || {
-                train(&run, &["--actors", "1", "--lockstep", "--episodes", "160", "--save-every", "160", "--seed", &seed])
+                train(
+                    &run,
+                    &[
+                        "--actors",
+                        "1",
+                        "--lockstep",
+                        "--episodes",
+                        "160",
+                        "--save-every",
+                        "160",
+                        "--seed",
+                        &seed,
+                    ],
+                )
             })
         })
         .collect();
@@ -82,7 +135,19 @@ fn two_concurrent_runs_on_one_machine_stay_apart() {
     for (i, run) in runs.iter().enumerate() {
         let serial = tmp.path.join(format!("serial{i}"));
         let seed = (21 + i).to_string();
-        let out = train(&serial, &["--transport", "inproc", "--episodes", "160", "--save-every", "160", "--seed", &seed]);
+        let out = train(
+            &serial,
+            &[
+                "--transport",
+                "inproc",
+                "--episodes",
+                "160",
+                "--save-every",
+                "160",
+                "--seed",
+                &seed,
+            ],
+        );
         assert!(out.status.success(), "{}", stderr(&out));
         let x = std::fs::read(run.join("checkpoints/ckpt-000000160.bin")).unwrap();
         let y = std::fs::read(serial.join("checkpoints/ckpt-000000160.bin")).unwrap();
@@ -106,11 +171,27 @@ fn has_checkpoint(run: &Path) -> bool {
 /// A run long enough to be interfered with: a few seconds.
 fn start_long_run(run: &Path, extra: &[&str]) -> std::process::Child {
     let mut cmd = Command::new(binary("intentions"));
-    cmd.args(["train", "--run-dir", run.to_str().unwrap(), "--episodes", "3000", "--save-every", "250"])
-        .args(["--min-replay", "400", "--batch-size", "256", "--hidden", "64", "--quiet"])
-        .args(extra)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
+    cmd.args([
+        "train",
+        "--run-dir",
+        run.to_str().unwrap(),
+        "--episodes",
+        "3000",
+        "--save-every",
+        "250",
+    ])
+    .args([
+        "--min-replay",
+        "400",
+        "--batch-size",
+        "256",
+        "--hidden",
+        "64",
+        "--quiet",
+    ])
+    .args(extra)
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped());
     cmd.spawn().unwrap()
 }
 
@@ -119,13 +200,19 @@ fn an_actor_killed_mid_run_is_replaced_and_the_run_finishes() {
     let tmp = TempDir::new("kill-actor");
     let run = tmp.path.join("run");
     let launch = start_long_run(&run, &["--actors", "2"]);
-    assert!(wait_for(Duration::from_secs(30), || has_checkpoint(&run)), "no checkpoint appeared");
+    assert!(
+        wait_for(Duration::from_secs(30), || has_checkpoint(&run)),
+        "no checkpoint appeared"
+    );
     let victim = child_pid(&run, "actor-1").expect("actor-1 is listed");
     send_signal(victim, "KILL");
     let out = launch.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
-    assert!(err.contains("actor 1 exited") && err.contains("respawned"), "{err}");
+    assert!(
+        err.contains("actor 1 exited") && err.contains("respawned"),
+        "{err}"
+    );
     assert!(run.join("checkpoints/ckpt-000003000.bin").is_file());
     assert_no_leftovers(&run);
 }
@@ -135,14 +222,25 @@ fn a_killed_learner_ends_the_run_without_hanging_actors_and_resume_finishes_it()
     let tmp = TempDir::new("kill-learner");
     let run = tmp.path.join("run");
     let launch = start_long_run(&run, &["--actors", "2"]);
-    assert!(wait_for(Duration::from_secs(30), || has_checkpoint(&run)), "no checkpoint appeared");
-    let actors: Vec<u32> = (0..2).filter_map(|i| child_pid(&run, &format!("actor-{i}"))).collect();
+    assert!(
+        wait_for(Duration::from_secs(30), || has_checkpoint(&run)),
+        "no checkpoint appeared"
+    );
+    let actors: Vec<u32> = (0..2)
+        .filter_map(|i| child_pid(&run, &format!("actor-{i}")))
+        .collect();
     send_signal(child_pid(&run, "learner").unwrap(), "KILL");
     let out = launch.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
-    assert!(err.contains("learner exited") && err.contains("--resume"), "{err}");
-    assert!(actors.iter().all(|&pid| !alive(pid)), "an actor outlived the run");
+    assert!(
+        err.contains("learner exited") && err.contains("--resume"),
+        "{err}"
+    );
+    assert!(
+        actors.iter().all(|&pid| !alive(pid)),
+        "an actor outlived the run"
+    );
     assert_no_leftovers(&run);
     // --resume continues from the last checkpoint to the end
     let out = intentions(&["train", "--resume", run.to_str().unwrap(), "--quiet"]);
@@ -156,16 +254,29 @@ fn sigterm_to_launch_stops_every_process_with_a_final_checkpoint_and_exit_143() 
     let tmp = TempDir::new("sigterm");
     let run = tmp.path.join("run");
     let launch = start_long_run(&run, &["--actors", "2"]);
-    assert!(wait_for(Duration::from_secs(30), || has_checkpoint(&run)), "no checkpoint appeared");
-    let children: Vec<u32> =
-        ["learner", "evaluator", "actor-0", "actor-1"].iter().filter_map(|n| child_pid(&run, n)).collect();
+    assert!(
+        wait_for(Duration::from_secs(30), || has_checkpoint(&run)),
+        "no checkpoint appeared"
+    );
+    let children: Vec<u32> = ["learner", "evaluator", "actor-0", "actor-1"]
+        .iter()
+        .filter_map(|n| child_pid(&run, n))
+        .collect();
     send_signal(launch.id(), "TERM");
     let out = launch.wait_with_output().unwrap();
-    assert_eq!(out.status.code(), Some(143), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(143),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(children.iter().all(|&pid| !alive(pid)));
     // the final checkpoint is the state at the stop: training had not reached its end
     let newest = common_newest(&run);
-    assert!(newest > 0 && newest < 3000, "newest checkpoint after {newest} episodes");
+    assert!(
+        newest > 0 && newest < 3000,
+        "newest checkpoint after {newest} episodes"
+    );
     assert!(String::from_utf8_lossy(&out.stderr).contains("interrupted"));
     assert_no_leftovers(&run);
 }
@@ -185,7 +296,10 @@ fn common_newest(run: &Path) -> u64 {
         .unwrap()
         .filter_map(|e| {
             let name = e.ok()?.file_name().to_string_lossy().into_owned();
-            name.strip_prefix("ckpt-")?.strip_suffix(".bin")?.parse().ok()
+            name.strip_prefix("ckpt-")?
+                .strip_suffix(".bin")?
+                .parse()
+                .ok()
         })
         .max()
         .unwrap_or(0)

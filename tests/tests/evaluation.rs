@@ -8,15 +8,35 @@ use tests::{TempDir, intentions, stderr, stdout};
 fn assert_clean_failure(out: &std::process::Output, needle: &str) {
     assert!(!out.status.success(), "expected failure");
     let err = stderr(out);
-    assert!(err.contains(needle), "stderr does not mention {needle:?}:\n{err}");
-    assert!(!err.contains("panicked"), "a user mistake must not panic:\n{err}");
+    assert!(
+        err.contains(needle),
+        "stderr does not mention {needle:?}:\n{err}"
+    );
+    assert!(
+        !err.contains("panicked"),
+        "a user mistake must not panic:\n{err}"
+    );
 }
 
 /// A tiny run: 40 episodes, 16 hidden units.
 fn tiny_run(dir: &Path) {
     let out = intentions(&[
-        "train", "--episodes", "40", "--min-replay", "400", "--batch-size", "64", "--hidden", "16", "--save-every",
-        "20", "--metrics-every", "20", "--quiet", "--run-dir", dir.to_str().unwrap(),
+        "train",
+        "--episodes",
+        "40",
+        "--min-replay",
+        "400",
+        "--batch-size",
+        "64",
+        "--hidden",
+        "16",
+        "--save-every",
+        "20",
+        "--metrics-every",
+        "20",
+        "--quiet",
+        "--run-dir",
+        dir.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
 }
@@ -26,7 +46,16 @@ fn sheldon_probe_and_readout_write_their_files_and_json_keys() {
     let tmp = TempDir::new("eval-all");
     let run = tmp.path.join("run");
     tiny_run(&run);
-    let out = intentions(&["evaluate", run.to_str().unwrap(), "--episodes", "30", "--sheldon", "--probe", "--readout", "--json"]);
+    let out = intentions(&[
+        "evaluate",
+        run.to_str().unwrap(),
+        "--episodes",
+        "30",
+        "--sheldon",
+        "--probe",
+        "--readout",
+        "--json",
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let json: Value = serde_json::from_str(&stdout(&out)).unwrap();
     assert_eq!(json["episodes"], 30);
@@ -35,9 +64,17 @@ fn sheldon_probe_and_readout_write_their_files_and_json_keys() {
     for row in sheldon {
         let row = row.as_array().unwrap();
         assert_eq!(row.len(), 3);
-        assert!(row.iter().all(|v| (0.0..=1.0).contains(&v.as_f64().unwrap())));
+        assert!(
+            row.iter()
+                .all(|v| (0.0..=1.0).contains(&v.as_f64().unwrap()))
+        );
     }
-    for file in ["probes.npz", "readout.npz", "figures/readout.png", "figures/sheldon.png"] {
+    for file in [
+        "probes.npz",
+        "readout.npz",
+        "figures/readout.png",
+        "figures/sheldon.png",
+    ] {
         assert!(run.join(file).is_file(), "{file} missing");
     }
     assert!(json["readout"]["seconds"].as_f64().is_some());
@@ -46,11 +83,20 @@ fn sheldon_probe_and_readout_write_their_files_and_json_keys() {
     // a probes file read out into another folder
     let other = tmp.path.join("other");
     let probes = run.join("probes.npz");
-    let out = intentions(&["evaluate", probes.to_str().unwrap(), "--readout", "--out", other.to_str().unwrap()]);
+    let out = intentions(&[
+        "evaluate",
+        probes.to_str().unwrap(),
+        "--readout",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(stdout(&out).contains("Readout"));
     assert!(other.join("readout.npz").is_file() && other.join("figures/readout.png").is_file());
-    assert!(!other.join("probes.npz").exists(), "reading a probe file does not copy it");
+    assert!(
+        !other.join("probes.npz").exists(),
+        "reading a probe file does not copy it"
+    );
 }
 
 #[test]
@@ -59,13 +105,25 @@ fn the_readout_reuses_existing_probes_unless_probes_are_asked_for() {
     let run = tmp.path.join("run");
     tiny_run(&run);
     let path = run.to_str().unwrap();
-    assert!(intentions(&["evaluate", path, "--episodes", "20", "--probe"]).status.success());
+    assert!(
+        intentions(&["evaluate", path, "--episodes", "20", "--probe"])
+            .status
+            .success()
+    );
     let before = std::fs::read(run.join("probes.npz")).unwrap();
     // different episode count: a re-recording would change the file
     let out = intentions(&["evaluate", path, "--episodes", "10", "--readout"]);
     assert!(out.status.success(), "{}", stderr(&out));
-    assert_eq!(std::fs::read(run.join("probes.npz")).unwrap(), before, "probes.npz was rewritten");
-    assert!(!stderr(&out).lines().any(|l| l.starts_with("wrote") && l.ends_with("probes.npz")));
+    assert_eq!(
+        std::fs::read(run.join("probes.npz")).unwrap(),
+        before,
+        "probes.npz was rewritten"
+    );
+    assert!(
+        !stderr(&out)
+            .lines()
+            .any(|l| l.starts_with("wrote") && l.ends_with("probes.npz"))
+    );
 }
 
 #[test]
@@ -73,15 +131,39 @@ fn foreign_and_malformed_probe_files_get_clear_errors() {
     let tmp = TempDir::new("eval-bad");
     let foreign = tmp.path.join("foreign.npz");
     std::fs::write(&foreign, b"PK but not really a zip archive").unwrap();
-    assert_clean_failure(&intentions(&["evaluate", foreign.to_str().unwrap(), "--readout"]), "foreign.npz");
-    assert_clean_failure(&intentions(&["evaluate", foreign.to_str().unwrap()]), "--readout");
+    assert_clean_failure(
+        &intentions(&["evaluate", foreign.to_str().unwrap(), "--readout"]),
+        "foreign.npz",
+    );
+    assert_clean_failure(
+        &intentions(&["evaluate", foreign.to_str().unwrap()]),
+        "--readout",
+    );
     let missing = tmp.path.join("nothing.npz");
-    assert_clean_failure(&intentions(&["evaluate", missing.to_str().unwrap(), "--readout"]), "nothing.npz");
+    assert_clean_failure(
+        &intentions(&["evaluate", missing.to_str().unwrap(), "--readout"]),
+        "nothing.npz",
+    );
     // a real probe file with one array removed: repack a readout.npz as if it were probes
     let run = tmp.path.join("run");
     tiny_run(&run);
-    assert!(intentions(&["evaluate", run.to_str().unwrap(), "--episodes", "10", "--probe", "--readout"]).status.success());
-    let out = intentions(&["evaluate", run.join("readout.npz").to_str().unwrap(), "--readout"]);
+    assert!(
+        intentions(&[
+            "evaluate",
+            run.to_str().unwrap(),
+            "--episodes",
+            "10",
+            "--probe",
+            "--readout"
+        ])
+        .status
+        .success()
+    );
+    let out = intentions(&[
+        "evaluate",
+        run.join("readout.npz").to_str().unwrap(),
+        "--readout",
+    ]);
     assert_clean_failure(&out, "readout.npz");
     assert_clean_failure(&out, "no array `obs`");
 }

@@ -7,7 +7,15 @@ use common::checkpoint::Checkpoint;
 use tests::{TempDir, intentions, stderr};
 
 /// Tiny networks and batches.
-const TINY: &[&str] = &["--min-replay", "400", "--batch-size", "64", "--hidden", "16", "--quiet"];
+const TINY: &[&str] = &[
+    "--min-replay",
+    "400",
+    "--batch-size",
+    "64",
+    "--hidden",
+    "16",
+    "--quiet",
+];
 
 fn train(run: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec!["train", "--run-dir", run.to_str().unwrap()];
@@ -17,7 +25,9 @@ fn train(run: &Path, extra: &[&str]) -> std::process::Output {
 }
 
 fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 /// A hash of what a vanilla run computes: every trainer's networks and Adam moments, and the replay,
@@ -43,7 +53,19 @@ const VANILLA_REFERENCE: [u64; 2] = [9931876187900421468, 8497940322094333979];
 fn vanilla_checkpoints_are_bit_identical_to_those_before_the_schemes() {
     let tmp = TempDir::new("vanilla-reference");
     let run = tmp.path.join("run");
-    let out = train(&run, &["--transport", "inproc", "--episodes", "80", "--save-every", "40", "--seed", "7"]);
+    let out = train(
+        &run,
+        &[
+            "--transport",
+            "inproc",
+            "--episodes",
+            "80",
+            "--save-every",
+            "40",
+            "--seed",
+            "7",
+        ],
+    );
     assert!(out.status.success(), "{}", stderr(&out));
     let hashes: Vec<u64> = ["ckpt-000000040.bin", "ckpt-000000080.bin"]
         .iter()
@@ -56,11 +78,34 @@ fn vanilla_checkpoints_are_bit_identical_to_those_before_the_schemes() {
 /// The scheme flags of every variant the tests train.
 const VARIANTS: &[(&str, &[&str])] = &[
     ("shuffle", &["--scheme", "shuffle"]),
-    ("shuffle-step-clean", &["--scheme", "shuffle", "--shuffle-every", "step", "--shuffle-ordering", "clean"]),
+    (
+        "shuffle-step-clean",
+        &[
+            "--scheme",
+            "shuffle",
+            "--shuffle-every",
+            "step",
+            "--shuffle-ordering",
+            "clean",
+        ],
+    ),
     ("shared", &["--scheme", "shared"]),
-    ("shared-all", &["--scheme", "shared", "--shared-updates", "all"]),
+    (
+        "shared-all",
+        &["--scheme", "shared", "--shared-updates", "all"],
+    ),
     ("ensemble", &["--scheme", "ensemble"]),
-    ("ensemble-step-k2", &["--scheme", "ensemble", "--ensemble-every", "step", "--ensemble-size", "2"]),
+    (
+        "ensemble-step-k2",
+        &[
+            "--scheme",
+            "ensemble",
+            "--ensemble-every",
+            "step",
+            "--ensemble-size",
+            "2",
+        ],
+    ),
 ];
 
 #[test]
@@ -68,10 +113,32 @@ fn every_scheme_trains_inproc_and_lockstep_with_one_actor_gives_the_same_checkpo
     let tmp = TempDir::new("schemes-lockstep");
     let common = ["--episodes", "48", "--save-every", "24", "--seed", "13"];
     for (name, flags) in VARIANTS {
-        let (a, b) = (tmp.path.join(format!("{name}-inproc")), tmp.path.join(format!("{name}-lockstep")));
-        let out = train(&a, &[&["--transport", "inproc"][..], &common, flags].concat());
+        let (a, b) = (
+            tmp.path.join(format!("{name}-inproc")),
+            tmp.path.join(format!("{name}-lockstep")),
+        );
+        let out = train(
+            &a,
+            &[&["--transport", "inproc"][..], &common, flags].concat(),
+        );
         assert!(out.status.success(), "{name} inproc: {}", stderr(&out));
-        let out = train(&b, &[&["--actors", "1", "--lockstep", "--eval-episodes", "10", "--final-eval-episodes", "20"][..], &common, flags].concat());
+        let out = train(
+            &b,
+            &[
+                &[
+                    "--actors",
+                    "1",
+                    "--lockstep",
+                    "--eval-episodes",
+                    "10",
+                    "--final-eval-episodes",
+                    "20",
+                ][..],
+                &common,
+                flags,
+            ]
+            .concat(),
+        );
         assert!(out.status.success(), "{name} lockstep: {}", stderr(&out));
         for ckpt in ["ckpt-000000024.bin", "ckpt-000000048.bin"] {
             let x = std::fs::read(a.join("checkpoints").join(ckpt)).unwrap();
@@ -87,7 +154,10 @@ fn every_scheme_trains_inproc_and_lockstep_with_one_actor_gives_the_same_checkpo
         };
         assert_eq!(c.agents.len(), trainers, "{name}");
         assert!(c.progress.update_rounds > 0, "{name}: no update ran");
-        assert!(b.join("eval-final.json").is_file(), "{name}: the evaluator ran on the final checkpoint");
+        assert!(
+            b.join("eval-final.json").is_file(),
+            "{name}: the evaluator ran on the final checkpoint"
+        );
     }
 }
 
@@ -98,21 +168,67 @@ fn every_scheme_trains_with_two_free_running_actors() {
     let tmp = TempDir::new("schemes-distributed");
     for (name, flags) in [VARIANTS[0], VARIANTS[2], VARIANTS[4]] {
         let run = tmp.path.join(name);
-        let args = [&["--actors", "2", "--episodes", "48", "--save-every", "48", "--eval-episodes", "10", "--final-eval-episodes", "20"][..], flags].concat();
+        let args = [
+            &[
+                "--actors",
+                "2",
+                "--episodes",
+                "48",
+                "--save-every",
+                "48",
+                "--eval-episodes",
+                "10",
+                "--final-eval-episodes",
+                "20",
+            ][..],
+            flags,
+        ]
+        .concat();
         let out = train(&run, &args);
         assert!(out.status.success(), "{name}: {}", stderr(&out));
-        assert!(run.join("checkpoints/ckpt-000000048.bin").is_file(), "{name}");
+        assert!(
+            run.join("checkpoints/ckpt-000000048.bin").is_file(),
+            "{name}"
+        );
     }
 }
 
 #[test]
 fn evaluate_sheldon_and_probe_run_on_a_checkpoint_of_every_scheme() {
     let tmp = TempDir::new("schemes-eval");
-    for (name, flags) in [("vanilla", &[][..]), VARIANTS[0], VARIANTS[2], VARIANTS[3], VARIANTS[4]] {
+    for (name, flags) in [
+        ("vanilla", &[][..]),
+        VARIANTS[0],
+        VARIANTS[2],
+        VARIANTS[3],
+        VARIANTS[4],
+    ] {
         let run = tmp.path.join(name);
-        let out = train(&run, &[&["--transport", "inproc", "--episodes", "24", "--save-every", "24"][..], flags].concat());
+        let out = train(
+            &run,
+            &[
+                &[
+                    "--transport",
+                    "inproc",
+                    "--episodes",
+                    "24",
+                    "--save-every",
+                    "24",
+                ][..],
+                flags,
+            ]
+            .concat(),
+        );
         assert!(out.status.success(), "{name}: {}", stderr(&out));
-        let out = intentions(&["evaluate", run.to_str().unwrap(), "--episodes", "12", "--sheldon", "--probe", "--json"]);
+        let out = intentions(&[
+            "evaluate",
+            run.to_str().unwrap(),
+            "--episodes",
+            "12",
+            "--sheldon",
+            "--probe",
+            "--json",
+        ]);
         assert!(out.status.success(), "{name}: {}", stderr(&out));
         let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(json["episodes"], 12, "{name}");
@@ -131,13 +247,28 @@ fn evaluate_sheldon_and_probe_run_on_a_checkpoint_of_every_scheme() {
 fn a_resumed_ensemble_rollout_continues_with_the_members_it_was_interrupted_at() {
     let tmp = TempDir::new("schemes-resume");
     let (whole, split) = (tmp.path.join("whole"), tmp.path.join("split"));
-    let flags = ["--transport", "inproc", "--scheme", "ensemble", "--seed", "3", "--save-every", "24", "--episodes", "48"];
+    let flags = [
+        "--transport",
+        "inproc",
+        "--scheme",
+        "ensemble",
+        "--seed",
+        "3",
+        "--save-every",
+        "24",
+        "--episodes",
+        "48",
+    ];
     let out = train(&whole, &flags);
     assert!(out.status.success(), "{}", stderr(&out));
     std::fs::create_dir_all(split.join("checkpoints")).unwrap();
     std::fs::copy(whole.join("config.toml"), split.join("config.toml")).unwrap();
     std::fs::copy(whole.join("metrics.csv"), split.join("metrics.csv")).unwrap();
-    std::fs::copy(whole.join("checkpoints/ckpt-000000024.bin"), split.join("checkpoints/ckpt-000000024.bin")).unwrap();
+    std::fs::copy(
+        whole.join("checkpoints/ckpt-000000024.bin"),
+        split.join("checkpoints/ckpt-000000024.bin"),
+    )
+    .unwrap();
     let out = intentions(&["train", "--resume", split.to_str().unwrap(), "--quiet"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let a = Checkpoint::load(&whole.join("checkpoints/ckpt-000000048.bin")).unwrap();
@@ -149,18 +280,40 @@ fn a_resumed_ensemble_rollout_continues_with_the_members_it_was_interrupted_at()
     assert!(ra.scheme == rb.scheme, "the scheme stream continues");
     assert_eq!(a.rngs.seatings, b.rngs.seatings);
     let mid = Checkpoint::load(&whole.join("checkpoints/ckpt-000000024.bin")).unwrap();
-    assert_ne!(mid.rngs.seatings, a.rngs.seatings, "members were redrawn in between");
+    assert_ne!(
+        mid.rngs.seatings, a.rngs.seatings,
+        "members were redrawn in between"
+    );
 }
 
 #[test]
 fn a_bad_scheme_option_is_refused_naming_the_field_and_the_options_are_in_the_help() {
     let tmp = TempDir::new("schemes-bad");
-    let out = train(&tmp.path.join("run"), &["--transport", "inproc", "--scheme", "ensemble", "--ensemble-size", "0"]);
+    let out = train(
+        &tmp.path.join("run"),
+        &[
+            "--transport",
+            "inproc",
+            "--scheme",
+            "ensemble",
+            "--ensemble-size",
+            "0",
+        ],
+    );
     assert!(!out.status.success());
     let err = stderr(&out);
-    assert!(err.contains("scheme_options.ensemble_size") && !err.contains("panicked"), "{err}");
+    assert!(
+        err.contains("scheme_options.ensemble_size") && !err.contains("panicked"),
+        "{err}"
+    );
     let help = tests::stdout(&intentions(&["train", "--help"]));
-    for flag in ["--shuffle-every", "--shuffle-ordering", "--shared-updates", "--ensemble-every", "--ensemble-size"] {
+    for flag in [
+        "--shuffle-every",
+        "--shuffle-ordering",
+        "--shared-updates",
+        "--ensemble-every",
+        "--ensemble-size",
+    ] {
         assert!(help.contains(flag), "{flag} missing from --help");
     }
 }

@@ -28,7 +28,12 @@ pub struct AdamConfig {
 impl Default for AdamConfig {
     /// TF1 defaults with the MADDPG learning rate 1e-2.
     fn default() -> Self {
-        Self { lr: 1e-2, beta1: 0.9, beta2: 0.999, epsilon: 1e-8 }
+        Self {
+            lr: 1e-2,
+            beta1: 0.9,
+            beta2: 0.999,
+            epsilon: 1e-8,
+        }
     }
 }
 
@@ -69,7 +74,12 @@ impl<T: Real> Adam<T> {
         let beta2 = T::of(self.config.beta2);
         let eps = T::of(self.config.epsilon);
         let lr = T::of(self.config.lr) * (one - self.beta2_power).sqrt() / (one - self.beta1_power);
-        for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(&mut self.m).zip(&mut self.v) {
+        for (((p, &g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
             *m += (g - *m) * (one - beta1);
             *v += (g * g - *v) * (one - beta2);
             *p -= *m * lr / (v.sqrt() + eps);
@@ -118,7 +128,12 @@ mod tests {
         adam.step(&mut theta, &[0.5]);
         let a1 = 1e-2 * 0.001f64.sqrt() / 0.1;
         let expected1 = 1.0 - a1 * 0.05 / (0.00025f64.sqrt() + 1e-8);
-        assert!((theta[0] - expected1).abs() < 1e-12, "{} vs {}", theta[0], expected1);
+        assert!(
+            (theta[0] - expected1).abs() < 1e-12,
+            "{} vs {}",
+            theta[0],
+            expected1
+        );
         // With g = 0.5 the first step moves θ by almost exactly lr (Adam's unit step).
         assert!((1.0 - theta[0] - 0.01).abs() < 1e-6);
         adam.step(&mut theta, &[-0.25]);
@@ -126,7 +141,12 @@ mod tests {
         let v2 = 0.999 * 0.00025 + 0.001 * 0.0625;
         let a2 = 1e-2 * (1.0f64 - 0.999 * 0.999).sqrt() / (1.0 - 0.81);
         let expected2 = expected1 - a2 * m2 / (f64::sqrt(v2) + 1e-8);
-        assert!((theta[0] - expected2).abs() < 1e-12, "{} vs {}", theta[0], expected2);
+        assert!(
+            (theta[0] - expected2).abs() < 1e-12,
+            "{} vs {}",
+            theta[0],
+            expected2
+        );
         assert_eq!(adam.steps(), 2);
     }
 

@@ -115,7 +115,12 @@ pub fn gemm<T, SA, SB, SC>(
     let ((m, k), (rsa, csa)) = oriented(a.shape(), a.strides(), op_a);
     let ((k2, n), (rsb, csb)) = oriented(b.shape(), b.strides(), op_b);
     assert_eq!(k, k2, "gemm: inner dimensions differ ({m}×{k} · {k2}×{n})");
-    assert_eq!(c.shape(), (m, n), "gemm: output is {:?}, product is {m}×{n}", c.shape());
+    assert_eq!(
+        c.shape(),
+        (m, n),
+        "gemm: output is {:?}, product is {m}×{n}",
+        c.shape()
+    );
     if m == 0 || n == 0 {
         return;
     }

@@ -17,7 +17,12 @@ use crate::rng::open_unit_f32;
 /// Softmax of one column in place, shifted by its maximum for stability.
 #[inline]
 pub fn softmax_in_place<T: Real>(column: &mut [T]) {
-    let max = column.iter().copied().fold(T::min_value().unwrap_or(T::zero()), |a, b| if b > a { b } else { a });
+    let max = column
+        .iter()
+        .copied()
+        .fold(T::min_value().unwrap_or(T::zero()), |a, b| {
+            if b > a { b } else { a }
+        });
     let mut sum = T::zero();
     for v in column.iter_mut() {
         *v = (*v - max).exp();
@@ -66,7 +71,10 @@ pub fn softmax_backward<T: Real>(a: &DMatrix<T>, d_a: &DMatrix<T>, d_logits: &mu
         .zip(d_a.as_slice().chunks_exact(rows))
         .zip(d_logits.as_mut_slice().chunks_exact_mut(rows))
     {
-        let dot = a.iter().zip(da).fold(T::zero(), |acc, (&x, &y)| acc + x * y);
+        let dot = a
+            .iter()
+            .zip(da)
+            .fold(T::zero(), |acc, (&x, &y)| acc + x * y);
         for k in 0..rows {
             dl[k] = a[k] * (da[k] - dot);
         }

@@ -51,7 +51,11 @@ pub struct LayerLayout {
 impl MlpShape {
     /// `(rows, cols)` = `(out, in)` of the three weight matrices.
     pub fn layer_dims(&self) -> [(usize, usize); 3] {
-        [(self.hidden, self.input), (self.hidden, self.hidden), (self.output, self.hidden)]
+        [
+            (self.hidden, self.input),
+            (self.hidden, self.hidden),
+            (self.output, self.hidden),
+        ]
     }
 
     /// The three layers' places in the flat parameter slice.
@@ -61,7 +65,12 @@ impl MlpShape {
             let weight = offset..offset + rows * cols;
             let bias = weight.end..weight.end + rows;
             offset = bias.end;
-            LayerLayout { rows, cols, weight, bias }
+            LayerLayout {
+                rows,
+                cols,
+                weight,
+                bias,
+            }
         })
     }
 
@@ -112,7 +121,10 @@ pub struct BackwardScratch<T: Real> {
 
 impl<T: Real> BackwardScratch<T> {
     pub fn new(shape: MlpShape, batch: usize) -> Self {
-        Self { d_z2: DMatrix::zeros(shape.hidden, batch), d_z1: DMatrix::zeros(shape.hidden, batch) }
+        Self {
+            d_z2: DMatrix::zeros(shape.hidden, batch),
+            d_z1: DMatrix::zeros(shape.hidden, batch),
+        }
     }
 }
 
@@ -146,7 +158,11 @@ impl<T: Real> Mlp<T> {
 
     /// A network from a flat parameter slice in the documented layout.
     pub fn from_params(shape: MlpShape, params: Vec<T>) -> Self {
-        assert_eq!(params.len(), shape.n_params(), "parameter count does not match the shape");
+        assert_eq!(
+            params.len(),
+            shape.n_params(),
+            "parameter count does not match the shape"
+        );
         Self { shape, params }
     }
 
@@ -174,9 +190,17 @@ impl<T: Real> Mlp<T> {
     }
 
     /// Forward pass over the batch `x` (`in × B`), keeping `h₁`, `h₂` (post-ReLU) and the output in `act`.
-    pub fn forward<S: RawStorage<T, Dyn, Dyn>>(&self, x: &Matrix<T, Dyn, Dyn, S>, act: &mut Activations<T>) {
+    pub fn forward<S: RawStorage<T, Dyn, Dyn>>(
+        &self,
+        x: &Matrix<T, Dyn, Dyn, S>,
+        act: &mut Activations<T>,
+    ) {
         assert_eq!(x.nrows(), self.shape.input, "input width");
-        assert_eq!(x.ncols(), act.batch(), "batch size of the activation buffers");
+        assert_eq!(
+            x.ncols(),
+            act.batch(),
+            "batch size of the activation buffers"
+        );
         let [l1, l2, l3] = self.shape.layers();
         affine(&self.params, &l1, x, &mut act.h1);
         relu(&mut act.h1);
@@ -211,12 +235,28 @@ impl<T: Real> Mlp<T> {
             weight_grad(g, &l3, d_out, &act.h2);
         }
         let (one, zero) = (T::one(), T::zero());
-        gemm(one, &self.weight(2), Op::T, d_out, Op::N, zero, &mut scratch.d_z2);
+        gemm(
+            one,
+            &self.weight(2),
+            Op::T,
+            d_out,
+            Op::N,
+            zero,
+            &mut scratch.d_z2,
+        );
         relu_mask(&mut scratch.d_z2, &act.h2);
         if let Some(g) = grads.as_deref_mut() {
             weight_grad(g, &l2, &scratch.d_z2, &act.h1);
         }
-        gemm(one, &self.weight(1), Op::T, &scratch.d_z2, Op::N, zero, &mut scratch.d_z1);
+        gemm(
+            one,
+            &self.weight(1),
+            Op::T,
+            &scratch.d_z2,
+            Op::N,
+            zero,
+            &mut scratch.d_z1,
+        );
         relu_mask(&mut scratch.d_z1, &act.h1);
         if let Some(g) = grads.as_deref_mut() {
             weight_grad(g, &l1, &scratch.d_z1, x);
@@ -224,7 +264,8 @@ impl<T: Real> Mlp<T> {
         if let Some(InputGrad { rows, out }) = input_grad {
             assert!(rows.end <= self.shape.input, "input rows out of range");
             // Columns `rows` of W₁ (column-major, so a contiguous block) give those rows of W₁ᵀ ∂z₁.
-            let w1 = &self.params[l1.weight.start + rows.start * l1.rows..l1.weight.start + rows.end * l1.rows];
+            let w1 = &self.params
+                [l1.weight.start + rows.start * l1.rows..l1.weight.start + rows.end * l1.rows];
             let w1_cols = DMatrixView::from_slice(w1, l1.rows, rows.len());
             gemm(one, &w1_cols, Op::T, &scratch.d_z1, Op::N, zero, out);
         }
@@ -280,7 +321,8 @@ fn weight_grad<T: Real, S: RawStorage<T, Dyn, Dyn>>(
     input: &Matrix<T, Dyn, Dyn, S>,
 ) {
     {
-        let mut d_w = DMatrixViewMut::from_slice(&mut grads[layer.weight.clone()], layer.rows, layer.cols);
+        let mut d_w =
+            DMatrixViewMut::from_slice(&mut grads[layer.weight.clone()], layer.rows, layer.cols);
         gemm(T::one(), d_z, Op::N, input, Op::T, T::zero(), &mut d_w);
     }
     let d_b = &mut grads[layer.bias.clone()];
