@@ -265,34 +265,34 @@ pub fn open_weights(node: &IpcNode) -> Result<WeightsService, IpcError> {
         .ipc("open the weights service")
 }
 
-/// Newest control values, learner → actors.
-pub fn open_control(node: &IpcNode) -> Result<ControlService, IpcError> {
-    node.service_builder(&name("control")?)
-        .publish_subscribe::<ControlV1>()
+/// A fixed-size "newest value" service (history 1, the newest sample overwrites an unread one), one
+/// publisher: the QoS of control and status.
+fn open_newest_value<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    node: &IpcNode,
+    service: &str,
+    max_subscribers: usize,
+) -> Result<publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError> {
+    node.service_builder(&name(service)?)
+        .publish_subscribe::<T>()
         .max_publishers(1)
-        .max_subscribers(2 * MAX_ACTORS + 4)
+        .max_subscribers(max_subscribers)
         .max_nodes(2 * MAX_ACTORS + 8)
         .history_size(1)
         .subscriber_max_buffer_size(1)
         .subscriber_max_borrowed_samples(1)
         .enable_safe_overflow(true)
         .open_or_create()
-        .ipc("open the control service")
+        .ipc(&format!("open the {service} service"))
+}
+
+/// Newest control values, learner → actors.
+pub fn open_control(node: &IpcNode) -> Result<ControlService, IpcError> {
+    open_newest_value(node, "control", 2 * MAX_ACTORS + 4)
 }
 
 /// Newest learner status, learner → launch.
 pub fn open_status(node: &IpcNode) -> Result<StatusService, IpcError> {
-    node.service_builder(&name("status")?)
-        .publish_subscribe::<StatusV1>()
-        .max_publishers(1)
-        .max_subscribers(4)
-        .max_nodes(2 * MAX_ACTORS + 8)
-        .history_size(1)
-        .subscriber_max_buffer_size(1)
-        .subscriber_max_borrowed_samples(1)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .ipc("open the status service")
+    open_newest_value(node, "status", 4)
 }
 
 fn open_events(node: &IpcNode, service: &str) -> Result<EventService, IpcError> {
