@@ -24,7 +24,8 @@ use common::seating::{Seating, n_acting, n_trainers};
 use common::transition::TransitionLayout;
 
 use crate::maddpg::{
-    NetShapes, SlotData, UpdateRoles, UpdateStats, UpdateWorkspace, new_agent, update_trainer,
+    NetShapes, SlotData, UpdateRngs, UpdateRoles, UpdateStats, UpdateWorkspace, new_agent,
+    update_trainer,
 };
 use crate::replay::Replay;
 
@@ -225,8 +226,10 @@ impl Learner {
             &self.config.maddpg,
             &self.replay,
             &mut self.workspace,
-            &mut self.replay_rng,
-            &mut self.noise_rng,
+            &mut UpdateRngs {
+                replay: &mut self.replay_rng,
+                noise: &mut self.noise_rng,
+            },
         )
     }
 

@@ -261,6 +261,13 @@ impl UpdateWorkspace {
     }
 }
 
+/// The two random streams an update draws from: replay indices and Gumbel noise.
+#[derive(Debug)]
+pub struct UpdateRngs<'a, R: Rng> {
+    pub replay: &'a mut R,
+    pub noise: &'a mut R,
+}
+
 /// One trainer's update (spec §2.6). `agents[k]` is updated; the others only lend their target actors.
 pub fn update_trainer(
     agents: &mut [AgentState],
@@ -269,12 +276,11 @@ pub fn update_trainer(
     config: &MaddpgConfig,
     replay: &Replay,
     ws: &mut UpdateWorkspace,
-    replay_rng: &mut impl Rng,
-    noise_rng: &mut impl Rng,
+    rngs: &mut UpdateRngs<'_, impl Rng>,
 ) -> UpdateStats {
     let batch = ws.batch;
     let scale = 1.0 / batch as f32;
-    replay.sample_indices(replay_rng, &mut ws.indices, batch);
+    replay.sample_indices(rngs.replay, &mut ws.indices, batch);
     ws.gather(replay, roles);
 
     // Target actions a'_j = GumbelSoftmax(π'_j(o'_j)), sampled with fresh noise.
@@ -284,7 +290,7 @@ pub fn update_trainer(
             &ws.x_next.rows(ws.obs_rows(j).start, ws.obs_dim),
             &mut ws.actor_act,
         );
-        gumbel_softmax(&ws.actor_act.out, noise_rng, &mut ws.a_hat);
+        gumbel_softmax(&ws.actor_act.out, rngs.noise, &mut ws.a_hat);
         let rows = ws.action_rows(j);
         ws.x_next
             .rows_mut(rows.start, ACTION_DIM)
@@ -334,7 +340,7 @@ pub fn update_trainer(
     agent
         .actor
         .forward(&ws.x.rows(own_obs.start, ws.obs_dim), &mut ws.actor_act);
-    gumbel_softmax(&ws.actor_act.out, noise_rng, &mut ws.a_hat);
+    gumbel_softmax(&ws.actor_act.out, rngs.noise, &mut ws.a_hat);
     ws.x.rows_mut(own_action.start, ACTION_DIM)
         .copy_from(&ws.a_hat);
     agent.critic.forward(&ws.x, &mut ws.critic_act);
