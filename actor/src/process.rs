@@ -160,6 +160,15 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
         if wait_ids(&listener, Duration::from_millis(100)).contains(&event::ACK) {
             break;
         }
+        // A short run can end before a late actor is connected: stop with it, do not wait it out.
+        while let Some(sample) = control.receive().ipc("receive control")? {
+            if sample.payload().stop == 1 {
+                return Ok(ActorExit::Stopped);
+            }
+        }
+        if started.elapsed() > LEARNER_GRACE && !ipc::node_alive(&deploy.run_id, "learner") {
+            return Err(learner_gone("it ended before this actor was connected"));
+        }
         if started.elapsed() > STARTUP_TIMEOUT {
             return Err(learner_gone("no handshake within 60 s"));
         }
