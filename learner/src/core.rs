@@ -61,7 +61,7 @@ pub struct LearnerCore {
     window: Window,
     last_reward: f64,
     episodes: u64,
-    /// Episode step of each actor's next record (to tell which records end an episode).
+    /// Each actor's rollout streams as last reported (what a checkpoint saves for it).
     rollouts: Vec<Option<RolloutRngs>>,
     /// Each actor's seating for its next step (the `next_seating` of its last record).
     seatings: Vec<Option<Seating>>,
@@ -209,7 +209,7 @@ impl LearnerCore {
         self.lag.batches += 1;
         self.lag.sum += lag;
         self.lag.max = self.lag.max.max(lag);
-        let mut window_marks = Vec::new();
+        let episodes_before = self.episodes;
         let mut last_record: Option<&[f32]> = None;
         for (r, record) in records
             .chunks_exact(len)
@@ -224,7 +224,6 @@ impl LearnerCore {
             done.accepted += 1;
             if (header.first_episode_step as usize + r + 1).is_multiple_of(episode_len) {
                 self.episodes += 1;
-                window_marks.push(self.episodes);
                 if self.episodes >= target {
                     break;
                 }
@@ -245,10 +244,12 @@ impl LearnerCore {
         self.window.add_episode_sums(&header.episodes);
         let t = &self.config().train;
         let (metrics_every, save_every) = (t.metrics_every, t.save_every);
+        // A mark is crossed when this batch ended an episode whose count is a multiple of `every`,
+        // or the last one.
+        let episodes = self.episodes;
         let crossed = |every: u64| {
-            window_marks
-                .iter()
-                .any(|e| e.is_multiple_of(every) || *e >= target)
+            episodes > episodes_before
+                && (episodes / every > episodes_before / every || episodes >= target)
         };
         if crossed(metrics_every) {
             self.write_metrics()?;
