@@ -343,17 +343,20 @@ pub fn node_alive(run_id: &str, name: &str) -> bool {
     alive
 }
 
+/// Where iceoryx2 0.10 puts the files of a domain (default config).
+const DOMAIN_DIRS: [&str; 4] = [
+    "/dev/shm",
+    "/tmp/iceoryx2",
+    "/tmp/iceoryx2/nodes",
+    "/tmp/iceoryx2/services",
+];
+
 /// Removes every file of the run's domain from `/dev/shm` and `/tmp/iceoryx2` (sockets included).
 /// Only for a domain no live process uses: launch calls it after all children have exited.
 pub fn remove_run_files(run_id: &str) -> usize {
     let prefix = domain_prefix(run_id);
     let mut removed = 0;
-    for dir in [
-        "/dev/shm",
-        "/tmp/iceoryx2",
-        "/tmp/iceoryx2/nodes",
-        "/tmp/iceoryx2/services",
-    ] {
+    for dir in DOMAIN_DIRS {
         removed += remove_prefixed(Path::new(dir), &prefix);
     }
     removed
@@ -387,12 +390,7 @@ fn remove_prefixed(dir: &Path, prefix: &str) -> usize {
 pub fn run_files(run_id: &str) -> Vec<String> {
     let prefix = domain_prefix(run_id);
     let mut found = Vec::new();
-    for dir in [
-        "/dev/shm",
-        "/tmp/iceoryx2",
-        "/tmp/iceoryx2/nodes",
-        "/tmp/iceoryx2/services",
-    ] {
+    for dir in DOMAIN_DIRS {
         if let Ok(entries) = std::fs::read_dir(dir) {
             for entry in entries.flatten() {
                 let name = entry.file_name().to_string_lossy().into_owned();
