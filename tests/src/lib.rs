@@ -59,6 +59,25 @@ pub fn intentions(args: &[&str]) -> Output {
         .expect("intentions runs")
 }
 
+/// Tiny networks and batches: a run of a few hundred episodes takes well under a second.
+pub const TINY: &[&str] = &[
+    "--min-replay",
+    "400",
+    "--batch-size",
+    "64",
+    "--hidden",
+    "16",
+    "--quiet",
+];
+
+/// `intentions train --run-dir RUN` with the [`TINY`] sizes and the `extra` flags.
+pub fn train_tiny(run: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["train", "--run-dir", run.to_str().expect("a UTF-8 path")];
+    args.extend_from_slice(TINY);
+    args.extend_from_slice(extra);
+    intentions(&args)
+}
+
 /// Standard error as text.
 pub fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
@@ -83,24 +102,7 @@ pub fn run_id(run_dir: &Path) -> String {
 
 /// Files of a run's iceoryx2 domain left in /dev/shm or /tmp/iceoryx2.
 pub fn leftover_ipc_files(run_id: &str) -> Vec<String> {
-    let prefix = format!("intentions_{run_id}_");
-    let mut found = Vec::new();
-    for dir in [
-        "/dev/shm",
-        "/tmp/iceoryx2",
-        "/tmp/iceoryx2/nodes",
-        "/tmp/iceoryx2/services",
-    ] {
-        if let Ok(entries) = std::fs::read_dir(dir) {
-            for e in entries.flatten() {
-                let name = e.file_name().to_string_lossy().into_owned();
-                if name.starts_with(&prefix) {
-                    found.push(format!("{dir}/{name}"));
-                }
-            }
-        }
-    }
-    found
+    common::ipc::run_files(run_id)
 }
 
 /// Waits until `cond` holds, polling every 20 ms; false after `timeout`.

@@ -1,7 +1,7 @@
 //! End-to-end: the `intentions` binary on fixtures, bad input, and tiny training runs.
 
 use serde_json::Value;
-use tests::{TempDir, intentions, shared_dir, stderr, stdout};
+use tests::{TempDir, intentions, shared_dir, stderr, stdout, train_tiny};
 
 fn assert_clean_failure(out: &std::process::Output, needle: &str) {
     assert!(!out.status.success(), "expected failure");
@@ -77,30 +77,20 @@ fn a_malformed_scenario_is_refused_naming_the_file_and_field() {
     );
 }
 
-/// A tiny run: 40 episodes, updates from 400 transitions on, batch 64.
+/// A tiny inproc run: 40 episodes, updates from 400 transitions on, batch 64.
 fn tiny_run(dir: &std::path::Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec![
-        "train",
         "--transport",
         "inproc",
         "--episodes",
         "40",
-        "--min-replay",
-        "400",
-        "--batch-size",
-        "64",
-        "--hidden",
-        "16",
         "--save-every",
         "20",
         "--metrics-every",
         "20",
-        "--quiet",
-        "--run-dir",
-        dir.to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
-    intentions(&args)
+    train_tiny(dir, &args)
 }
 
 #[test]

@@ -7,26 +7,10 @@ use std::time::Duration;
 
 use tests::{
     TempDir, alive, binary, child_pid, intentions, leftover_ipc_files, run_id, send_signal, stderr,
-    wait_for,
+    train_tiny, wait_for,
 };
 
 /// Tiny networks and batches: a run of a few hundred episodes takes well under a second.
-const TINY: &[&str] = &[
-    "--min-replay",
-    "400",
-    "--batch-size",
-    "64",
-    "--hidden",
-    "16",
-    "--quiet",
-];
-
-fn train(run: &Path, extra: &[&str]) -> std::process::Output {
-    let mut args = vec!["train", "--run-dir", run.to_str().unwrap()];
-    args.extend_from_slice(TINY);
-    args.extend_from_slice(extra);
-    intentions(&args)
-}
 
 fn assert_no_leftovers(run: &Path) {
     let id = run_id(run);
@@ -41,7 +25,7 @@ fn assert_no_leftovers(run: &Path) {
 fn one_actor_and_the_learner_exchange_transitions_and_weights() {
     let tmp = TempDir::new("exchange");
     let run = tmp.path.join("run");
-    let out = train(
+    let out = train_tiny(
         &run,
         &[
             "--actors",
@@ -84,9 +68,9 @@ fn lockstep_with_one_actor_gives_checkpoints_bit_identical_to_inproc() {
     let tmp = TempDir::new("lockstep");
     let (a, b) = (tmp.path.join("inproc"), tmp.path.join("lockstep"));
     let common = ["--episodes", "200", "--save-every", "100", "--seed", "11"];
-    let out = train(&a, &[&["--transport", "inproc"][..], &common].concat());
+    let out = train_tiny(&a, &[&["--transport", "inproc"][..], &common].concat());
     assert!(out.status.success(), "{}", stderr(&out));
-    let out = train(
+    let out = train_tiny(
         &b,
         &[&["--actors", "1", "--lockstep"][..], &common].concat(),
     );
@@ -110,7 +94,7 @@ fn two_concurrent_runs_on_one_machine_stay_apart() {
             let run = run.clone();
             let seed = (21 + i).to_string();
             std::thread::spawn(move || {
-                train(
+                train_tiny(
                     &run,
                     &[
                         "--actors",
@@ -135,7 +119,7 @@ fn two_concurrent_runs_on_one_machine_stay_apart() {
     for (i, run) in runs.iter().enumerate() {
         let serial = tmp.path.join(format!("serial{i}"));
         let seed = (21 + i).to_string();
-        let out = train(
+        let out = train_tiny(
             &serial,
             &[
                 "--transport",

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use serde_json::Value;
-use tests::{TempDir, intentions, stderr, stdout};
+use tests::{TempDir, intentions, stderr, stdout, train_tiny};
 
 fn assert_clean_failure(out: &std::process::Output, needle: &str) {
     assert!(!out.status.success(), "expected failure");
@@ -20,24 +20,17 @@ fn assert_clean_failure(out: &std::process::Output, needle: &str) {
 
 /// A tiny run: 40 episodes, 16 hidden units.
 fn tiny_run(dir: &Path) {
-    let out = intentions(&[
-        "train",
-        "--episodes",
-        "40",
-        "--min-replay",
-        "400",
-        "--batch-size",
-        "64",
-        "--hidden",
-        "16",
-        "--save-every",
-        "20",
-        "--metrics-every",
-        "20",
-        "--quiet",
-        "--run-dir",
-        dir.to_str().unwrap(),
-    ]);
+    let out = train_tiny(
+        dir,
+        &[
+            "--episodes",
+            "40",
+            "--save-every",
+            "20",
+            "--metrics-every",
+            "20",
+        ],
+    );
     assert!(out.status.success(), "{}", stderr(&out));
 }
 

@@ -1,28 +1,10 @@
 //! End-to-end tests of the training schemes (docs/schemes.md): every scheme trains with both
 //! transports, lockstep with one actor equals inproc, and evaluation runs on each scheme's checkpoint.
 
-use std::path::Path;
-
 use common::checkpoint::Checkpoint;
-use tests::{TempDir, intentions, stderr};
+use tests::{TempDir, intentions, stderr, train_tiny};
 
 /// Tiny networks and batches.
-const TINY: &[&str] = &[
-    "--min-replay",
-    "400",
-    "--batch-size",
-    "64",
-    "--hidden",
-    "16",
-    "--quiet",
-];
-
-fn train(run: &Path, extra: &[&str]) -> std::process::Output {
-    let mut args = vec!["train", "--run-dir", run.to_str().unwrap()];
-    args.extend_from_slice(TINY);
-    args.extend_from_slice(extra);
-    intentions(&args)
-}
 
 fn fnv1a64(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
@@ -53,7 +35,7 @@ const VANILLA_REFERENCE: [u64; 2] = [9931876187900421468, 8497940322094333979];
 fn vanilla_checkpoints_are_bit_identical_to_those_before_the_schemes() {
     let tmp = TempDir::new("vanilla-reference");
     let run = tmp.path.join("run");
-    let out = train(
+    let out = train_tiny(
         &run,
         &[
             "--transport",
@@ -117,12 +99,12 @@ fn every_scheme_trains_inproc_and_lockstep_with_one_actor_gives_the_same_checkpo
             tmp.path.join(format!("{name}-inproc")),
             tmp.path.join(format!("{name}-lockstep")),
         );
-        let out = train(
+        let out = train_tiny(
             &a,
             &[&["--transport", "inproc"][..], &common, flags].concat(),
         );
         assert!(out.status.success(), "{name} inproc: {}", stderr(&out));
-        let out = train(
+        let out = train_tiny(
             &b,
             &[
                 &[
@@ -184,7 +166,7 @@ fn every_scheme_trains_with_two_free_running_actors() {
             flags,
         ]
         .concat();
-        let out = train(&run, &args);
+        let out = train_tiny(&run, &args);
         assert!(out.status.success(), "{name}: {}", stderr(&out));
         assert!(
             run.join("checkpoints/ckpt-000000048.bin").is_file(),
@@ -204,7 +186,7 @@ fn evaluate_sheldon_and_probe_run_on_a_checkpoint_of_every_scheme() {
         VARIANTS[4],
     ] {
         let run = tmp.path.join(name);
-        let out = train(
+        let out = train_tiny(
             &run,
             &[
                 &[
@@ -259,7 +241,7 @@ fn a_resumed_ensemble_rollout_continues_with_the_members_it_was_interrupted_at()
         "--episodes",
         "48",
     ];
-    let out = train(&whole, &flags);
+    let out = train_tiny(&whole, &flags);
     assert!(out.status.success(), "{}", stderr(&out));
     std::fs::create_dir_all(split.join("checkpoints")).unwrap();
     std::fs::copy(whole.join("config.toml"), split.join("config.toml")).unwrap();
@@ -289,7 +271,7 @@ fn a_resumed_ensemble_rollout_continues_with_the_members_it_was_interrupted_at()
 #[test]
 fn a_bad_scheme_option_is_refused_naming_the_field_and_the_options_are_in_the_help() {
     let tmp = TempDir::new("schemes-bad");
-    let out = train(
+    let out = train_tiny(
         &tmp.path.join("run"),
         &[
             "--transport",
