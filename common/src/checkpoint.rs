@@ -200,11 +200,17 @@ impl Checkpoint {
 
     /// The newest checkpoint in `RUN_DIR/checkpoints`, if any.
     pub fn latest_in(run_dir: &Path) -> Result<Option<PathBuf>, CommonError> {
+        Ok(Self::list_in(run_dir)?.pop().map(|c| c.path))
+    }
+
+    /// Every finished checkpoint in `RUN_DIR/checkpoints`, oldest first (temporary files of a write
+    /// in progress are not listed: checkpoints appear by rename).
+    pub fn list_in(run_dir: &Path) -> Result<Vec<CheckpointFile>, CommonError> {
         let dir = run_dir.join("checkpoints");
         if !dir.is_dir() {
-            return Ok(None);
+            return Ok(Vec::new());
         }
-        let mut best: Option<(u64, PathBuf)> = None;
+        let mut files = Vec::new();
         for entry in std::fs::read_dir(&dir).map_err(|e| io_error(&dir, e))? {
             let entry = entry.map_err(|e| io_error(&dir, e))?;
             let name = entry.file_name().to_string_lossy().into_owned();
@@ -217,12 +223,21 @@ impl Checkpoint {
             let Ok(episodes) = n.parse::<u64>() else {
                 continue;
             };
-            if best.as_ref().is_none_or(|(e, _)| episodes > *e) {
-                best = Some((episodes, entry.path()));
-            }
+            files.push(CheckpointFile {
+                episodes,
+                path: entry.path(),
+            });
         }
-        Ok(best.map(|(_, p)| p))
+        files.sort_by_key(|c| c.episodes);
+        Ok(files)
     }
+}
+
+/// A checkpoint file of a run directory and the episode count in its name.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CheckpointFile {
+    pub episodes: u64,
+    pub path: PathBuf,
 }
 
 #[cfg(test)]

@@ -145,6 +145,10 @@ impl Default for MaddpgConfig {
     }
 }
 
+/// Training episodes of the paper's runs: "We train the agents for 100,000 episodes, when approximately
+/// the convergence happens" (reference spec §5.2). The reference code's own default is 60 000.
+pub const PAPER_EPISODES: u64 = 100_000;
+
 /// What to train and for how long.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -167,7 +171,7 @@ impl Default for TrainConfig {
         Self {
             scheme: Scheme::Vanilla,
             seed: 1,
-            episodes: 60_000,
+            episodes: PAPER_EPISODES,
             episode_len: EPISODE_LEN,
             save_every: 1000,
             metrics_every: 1000,
@@ -187,9 +191,9 @@ pub enum TransportKind {
 }
 
 /// How a run is deployed: everything that does not change what is computed in lockstep mode, and is
-/// therefore kept out of the checkpoint.
+/// therefore kept out of the checkpoint. Fields added later read as their defaults from older files.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct DeployConfig {
     pub transport: TransportKind,
     /// Actor processes.
@@ -211,6 +215,37 @@ pub struct DeployConfig {
     pub checkpoint_replay: bool,
     /// Iceoryx2 domain of the run (unique per run; children find each other through it).
     pub run_id: String,
+    /// What the evaluator process records during and after training.
+    pub analysis: AnalysisConfig,
+}
+
+/// What the evaluator process records besides its periodic evaluations: intention probes and readouts
+/// during training, and the paper's whole evaluation of the final checkpoint (architecture.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AnalysisConfig {
+    /// After training: the Sheldon grid (9 configurations × `final_eval_episodes`) into eval-final.json.
+    pub final_sheldon: bool,
+    /// After training: probes.npz of `final_eval_episodes` episodes, all readouts into readout.npz, figures.
+    pub final_probes: bool,
+    /// During training: probes and readouts every this many episodes into readout.csv [0 = never].
+    pub probe_every: u64,
+    /// Episodes of each probe set recorded during training.
+    pub probe_episodes: u64,
+    /// The readouts during training are fitted at t = 0, k, 2k, … and the last step (k = this).
+    pub probe_step_stride: usize,
+}
+
+impl Default for AnalysisConfig {
+    fn default() -> Self {
+        Self {
+            final_sheldon: true,
+            final_probes: true,
+            probe_every: 10_000,
+            probe_episodes: 1000,
+            probe_step_stride: 12,
+        }
+    }
 }
 
 impl Default for DeployConfig {
@@ -226,6 +261,7 @@ impl Default for DeployConfig {
             final_eval_episodes: 4000,
             checkpoint_replay: false,
             run_id: String::new(),
+            analysis: AnalysisConfig::default(),
         }
     }
 }
@@ -270,6 +306,21 @@ impl ConfigFile {
         }
         if d.eval_episodes == 0 || d.eval_every == 0 || d.final_eval_episodes == 0 {
             return invalid("deploy.eval_*", "must be positive");
+        }
+        let a = &d.analysis;
+        if a.probe_every > 0 && (a.probe_episodes < 2 || a.probe_step_stride == 0) {
+            return invalid(
+                "deploy.analysis",
+                "probe_episodes must be at least 2 and probe_step_stride positive",
+            );
+        }
+        // The evaluator works from the checkpoints of its marks.
+        let save_every = self.run.train.save_every;
+        if !a.probe_every.is_multiple_of(save_every) || !d.eval_every.is_multiple_of(save_every) {
+            return invalid(
+                "deploy.analysis.probe_every / deploy.eval_every",
+                &format!("must be multiples of train.save_every ({save_every})"),
+            );
         }
         if !d
             .run_id

@@ -48,6 +48,25 @@ pub fn pin_to_core(core: usize) -> Result<(), CommonError> {
     }
 }
 
+/// Puts the calling thread (and the threads it starts later: call it first) in Linux's idle scheduling class (`SCHED_IDLE`): it runs only when its
+/// cores have nothing else to run, so a helper process that shares a core with the learner takes none
+/// of the learner's time.
+#[allow(unsafe_code)]
+pub fn set_idle_priority() -> Result<(), CommonError> {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: `sched_setscheduler` reads the `sched_param` we pass by reference for the duration of the
+    // call only; pid 0 is the calling process.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(CommonError::InvalidConfig(format!(
+            "cannot lower the evaluator to idle priority: {}",
+            std::io::Error::last_os_error()
+        )))
+    }
+}
+
 /// CPU cores of the machine (not only those this process may run on).
 pub fn online_cores() -> usize {
     std::fs::read_to_string("/proc/cpuinfo")

@@ -22,4 +22,6 @@ pub enum EvalError {
     },
     #[error("{path}: cannot draw the figure: {problem}")]
     Figure { path: PathBuf, problem: String },
+    #[error(transparent)]
+    Common(#[from] common::error::CommonError),
 }

@@ -370,6 +370,8 @@ fn draw_lines(
         RGBColor(44, 160, 44),
         RGBColor(148, 103, 189),
         RGBColor(255, 127, 14),
+        RGBColor(140, 86, 75),
+        RGBColor(120, 120, 120),
     ];
     for (i, line) in lines.iter().enumerate() {
         let color = palette[i % palette.len()];
@@ -393,6 +395,105 @@ fn draw_lines(
         .draw()
         .map_err(draw_err)?;
     root.present().map_err(draw_err)
+}
+
+/// One point of the readout over training: mean test accuracy for others' targets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrainingReadoutPoint {
+    pub episodes: u64,
+    pub feature: Feature,
+    pub t: usize,
+    /// Mean test accuracy over reader ≠ target pairs.
+    pub accuracy: f64,
+    /// Mean chance level over those pairs' targets.
+    pub chance: f64,
+}
+
+/// Reads readout.csv (crate::training) into the mean over reader ≠ target pairs per (episodes,
+/// feature, t), sorted by episodes.
+pub fn training_readout_points(csv: &Path) -> Result<Vec<TrainingReadoutPoint>, EvalError> {
+    let text = std::fs::read_to_string(csv).map_err(|source| EvalError::Io {
+        path: csv.to_owned(),
+        source,
+    })?;
+    let bad = |line: usize, problem: &str| EvalError::BadProbes {
+        path: csv.to_owned(),
+        problem: format!("line {line}: {problem}"),
+    };
+    let mut sums: std::collections::BTreeMap<(u64, usize, usize), (f64, f64, f64)> =
+        std::collections::BTreeMap::new();
+    for (n, line) in text.lines().enumerate().skip(1) {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let cols: Vec<&str> = line.split(',').collect();
+        if cols.len() != 9 {
+            return Err(bad(n + 1, "expected 9 columns"));
+        }
+        let num = |k: usize| -> Result<f64, EvalError> {
+            cols[k]
+                .parse::<f64>()
+                .map_err(|_| bad(n + 1, &format!("column {} is not a number", k + 1)))
+        };
+        let (episodes, reader, target, t) = (num(0)? as u64, num(1)?, num(2)?, num(4)? as usize);
+        if reader == target {
+            continue;
+        }
+        let Some(fi) = Feature::ALL.iter().position(|f| f.name() == cols[3]) else {
+            return Err(bad(n + 1, &format!("unknown feature {:?}", cols[3])));
+        };
+        let e = sums.entry((episodes, fi, t)).or_insert((0.0, 0.0, 0.0));
+        e.0 += num(5)?;
+        e.1 += num(7)?;
+        e.2 += 1.0;
+    }
+    Ok(sums
+        .into_iter()
+        .map(
+            |((episodes, fi, t), (acc, chance, count))| TrainingReadoutPoint {
+                episodes,
+                feature: Feature::ALL[fi],
+                t,
+                accuracy: acc / count,
+                chance: chance / count,
+            },
+        )
+        .collect())
+}
+
+/// `readout-training.png`: test accuracy of the readout of others' final landmarks from obs, h1 and h2
+/// at the first and the last step, against training episodes (from readout.csv), with chance.
+pub fn readout_training_figure(csv: &Path, path: &Path) -> Result<(), EvalError> {
+    let points = training_readout_points(csv)?;
+    let last = points.iter().map(|p| p.t).max().unwrap_or(0);
+    let mut lines = Vec::new();
+    for f in [Feature::H1, Feature::H2, Feature::Obs] {
+        for t in [0, last] {
+            lines.push(Line {
+                name: format!("{} t={t}", f.name()),
+                points: points
+                    .iter()
+                    .filter(|p| p.feature == f && p.t == t)
+                    .map(|p| (p.episodes as f64, p.accuracy))
+                    .collect(),
+            });
+        }
+    }
+    lines.push(Line {
+        name: "chance".into(),
+        points: points
+            .iter()
+            .filter(|p| p.feature == Feature::Obs && p.t == 0)
+            .map(|p| (p.episodes as f64, p.chance))
+            .collect(),
+    });
+    line_chart(
+        "Reading the others' final landmark over training",
+        "training episodes",
+        "test accuracy (others' targets)",
+        &lines,
+        path,
+    )
 }
 
 /// `DIR/figures/NAME`, creating the folder.

@@ -13,6 +13,8 @@ pub mod readout;
 pub mod report;
 pub mod session;
 pub mod sheldon;
+pub mod stats;
+pub mod training;
 
 pub use error::EvalError;
 pub use evaluate::{EvalConfig, EvalReport, evaluate};

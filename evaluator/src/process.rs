@@ -1,21 +1,23 @@
-//! The evaluator process: follows the learner's weights, evaluates the policy every `eval_every`
-//! training episodes with deterministic actions into eval.csv, and when the learner stops evaluates
-//! the final checkpoint on `final_eval_episodes` episodes into eval-final.json, with the same code
-//! as `intentions evaluate`.
+//! The evaluator process: follows the learner, records from the checkpoints of its marks a
+//! deterministic evaluation every `eval_every` episodes (eval.csv) and probes with readouts every
+//! `probe_every` episodes (readout.csv; [`crate::training`]), and when training ends evaluates the
+//! final checkpoint with the code of `intentions evaluate`: `final_eval_episodes` episodes, the Sheldon
+//! grid, probes and readouts (eval-final.json, probes.npz, readout.npz, figures/), then
+//! `evaluator.json` with the time each part took.
 
-use std::io::Write;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use actor::policy::Policy;
 use common::checkpoint::Checkpoint;
 use common::config::ConfigFile;
-use common::error::{CommonError, io_error};
+use common::error::CommonError;
 use common::ipc::{self, ControlV1, IpcContext, IpcError};
-use common::nn::{Mlp, MlpShape};
 use common::run_dir::RunDir;
+use serde::{Deserialize, Serialize};
 
-use crate::evaluate::{EvalConfig, evaluate};
+use crate::error::EvalError;
+use crate::session::{Request, Source};
+use crate::training::TrainingRecorder;
 
 #[derive(Debug, thiserror::Error)]
 pub enum EvaluatorError {
@@ -25,6 +27,8 @@ pub enum EvaluatorError {
     Ipc(#[from] IpcError),
     #[error("the learner is gone ({0})")]
     LearnerGone(String),
+    #[error(transparent)]
+    Eval(#[from] EvalError),
 }
 
 /// How the evaluator ended.
@@ -36,13 +40,38 @@ pub enum EvaluatorExit {
     Interrupted,
 }
 
-pub const EVAL_CSV_HEADER: &str =
-    "episodes,steps,weights_version,eval_episodes,all_covered,collisions_per_episode,mean_min_dist";
+/// What the evaluator spent its time on (`RUN/evaluator.json`): the cost of the evaluation work during
+/// training, reported apart from the learner's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EvaluatorTimes {
+    /// Periodic deterministic evaluations (eval.csv).
+    pub periodic_eval_seconds: f64,
+    /// Probes and readouts during training (readout.csv).
+    pub training_readout_seconds: f64,
+    /// The final evaluation, Sheldon grid, probes, readout and figures.
+    pub final_seconds: f64,
+    /// Whether the evaluator ran at idle priority (it shared the learner's core).
+    pub idle_priority: bool,
+}
+
+impl EvaluatorTimes {
+    /// The times of the run in `run_dir`, when its evaluator wrote them.
+    pub fn read(run_dir: &Path) -> Option<Self> {
+        let bytes = std::fs::read(run_dir.join("evaluator.json")).ok()?;
+        serde_json::from_slice(&bytes).ok()
+    }
+}
 
 pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
     let run_dir = RunDir::new(run_dir);
     let file = ConfigFile::load(&run_dir.config())?;
     let (run, deploy) = (&file.run, &file.deploy);
+    // Sharing the learner's core (one core for the whole run), the evaluator takes only the time the
+    // learner and the actors leave: it works from the checkpoints, so lagging behind costs nothing.
+    let idle_priority = deploy.cores.len() == 1;
+    if idle_priority {
+        common::fsutil::set_idle_priority()?;
+    }
     let node = ipc::node(&deploy.run_id, "evaluator")?;
     let weights = ipc::open_weights(&node)?
         .subscriber_builder()
@@ -56,34 +85,10 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
         .listener_builder()
         .create()
         .ipc("learner-events listener")?;
-    let shape = MlpShape {
-        input: run.env.obs_dim(),
-        hidden: run.maddpg.hidden,
-        output: common::env::ACTION_DIM,
-    };
-    let csv_path = run_dir.eval_csv();
-    let mut csv = if csv_path.exists() {
-        std::fs::OpenOptions::new()
-            .append(true)
-            .open(&csv_path)
-            .map_err(|e| io_error(&csv_path, e))?
-    } else {
-        let mut f = std::fs::File::create(&csv_path).map_err(|e| io_error(&csv_path, e))?;
-        writeln!(f, "{EVAL_CSV_HEADER}").map_err(|e| io_error(&csv_path, e))?;
-        f
-    };
-    let eval_config = |episodes: u64| EvalConfig {
-        env: run.env,
-        episodes,
-        episode_len: run.train.episode_len,
-        seed: run.train.seed,
-        seating: common::seating::SeatingRule::evaluation(run),
-    };
-    // Set from the first weights: a resumed run does not re-evaluate the episode it resumed at.
-    let mut next_mark: Option<u64> = None;
+    let mut recorder = TrainingRecorder::new(file.clone(), &run_dir.root)?;
     let mut ctrl = ControlV1::default();
     let mut last_heard = Instant::now();
-    let learner_stopped = loop {
+    loop {
         if node.wait(Duration::ZERO).is_err() {
             return Ok(EvaluatorExit::Interrupted);
         }
@@ -93,40 +98,13 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
             ctrl = *sample.payload();
             heard = true;
         }
-        let mut newest = None;
-        while let Some(sample) = weights.receive().ipc("receive weights")? {
-            newest = Some((*sample.user_header(), sample.payload().to_vec()));
+        // The weights only say the learner is alive and moving: the work is done from checkpoints.
+        while weights.receive().ipc("receive weights")?.is_some() {
             heard = true;
         }
-        if let Some((header, params)) = newest {
-            let mark = *next_mark.get_or_insert_with(|| {
-                (header.episodes / deploy.eval_every + 1) * deploy.eval_every
-            });
-            if header.episodes >= mark {
-                let per = header.params_per_actor as usize;
-                let actors = params
-                    .chunks_exact(per)
-                    .map(|p| Mlp::from_params(shape, p.to_vec()))
-                    .collect();
-                let report = evaluate(&mut Policy::new(actors), &eval_config(deploy.eval_episodes));
-                writeln!(
-                    csv,
-                    "{},{},{},{},{:.4},{:.4},{:.5}",
-                    header.episodes,
-                    header.steps,
-                    header.version,
-                    report.episodes,
-                    report.all_covered,
-                    report.collisions_per_episode,
-                    report.mean_min_dist
-                )
-                .and_then(|()| csv.flush())
-                .map_err(|e| io_error(&csv_path, e))?;
-                next_mark = Some((header.episodes / deploy.eval_every + 1) * deploy.eval_every);
-            }
-        }
+        recorder.poll()?;
         if ctrl.stop == 1 {
-            break true;
+            break;
         }
         if heard {
             last_heard = Instant::now();
@@ -139,25 +117,70 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
                     None => false,
                 };
                 if finished {
-                    break true;
+                    break;
                 }
                 return Err(EvaluatorError::LearnerGone("its node is dead".into()));
             }
             last_heard = Instant::now();
         }
-    };
-    debug_assert!(learner_stopped);
+    }
+    // The marks the learner passed while this process waited for the core.
+    recorder.poll()?;
     // The learner writes its final checkpoint before it says stop; an interrupted run's checkpoint is
     // not the end of training, so only a finished run gets the final evaluation.
     let path = Checkpoint::latest_in(&run_dir.root)?
         .ok_or_else(|| EvaluatorError::LearnerGone("it stopped without a checkpoint".into()))?;
     let checkpoint = Checkpoint::load(&path)?;
+    let mut times = EvaluatorTimes {
+        periodic_eval_seconds: recorder.eval_seconds,
+        training_readout_seconds: recorder.probe_seconds,
+        final_seconds: 0.0,
+        idle_priority,
+    };
     if checkpoint.progress.episodes < run.train.episodes {
+        write_times(&run_dir, &times)?;
         return Ok(EvaluatorExit::Interrupted);
     }
-    let mut policy = Policy::new(crate::session::acting_actors(&checkpoint));
-    let report = evaluate(&mut policy, &eval_config(deploy.final_eval_episodes));
-    let json = serde_json::to_string_pretty(&report).expect("a report always serialises");
-    common::fsutil::write_atomic(&run_dir.final_eval(), json.as_bytes())?;
+    let started = Instant::now();
+    final_analysis(&file, &run_dir, checkpoint)?;
+    times.final_seconds = started.elapsed().as_secs_f64();
+    write_times(&run_dir, &times)?;
     Ok(EvaluatorExit::Finished)
+}
+
+/// The paper's evaluation of the final checkpoint, with the code of `intentions evaluate`:
+/// eval-final.json (its JSON: the metrics, and `sheldon` rows when the grid ran), and with
+/// `final_probes` probes.npz, readout.npz and the figures; then the readout-over-training figure.
+fn final_analysis(
+    file: &ConfigFile,
+    run_dir: &RunDir,
+    checkpoint: Checkpoint,
+) -> Result<(), EvaluatorError> {
+    let analysis = &file.deploy.analysis;
+    let request = Request {
+        seed: checkpoint.config.train.seed,
+        source: Source::Checkpoint(Box::new(checkpoint)),
+        episodes: file.deploy.final_eval_episodes,
+        sheldon: analysis.final_sheldon,
+        probe: analysis.final_probes,
+        readout: analysis.final_probes,
+        out: run_dir.root.clone(),
+    };
+    let outcome = crate::session::run(&request)?;
+    let json = serde_json::to_string_pretty(&outcome).expect("an outcome always serialises");
+    common::fsutil::write_atomic(&run_dir.final_eval(), json.as_bytes())?;
+    let csv = run_dir.root.join("readout.csv");
+    if csv.is_file() {
+        crate::figures::readout_training_figure(
+            &csv,
+            &crate::figures::figure_path(&run_dir.root, "readout-training.png")?,
+        )?;
+    }
+    Ok(())
+}
+
+fn write_times(run_dir: &RunDir, times: &EvaluatorTimes) -> Result<(), EvaluatorError> {
+    let json = serde_json::to_string_pretty(times).expect("times always serialise");
+    common::fsutil::write_atomic(&run_dir.root.join("evaluator.json"), json.as_bytes())?;
+    Ok(())
 }

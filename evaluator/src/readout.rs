@@ -34,6 +34,9 @@ pub struct ReadoutConfig {
     /// Share of the selected episodes held out (rounded up), 0.25 in the paper.
     pub test_fraction: f64,
     pub classifier: ClassifierConfig,
+    /// Fit only the steps t with t mod k = 0 and the last step (k = this; 1 = every step, the paper's
+    /// grid). Cells of the other steps stay NaN: the readouts during training use k = 12.
+    pub step_stride: usize,
 }
 
 impl Default for ReadoutConfig {
@@ -42,7 +45,15 @@ impl Default for ReadoutConfig {
             seed: 1,
             test_fraction: 0.25,
             classifier: ClassifierConfig::default(),
+            step_stride: 1,
         }
+    }
+}
+
+impl ReadoutConfig {
+    /// Whether step `t` of `steps` is fitted.
+    pub fn fits_step(&self, t: usize, steps: usize) -> bool {
+        t.is_multiple_of(self.step_stride.max(1)) || t + 1 == steps
     }
 }
 
@@ -171,7 +182,7 @@ pub fn readout(probes: &Probes, config: &ReadoutConfig) -> Readout {
             continue;
         }
         for i in 0..n {
-            for t in 0..steps {
+            for t in (0..steps).filter(|&t| config.fits_step(t, steps)) {
                 for (fi, &f) in Feature::ALL.iter().enumerate() {
                     let fit_index = (((i * n + j) * steps + t) * features + fi) as u64;
                     let mut rng = stream(config.seed, Stream::Readout, fit_index);

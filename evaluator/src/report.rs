@@ -22,7 +22,9 @@ pub struct RunEvaluation {
     pub mean_min_dist: f64,
     pub exactly_one: Vec<Vec<f64>>,
     pub exactly_one_episodes: u64,
-    /// Rows: trained agent; columns: free landmark; fraction of episodes fully covered.
+    /// Rows: trained agent; columns: free landmark; fraction of episodes fully covered (empty when the
+    /// grid did not run).
+    #[serde(default)]
     pub sheldon: Vec<Vec<f64>>,
 }
 
@@ -86,11 +88,23 @@ pub struct RunSummary {
     pub seed: u64,
     pub episodes: u64,
     pub train_seconds: f64,
+    /// The final evaluation, Sheldon grid, probes and readout.
     pub eval_seconds: f64,
+    /// The evaluator's periodic evaluations and readouts during training (idle priority on the run's
+    /// core, so mostly done after the learner finished); absent for inproc runs.
+    #[serde(default)]
+    pub evaluator_training_seconds: Option<f64>,
+    /// How the run was trained: "iceoryx2" (the processes) or "inproc".
+    #[serde(default = "inproc_name")]
+    pub transport: String,
     pub evaluation: RunEvaluation,
     pub readout: ReadoutDigest,
     /// The run directory (for the learning curves and figures).
     pub run_dir: PathBuf,
+}
+
+fn inproc_name() -> String {
+    "inproc".into()
 }
 
 /// What the report says about how it was made.

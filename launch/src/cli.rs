@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use common::config::AnalysisConfig;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -82,7 +83,7 @@ pub enum SharedUpdatesArg {
 #[derive(Debug, Args)]
 pub struct TrainArgs {
     /// Continue the run in this directory from its newest checkpoint (its config.toml is used; the
-    /// other run flags are ignored).
+    /// other run flags are ignored, but for --cores).
     #[arg(long, value_name = "RUN_DIR")]
     pub resume: Option<PathBuf>,
     /// How actors and the learner are connected.
@@ -94,9 +95,11 @@ pub struct TrainArgs {
     /// Actors wait for each new weight version before going on (with one actor: bit-identical to inproc).
     #[arg(long)]
     pub lockstep: bool,
-    /// CPU cores to pin the processes to: the learner on the first, actors and evaluator on the rest.
-    #[arg(long, value_delimiter = ',', default_value = "0,1")]
-    pub cores: Vec<usize>,
+    /// CPU cores to pin the processes to: the learner on the first, actors and evaluator on the rest
+    /// (one core: everything on it, the evaluator at idle priority) [default: 0,1]. With --resume it
+    /// replaces the run's cores.
+    #[arg(long, value_delimiter = ',')]
+    pub cores: Option<Vec<usize>>,
     /// Steps an actor may run ahead of what the learner consumed from it [default: one update period].
     #[arg(long)]
     pub max_ahead: Option<u64>,
@@ -106,9 +109,23 @@ pub struct TrainArgs {
     /// Episodes of the final evaluation by the evaluator process.
     #[arg(long, default_value_t = 4000)]
     pub final_eval_episodes: u64,
-    /// Save the replay buffer with every checkpoint, so that --resume continues with it.
+    /// Save the replay buffer with every checkpoint, so that --resume continues with it (a stop by
+    /// SIGINT/SIGTERM always saves it with its final checkpoint).
     #[arg(long)]
     pub checkpoint_replay: bool,
+    /// The evaluator records probes and fits readouts (into readout.csv) every this many training
+    /// episodes [0 = never].
+    #[arg(long, default_value_t = AnalysisConfig::default().probe_every)]
+    pub probe_every: u64,
+    /// Episodes of each probe set recorded during training.
+    #[arg(long, default_value_t = AnalysisConfig::default().probe_episodes)]
+    pub probe_episodes: u64,
+    /// After training, skip the evaluator's Sheldon grid.
+    #[arg(long)]
+    pub no_final_sheldon: bool,
+    /// After training, skip the evaluator's probes.npz, readout.npz and readout figure.
+    #[arg(long)]
+    pub no_final_probes: bool,
     /// Training scheme.
     #[arg(long, value_enum, default_value = "vanilla")]
     pub scheme: SchemeArg,
@@ -130,8 +147,9 @@ pub struct TrainArgs {
     /// Seed of every random stream of the run.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Training episodes (25 steps each).
-    #[arg(long, default_value_t = 60_000)]
+    /// Training episodes (25 steps each): the paper's 100 000 (spec §5.2); the reference code's
+    /// default is 60 000.
+    #[arg(long, default_value_t = common::config::PAPER_EPISODES)]
     pub episodes: u64,
     /// Run directory [default: runs/SCHEME-SEED].
     #[arg(long)]
@@ -145,15 +163,8 @@ pub struct TrainArgs {
     /// A metrics.csv row every this many episodes.
     #[arg(long, default_value_t = 1000)]
     pub metrics_every: u64,
-    /// Transitions stored before the first update [default: 25600 = batch × episode length].
-    #[arg(long)]
-    pub min_replay: Option<usize>,
-    /// Update batch size.
-    #[arg(long, default_value_t = 1024)]
-    pub batch_size: usize,
-    /// Hidden units of every network.
-    #[arg(long, default_value_t = 128)]
-    pub hidden: usize,
+    #[command(flatten)]
+    pub sizes: SizeArgs,
     /// Environment option: every agent receives the sum of all rewards (post-2018 MPE; off in the paper).
     #[arg(long)]
     pub shared_reward: bool,
@@ -223,8 +234,9 @@ pub struct ReproduceArgs {
         default_value = "vanilla,shuffle,shared,ensemble"
     )]
     pub schemes: Vec<SchemeArg>,
-    /// Training episodes per run.
-    #[arg(long, default_value_t = 60_000)]
+    /// Training episodes per run: the paper's 100 000 (spec §5.2); the reference code's default is
+    /// 60 000 (results/paper-60k).
+    #[arg(long, default_value_t = common::config::PAPER_EPISODES)]
     pub episodes: u64,
     /// Episodes of each evaluation, of each of the 9 Sheldon configurations and of the probes.
     #[arg(long, default_value_t = 4000)]
@@ -238,6 +250,58 @@ pub struct ReproduceArgs {
     /// Keep each run's probes.npz (335 MB each at 4000 episodes) instead of deleting it after the readout.
     #[arg(long)]
     pub keep_probes: bool,
+    /// How each run is trained: the learner, actor and evaluator processes over iceoryx2 (the system
+    /// itself), or in one process (then `intentions evaluate` does the final evaluation).
+    #[arg(long, value_enum, default_value = "iceoryx2")]
+    pub transport: Transport,
+    /// Actor processes per run (iceoryx2).
+    #[arg(long, default_value_t = 1)]
+    pub actors: usize,
+    /// Let the actors run free instead of in lockstep with the learner (lockstep with one actor is
+    /// bit-identical to inproc; free-running actors are not reproducible to the bit).
+    #[arg(long)]
+    pub no_lockstep: bool,
+    /// The evaluator's probes and readouts during training, every this many episodes [0 = never].
+    #[arg(long, default_value_t = AnalysisConfig::default().probe_every)]
+    pub probe_every: u64,
+    /// Episodes of each probe set recorded during training.
+    #[arg(long, default_value_t = AnalysisConfig::default().probe_episodes)]
+    pub probe_episodes: u64,
+    /// Smaller networks, batches and warm-up for a quick trial of the whole pipeline (passed to every
+    /// `train`) [default: the paper's 128 hidden units, batch 1024, 25 600 transitions].
+    #[command(flatten)]
+    pub sizes: SizeArgs,
+}
+
+/// Network and batch sizes of `train`, also settable for a whole `reproduce` grid.
+#[derive(Debug, Clone, Args)]
+pub struct SizeArgs {
+    /// Transitions stored before the first update [default: 25600 = batch × episode length].
+    #[arg(long)]
+    pub min_replay: Option<usize>,
+    /// Update batch size [default: 1024].
+    #[arg(long)]
+    pub batch_size: Option<usize>,
+    /// Hidden units of every network [default: 128].
+    #[arg(long)]
+    pub hidden: Option<usize>,
+}
+
+impl SizeArgs {
+    /// The flags again, for a child `intentions train`.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut push = |flag: &str, v: Option<usize>| {
+            if let Some(v) = v {
+                out.push(flag.to_string());
+                out.push(v.to_string());
+            }
+        };
+        push("--min-replay", self.min_replay);
+        push("--batch-size", self.batch_size);
+        push("--hidden", self.hidden);
+        out
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

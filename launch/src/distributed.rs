@@ -212,6 +212,7 @@ fn supervise(
     let mut stop_signal = None;
     let mut learner_done_at: Option<Instant> = None;
     let mut failure: Option<String> = None;
+    let mut evaluator_may_work_announced = false;
     loop {
         if stop_signal.is_none() {
             if let Some(sig) = signals.received() {
@@ -321,9 +322,24 @@ fn supervise(
         if all_exited {
             break;
         }
-        if learner_done_at.is_some_and(|t| t.elapsed() > STOP_GRACE) {
+        // After a finished run the evaluator evaluates the final checkpoint (Sheldon grid, probes,
+        // readouts: minutes at the paper's sizes), so only the actors, or an evaluator that was told
+        // to stop by a signal, are held to the grace period.
+        let evaluator_may_work = stop_signal.is_none()
+            && (status.done == 1 || learner.exited.as_ref().is_some_and(|c| c.success()));
+        let lingering = actors.iter().any(|a| a.exited.is_none())
+            || (evaluator.exited.is_none() && !evaluator_may_work);
+        if lingering && learner_done_at.is_some_and(|t| t.elapsed() > STOP_GRACE) {
             failure = Some("the actors or the evaluator did not stop after the learner".into());
             break;
+        }
+        if !evaluator_may_work_announced
+            && evaluator_may_work
+            && learner.exited.is_some()
+            && evaluator.exited.is_none()
+        {
+            progress.println("training done; the evaluator evaluates the final checkpoint …");
+            evaluator_may_work_announced = true;
         }
     }
     // Whatever is still running now is stopped: politely, then for good.

@@ -1,12 +1,15 @@
 //! `intentions reproduce`: the paper's whole grid, `--jobs` runs at a time, each pinned to one core.
 //!
-//! For every scheme × seed, in `OUT/runs/SCHEME-SEED/`: train (inproc, one core), then evaluate with
-//! the Sheldon grid, probes and readout (`intentions evaluate … --sheldon --probe --readout --json`),
-//! then write `summary.json`. Every step runs the real `intentions` binary as a child process, so a run
-//! here is exactly the run a user would make by hand. Resumable: a run with `summary.json` is not
-//! redone, a run with its final checkpoint is not retrained, an interrupted run is resumed from its
-//! newest checkpoint (or restarted when it had none). At the end, `OUT/report.md` with every table and
-//! figure beside the paper's numbers.
+//! For every scheme × seed, in `OUT/runs/SCHEME-SEED/`: `intentions train` with the system itself
+//! (learner, one actor in lockstep and the evaluator, all pinned to the worker's core), whose evaluator
+//! process records probes and readouts during training and, at the end, the final evaluation, the
+//! Sheldon grid, probes and readouts; then `summary.json`. With `--transport inproc` the run trains in
+//! one process and `intentions evaluate … --sheldon --probe --readout` evaluates it. Every step runs the
+//! real `intentions` binary as a child process, so a run here is exactly the run a user would make by
+//! hand. Resumable: a run with `summary.json` is not redone, a run with its final evaluation is not
+//! retrained, an interrupted run is resumed from its newest checkpoint on the worker's core (or
+//! restarted when it had none). At the end, `OUT/report.md` with every table and figure beside the
+//! paper's numbers.
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -16,12 +19,14 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
+use common::config::{ConfigFile, TransportKind};
+use evaluator::process::EvaluatorTimes;
 use evaluator::readout::Readout;
 use evaluator::report::{ReadoutDigest, ReportMeta, RunEvaluation, RunSummary, write_report};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
-use crate::cli::{ReproduceArgs, SchemeArg};
+use crate::cli::{ReproduceArgs, SchemeArg, Transport};
 use crate::progress::Signals;
 
 /// One run of the grid.
@@ -118,7 +123,9 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
             let core = args.cores[w % args.cores.len()];
             scope.spawn(move || worker(shared, core));
         }
-        // forward a stop to the children (they write a final checkpoint), then let the workers end
+        // Forward a stop to the children (they write a final checkpoint); queued runs are not
+        // started (`child` checks the signal under the same lock), so the workers end once the
+        // running children have saved and exited.
         let mut forwarded = false;
         while shared.done.lock().unwrap().len() + shared.failures.lock().unwrap().len()
             < shared.total
@@ -129,10 +136,7 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
                 }
                 forwarded = true;
             }
-            if forwarded
-                && shared.queue.lock().unwrap().is_empty()
-                && shared.children.lock().unwrap().is_empty()
-            {
+            if forwarded && shared.children.lock().unwrap().is_empty() {
                 break;
             }
             std::thread::sleep(std::time::Duration::from_millis(100));
@@ -198,15 +202,16 @@ fn worker(shared: &Shared<'_>, core: usize) {
         };
         let started = Instant::now();
         match run_job(shared, &job, core) {
-            Ok(summary) => {
+            Ok(JobOutcome { summary, resumed }) => {
                 let mut done = shared.done.lock().unwrap();
                 done.push(summary.clone());
                 eprintln!(
-                    "[{}/{}] {}-{}: trained {:.0} s, evaluated {:.0} s; all covered {:.3}, with Sheldons {:.3}, readout others h1 {:.2} / obs {:.2} ({:.0} s since start)",
+                    "[{}/{}] {}-{}{}: trained {:.0} s, evaluated {:.0} s; all covered {:.3}, with Sheldons {:.3}, readout others h1 {:.2} / obs {:.2} ({:.0} s since start)",
                     done.len(),
                     shared.total,
                     job.scheme,
                     job.seed,
+                    if resumed { " (resumed)" } else { "" },
                     summary.train_seconds,
                     summary.eval_seconds,
                     summary.evaluation.all_covered,
@@ -243,9 +248,18 @@ fn child(shared: &Shared<'_>, args: &[String]) -> Result<String> {
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
-    let proc = cmd.spawn().context("cannot start intentions")?;
+    let proc = {
+        // Under the lock the main thread forwards signals with: a child started after the forward
+        // would never hear of the stop.
+        let mut children = shared.children.lock().unwrap();
+        if shared.signals.received().is_some() {
+            bail!("stopped before `intentions {}` started", args.join(" "));
+        }
+        let proc = cmd.spawn().context("cannot start intentions")?;
+        children.push(proc.id());
+        proc
+    };
     let pid = proc.id();
-    shared.children.lock().unwrap().push(pid);
     let out = proc.wait_with_output();
     shared.children.lock().unwrap().retain(|&p| p != pid);
     let out = out.context("cannot wait for intentions")?;
@@ -262,7 +276,13 @@ fn child(shared: &Shared<'_>, args: &[String]) -> Result<String> {
     Ok(String::from_utf8_lossy(&out.stdout).into_owned())
 }
 
-fn run_job(shared: &Shared<'_>, job: &Job, core: usize) -> Result<RunSummary> {
+/// What one grid cell did: its summary, and whether its training was resumed here.
+struct JobOutcome {
+    summary: RunSummary,
+    resumed: bool,
+}
+
+fn run_job(shared: &Shared<'_>, job: &Job, core: usize) -> Result<JobOutcome> {
     let args = shared.args;
     let summary_path = job.dir.join("summary.json");
     if let Some(summary) = std::fs::read(&summary_path)
@@ -270,85 +290,127 @@ fn run_job(shared: &Shared<'_>, job: &Job, core: usize) -> Result<RunSummary> {
         .and_then(|b| serde_json::from_slice::<RunSummary>(&b).ok())
     {
         if summary.episodes == args.episodes {
-            return Ok(summary);
+            return Ok(JobOutcome {
+                summary,
+                resumed: false,
+            });
         }
     }
     let dir = job.dir.to_string_lossy().into_owned();
+    let core_arg = core.to_string();
     let final_ckpt = job
         .dir
         .join("checkpoints")
         .join(Checkpoint::file_name(args.episodes));
-    if !final_ckpt.exists() {
+    let mut resumed = false;
+    if !final_ckpt.is_file() {
         let resumable = job.dir.join("config.toml").exists()
             && Checkpoint::latest_in(&job.dir).ok().flatten().is_some();
         let train: Vec<String> = if resumable {
-            vec![
-                "train".into(),
-                "--resume".into(),
-                dir.clone(),
-                "--quiet".into(),
-            ]
+            // A resumed run is pinned to this worker's core, not to the one it had.
+            resumed = true;
+            strings(&["train", "--resume", &dir, "--quiet", "--cores", &core_arg])
         } else {
-            [
+            let mut a = strings(&[
                 "train",
-                "--transport",
-                "inproc",
                 "--scheme",
                 &job.scheme,
                 "--seed",
                 &job.seed.to_string(),
                 "--episodes",
                 &args.episodes.to_string(),
+                "--final-eval-episodes",
+                &args.eval_episodes.to_string(),
+                "--probe-every",
+                &args.probe_every.to_string(),
+                "--probe-episodes",
+                &args.probe_episodes.to_string(),
                 "--run-dir",
                 &dir,
                 "--force",
                 "--quiet",
                 "--cores",
-                &core.to_string(),
-            ]
-            .iter()
-            .map(|s| s.to_string())
-            .collect()
+                &core_arg,
+            ]);
+            a.extend(args.sizes.to_args());
+            match args.transport {
+                Transport::Inproc => a.extend(strings(&["--transport", "inproc"])),
+                Transport::Iceoryx2 => {
+                    a.extend(strings(&[
+                        "--transport",
+                        "iceoryx2",
+                        "--actors",
+                        &args.actors.to_string(),
+                    ]));
+                    if !args.no_lockstep {
+                        a.push("--lockstep".into());
+                    }
+                }
+            }
+            a
         };
         child(shared, &train)?;
     }
     let train_seconds = last_wall_seconds(&job.dir);
     let eval_started = Instant::now();
-    let evaluate: Vec<String> = [
-        "evaluate",
-        &dir,
-        "--episodes",
-        &args.eval_episodes.to_string(),
-        "--sheldon",
-        "--probe",
-        "--readout",
-        "--json",
-        "--core",
-        &core.to_string(),
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let json = child(shared, &evaluate)?;
-    let evaluation: RunEvaluation = serde_json::from_str(&json)
-        .with_context(|| format!("{}: unexpected evaluate output", job.dir.display()))?;
+    let inproc = ConfigFile::load(&job.dir.join("config.toml"))?
+        .deploy
+        .transport
+        == TransportKind::Inproc;
+    let final_eval = job.dir.join("eval-final.json");
+    let by_evaluator = std::fs::read(&final_eval)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<RunEvaluation>(&b).ok())
+        .filter(|e| !e.sheldon.is_empty() && job.dir.join("readout.npz").is_file());
+    let evaluation: RunEvaluation = if let Some(evaluation) = by_evaluator {
+        evaluation
+    } else {
+        // No evaluator process ran (inproc), or it did not finish: `intentions evaluate` does its
+        // work, with the same code.
+        let evaluate = strings(&[
+            "evaluate",
+            &dir,
+            "--episodes",
+            &args.eval_episodes.to_string(),
+            "--sheldon",
+            "--probe",
+            "--readout",
+            "--json",
+            "--core",
+            &core_arg,
+        ]);
+        let json = child(shared, &evaluate)?;
+        serde_json::from_str(&json)
+            .with_context(|| format!("{}: unexpected evaluate output", job.dir.display()))?
+    };
     let readout = Readout::load(&job.dir.join("readout.npz"))?;
     if !args.keep_probes {
         let _ = std::fs::remove_file(job.dir.join("probes.npz"));
     }
+    let times = EvaluatorTimes::read(&job.dir);
     let summary = RunSummary {
         scheme: job.scheme.clone(),
         seed: job.seed,
         episodes: args.episodes,
         train_seconds,
-        eval_seconds: eval_started.elapsed().as_secs_f64(),
+        eval_seconds: match &times {
+            Some(t) => t.final_seconds,
+            None => eval_started.elapsed().as_secs_f64(),
+        },
+        evaluator_training_seconds: times
+            .map(|t| t.periodic_eval_seconds + t.training_readout_seconds),
+        transport: if inproc { "inproc" } else { "iceoryx2" }.into(),
         evaluation,
         readout: ReadoutDigest::of(&readout),
         run_dir: job.dir.clone(),
     };
     let text = serde_json::to_string_pretty(&summary).expect("a summary always serialises");
     common::fsutil::write_atomic(&summary_path, text.as_bytes())?;
-    Ok(summary)
+    Ok(JobOutcome { summary, resumed })
+}
+
+fn strings(words: &[&str]) -> Vec<String> {
+    words.iter().map(|s| s.to_string()).collect()
 }
 
 /// The training wall time a run's metrics.csv ends with (its own clock, since the last start).

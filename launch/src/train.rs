@@ -7,8 +7,8 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
 use common::config::{
-    ConfigFile, DeployConfig, RunConfig, Scheme, SchemeOptions, SharedUpdates, ShuffleOrdering,
-    SwitchEvery, TransportKind,
+    AnalysisConfig, ConfigFile, DeployConfig, RunConfig, Scheme, SchemeOptions, SharedUpdates,
+    ShuffleOrdering, SwitchEvery, TransportKind,
 };
 use common::env::{EnvConfig, ObservationLayout};
 use common::run_dir::{RunDir, default_run_dir};
@@ -70,11 +70,12 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
     run.train.episodes = args.episodes;
     run.train.save_every = args.save_every;
     run.train.metrics_every = args.metrics_every;
-    run.maddpg.batch_size = args.batch_size;
-    run.maddpg.hidden = args.hidden;
-    run.maddpg.min_replay = args
+    let sizes = &args.sizes;
+    run.maddpg.batch_size = sizes.batch_size.unwrap_or(run.maddpg.batch_size);
+    run.maddpg.hidden = sizes.hidden.unwrap_or(run.maddpg.hidden);
+    run.maddpg.min_replay = sizes
         .min_replay
-        .unwrap_or(args.batch_size * run.train.episode_len);
+        .unwrap_or(run.maddpg.batch_size * run.train.episode_len);
     let transport = match args.transport {
         Transport::Iceoryx2 => TransportKind::Iceoryx2,
         Transport::Inproc => TransportKind::Inproc,
@@ -87,25 +88,40 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
             args.actors
         },
         lockstep: args.lockstep,
-        cores: args.cores.clone(),
+        cores: args
+            .cores
+            .clone()
+            .unwrap_or_else(|| DeployConfig::default().cores),
         max_ahead: args.max_ahead.unwrap_or(0),
         eval_episodes: args.eval_episodes,
         eval_every: args.save_every,
         final_eval_episodes: args.final_eval_episodes,
         checkpoint_replay: args.checkpoint_replay,
         run_id: new_run_id(),
+        analysis: AnalysisConfig {
+            final_sheldon: !args.no_final_sheldon,
+            final_probes: !args.no_final_probes,
+            probe_every: args.probe_every,
+            probe_episodes: args.probe_episodes,
+            ..AnalysisConfig::default()
+        },
     };
     let file = ConfigFile { run, deploy };
     file.validate()
         .context("the flags describe an invalid run")?;
+    check_cores(&file.deploy.cores)?;
+    Ok(file)
+}
+
+fn check_cores(cores: &[usize]) -> Result<()> {
     let n_cores = common::fsutil::online_cores();
-    if let Some(&bad) = file.deploy.cores.iter().find(|&&c| c >= n_cores) {
+    if let Some(&bad) = cores.iter().find(|&&c| c >= n_cores) {
         bail!(
             "--cores: this machine has cores 0..{}, not {bad}",
             n_cores - 1
         );
     }
-    Ok(file)
+    Ok(())
 }
 
 /// A run id unique on this machine: process id and start time.
@@ -130,6 +146,10 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
             }
             // a fresh iceoryx2 domain: the crashed run's files may still be there
             file.deploy.run_id = new_run_id();
+            if let Some(cores) = &args.cores {
+                file.deploy.cores = cores.clone();
+                check_cores(&file.deploy.cores)?;
+            }
             file.save(&run_dir.config())?;
             (file, run_dir, true)
         }
