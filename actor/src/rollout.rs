@@ -4,8 +4,12 @@
 //! the policy's network `seating.trainer[i]`. The seating of each step and the one after it are
 //! written into the record (`common::transition`); after a step the rule redraws it (episode end, or
 //! every step for the `step` variants) from the rollout's `scheme` stream.
+//!
+//! The environment is reset eagerly, at the end of each episode, so the streams a batch reports are
+//! those after the next episode's reset; `episode_start_environment` keeps the stream from before it,
+//! which is where [`Rollout::resume`] resets from to continue exactly at an episode boundary.
 
-pub use common::checkpoint::RolloutRngs;
+pub use common::checkpoint::{RolloutRngs, SavedRollout};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::seating::{Seating, SeatingRule};
 use common::transition::TransitionLayout;
@@ -60,7 +64,7 @@ impl Rollout {
         resumed: Option<Seating>,
     ) -> Self {
         let mut env = SimpleSpread::new(env_config);
-        env.reset(&mut rngs.environment);
+        start_episode(&mut env, &mut rngs);
         let seating = resumed.unwrap_or_else(|| rule.first(&mut rngs.scheme));
         assert_eq!(
             seating.trainer.len(),
@@ -82,6 +86,35 @@ impl Rollout {
             seating,
             rngs,
         }
+    }
+
+    /// A rollout that continues from a checkpoint. Saved at an episode boundary, it is the rollout the
+    /// interrupted run had: the current episode's reset is redone from the stream before it, which
+    /// lands on the saved environment stream. Saved mid-episode (free-running actors), the interrupted
+    /// episode cannot be continued (the environment's state is not saved): a fresh one starts from the
+    /// saved environment stream.
+    pub fn resume(
+        env_config: EnvConfig,
+        episode_len: usize,
+        rule: SeatingRule,
+        saved: SavedRollout,
+    ) -> Self {
+        let SavedRollout {
+            mut rngs,
+            seating,
+            at_episode_start,
+        } = saved;
+        if !at_episode_start {
+            return Self::new(env_config, episode_len, rngs, rule, Some(seating));
+        }
+        let after_reset = rngs.environment.clone();
+        rngs.environment.clone_from(&rngs.episode_start_environment);
+        let rollout = Self::new(env_config, episode_len, rngs, rule, Some(seating));
+        assert!(
+            rollout.rngs.environment == after_reset,
+            "the episode-start environment stream does not lead to the saved one"
+        );
+        rollout
     }
 
     /// Who acts in each slot at the next step.
@@ -149,10 +182,16 @@ impl Rollout {
         };
         self.sums = EpisodeSums::default();
         self.episode_step = 0;
-        self.env.reset(&mut self.rngs.environment);
+        start_episode(&mut self.env, &mut self.rngs);
         self.env.observe_all(&mut self.obs);
         Some(stats)
     }
+}
+
+/// Resets the environment for a new episode, remembering the stream from before the reset.
+fn start_episode(env: &mut SimpleSpread, rngs: &mut RolloutRngs) {
+    rngs.episode_start_environment.clone_from(&rngs.environment);
+    env.reset(&mut rngs.environment);
 }
 
 #[cfg(test)]
@@ -162,7 +201,8 @@ mod tests {
     use common::nn::{Mlp, MlpShape};
     use common::rng::{Stream, stream};
 
-    fn records(scheme: Scheme, steps: usize) -> (TransitionLayout, Vec<Vec<f32>>) {
+    /// A rollout of `scheme` from seed 3 and a tiny random policy.
+    fn rollout_and_policy(scheme: Scheme) -> (Rollout, Policy) {
         let mut run = RunConfig::default();
         run.train.scheme = scheme;
         let rule = SeatingRule::training(&run);
@@ -175,17 +215,77 @@ mod tests {
         let actors = (0..common::seating::n_acting(&run))
             .map(|_| Mlp::glorot(shape, &mut init))
             .collect();
-        let mut policy = Policy::new(actors);
-        let mut rollout = Rollout::new(run.env, 25, RolloutRngs::derive(3, 0, 0), rule, None);
-        let layout = rollout.layout();
-        let out = (0..steps)
+        let rollout = Rollout::new(run.env, 25, RolloutRngs::derive(3, 0, 0), rule, None);
+        (rollout, Policy::new(actors))
+    }
+
+    /// The next `steps` records of `rollout`.
+    fn take(rollout: &mut Rollout, policy: &mut Policy, steps: usize) -> Vec<Vec<f32>> {
+        (0..steps)
             .map(|_| {
-                let mut record = vec![0.0; layout.len()];
-                rollout.step(&mut policy, &mut record);
+                let mut record = vec![0.0; rollout.layout().len()];
+                rollout.step(policy, &mut record);
                 record
             })
-            .collect();
-        (layout, out)
+            .collect()
+    }
+
+    fn records(scheme: Scheme, steps: usize) -> (TransitionLayout, Vec<Vec<f32>>) {
+        let (mut rollout, mut policy) = rollout_and_policy(scheme);
+        let layout = rollout.layout();
+        (layout, take(&mut rollout, &mut policy, steps))
+    }
+
+    /// What a checkpoint saves of `rollout` after the batch that ended its last step.
+    fn saved(rollout: &Rollout) -> SavedRollout {
+        SavedRollout {
+            rngs: rollout.rngs.clone(),
+            seating: rollout.seating().clone(),
+            at_episode_start: rollout.episode_step() == 0,
+        }
+    }
+
+    #[test]
+    fn a_rollout_resumed_at_an_episode_boundary_produces_the_records_of_the_uninterrupted_one() {
+        for scheme in [Scheme::Vanilla, Scheme::Ensemble] {
+            let (mut whole, mut policy) = rollout_and_policy(scheme);
+            take(&mut whole, &mut policy, 100);
+            let at_stop = saved(&whole);
+            assert!(at_stop.at_episode_start);
+            let expected = take(&mut whole, &mut policy, 75);
+            let mut resumed = Rollout::resume(*whole.env.config(), 25, whole.rule, at_stop.clone());
+            assert_eq!(take(&mut resumed, &mut policy, 75), expected, "{scheme:?}");
+            // a rollout restarted from the saved streams as they are would reset once more
+            let mut fresh = Rollout::new(
+                *whole.env.config(),
+                25,
+                at_stop.rngs,
+                whole.rule,
+                Some(at_stop.seating),
+            );
+            assert_ne!(take(&mut fresh, &mut policy, 75), expected);
+        }
+    }
+
+    #[test]
+    fn a_rollout_resumed_mid_episode_starts_a_fresh_episode_from_the_saved_streams() {
+        let (mut whole, mut policy) = rollout_and_policy(Scheme::Vanilla);
+        take(&mut whole, &mut policy, 60);
+        let at_stop = saved(&whole);
+        assert!(!at_stop.at_episode_start);
+        let mut resumed = Rollout::resume(*whole.env.config(), 25, whole.rule, at_stop.clone());
+        let mut fresh = Rollout::new(
+            *whole.env.config(),
+            25,
+            at_stop.rngs,
+            whole.rule,
+            Some(at_stop.seating),
+        );
+        assert_eq!(resumed.episode_step(), 0);
+        assert_eq!(
+            take(&mut resumed, &mut policy, 30),
+            take(&mut fresh, &mut policy, 30)
+        );
     }
 
     #[test]

@@ -19,7 +19,9 @@ use crate::seating::Seating;
 pub const CHECKPOINT_MAGIC: &[u8; 8] = b"INTCKPT\0";
 /// Version of the checkpoint payload; bumped whenever a stored struct changes.
 /// 2: the training schemes (scheme options in the config, every trainer, the scheme streams).
-pub const CHECKPOINT_FORMAT: u32 = 2;
+/// 3: exact resume (each rollout's environment stream at its episode start, and whether it stopped
+/// there). Format 2 files are still read (see [`format2`]).
+pub const CHECKPOINT_FORMAT: u32 = 3;
 const HEADER_LEN: usize = 8 + 4 + 8 + 8;
 
 /// One trainer: online and target networks and the two optimisers. A checkpoint holds every trainer
@@ -54,6 +56,10 @@ pub struct RolloutRngs {
     pub exploration: ProjectRng,
     /// The scheme's draws: shuffle permutations, ensemble members (`common::seating`).
     pub scheme: ProjectRng,
+    /// The environment stream just before the reset that began the current episode (`environment`
+    /// is the one after it). A rollout resumed at an episode start resets from this one, so it plays
+    /// the very episode the uninterrupted run would have played.
+    pub episode_start_environment: ProjectRng,
 }
 
 impl RolloutRngs {
@@ -61,19 +67,21 @@ impl RolloutRngs {
     /// gets a fresh stream rather than repeating its predecessor's draws).
     pub fn derive(seed: u64, actor: u64, generation: u64) -> Self {
         let index = actor + (generation << 32);
+        let environment = crate::rng::stream(seed, crate::rng::Stream::Environment, index);
         Self {
-            environment: crate::rng::stream(seed, crate::rng::Stream::Environment, index),
+            episode_start_environment: environment.clone(),
+            environment,
             exploration: crate::rng::stream(seed, crate::rng::Stream::Exploration, index),
             scheme: crate::rng::stream(seed, crate::rng::Stream::Scheme, index),
         }
     }
 
-    /// Fixed-width encoding, for the transition header.
+    /// Fixed-width encoding, for the transition header: four PCG states of 32 bytes fill its 128.
     pub fn to_bytes(&self) -> [u8; crate::ipc::RNG_STATE_BYTES] {
         let mut out = [0u8; crate::ipc::RNG_STATE_BYTES];
         let config = bincode::config::standard().with_fixed_int_encoding();
         bincode::serde::encode_into_slice(self, &mut out, config)
-            .expect("three PCG states fit in the header");
+            .expect("four PCG states fit in the header");
         out
     }
 
@@ -99,6 +107,31 @@ pub struct TrainRngs {
     /// Each actor's seating for its next step, from its last record (index = actor id), so that a
     /// resumed rollout continues with the permutation or members the reference would hold.
     pub seatings: Vec<Seating>,
+    /// Whether each actor's last batch ended at an episode boundary (index = actor id): its rollout
+    /// then resumes exactly, from `episode_start_environment`; otherwise the interrupted episode is
+    /// dropped and a fresh one starts from `environment`.
+    pub episode_starts: Vec<bool>,
+}
+
+/// What a resumed rollout continues from: one actor's part of a checkpoint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SavedRollout {
+    pub rngs: RolloutRngs,
+    /// The seating for the rollout's next step.
+    pub seating: Seating,
+    /// The rollout stopped at an episode boundary (see [`TrainRngs::episode_starts`]).
+    pub at_episode_start: bool,
+}
+
+impl TrainRngs {
+    /// Actor `actor`'s saved rollout, if it had reported one.
+    pub fn saved_rollout(&self, actor: usize) -> Option<SavedRollout> {
+        Some(SavedRollout {
+            rngs: self.rollouts.get(actor)?.clone(),
+            seating: self.seatings.get(actor)?.clone(),
+            at_episode_start: self.episode_starts.get(actor).copied().unwrap_or(false),
+        })
+    }
 }
 
 /// A checkpoint: the run configuration and the learner's whole state.
@@ -120,6 +153,83 @@ fn bad(path: &Path, problem: impl Into<String>) -> CommonError {
     CommonError::BadFile {
         path: path.to_owned(),
         problem: problem.into(),
+    }
+}
+
+/// The whole payload as one `T` (bincode 2, standard config), no bytes left over.
+fn decode<T: serde::de::DeserializeOwned>(payload: &[u8], path: &Path) -> Result<T, CommonError> {
+    let (value, used): (T, usize) =
+        bincode::serde::decode_from_slice(payload, bincode::config::standard())
+            .map_err(|e| bad(path, format!("corrupt payload: {e}")))?;
+    if used != payload.len() {
+        return Err(bad(path, "corrupt payload: trailing bytes"));
+    }
+    Ok(value)
+}
+
+/// The payload of format 2, read so that older runs still evaluate and resume (as they resumed
+/// then: a fresh episode from the environment stream, the replay refilled).
+mod format2 {
+    use serde::Deserialize;
+
+    use super::{AgentState, Progress};
+    use crate::config::RunConfig;
+    use crate::rng::ProjectRng;
+    use crate::seating::Seating;
+
+    pub const FORMAT: u32 = 2;
+
+    #[derive(Debug, Deserialize)]
+    pub struct RolloutRngs {
+        environment: ProjectRng,
+        exploration: ProjectRng,
+        scheme: ProjectRng,
+    }
+
+    #[derive(Debug, Deserialize)]
+    pub struct TrainRngs {
+        replay: ProjectRng,
+        update_noise: ProjectRng,
+        target_members: ProjectRng,
+        rollouts: Vec<RolloutRngs>,
+        seatings: Vec<Seating>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    pub struct Checkpoint {
+        config: RunConfig,
+        progress: Progress,
+        agents: Vec<AgentState>,
+        rngs: TrainRngs,
+    }
+
+    impl From<Checkpoint> for super::Checkpoint {
+        fn from(c: Checkpoint) -> Self {
+            let rollouts: Vec<super::RolloutRngs> = c
+                .rngs
+                .rollouts
+                .into_iter()
+                .map(|r| super::RolloutRngs {
+                    episode_start_environment: r.environment.clone(),
+                    environment: r.environment,
+                    exploration: r.exploration,
+                    scheme: r.scheme,
+                })
+                .collect();
+            Self {
+                config: c.config,
+                progress: c.progress,
+                agents: c.agents,
+                rngs: super::TrainRngs {
+                    replay: c.rngs.replay,
+                    update_noise: c.rngs.update_noise,
+                    target_members: c.rngs.target_members,
+                    episode_starts: vec![false; rollouts.len()],
+                    rollouts,
+                    seatings: c.rngs.seatings,
+                },
+            }
+        }
     }
 }
 
@@ -146,10 +256,13 @@ impl Checkpoint {
             ));
         }
         let format = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
-        if format != CHECKPOINT_FORMAT {
+        if format != CHECKPOINT_FORMAT && format != format2::FORMAT {
             return Err(bad(
                 path,
-                format!("checkpoint format {format}, this build reads {CHECKPOINT_FORMAT}"),
+                format!(
+                    "checkpoint format {format}, this build reads {} and {CHECKPOINT_FORMAT}",
+                    format2::FORMAT
+                ),
             ));
         }
         let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
@@ -170,12 +283,11 @@ impl Checkpoint {
                 "corrupt: the payload does not match its checksum",
             ));
         }
-        let (checkpoint, used): (Checkpoint, usize) =
-            bincode::serde::decode_from_slice(payload, bincode::config::standard())
-                .map_err(|e| bad(path, format!("corrupt payload: {e}")))?;
-        if used != payload.len() {
-            return Err(bad(path, "corrupt payload: trailing bytes"));
-        }
+        let checkpoint: Checkpoint = if format == format2::FORMAT {
+            decode::<format2::Checkpoint>(payload, path)?.into()
+        } else {
+            decode(payload, path)?
+        };
         checkpoint
             .config
             .validate()
@@ -266,14 +378,60 @@ mod tests {
                     trainer: vec![0, 1, 2],
                     member: vec![0; 3],
                 }],
+                episode_starts: vec![true],
             },
         }
     }
 
     #[test]
-    fn rollout_streams_fit_the_header_and_round_trip() {
+    fn rollout_streams_fill_the_header_exactly_and_round_trip() {
         let r = RolloutRngs::derive(5, 1, 2);
+        let config = bincode::config::standard().with_fixed_int_encoding();
+        let len = bincode::serde::encode_to_vec(&r, config).unwrap().len();
+        assert_eq!(len, crate::ipc::RNG_STATE_BYTES);
         assert_eq!(RolloutRngs::from_bytes(&r.to_bytes()), Some(r));
+    }
+
+    /// A format-2 file of [`sample`]: its payload without the fields format 3 added.
+    fn format2_bytes(c: &Checkpoint) -> Vec<u8> {
+        let config = bincode::config::standard();
+        let mut payload = Vec::new();
+        for part in [
+            bincode::serde::encode_to_vec(&c.config, config),
+            bincode::serde::encode_to_vec(c.progress, config),
+            bincode::serde::encode_to_vec(&c.agents, config),
+            bincode::serde::encode_to_vec(&c.rngs.replay, config),
+            bincode::serde::encode_to_vec(&c.rngs.update_noise, config),
+            bincode::serde::encode_to_vec(&c.rngs.target_members, config),
+            bincode::serde::encode_to_vec(c.rngs.rollouts.len(), config),
+        ] {
+            payload.extend(part.unwrap());
+        }
+        for r in &c.rngs.rollouts {
+            for s in [&r.environment, &r.exploration, &r.scheme] {
+                payload.extend(bincode::serde::encode_to_vec(s, config).unwrap());
+            }
+        }
+        payload.extend(bincode::serde::encode_to_vec(&c.rngs.seatings, config).unwrap());
+        let mut bytes = CHECKPOINT_MAGIC.to_vec();
+        bytes.extend_from_slice(&2u32.to_le_bytes());
+        bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&fnv1a64(&payload).to_le_bytes());
+        bytes.extend(payload);
+        bytes
+    }
+
+    #[test]
+    fn a_format_2_checkpoint_is_read_and_resumes_as_it_did_then() {
+        let mut c = sample();
+        // an environment stream after some resets, so the one at the episode start is not it
+        rand::Rng::next_u64(&mut c.rngs.rollouts[0].environment);
+        let back = Checkpoint::from_bytes(&format2_bytes(&c), Path::new("old.bin")).unwrap();
+        let mut expected = c;
+        let r = &mut expected.rngs.rollouts[0];
+        r.episode_start_environment = r.environment.clone();
+        expected.rngs.episode_starts = vec![false];
+        assert_eq!(back, expected);
     }
 
     #[test]
