@@ -1,4 +1,5 @@
-//! The run directory (architecture.md): `config.toml`, `checkpoints/`, `metrics.csv`, `eval.csv`.
+//! The run directory (architecture.md): `config.toml`, `checkpoints/`, `metrics.csv`, `eval.csv`,
+//! `resumes.csv`.
 
 use std::path::{Path, PathBuf};
 
@@ -28,7 +29,8 @@ impl RunDir {
             .join(crate::checkpoint::Checkpoint::file_name(episodes))
     }
 
-    /// The replay buffer saved beside the newest checkpoint (`--checkpoint-replay`).
+    /// The replay buffer saved with a checkpoint (at a stop, or beside every one with
+    /// `--checkpoint-replay`), stamped with its episode count.
     pub fn replay(&self) -> PathBuf {
         self.checkpoints().join("replay.bin")
     }
@@ -43,6 +45,36 @@ impl RunDir {
 
     pub fn final_eval(&self) -> PathBuf {
         self.root.join("eval-final.json")
+    }
+
+    /// One row per resume of the run ([`Resume`]).
+    pub fn resumes(&self) -> PathBuf {
+        self.root.join("resumes.csv")
+    }
+
+    /// Appends `resume` to resumes.csv (created with its header first).
+    pub fn record_resume(&self, resume: &Resume) -> Result<(), CommonError> {
+        use std::io::Write;
+        let path = self.resumes();
+        let new = !path.exists();
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(|e| io_error(&path, e))?;
+        let mut row = String::new();
+        if new {
+            row.push_str(RESUMES_HEADER);
+            row.push('\n');
+        }
+        let reason = resume.reason.replace(['\n', '\r'], " ");
+        row.push_str(&format!(
+            "{},{},{reason}\n",
+            resume.episodes,
+            u8::from(resume.exact)
+        ));
+        file.write_all(row.as_bytes())
+            .map_err(|e| io_error(&path, e))
     }
 
     /// Creates the directory for a new run. An existing, non-empty one is an error unless `force`,
@@ -75,7 +107,115 @@ impl RunDir {
     }
 }
 
+/// The header of resumes.csv.
+pub const RESUMES_HEADER: &str = "episodes,exact,reason";
+
+/// One resume of a run: a row of `RUN/resumes.csv`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Resume {
+    /// The episode count of the checkpoint the run resumed from.
+    pub episodes: u64,
+    /// The resumed run continues exactly as the uninterrupted one would have: the replay buffer was
+    /// restored and every actor stopped at an episode boundary (a stop by SIGINT or SIGTERM of an
+    /// inproc or lockstep run). Not after a crash (no replay saved with the newest checkpoint), nor
+    /// when free-running actors stopped mid-episode.
+    pub exact: bool,
+    /// What was or was not restored, in words (the rest of the row, commas allowed).
+    pub reason: String,
+}
+
+impl Resume {
+    /// One line for people: `resumed from episode 40 exactly (…)` or `… not exactly: …`.
+    pub fn describe(&self) -> String {
+        let how = if self.exact { "exactly" } else { "not exactly" };
+        format!(
+            "resumed from episode {} {how}: {}",
+            self.episodes, self.reason
+        )
+    }
+}
+
+/// The resumes of the run in `run_dir`, oldest first; none when it has no resumes.csv.
+pub fn read_resumes(run_dir: &Path) -> Result<Vec<Resume>, CommonError> {
+    let path = RunDir::new(run_dir).resumes();
+    let text = match std::fs::read_to_string(&path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(io_error(&path, e)),
+    };
+    let bad = |line: usize, problem: &str| CommonError::BadFile {
+        path: path.clone(),
+        problem: format!("line {line}: {problem}"),
+    };
+    let mut lines = text.lines().enumerate();
+    match lines.next() {
+        Some((_, header)) if header == RESUMES_HEADER => {}
+        _ => return Err(bad(1, &format!("the header is not `{RESUMES_HEADER}`"))),
+    }
+    lines
+        .filter(|(_, l)| !l.is_empty())
+        .map(|(i, line)| {
+            let mut fields = line.splitn(3, ',');
+            let (Some(episodes), Some(exact), Some(reason)) =
+                (fields.next(), fields.next(), fields.next())
+            else {
+                return Err(bad(i + 1, "expected episodes,exact,reason"));
+            };
+            Ok(Resume {
+                episodes: episodes
+                    .parse()
+                    .map_err(|_| bad(i + 1, "episodes is not a count"))?,
+                exact: match exact {
+                    "1" => true,
+                    "0" => false,
+                    _ => return Err(bad(i + 1, "exact is neither 0 nor 1")),
+                },
+                reason: reason.to_owned(),
+            })
+        })
+        .collect()
+}
+
 /// The default run directory of a scheme and seed: `runs/SCHEME-SEED`.
 pub fn default_run_dir(scheme: &str, seed: u64) -> PathBuf {
     Path::new("runs").join(format!("{scheme}-{seed}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resumes_are_appended_and_read_back_and_a_foreign_file_is_refused_naming_it() {
+        let root = std::env::temp_dir().join(format!("intentions-resumes-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        std::fs::create_dir_all(&root).unwrap();
+        let dir = RunDir::new(&root);
+        assert_eq!(read_resumes(&root).unwrap(), Vec::new());
+        let rows = [
+            Resume {
+                episodes: 40,
+                exact: true,
+                reason: "replay and episode boundaries restored".into(),
+            },
+            Resume {
+                episodes: 120,
+                exact: false,
+                reason: "no replay saved, the buffer refills".into(),
+            },
+        ];
+        for r in &rows {
+            dir.record_resume(r).unwrap();
+        }
+        assert_eq!(read_resumes(&root).unwrap(), rows);
+        let text = std::fs::read_to_string(dir.resumes()).unwrap();
+        assert!(text.starts_with("episodes,exact,reason\n40,1,"), "{text}");
+        std::fs::write(dir.resumes(), "episodes,exact,reason\n40,yes,x\n").unwrap();
+        let err = read_resumes(&root).unwrap_err().to_string();
+        assert!(
+            err.contains("resumes.csv") && err.contains("line 2"),
+            "{err}"
+        );
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 }

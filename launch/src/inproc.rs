@@ -20,17 +20,21 @@ pub fn train(
     signals: &Signals,
 ) -> Result<TrainSummary> {
     let config = core.config().clone();
-    let (rngs, seating) = match core.take_saved_rollout(0) {
-        Some(rngs) => (rngs, core.take_saved_seating(0)),
-        None => (RolloutRngs::derive(config.train.seed, 0, 0), None),
-    };
-    let rollout = Rollout::new(
+    let (env, episode_len, rule) = (
         config.env,
         config.train.episode_len,
-        rngs,
         SeatingRule::training(&config),
-        seating,
     );
+    let rollout = match core.take_saved_rollout(0) {
+        Some(saved) => Rollout::resume(env, episode_len, rule, saved),
+        None => Rollout::new(
+            env,
+            episode_len,
+            RolloutRngs::derive(config.train.seed, 0, 0),
+            rule,
+            None,
+        ),
+    };
     let mut actor = ActorCore::new(0, rollout, core.learner().actors().cloned().collect());
     let mut params = Vec::new();
     core.actor_params(&mut params);

@@ -13,7 +13,6 @@ use common::config::{
 use common::env::{EnvConfig, ObservationLayout};
 use common::run_dir::{RunDir, default_run_dir};
 use learner::core::{CoreOptions, LearnerCore};
-use learner::replay::Replay;
 
 use crate::cli::{EveryArg, OrderingArg, SchemeArg, SharedUpdatesArg, TrainArgs, Transport};
 use crate::progress::{Progress, Signals, StopSignal};
@@ -160,6 +159,12 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
         }
     };
     progress.finish();
+    if resume {
+        // written by the learner (in this process, or the learner process) when it resumed
+        if let Some(r) = common::run_dir::read_resumes(&run_dir.root)?.last() {
+            eprintln!("{}: {}", run_dir.root.display(), r.describe());
+        }
+    }
     let secs = started.elapsed().as_secs_f64();
     eprintln!(
         "{}: {} episodes, {} steps, {} update rounds (ratio {:.1} steps/round), policy lag mean {:.2} max {}, in {:.1} s{}",
@@ -195,22 +200,5 @@ fn learner_core(file: &ConfigFile, run_dir: &RunDir, resume: bool) -> Result<Lea
             options,
         )?);
     }
-    let path = Checkpoint::latest_in(&run_dir.root)?.context("no checkpoint to resume from")?;
-    let checkpoint = Checkpoint::load(&path)?;
-    let replay = if file.deploy.checkpoint_replay && run_dir.replay().exists() {
-        let layout = common::transition::TransitionLayout::new(&checkpoint.config.env);
-        Some(Replay::load(
-            &run_dir.replay(),
-            layout,
-            checkpoint.progress.episodes,
-        )?)
-    } else {
-        None
-    };
-    Ok(LearnerCore::resume(
-        checkpoint,
-        replay,
-        run_dir.clone(),
-        options,
-    )?)
+    Ok(LearnerCore::resume_newest(run_dir.clone(), options)?.0)
 }

@@ -5,15 +5,24 @@
 //! spec §2.5: a round after every `update_every` received steps once `min_replay` are stored. Metrics
 //! rows and checkpoints are written at the end of the batch that crosses their episode mark; with the
 //! inproc transport and in lockstep, batches end on update boundaries, which 1000-episode marks are.
+//!
+//! A stop (SIGINT or SIGTERM) saves the replay buffer with its checkpoint, and a resume restores it
+//! when its episode stamp is that of the newest checkpoint: with batches that end at episode
+//! boundaries the resumed run is then the uninterrupted one. What else the learner holds is either in
+//! the checkpoint or recomputed before it is used: the shuffle's trainer order is read from every
+//! stored record before the update it orders, the update workspace is scratch space, and the metrics
+//! window, the reward shown and the policy lag only feed metrics.csv and the progress line (the
+//! rows after a resume cover a shorter window). Each resume is recorded in `resumes.csv`.
 
 use std::time::Instant;
 
-use common::checkpoint::{Checkpoint, RolloutRngs};
+use common::checkpoint::{Checkpoint, RolloutRngs, SavedRollout};
 use common::config::RunConfig;
-use common::error::CommonError;
+use common::error::{CommonError, io_error};
 use common::ipc::TransitionBatchV1;
-use common::run_dir::RunDir;
+use common::run_dir::{Resume, RunDir};
 use common::seating::{Seating, SeatingRule};
+use common::transition::TransitionLayout;
 
 use crate::learner::Learner;
 use crate::metrics::{MetricsWriter, RowStamp, Window};
@@ -61,13 +70,14 @@ pub struct LearnerCore {
     window: Window,
     last_reward: f64,
     episodes: u64,
-    /// Each actor's rollout streams as last reported (what a checkpoint saves for it).
-    rollouts: Vec<Option<RolloutRngs>>,
-    /// Each actor's seating for its next step (the `next_seating` of its last record).
-    seatings: Vec<Option<Seating>>,
+    /// Each actor's rollout as last reported (what a checkpoint saves for it): its streams, its
+    /// seating for the next step (the `next_seating` of its last record), and whether its last batch
+    /// ended an episode.
+    rollouts: Vec<Option<SavedRollout>>,
     lag: LagStats,
     started: Instant,
-    last_saved: Option<u64>,
+    /// Episodes and steps of the last checkpoint written (or resumed from).
+    last_saved: Option<(u64, u64)>,
     finished: bool,
 }
 
@@ -89,6 +99,72 @@ impl LearnerCore {
         ))
     }
 
+    /// The run in `run_dir` resumed from its newest checkpoint, and what the resume restored (also
+    /// appended to resumes.csv). The replay buffer saved with that checkpoint is restored when its
+    /// episode stamp matches; otherwise (a crash: no replay, or one of an earlier stop) the buffer
+    /// refills before updates resume.
+    pub fn resume_newest(
+        run_dir: RunDir,
+        options: CoreOptions,
+    ) -> Result<(Self, Resume), CommonError> {
+        let path = Checkpoint::latest_in(&run_dir.root)?.ok_or_else(|| CommonError::BadFile {
+            path: run_dir.checkpoints(),
+            problem: "no checkpoint to resume from".into(),
+        })?;
+        let checkpoint = Checkpoint::load(&path)?;
+        let episodes = checkpoint.progress.episodes;
+        let replay_path = run_dir.replay();
+        let name = |p: &std::path::Path| {
+            p.file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+        };
+        let mut missing = Vec::new();
+        let replay = match Replay::saved_episodes(&replay_path)? {
+            Some(stamp) if stamp == episodes => {
+                let layout = TransitionLayout::new(&checkpoint.config.env);
+                Some(Replay::load(&replay_path, layout, episodes)?)
+            }
+            Some(stamp) => {
+                missing.push(format!(
+                    "the replay buffer refills ({} is of episode {stamp} and {} of {episodes})",
+                    name(&replay_path),
+                    name(&path)
+                ));
+                None
+            }
+            None => {
+                missing.push(format!(
+                    "the replay buffer refills (none was saved with {})",
+                    name(&path)
+                ));
+                None
+            }
+        };
+        let rngs = &checkpoint.rngs;
+        for actor in 0..rngs.rollouts.len() {
+            if !rngs
+                .saved_rollout(actor)
+                .is_some_and(|r| r.at_episode_start)
+            {
+                missing.push(format!(
+                    "actor {actor} starts a fresh episode (it stopped mid-episode)"
+                ));
+            }
+        }
+        let resume = Resume {
+            episodes,
+            exact: missing.is_empty(),
+            reason: if missing.is_empty() {
+                "replay buffer and episode boundaries restored".into()
+            } else {
+                missing.join("; ")
+            },
+        };
+        let core = Self::resume(checkpoint, replay, run_dir, options)?;
+        core.run_dir.record_resume(&resume)?;
+        Ok((core, resume))
+    }
+
     /// A run resumed from `checkpoint`; metrics.csv is appended to. The replay buffer is `replay` when
     /// one was saved, otherwise empty (and refills before updates resume).
     pub fn resume(
@@ -99,15 +175,15 @@ impl LearnerCore {
     ) -> Result<Self, CommonError> {
         let metrics = MetricsWriter::append(&run_dir.metrics())?;
         let episodes = checkpoint.progress.episodes;
-        let rollouts = checkpoint.rngs.rollouts.iter().cloned().map(Some).collect();
-        let seatings = checkpoint.rngs.seatings.iter().cloned().map(Some).collect();
+        let rollouts = (0..checkpoint.rngs.rollouts.len())
+            .map(|actor| checkpoint.rngs.saved_rollout(actor))
+            .collect();
         let mut learner = Learner::from_checkpoint(checkpoint);
         if let Some(replay) = replay {
             learner.set_replay(replay);
         }
         let mut core = Self::with(learner, run_dir, options, metrics, episodes, rollouts);
-        core.seatings = seatings;
-        core.last_saved = Some(episodes);
+        core.last_saved = Some((episodes, core.learner.steps()));
         Ok(core)
     }
 
@@ -117,7 +193,7 @@ impl LearnerCore {
         options: CoreOptions,
         metrics: MetricsWriter,
         episodes: u64,
-        rollouts: Vec<Option<RolloutRngs>>,
+        rollouts: Vec<Option<SavedRollout>>,
     ) -> Self {
         Self {
             learner,
@@ -128,7 +204,6 @@ impl LearnerCore {
             last_reward: f64::NAN,
             episodes,
             rollouts,
-            seatings: Vec::new(),
             lag: LagStats::default(),
             started: Instant::now(),
             last_saved: None,
@@ -170,15 +245,10 @@ impl LearnerCore {
         self.learner.update_rounds()
     }
 
-    /// The rollout streams actor `actor` should start from when (re)started: the ones saved in the
-    /// checkpoint this run resumed from, if any (taken once).
-    pub fn take_saved_rollout(&mut self, actor: usize) -> Option<RolloutRngs> {
+    /// The rollout actor `actor` should continue when (re)started: the one saved in the checkpoint
+    /// this run resumed from, if any (taken once).
+    pub fn take_saved_rollout(&mut self, actor: usize) -> Option<SavedRollout> {
         self.rollouts.get_mut(actor).and_then(Option::take)
-    }
-
-    /// The seating actor `actor` should start with when resumed (saved beside its rollout streams).
-    pub fn take_saved_seating(&mut self, actor: usize) -> Option<Seating> {
-        self.seatings.get_mut(actor).and_then(Option::take)
     }
 
     /// Every acting network's parameters, in trainer order (the weights message payload).
@@ -233,14 +303,21 @@ impl LearnerCore {
         if self.rollouts.len() <= actor {
             self.rollouts.resize(actor + 1, None);
         }
-        self.rollouts[actor] = RolloutRngs::from_bytes(&header.rng_state);
-        if self.seatings.len() <= actor {
-            self.seatings.resize(actor + 1, None);
-        }
-        if let Some(record) = last_record {
-            let layout = self.learner.replay().layout();
-            self.seatings[actor] = Some(Seating::read(&record[layout.next_seating()]));
-        }
+        let layout = self.learner.replay().layout();
+        let seating = match last_record {
+            Some(record) => Seating::read(&record[layout.next_seating()]),
+            None => self.rollouts[actor]
+                .as_ref()
+                .map_or_else(|| self.fixed_seating(), |r| r.seating.clone()),
+        };
+        let at_episode_start = (u64::from(header.first_episode_step) + u64::from(header.records))
+            .is_multiple_of(episode_len as u64);
+        self.rollouts[actor] =
+            RolloutRngs::from_bytes(&header.rng_state).map(|rngs| SavedRollout {
+                rngs,
+                seating,
+                at_episode_start,
+            });
         self.window.add_episode_sums(&header.episodes);
         let t = &self.config().train;
         let (metrics_every, save_every) = (t.metrics_every, t.save_every);
@@ -281,46 +358,54 @@ impl LearnerCore {
 
     /// The checkpoint of the current state.
     pub fn checkpoint(&self) -> Checkpoint {
-        // Only actors that reported both (index = actor id as long as every actor reported).
-        let (rollouts, seatings) = self
-            .rollouts
-            .iter()
-            .zip(self.seatings.iter().chain(std::iter::repeat(&None)))
-            .filter_map(|(r, s)| {
-                Some((
-                    r.clone()?,
-                    s.clone().unwrap_or_else(|| self.fixed_seating()),
-                ))
-            })
-            .unzip();
-        self.learner.checkpoint(self.episodes, rollouts, seatings)
+        // Only actors that reported (index = actor id as long as every actor reported).
+        let rollouts: Vec<SavedRollout> = self.rollouts.iter().flatten().cloned().collect();
+        self.learner.checkpoint(self.episodes, &rollouts)
     }
 
     fn fixed_seating(&self) -> Seating {
         SeatingRule::training(self.config()).fixed()
     }
 
-    /// Writes the checkpoint of the current state (atomically; a failure leaves the last good one).
+    /// Writes the checkpoint of the current state (atomically; a failure leaves the last good one),
+    /// with the replay buffer under `--checkpoint-replay`.
     pub fn save_checkpoint(&mut self) -> Result<(), CommonError> {
-        if self.last_saved == Some(self.episodes) && !self.finished {
-            return Ok(());
+        self.save(self.options.checkpoint_replay)
+    }
+
+    /// Writes the checkpoint unless this state's is written already, and the replay buffer stamped
+    /// with it if `with_replay`. A checkpoint written without the replay makes a saved one stale for
+    /// good (resumes read the newest checkpoint only), so that file is removed: it can be 516 MB.
+    fn save(&mut self, with_replay: bool) -> Result<(), CommonError> {
+        let now = (self.episodes, self.learner.steps());
+        if self.last_saved != Some(now) || self.finished {
+            self.checkpoint()
+                .save(&self.run_dir.checkpoint(self.episodes))?;
+            self.last_saved = Some(now);
+            if !with_replay {
+                let path = self.run_dir.replay();
+                match std::fs::remove_file(&path) {
+                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                        return Err(io_error(&path, e));
+                    }
+                    _ => {}
+                }
+            }
         }
-        self.checkpoint()
-            .save(&self.run_dir.checkpoint(self.episodes))?;
-        if self.options.checkpoint_replay {
+        if with_replay {
             self.learner
                 .replay()
                 .save(&self.run_dir.replay(), self.episodes)?;
         }
-        self.last_saved = Some(self.episodes);
         Ok(())
     }
 
-    /// On an interruption: a final metrics row and checkpoint of what has been done.
+    /// On an interruption: a final metrics row, and the checkpoint of what has been done with the
+    /// replay buffer beside it, so that `--resume` continues exactly.
     pub fn interrupt(&mut self) -> Result<(), CommonError> {
         if self.window.episodes() > 0 {
             self.write_metrics()?;
         }
-        self.save_checkpoint()
+        self.save(true)
     }
 }

@@ -15,12 +15,12 @@
 //!
 //! Updates are sequential: a trainer already sees the soft-updated target actors of those before it.
 
-use common::checkpoint::{AgentState, Checkpoint, Progress, RolloutRngs, TrainRngs};
+use common::checkpoint::{AgentState, Checkpoint, Progress, SavedRollout, TrainRngs};
 use common::config::{RunConfig, Scheme, SharedUpdates, ShuffleOrdering};
 use common::nn::Mlp;
 use common::nn::adam::AdamConfig;
 use common::rng::{ProjectRng, Stream, below, stream};
-use common::seating::{Seating, n_acting, n_trainers};
+use common::seating::{n_acting, n_trainers};
 use common::transition::TransitionLayout;
 
 use crate::maddpg::{
@@ -257,14 +257,9 @@ impl Learner {
         }
     }
 
-    /// The checkpoint of the current state; `episodes`, the rollout streams and the actors' pending
-    /// seatings come from the actor side.
-    pub fn checkpoint(
-        &self,
-        episodes: u64,
-        rollouts: Vec<RolloutRngs>,
-        seatings: Vec<Seating>,
-    ) -> Checkpoint {
+    /// The checkpoint of the current state; `episodes` and the actors' rollouts (streams, pending
+    /// seatings, episode boundaries; index = actor id) come from the actor side.
+    pub fn checkpoint(&self, episodes: u64, rollouts: &[SavedRollout]) -> Checkpoint {
         Checkpoint {
             config: self.config.clone(),
             progress: Progress {
@@ -277,8 +272,9 @@ impl Learner {
                 replay: self.replay_rng.clone(),
                 update_noise: self.noise_rng.clone(),
                 target_members: self.member_rng.clone(),
-                rollouts,
-                seatings,
+                rollouts: rollouts.iter().map(|r| r.rngs.clone()).collect(),
+                seatings: rollouts.iter().map(|r| r.seating.clone()).collect(),
+                episode_starts: rollouts.iter().map(|r| r.at_episode_start).collect(),
             },
         }
     }

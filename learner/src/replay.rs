@@ -16,6 +16,37 @@ use common::transition::TransitionLayout;
 use rand::Rng;
 
 const REPLAY_MAGIC: &[u8; 8] = b"INTRPLY1";
+/// Magic and the five u64 fields of [`Replay::save`].
+const REPLAY_HEADER_LEN: usize = 48;
+
+/// The fields of a saved buffer's header.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct SavedHeader {
+    episodes: u64,
+    record_len: usize,
+    capacity: usize,
+    len: usize,
+    next: usize,
+}
+
+impl SavedHeader {
+    fn parse(bytes: &[u8], path: &Path) -> Result<Self, CommonError> {
+        if bytes.len() < REPLAY_HEADER_LEN || &bytes[..8] != REPLAY_MAGIC {
+            return Err(CommonError::BadFile {
+                path: path.to_owned(),
+                problem: "not a saved replay buffer".into(),
+            });
+        }
+        let field = |i: usize| u64::from_le_bytes(bytes[8 + 8 * i..16 + 8 * i].try_into().unwrap());
+        Ok(Self {
+            episodes: field(0),
+            record_len: field(1) as usize,
+            capacity: field(2) as usize,
+            len: field(3) as usize,
+            next: field(4) as usize,
+        })
+    }
+}
 
 /// A ring buffer of transition records.
 #[derive(Debug, Clone)]
@@ -71,10 +102,11 @@ impl Replay {
         &self.data[i * n..(i + 1) * n]
     }
 
-    /// Writes the buffer (`--checkpoint-replay`): magic, then u64 LE fields (episodes, record length,
-    /// capacity, len, next), then the records as f32 LE. Atomic, like checkpoints.
+    /// Writes the buffer (at a stop, and with `--checkpoint-replay` beside every checkpoint): magic,
+    /// then u64 LE fields (episodes, record length, capacity, len, next), then the records as f32 LE.
+    /// `episodes` stamps it with the checkpoint it belongs to. Atomic, like checkpoints.
     pub fn save(&self, path: &Path, episodes: u64) -> Result<(), CommonError> {
-        let mut bytes = Vec::with_capacity(48 + self.data.len() * 4);
+        let mut bytes = Vec::with_capacity(REPLAY_HEADER_LEN + self.data.len() * 4);
         bytes.write_all(REPLAY_MAGIC).expect("in memory");
         for v in [
             episodes,
@@ -91,27 +123,35 @@ impl Replay {
         common::fsutil::write_atomic(path, &bytes)
     }
 
+    /// The episode stamp of the buffer saved at `path` (only its header is read), or `None` when there
+    /// is no such file.
+    pub fn saved_episodes(path: &Path) -> Result<Option<u64>, CommonError> {
+        let mut file = match std::fs::File::open(path) {
+            Ok(file) => file,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(io_error(path, e)),
+        };
+        let mut header = Vec::with_capacity(REPLAY_HEADER_LEN);
+        Read::take(&mut file, REPLAY_HEADER_LEN as u64)
+            .read_to_end(&mut header)
+            .map_err(|e| io_error(path, e))?;
+        Ok(Some(SavedHeader::parse(&header, path)?.episodes))
+    }
+
     /// Reads a buffer written by [`Self::save`] for the checkpoint of `episodes` episodes.
     pub fn load(path: &Path, layout: TransitionLayout, episodes: u64) -> Result<Self, CommonError> {
         let bad = |problem: String| CommonError::BadFile {
             path: path.to_owned(),
             problem,
         };
-        let mut file = std::fs::File::open(path).map_err(|e| io_error(path, e))?;
-        let mut bytes = Vec::new();
-        file.read_to_end(&mut bytes)
-            .map_err(|e| io_error(path, e))?;
-        if bytes.len() < 48 || &bytes[..8] != REPLAY_MAGIC {
-            return Err(bad("not a saved replay buffer".into()));
-        }
-        let field = |i: usize| u64::from_le_bytes(bytes[8 + 8 * i..16 + 8 * i].try_into().unwrap());
-        let (saved_episodes, record_len, capacity, len, next) = (
-            field(0),
-            field(1) as usize,
-            field(2) as usize,
-            field(3) as usize,
-            field(4) as usize,
-        );
+        let bytes = std::fs::read(path).map_err(|e| io_error(path, e))?;
+        let SavedHeader {
+            episodes: saved_episodes,
+            record_len,
+            capacity,
+            len,
+            next,
+        } = SavedHeader::parse(&bytes, path)?;
         if saved_episodes != episodes {
             return Err(bad(format!(
                 "saved after {saved_episodes} episodes, the checkpoint is at {episodes}"
@@ -120,7 +160,7 @@ impl Replay {
         if record_len != layout.len() || len > capacity || next >= capacity.max(1) {
             return Err(bad("layout or counters do not match this run".into()));
         }
-        let payload = &bytes[48..];
+        let payload = &bytes[REPLAY_HEADER_LEN..];
         if payload.len() != len * record_len * 4 {
             return Err(bad("truncated".into()));
         }
@@ -165,5 +205,30 @@ mod tests {
         replay.sample_indices(&mut stream(1, Stream::Replay, 0), &mut idx, 1000);
         assert!(idx.iter().all(|&i| i < 3));
         assert!((0..3).all(|i| idx.contains(&i)));
+    }
+
+    #[test]
+    fn a_saved_buffer_loads_back_for_its_own_checkpoint_only() {
+        let layout = TransitionLayout::new(&EnvConfig::default());
+        let mut replay = Replay::new(layout, 3);
+        for v in 0..5 {
+            replay.push(&vec![v as f32; layout.len()]);
+        }
+        let dir = std::env::temp_dir().join(format!("intentions-replay-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("replay.bin");
+        assert_eq!(Replay::saved_episodes(&path).unwrap(), None);
+        replay.save(&path, 40).unwrap();
+        assert_eq!(Replay::saved_episodes(&path).unwrap(), Some(40));
+        let back = Replay::load(&path, layout, 40).unwrap();
+        assert_eq!((back.len, back.next, &back.data), (3, 2, &replay.data));
+        let stale = Replay::load(&path, layout, 80).unwrap_err().to_string();
+        assert!(
+            stale.contains("replay.bin") && stale.contains("40"),
+            "{stale}"
+        );
+        std::fs::write(&path, b"something else").unwrap();
+        assert!(Replay::saved_episodes(&path).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

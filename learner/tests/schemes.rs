@@ -148,8 +148,5 @@ fn the_ensemble_updates_nine_trainers_with_target_members_from_their_seeded_stre
     for _ in 0..27 {
         below(&mut expected, 3);
     }
-    assert_eq!(
-        a.checkpoint(0, Vec::new(), Vec::new()).rngs.target_members,
-        expected
-    );
+    assert_eq!(a.checkpoint(0, &[]).rngs.target_members, expected);
 }
