@@ -11,7 +11,6 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use common::checkpoint::Checkpoint;
 use common::config::ConfigFile;
 use common::error::CommonError;
 use common::ipc::{
@@ -23,7 +22,6 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
 use crate::core::{CoreOptions, LearnerCore};
-use crate::replay::Replay;
 use common::transition::TransitionLayout;
 
 /// How the learner process ended.
@@ -54,24 +52,7 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
         checkpoint_replay: deploy.checkpoint_replay,
     };
     let mut core = if resume {
-        let path = Checkpoint::latest_in(&run_dir.root)?.ok_or_else(|| {
-            LearnerError::Protocol(format!(
-                "{}: no checkpoint to resume from",
-                run_dir.root.display()
-            ))
-        })?;
-        let checkpoint = Checkpoint::load(&path)?;
-        let replay = if deploy.checkpoint_replay && run_dir.replay().exists() {
-            let layout = TransitionLayout::new(&checkpoint.config.env);
-            Some(Replay::load(
-                &run_dir.replay(),
-                layout,
-                checkpoint.progress.episodes,
-            )?)
-        } else {
-            None
-        };
-        LearnerCore::resume(checkpoint, replay, run_dir.clone(), options)?
+        LearnerCore::resume_newest(run_dir.clone(), options)?.0
     } else {
         LearnerCore::new(file.run.clone(), run_dir.clone(), options)?
     };
