@@ -10,13 +10,13 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use common::checkpoint::{Checkpoint, RolloutRngs};
+use common::checkpoint::{Checkpoint, RolloutRngs, SavedRollout};
 use common::config::ConfigFile;
 use common::error::CommonError;
 use common::ipc::{self, ControlV1, IpcContext, IpcError, event};
 use common::nn::Mlp;
 use common::run_dir::RunDir;
-use common::seating::{Seating, SeatingRule};
+use common::seating::SeatingRule;
 use iceoryx2::prelude::*;
 
 use crate::core::ActorCore;
@@ -133,15 +133,17 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
     } else {
         None
     };
-    let (rngs, seating) = match saved {
-        Some((rngs, seating)) => (rngs, seating),
-        None => (
+    let rule = SeatingRule::training(run);
+    let rollout = match saved {
+        Some(saved) => Rollout::resume(run.env, run.train.episode_len, rule, saved),
+        None => Rollout::new(
+            run.env,
+            run.train.episode_len,
             RolloutRngs::derive(run.train.seed, id as u64, args.generation),
+            rule,
             None,
         ),
     };
-    let rule = SeatingRule::training(run);
-    let rollout = Rollout::new(run.env, run.train.episode_len, rngs, rule, seating);
     let mut core = ActorCore::new(args.actor_id, rollout, actors);
     core.set_weights(&first.1, first.0.version);
 
@@ -286,18 +288,11 @@ fn learner_shapes(run: &common::config::RunConfig) -> common::nn::MlpShape {
     }
 }
 
-/// The rollout streams of actor `id` in the newest checkpoint, and its pending seating, if it has them.
-fn saved_rollout(
-    run_dir: &RunDir,
-    id: usize,
-) -> Result<Option<(RolloutRngs, Option<Seating>)>, CommonError> {
+/// The rollout of actor `id` saved in the newest checkpoint (streams, pending seating, episode
+/// boundary), if it has one.
+fn saved_rollout(run_dir: &RunDir, id: usize) -> Result<Option<SavedRollout>, CommonError> {
     let Some(path) = Checkpoint::latest_in(&run_dir.root)? else {
         return Ok(None);
     };
-    let rngs = Checkpoint::load(&path)?.rngs;
-    Ok(rngs
-        .rollouts
-        .get(id)
-        .cloned()
-        .map(|r| (r, rngs.seatings.get(id).cloned())))
+    Ok(Checkpoint::load(&path)?.rngs.saved_rollout(id))
 }
