@@ -256,8 +256,8 @@ fn a_resumed_ensemble_rollout_continues_with_the_members_it_was_interrupted_at()
     let a = Checkpoint::load(&whole.join("checkpoints/ckpt-000000048.bin")).unwrap();
     let b = Checkpoint::load(&split.join("checkpoints/ckpt-000000048.bin")).unwrap();
     let (ra, rb) = (&a.rngs.rollouts[0], &b.rngs.rollouts[0]);
-    // (The environment stream is not compared: a resumed `Rollout::new` resets the environment once
-    // more, after the reset the interrupted run did at its last terminal step; that predates the schemes.)
+    // the checkpoint is at an episode boundary: the resumed rollout redoes that episode's reset
+    assert!(ra.environment == rb.environment);
     assert!(ra.exploration == rb.exploration);
     assert!(ra.scheme == rb.scheme, "the scheme stream continues");
     assert_eq!(a.rngs.seatings, b.rngs.seatings);
