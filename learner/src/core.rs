@@ -375,7 +375,7 @@ impl LearnerCore {
 
     /// Writes the checkpoint unless this state's is written already, and the replay buffer stamped
     /// with it if `with_replay`. A checkpoint written without the replay makes a saved one stale for
-    /// good (resumes read the newest checkpoint only), so that file is removed: it can be 516 MB.
+    /// good (resumes read the newest checkpoint only), so that file is removed: it can be 564 MB.
     fn save(&mut self, with_replay: bool) -> Result<(), CommonError> {
         let now = (self.episodes, self.learner.steps());
         if self.last_saved != Some(now) || self.finished {
