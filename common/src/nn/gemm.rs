@@ -8,6 +8,8 @@
 
 use nalgebra::{Dyn, Matrix, RawStorage, RawStorageMut};
 
+use super::kernel::Product;
+
 /// The float types the networks run in: `f32` for training, `f64` for gradient checks.
 pub trait Real: nalgebra::RealField + Copy + Default + Send + Sync + 'static {
     fn of(x: f64) -> Self;
@@ -81,8 +83,56 @@ macro_rules! impl_real {
     };
 }
 
-impl_real!(f32, matrixmultiply::sgemm);
+impl_real!(f32, sgemm);
 impl_real!(f64, matrixmultiply::dgemm);
+
+/// `C ← α·A·B + β·C` in f32: [`kernel`](super::kernel) for α = 1, β ∈ {0, 1} (every product of the
+/// networks), matrixmultiply otherwise. Both give the same bits.
+///
+/// # Safety
+/// As [`Real::raw_gemm`].
+#[allow(clippy::too_many_arguments)]
+unsafe fn sgemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f32,
+    a: *const f32,
+    rsa: isize,
+    csa: isize,
+    b: *const f32,
+    rsb: isize,
+    csb: isize,
+    beta: f32,
+    c: *mut f32,
+    rsc: isize,
+    csc: isize,
+) {
+    if alpha == 1.0 && (beta == 0.0 || beta == 1.0) {
+        let product = Product {
+            m,
+            k,
+            n,
+            a,
+            rsa,
+            csa,
+            b,
+            rsb,
+            csb,
+            accumulate: beta == 1.0,
+            c,
+            rsc,
+            csc,
+        };
+        // SAFETY: forwarded from the caller's contract.
+        unsafe { product.run_here() }
+    } else {
+        // SAFETY: forwarded from the caller's contract.
+        unsafe {
+            matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
+        }
+    }
+}
 
 /// Whether [`gemm`] uses an operand as stored or transposed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

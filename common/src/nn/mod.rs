@@ -20,6 +20,7 @@
 pub mod adam;
 pub mod gemm;
 pub mod gumbel;
+pub mod kernel;
 
 use std::ops::Range;
 

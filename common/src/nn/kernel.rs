@@ -1,0 +1,978 @@
+//! `C ← A·B + β·C` in f32, β ∈ {0, 1}, with exactly the bits of matrixmultiply 0.3.11 (its AVX-512
+//! kernel, α = 1) on every machine, instruction set and thread count.
+//!
+//! matrixmultiply computes each output element as a fused-multiply-add chain over k, ascending,
+//! starting from 0, cut into blocks of [`KC`] = 256 (its `S_KC`). With
+//! `s_b = fma(a_{i,p}, b_{p,j}, …)` over the p of block b,
+//!
+//! ```text
+//! c_ij ← s_1            (β = 0, C is not read)
+//! c_ij ← c_ij + s_1     (β = 1)
+//! c_ij ← c_ij + s_b     for every later block b = 2, 3, …     (k > 256 only)
+//! ```
+//!
+//! each `+` one rounding. This module keeps that order and vectorises over the output only: the rows
+//! of C go into the lanes (16 with AVX-512, 8 with AVX2 + FMA, 1 in the scalar path, which uses
+//! `f32::mul_add`), so every path and every split of the output columns over threads gives the same
+//! bits. Nothing is vectorised over k.
+//!
+//! **Layout.** A product is `m×k · k×n → m×n` on strided matrices (element (i, j) at `ptr + i·rs +
+//! j·cs`). The lanes need contiguous columns of A: when A's row stride is not 1 the product is either
+//! computed transposed (`Cᵀ = Bᵀ Aᵀ`, when Bᵀ has contiguous columns) or A is first copied into a
+//! column-major buffer. B is read in place, one broadcast per element, so the batch (the n = 1024
+//! columns) is never packed. A register tile is up to 32 rows × [`NR`] columns (24 accumulators).
+//!
+//! **Threads.** [`Pool`] splits the output columns into contiguous, equal ranges, one per thread; a
+//! range's elements are computed exactly as by one thread, so the result does not depend on the
+//! thread count. The split depends only on n and the thread count, never on timing.
+#![allow(unsafe_code)]
+
+use std::cell::{Cell, RefCell};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+
+/// Length of the k blocks whose partial sums are added into C one at a time (matrixmultiply's `S_KC`).
+pub const KC: usize = 256;
+/// Columns of C per register tile.
+pub const NR: usize = 12;
+
+/// The instruction set a product runs on. All give the same bits; they differ only in speed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// 16 lanes, `avx512f`.
+    Avx512,
+    /// 8 lanes, `avx2` and `fma`.
+    Avx2,
+    /// One lane, `f32::mul_add` (a hardware FMA where the target has one, a correctly rounded
+    /// software fma otherwise).
+    Scalar,
+}
+
+impl Isa {
+    /// The fastest instruction set this CPU has.
+    pub fn best() -> Self {
+        if Isa::Avx512.supported() {
+            Isa::Avx512
+        } else if Isa::Avx2.supported() {
+            Isa::Avx2
+        } else {
+            Isa::Scalar
+        }
+    }
+
+    /// Floats per vector.
+    fn lanes(self) -> usize {
+        match self {
+            Isa::Avx512 => 16,
+            Isa::Avx2 => 8,
+            Isa::Scalar => 1,
+        }
+    }
+
+    /// Rows of a register tile, and of a panel of packed A: two vectors.
+    fn panel(self) -> usize {
+        2 * self.lanes()
+    }
+
+    /// Whether this CPU can run the path.
+    pub fn supported(self) -> bool {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => std::is_x86_feature_detected!("avx512f"),
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => {
+                std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            Isa::Avx512 | Isa::Avx2 => false,
+            Isa::Scalar => true,
+        }
+    }
+}
+
+/// One product `C ← A·B + β·C` on raw strided matrices: A is `m×k`, B `k×n`, C `m×n`.
+#[derive(Debug, Clone, Copy)]
+pub struct Product {
+    pub m: usize,
+    pub k: usize,
+    pub n: usize,
+    pub a: *const f32,
+    pub rsa: isize,
+    pub csa: isize,
+    pub b: *const f32,
+    pub rsb: isize,
+    pub csb: isize,
+    /// β = 1 (add into C) when true, β = 0 (C is overwritten, not read) when false.
+    pub accumulate: bool,
+    pub c: *mut f32,
+    pub rsc: isize,
+    pub csc: isize,
+}
+
+// SAFETY: a `Product` is only a description; whoever builds one promises (see [`Product::run`]) that the
+// pointers stay valid while it runs, and the pool writes disjoint column ranges of C from each thread.
+unsafe impl Send for Product {}
+// SAFETY: as above; shared references only read the description.
+unsafe impl Sync for Product {}
+
+impl Product {
+    /// `Cᵀ = Bᵀ·Aᵀ`: the same product with the roles of rows and columns swapped (same bits: each
+    /// element is still the chain over k of the same products, and `a·b = b·a` exactly).
+    fn transposed(self) -> Self {
+        Product {
+            m: self.n,
+            k: self.k,
+            n: self.m,
+            a: self.b,
+            rsa: self.csb,
+            csa: self.rsb,
+            b: self.a,
+            rsb: self.csa,
+            csb: self.rsa,
+            accumulate: self.accumulate,
+            c: self.c,
+            rsc: self.csc,
+            csc: self.rsc,
+        }
+    }
+
+    /// Columns `cols` of the product (the same A, the matching columns of B and C).
+    fn columns(self, cols: std::ops::Range<usize>) -> Self {
+        Product {
+            n: cols.len(),
+            // Inside B and C: `cols` lies within 0..n.
+            b: self.b.wrapping_offset(cols.start as isize * self.csb),
+            c: self.c.wrapping_offset(cols.start as isize * self.csc),
+            ..self
+        }
+    }
+
+    /// The orientation the lanes run over: as given, unless C has fewer rows than a vector and more
+    /// columns, and Bᵀ has contiguous columns (so computing `Cᵀ = Bᵀ Aᵀ` fills the lanes and its
+    /// copy of A is a plain copy).
+    fn oriented(self) -> Self {
+        let flip = self.m < 16 && self.n > self.m && self.csb == 1;
+        if flip { self.transposed() } else { self }
+    }
+
+    /// Computes the product on the calling thread with the fastest instruction set, or split over the
+    /// threads of the [`Pool`] this thread is inside [`Pool::install`] of.
+    ///
+    /// # Safety
+    /// The pointers and strides must describe `m×k`, `k×n` and `m×n` matrices inside live
+    /// allocations, and C must not overlap A or B.
+    pub unsafe fn run_here(self) {
+        let pool = INSTALLED.with(Cell::get);
+        if pool.is_null() {
+            // SAFETY: forwarded; `best` is supported.
+            unsafe { self.run(Isa::best(), None) }
+        } else {
+            // SAFETY: `install` keeps the pool alive while the pointer is set.
+            let pool = unsafe { &*pool };
+            // SAFETY: forwarded; the pool's instruction set is supported.
+            unsafe { self.run(pool.isa, Some(pool)) }
+        }
+    }
+
+    /// Computes the product with `isa`, on the calling thread or split over `pool`.
+    ///
+    /// # Safety
+    /// As [`Product::run_here`], and `isa` must be [`Isa::supported`].
+    pub unsafe fn run(self, isa: Isa, pool: Option<&Pool>) {
+        if self.m == 0 || self.n == 0 {
+            return;
+        }
+        if self.k == 0 {
+            // SAFETY: forwarded from the caller's contract.
+            unsafe { write_empty_sum(self) };
+            return;
+        }
+        let p = self.oriented();
+        PACKED_A.with(|buffer| {
+            let mut buffer = buffer.borrow_mut();
+            // SAFETY: forwarded; A is read inside its bounds.
+            let a = unsafe { pack_a(&mut buffer, p, isa.panel()) };
+            match pool {
+                Some(pool) if pool.threads() > 1 && p.n >= 2 * NR => pool.split(isa, p, a),
+                // SAFETY: forwarded; `a` is A packed in panels of `isa.panel()` rows.
+                _ => unsafe { run_tiles(isa, p, a) },
+            }
+        });
+    }
+}
+
+/// 64 bytes, aligned: the unit of the packed-A buffer (so that vector loads never split a line).
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Line([f32; 16]);
+
+/// Copies A into panels of `panel` rows (the tile height): panel q holds rows `q·panel ..`, column
+/// by column, `panel` floats per column, rows past m zero. A panel is contiguous, so the tile's A
+/// stays in L1 whatever the leading dimension of the original (a power of two would alias it into
+/// a few cache sets). Returns the packed A.
+///
+/// # Safety
+/// `p.a`, `p.rsa`, `p.csa` must describe an `m×k` matrix inside a live allocation.
+unsafe fn pack_a(buffer: &mut Vec<Line>, p: Product, panel: usize) -> *const f32 {
+    let panels = p.m.div_ceil(panel);
+    let floats = panels * panel * p.k;
+    buffer.clear();
+    buffer.resize(floats.div_ceil(16), Line([0.0; 16]));
+    let out = buffer.as_mut_ptr().cast::<f32>();
+    for q in 0..panels {
+        let rows = panel.min(p.m - q * panel);
+        // SAFETY: the panel lies inside the buffer, the source elements inside A.
+        unsafe {
+            let dst = out.add(q * panel * p.k);
+            let src = p.a.offset((q * panel) as isize * p.rsa);
+            if p.rsa == 1 {
+                for col in 0..p.k {
+                    std::ptr::copy_nonoverlapping(
+                        src.offset(col as isize * p.csa),
+                        dst.add(col * panel),
+                        rows,
+                    );
+                }
+            } else {
+                for row in 0..rows {
+                    for col in 0..p.k {
+                        *dst.add(col * panel + row) =
+                            *src.offset(row as isize * p.rsa + col as isize * p.csa);
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+thread_local! {
+    /// A, packed by [`pack_a`] (at most 128 × 1024 floats in the networks).
+    static PACKED_A: RefCell<Vec<Line>> = const { RefCell::new(Vec::new()) };
+}
+
+thread_local! {
+    /// The pool [`Product::run_here`] splits over, set by [`Pool::install`] (null: none).
+    static INSTALLED: Cell<*const Pool> = const { Cell::new(std::ptr::null()) };
+}
+
+/// Worker threads that share the products of the thread that [installs](Pool::install) them.
+///
+/// A product's output columns (in the orientation it is computed in) are cut into `threads`
+/// contiguous ranges of whole [`NR`]-column tiles, as equal as possible; the calling thread computes
+/// the first range and worker t the range t. Workers spin briefly between products and then sleep,
+/// so an idle pool costs nothing.
+#[derive(Debug)]
+pub struct Pool {
+    isa: Isa,
+    shared: Arc<Shared>,
+    workers: Vec<JoinHandle<()>>,
+}
+
+#[derive(Debug)]
+struct Shared {
+    /// The job of the current generation (read by the workers after they see `generation` change).
+    job: Mutex<Option<Job>>,
+    generation: AtomicUsize,
+    /// Workers that finished the current generation's range.
+    done: AtomicUsize,
+    sleepers: AtomicUsize,
+    wake: Condvar,
+    sleep_lock: Mutex<()>,
+    stop: AtomicBool,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Job {
+    isa: Isa,
+    product: Product,
+    /// A, packed.
+    a: *const f32,
+    threads: usize,
+}
+
+// SAFETY: see `Product`; the dispatching thread waits for every worker before the pointers can die.
+unsafe impl Send for Job {}
+
+/// Columns `[start, end)` of part `t` of `threads`, in whole tiles of [`NR`] columns.
+fn part(n: usize, t: usize, threads: usize) -> std::ops::Range<usize> {
+    let tiles = n.div_ceil(NR);
+    let at = |t: usize| (tiles * t / threads * NR).min(n);
+    at(t)..at(t + 1)
+}
+
+impl Pool {
+    /// `threads` threads in all (the caller's plus `threads − 1` workers), workers pinned to
+    /// `cores[1..]` when `cores` is given (the caller pins itself), running products with `isa`.
+    ///
+    /// Panics if `isa` is not supported (a bug: callers pass [`Isa::best`] or a checked one).
+    pub fn new(threads: usize, cores: &[usize], isa: Isa) -> Self {
+        assert!(isa.supported(), "{isa:?} is not supported by this CPU");
+        let shared = Arc::new(Shared {
+            job: Mutex::new(None),
+            generation: AtomicUsize::new(0),
+            done: AtomicUsize::new(0),
+            sleepers: AtomicUsize::new(0),
+            wake: Condvar::new(),
+            sleep_lock: Mutex::new(()),
+            stop: AtomicBool::new(false),
+        });
+        let workers = (1..threads.max(1))
+            .map(|t| {
+                let shared = Arc::clone(&shared);
+                let core = cores.get(t).copied();
+                std::thread::Builder::new()
+                    .name(format!("gemm-{t}"))
+                    .spawn(move || {
+                        if let Some(id) = core {
+                            core_affinity::set_for_current(core_affinity::CoreId { id });
+                        }
+                        worker(&shared, t);
+                    })
+                    .expect("spawning a gemm worker thread")
+            })
+            .collect();
+        Self {
+            isa,
+            shared,
+            workers,
+        }
+    }
+
+    pub fn threads(&self) -> usize {
+        self.workers.len() + 1
+    }
+
+    /// Runs `f` with every product of this thread split over the pool.
+    pub fn install<R>(&self, f: impl FnOnce() -> R) -> R {
+        struct Restore(*const Pool);
+        impl Drop for Restore {
+            fn drop(&mut self) {
+                INSTALLED.with(|p| p.set(self.0));
+            }
+        }
+        let _restore = Restore(INSTALLED.with(|p| p.replace(self)));
+        f()
+    }
+
+    /// Runs the tiles of `p` over all threads and returns when all are done.
+    fn split(&self, isa: Isa, p: Product, a: *const f32) {
+        let threads = self.threads();
+        let shared = &*self.shared;
+        *shared.job.lock().expect("gemm job lock") = Some(Job {
+            isa,
+            product: p,
+            a,
+            threads,
+        });
+        shared.done.store(0, Ordering::SeqCst);
+        shared.generation.fetch_add(1, Ordering::SeqCst);
+        if shared.sleepers.load(Ordering::SeqCst) > 0 {
+            let _guard = shared.sleep_lock.lock().expect("gemm sleep lock");
+            shared.wake.notify_all();
+        }
+        // SAFETY: the caller's product; part 0 is disjoint from the workers' parts.
+        unsafe { run_tiles(isa, p.columns(part(p.n, 0, threads)), a) };
+        while shared.done.load(Ordering::Acquire) < threads - 1 {
+            std::hint::spin_loop();
+        }
+    }
+}
+
+impl Drop for Pool {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+        self.shared.generation.fetch_add(1, Ordering::SeqCst);
+        {
+            let _guard = self.shared.sleep_lock.lock().expect("gemm sleep lock");
+            self.shared.wake.notify_all();
+        }
+        for w in self.workers.drain(..) {
+            let _ = w.join();
+        }
+    }
+}
+
+/// Spins this long (iterations) for the next product before going to sleep.
+const SPINS: usize = 1 << 16;
+
+fn worker(shared: &Shared, t: usize) {
+    let mut seen = 0;
+    loop {
+        let mut spins = 0;
+        while shared.generation.load(Ordering::SeqCst) == seen {
+            if spins < SPINS {
+                spins += 1;
+                std::hint::spin_loop();
+                continue;
+            }
+            let guard = shared.sleep_lock.lock().expect("gemm sleep lock");
+            shared.sleepers.fetch_add(1, Ordering::SeqCst);
+            let _guard = shared
+                .wake
+                .wait_while(guard, |_| shared.generation.load(Ordering::SeqCst) == seen)
+                .expect("gemm sleep lock");
+            shared.sleepers.fetch_sub(1, Ordering::SeqCst);
+        }
+        seen = shared.generation.load(Ordering::SeqCst);
+        if shared.stop.load(Ordering::SeqCst) {
+            return;
+        }
+        let job = shared
+            .job
+            .lock()
+            .expect("gemm job lock")
+            .expect("a job for this generation");
+        let p = job.product;
+        // SAFETY: the dispatching thread keeps the matrices alive until `done` counts this worker;
+        // the range is disjoint from every other thread's.
+        unsafe { run_tiles(job.isa, p.columns(part(p.n, t, job.threads)), job.a) };
+        shared.done.fetch_add(1, Ordering::Release);
+    }
+}
+
+/// k = 0: C ← 0 (β = 0) or C unchanged (β = 1), as matrixmultiply does.
+///
+/// # Safety
+/// As [`Product::run`].
+unsafe fn write_empty_sum(p: Product) {
+    if p.accumulate {
+        return;
+    }
+    for j in 0..p.n {
+        for i in 0..p.m {
+            // SAFETY: (i, j) is inside C.
+            unsafe { *p.c.offset(i as isize * p.rsc + j as isize * p.csc) = 0.0 };
+        }
+    }
+}
+
+/// The register tiles of the whole product: k blocks of [`KC`] outermost (the order of the partial
+/// sums into C), then row panels (so a block of a panel stays in L1), then column blocks of [`NR`].
+/// `a` is A packed by [`pack_a`] in panels of `isa.panel()` rows.
+///
+/// # Safety
+/// As [`Product::run`], with `a` the packed A.
+unsafe fn run_tiles(isa: Isa, p: Product, a: *const f32) {
+    let (lanes, panel) = (isa.lanes(), isa.panel());
+    let mut k0 = 0;
+    while k0 < p.k {
+        let depth = KC.min(p.k - k0);
+        let mut i0 = 0;
+        while i0 < p.m {
+            let rows = panel.min(p.m - i0);
+            let mut j0 = 0;
+            while j0 < p.n {
+                let cols = NR.min(p.n - j0);
+                let tile = Tile {
+                    k: depth,
+                    a: a.wrapping_add(i0 * p.k + k0 * panel),
+                    lda: panel as isize,
+                    rows,
+                    b: p.b
+                        .wrapping_offset(k0 as isize * p.rsb + j0 as isize * p.csb),
+                    rsb: p.rsb,
+                    csb: p.csb,
+                    overwrite: k0 == 0 && !p.accumulate,
+                    c: p.c
+                        .wrapping_offset(i0 as isize * p.rsc + j0 as isize * p.csc),
+                    rsc: p.rsc,
+                    csc: p.csc,
+                };
+                // SAFETY: the tile lies inside the product, whose pointers the caller vouches
+                // for, and `isa` is supported.
+                unsafe { run_tile(isa, &tile, rows > lanes, cols) };
+                j0 += cols;
+            }
+            i0 += rows;
+        }
+        k0 += depth;
+    }
+}
+
+/// One register tile: `rows` rows (at most two vectors) × `cols` columns (at most [`NR`]) of C, over
+/// one block of k (at most [`KC`]): `C ← s` (`overwrite`) or `C ← C + s`, s the fma chain over the block.
+#[derive(Debug)]
+struct Tile {
+    k: usize,
+    /// A at the tile's first row and column, in a packed panel (unit row stride, column stride
+    /// `lda`, rows past `rows` zero).
+    a: *const f32,
+    lda: isize,
+    rows: usize,
+    /// B at the tile's first column.
+    b: *const f32,
+    rsb: isize,
+    csb: isize,
+    overwrite: bool,
+    /// C at the tile's first element.
+    c: *mut f32,
+    rsc: isize,
+    csc: isize,
+}
+
+/// Picks the compiled tile for the column count (a constant, so the accumulators stay in registers).
+///
+/// # Safety
+/// As [`run_tiles`]; `two_vectors` must say whether `rows` exceeds one vector.
+unsafe fn run_tile(isa: Isa, t: &Tile, two_vectors: bool, cols: usize) {
+    macro_rules! dispatch {
+        ($f:ident, $mv:literal) => {
+            match cols {
+                1 => $f::<$mv, 1>(t),
+                2 => $f::<$mv, 2>(t),
+                3 => $f::<$mv, 3>(t),
+                4 => $f::<$mv, 4>(t),
+                5 => $f::<$mv, 5>(t),
+                6 => $f::<$mv, 6>(t),
+                7 => $f::<$mv, 7>(t),
+                8 => $f::<$mv, 8>(t),
+                9 => $f::<$mv, 9>(t),
+                10 => $f::<$mv, 10>(t),
+                11 => $f::<$mv, 11>(t),
+                _ => $f::<$mv, NR>(t),
+            }
+        };
+    }
+    // SAFETY: forwarded from the caller (tile inside the product, instruction set supported).
+    unsafe {
+        match (isa, two_vectors) {
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx512, false) => dispatch!(tile_avx512, 1),
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx512, true) => dispatch!(tile_avx512, 2),
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx2, false) => dispatch!(tile_avx2, 1),
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx2, true) => dispatch!(tile_avx2, 2),
+            #[cfg(not(target_arch = "x86_64"))]
+            (Isa::Avx512 | Isa::Avx2, _) => unreachable!("no such instruction set on this target"),
+            (Isa::Scalar, _) => tile_scalar(t, cols),
+        }
+    }
+}
+
+/// The scalar path: the defining order, written out (also the reference of the tests).
+///
+/// # Safety
+/// As [`run_tiles`].
+unsafe fn tile_scalar(t: &Tile, cols: usize) {
+    for j in 0..cols {
+        for i in 0..t.rows {
+            // SAFETY: (i, j) and every (i, p), (p, j) are inside the tile's product.
+            unsafe {
+                let c = t.c.offset(i as isize * t.rsc + j as isize * t.csc);
+                let mut s = 0.0f32;
+                for p in 0..t.k {
+                    let a = *t.a.offset(i as isize + p as isize * t.lda);
+                    let b = *t.b.offset(p as isize * t.rsb + j as isize * t.csb);
+                    s = a.mul_add(b, s);
+                }
+                *c = if t.overwrite { s } else { *c + s };
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::*;
+
+/// AVX-512 tile: `MV` vectors of 16 rows (the last one masked to `rows`) × `C` columns.
+///
+/// # Safety
+/// As [`run_tiles`]; the CPU must have `avx512f`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn tile_avx512<const MV: usize, const C: usize>(t: &Tile) {
+    let tail = t.rows - 16 * (MV - 1);
+    let tail_mask: __mmask16 = if tail >= 16 {
+        0xffff
+    } else {
+        ((1u32 << tail) - 1) as __mmask16
+    };
+    let mask = |v: usize| if v + 1 == MV { tail_mask } else { 0xffff };
+    let mut acc = [[_mm512_setzero_ps(); C]; MV];
+    for p in 0..t.k {
+        // SAFETY: column p of the tile's rows of A (masked past `rows`) and row p of its columns of B.
+        unsafe {
+            let ap = t.a.offset(p as isize * t.lda);
+            let mut av = [_mm512_setzero_ps(); MV];
+            for (v, a) in av.iter_mut().enumerate() {
+                *a = _mm512_loadu_ps(ap.add(16 * v));
+            }
+            let bp = t.b.offset(p as isize * t.rsb);
+            for j in 0..C {
+                let b = _mm512_set1_ps(*bp.offset(j as isize * t.csb));
+                for v in 0..MV {
+                    acc[v][j] = _mm512_fmadd_ps(av[v], b, acc[v][j]);
+                }
+            }
+        }
+    }
+    let overwrite = t.overwrite;
+    if t.rsc == 1 {
+        for j in 0..C {
+            for v in 0..MV {
+                // SAFETY: rows 16v.. of column j of the tile's C, masked past `rows`.
+                unsafe {
+                    let c = t.c.offset((16 * v) as isize + j as isize * t.csc);
+                    let sum = if overwrite {
+                        acc[v][j]
+                    } else {
+                        _mm512_add_ps(_mm512_maskz_loadu_ps(mask(v), c), acc[v][j])
+                    };
+                    _mm512_mask_storeu_ps(c, mask(v), sum);
+                }
+            }
+        }
+    } else {
+        // Through memory, so that the accumulators are never indexed at run time (which would
+        // keep them on the stack in the loop above).
+        let mut sums = [[[0.0f32; 16]; C]; MV];
+        for v in 0..MV {
+            for j in 0..C {
+                // SAFETY: a local array of 16 floats.
+                unsafe { _mm512_storeu_ps(sums[v][j].as_mut_ptr(), acc[v][j]) };
+            }
+        }
+        for (v, sums) in sums.iter().enumerate() {
+            let n = if v + 1 == MV { tail } else { 16 };
+            for (j, sums) in sums.iter().enumerate() {
+                for (i, s) in sums.iter().take(n).enumerate() {
+                    // SAFETY: element (16v + i, j) of the tile's C.
+                    unsafe {
+                        let ci =
+                            t.c.offset((16 * v + i) as isize * t.rsc + j as isize * t.csc);
+                        *ci = if overwrite { *s } else { *ci + *s };
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// AVX2 + FMA tile: `MV` vectors of 8 rows (the last one masked to `rows`) × `C` columns.
+///
+/// # Safety
+/// As [`run_tiles`]; the CPU must have `avx2` and `fma`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn tile_avx2<const MV: usize, const C: usize>(t: &Tile) {
+    let tail = t.rows - 8 * (MV - 1);
+    let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let tail_mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(tail as i32), lane);
+    let full = _mm256_set1_epi32(-1);
+    let mask = |v: usize| if v + 1 == MV { tail_mask } else { full };
+    let mut acc = [[_mm256_setzero_ps(); C]; MV];
+    for p in 0..t.k {
+        // SAFETY: column p of the tile's rows of A (masked past `rows`) and row p of its columns of B.
+        unsafe {
+            let ap = t.a.offset(p as isize * t.lda);
+            let mut av = [_mm256_setzero_ps(); MV];
+            for (v, a) in av.iter_mut().enumerate() {
+                *a = _mm256_loadu_ps(ap.add(8 * v));
+            }
+            let bp = t.b.offset(p as isize * t.rsb);
+            for j in 0..C {
+                let b = _mm256_set1_ps(*bp.offset(j as isize * t.csb));
+                for v in 0..MV {
+                    acc[v][j] = _mm256_fmadd_ps(av[v], b, acc[v][j]);
+                }
+            }
+        }
+    }
+    let overwrite = t.overwrite;
+    if t.rsc == 1 {
+        for j in 0..C {
+            for v in 0..MV {
+                // SAFETY: rows 8v.. of column j of the tile's C, masked past `rows`.
+                unsafe {
+                    let c = t.c.offset((8 * v) as isize + j as isize * t.csc);
+                    let sum = if overwrite {
+                        acc[v][j]
+                    } else {
+                        _mm256_add_ps(_mm256_maskload_ps(c, mask(v)), acc[v][j])
+                    };
+                    _mm256_maskstore_ps(c, mask(v), sum);
+                }
+            }
+        }
+    } else {
+        // Through memory, so that the accumulators are never indexed at run time (which would
+        // keep them on the stack in the loop above).
+        let mut sums = [[[0.0f32; 8]; C]; MV];
+        for v in 0..MV {
+            for j in 0..C {
+                // SAFETY: a local array of 8 floats.
+                unsafe { _mm256_storeu_ps(sums[v][j].as_mut_ptr(), acc[v][j]) };
+            }
+        }
+        for (v, sums) in sums.iter().enumerate() {
+            let n = if v + 1 == MV { tail } else { 8 };
+            for (j, sums) in sums.iter().enumerate() {
+                for (i, s) in sums.iter().take(n).enumerate() {
+                    // SAFETY: element (8v + i, j) of the tile's C.
+                    unsafe {
+                        let ci =
+                            t.c.offset((8 * v + i) as isize * t.rsc + j as isize * t.csc);
+                        *ci = if overwrite { *s } else { *ci + *s };
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_pcg::Pcg64Mcg;
+
+    /// A column-major buffer with `ld ≥ rows` and the strided view of one of its blocks, as the
+    /// networks hand them over (row views of the critic input, transposes by stride swap).
+    struct Operand {
+        data: Vec<f32>,
+        offset: usize,
+        rs: isize,
+        cs: isize,
+    }
+
+    impl Operand {
+        /// A `rows×cols` operand, read transposed from storage when `transposed`, starting at row
+        /// `skip` of a buffer with `extra` more rows than needed (a row view).
+        fn new(
+            rng: &mut Pcg64Mcg,
+            rows: usize,
+            cols: usize,
+            transposed: bool,
+            skip: usize,
+        ) -> Self {
+            let (sr, sc) = if transposed {
+                (cols, rows)
+            } else {
+                (rows, cols)
+            };
+            let ld = sr + skip + 3 * usize::from(skip > 0);
+            let data = (0..ld * sc).map(|_| sample(rng)).collect();
+            let (rs, cs) = if transposed {
+                (ld as isize, 1)
+            } else {
+                (1, ld as isize)
+            };
+            Self {
+                data,
+                offset: skip,
+                rs,
+                cs,
+            }
+        }
+
+        fn ptr(&self) -> *const f32 {
+            self.data[self.offset..].as_ptr()
+        }
+    }
+
+    /// Mostly N(0,1)-like values, with exact zeros, negative zeros and subnormal-sized ones mixed in.
+    fn sample(rng: &mut Pcg64Mcg) -> f32 {
+        match rng.random_range(0..20) {
+            0 => 0.0,
+            1 => -0.0,
+            2 => rng.random_range(-1e-30f32..1e-30),
+            _ => rng.random_range(-2.0f32..2.0),
+        }
+    }
+
+    #[derive(Debug, Clone, Copy)]
+    struct Shape {
+        m: usize,
+        k: usize,
+        n: usize,
+        a_transposed: bool,
+        b_transposed: bool,
+        /// Rows skipped above the B operand's block (a row view into a taller matrix).
+        b_skip: usize,
+        accumulate: bool,
+        /// C stored transposed (row-major).
+        c_transposed: bool,
+    }
+
+    /// Every product of an update round (actor 18 → 128 → 128 → 5, critic 69 → 128 → 128 → 1,
+    /// batch 1024) in the orientation and strides the networks use, plus odd sizes around the tile
+    /// and block edges.
+    fn shapes() -> Vec<Shape> {
+        let s = |m, k, n, a_transposed, b_transposed, b_skip, accumulate| Shape {
+            m,
+            k,
+            n,
+            a_transposed,
+            b_transposed,
+            b_skip,
+            accumulate,
+            c_transposed: false,
+        };
+        let mut all = vec![
+            // forward W·x + b (β = 1), x a row view of the critic input for the actor
+            s(128, 18, 1024, false, false, 23, true),
+            s(128, 69, 1024, false, false, 0, true),
+            s(128, 128, 1024, false, false, 0, true),
+            s(5, 128, 1024, false, false, 0, true),
+            s(1, 128, 1024, false, false, 0, true),
+            // backward Wᵀ·∂z (β = 0), and the critic's action rows of W₁ᵀ·∂z₁
+            s(128, 5, 1024, true, false, 0, false),
+            s(128, 1, 1024, true, false, 0, false),
+            s(128, 128, 1024, true, false, 0, false),
+            s(5, 128, 1024, true, false, 0, false),
+            // weight gradients ∂z·inᵀ (k = batch, four blocks of 256)
+            s(128, 1024, 18, false, true, 23, false),
+            s(128, 1024, 69, false, true, 0, false),
+            s(128, 1024, 128, false, true, 0, false),
+            s(5, 1024, 128, false, true, 0, false),
+            s(1, 1024, 128, false, true, 0, false),
+        ];
+        for (m, k, n) in [
+            (37, 300, 29),
+            (17, 513, 3),
+            (3, 7, 50),
+            (33, 256, 25),
+            (16, 257, 13),
+        ] {
+            for (a_t, b_t) in [(false, false), (true, false), (false, true), (true, true)] {
+                for accumulate in [false, true] {
+                    all.push(s(m, k, n, a_t, b_t, 2, accumulate));
+                }
+            }
+        }
+        for shape in all.clone().into_iter().filter(|s| s.m < 64 && s.n < 64) {
+            all.push(Shape {
+                c_transposed: true,
+                ..shape
+            });
+        }
+        all
+    }
+
+    struct Case {
+        a: Operand,
+        b: Operand,
+        c0: Vec<f32>,
+        shape: Shape,
+    }
+
+    impl Case {
+        fn new(shape: Shape, seed: u64) -> Self {
+            let mut rng = Pcg64Mcg::seed_from_u64(seed);
+            let a = Operand::new(&mut rng, shape.m, shape.k, shape.a_transposed, 0);
+            let b = Operand::new(&mut rng, shape.k, shape.n, shape.b_transposed, shape.b_skip);
+            let c0 = (0..shape.m * shape.n).map(|_| sample(&mut rng)).collect();
+            Self { a, b, c0, shape }
+        }
+
+        fn product(&self, c: &mut [f32]) -> Product {
+            let s = self.shape;
+            let (rsc, csc) = if s.c_transposed {
+                (s.n as isize, 1)
+            } else {
+                (1, s.m as isize)
+            };
+            Product {
+                m: s.m,
+                k: s.k,
+                n: s.n,
+                a: self.a.ptr(),
+                rsa: self.a.rs,
+                csa: self.a.cs,
+                b: self.b.ptr(),
+                rsb: self.b.rs,
+                csb: self.b.cs,
+                accumulate: s.accumulate,
+                c: c.as_mut_ptr(),
+                rsc,
+                csc,
+            }
+        }
+
+        fn matrixmultiply(&self) -> Vec<u32> {
+            let mut c = self.c0.clone();
+            let p = self.product(&mut c);
+            let beta = if p.accumulate { 1.0 } else { 0.0 };
+            // SAFETY: the operands are the case's own buffers, C a separate one.
+            unsafe {
+                matrixmultiply::sgemm(
+                    p.m, p.k, p.n, 1.0, p.a, p.rsa, p.csa, p.b, p.rsb, p.csb, beta, p.c, p.rsc,
+                    p.csc,
+                )
+            };
+            c.iter().map(|x| x.to_bits()).collect()
+        }
+
+        fn ours(&self, isa: Isa, pool: Option<&Pool>) -> Vec<u32> {
+            let mut c = self.c0.clone();
+            // SAFETY: as above; `isa` is supported (checked by the callers).
+            unsafe { self.product(&mut c).run(isa, pool) };
+            c.iter().map(|x| x.to_bits()).collect()
+        }
+    }
+
+    fn supported_paths() -> Vec<Isa> {
+        [Isa::Avx512, Isa::Avx2, Isa::Scalar]
+            .into_iter()
+            .filter(|isa| isa.supported())
+            .collect()
+    }
+
+    #[test]
+    fn every_instruction_set_gives_matrixmultiplys_bits_at_every_shape_of_the_round() {
+        let paths = supported_paths();
+        eprintln!("paths tested on this CPU: {paths:?}");
+        for (i, shape) in shapes().into_iter().enumerate() {
+            let case = Case::new(shape, i as u64);
+            let expected = case.matrixmultiply();
+            for &isa in &paths {
+                let got = case.ours(isa, None);
+                let differ = got.iter().zip(&expected).filter(|(g, e)| g != e).count();
+                assert_eq!(differ, 0, "{isa:?} at {shape:?}: {differ} elements differ");
+            }
+        }
+    }
+
+    #[test]
+    fn two_threads_give_the_bits_of_one_on_every_instruction_set() {
+        for isa in supported_paths() {
+            let pool = Pool::new(2, &[], isa);
+            for (i, shape) in shapes().into_iter().enumerate() {
+                let case = Case::new(shape, 1000 + i as u64);
+                assert_eq!(
+                    case.ours(isa, Some(&pool)),
+                    case.ours(isa, None),
+                    "{isa:?} at {shape:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_zero_sum_of_negative_zeros_keeps_its_sign_as_in_matrixmultiply() {
+        // Every product −1e−30 · 1e−30 rounds to −0, so each chain is −0 and −0 + (−0) = −0 in C.
+        let shape = Shape {
+            m: 21,
+            k: 300,
+            n: 19,
+            a_transposed: false,
+            b_transposed: false,
+            b_skip: 0,
+            accumulate: true,
+            c_transposed: false,
+        };
+        let mut case = Case::new(shape, 7);
+        case.a.data.fill(-1e-30);
+        case.b.data.fill(1e-30);
+        case.c0.fill(-0.0);
+        let expected = case.matrixmultiply();
+        assert!(expected.iter().all(|&x| x == (-0.0f32).to_bits()));
+        for isa in supported_paths() {
+            assert_eq!(case.ours(isa, None), expected, "{isa:?}");
+        }
+    }
+}
