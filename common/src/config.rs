@@ -198,6 +198,10 @@ pub struct DeployConfig {
     pub lockstep: bool,
     /// CPU cores the processes are pinned to (`--cores 0,1`); empty = no pinning.
     pub cores: Vec<usize>,
+    /// Threads the learner splits each update's matrix products over, pinned to the first
+    /// `learner_threads` of `cores` (the results do not depend on it) [1: one core per run].
+    #[serde(default = "default_learner_threads")]
+    pub learner_threads: usize,
     /// Environment steps an actor may run ahead of what the learner has consumed from it
     /// [0 = one update period or one episode, whichever is longer].
     pub max_ahead: u64,
@@ -213,6 +217,13 @@ pub struct DeployConfig {
     pub run_id: String,
 }
 
+/// The most threads a learner may split its products over.
+pub const MAX_LEARNER_THREADS: usize = 64;
+
+fn default_learner_threads() -> usize {
+    1
+}
+
 impl Default for DeployConfig {
     fn default() -> Self {
         Self {
@@ -220,6 +231,7 @@ impl Default for DeployConfig {
             actors: 2,
             lockstep: false,
             cores: vec![0, 1],
+            learner_threads: default_learner_threads(),
             max_ahead: 0,
             eval_episodes: 400,
             eval_every: 1000,
@@ -260,6 +272,12 @@ impl ConfigFile {
             return invalid(
                 "deploy.actors",
                 &format!("must be between 1 and {}", crate::ipc::MAX_ACTORS),
+            );
+        }
+        if d.learner_threads == 0 || d.learner_threads > MAX_LEARNER_THREADS {
+            return invalid(
+                "deploy.learner_threads",
+                &format!("must be between 1 and {MAX_LEARNER_THREADS}"),
             );
         }
         if d.transport == TransportKind::Inproc && d.actors != 1 {

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Result;
-use common::config::{RunConfig, Scheme};
+use common::config::{MAX_LEARNER_THREADS, RunConfig, Scheme};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::rng::{Stream, open_unit_f32, stream, uniform_f64};
 use common::seating::SeatingRule;
@@ -79,11 +79,12 @@ fn bench_env(repeats: usize) -> EnvBench {
 
 /// Update rounds of the default configuration of `scheme` on a replay filled with 30 000 random
 /// transitions (random permutations in the trainer blocks for the shuffle, identity otherwise).
-fn bench_update(repeats: usize, scheme: Scheme) -> UpdateBench {
+fn bench_update(repeats: usize, scheme: Scheme, threads: usize) -> UpdateBench {
     let mut config = RunConfig::default();
     config.train.scheme = scheme;
     let rule = SeatingRule::training(&config);
     let mut learner = Learner::new(config.clone());
+    learner.set_threads(threads, &[]);
     let layout = common::transition::TransitionLayout::new(&config.env);
     let mut rng = stream(0, Stream::Replay, 9);
     let mut record = vec![0.0f32; layout.len()];
@@ -143,18 +144,22 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         SchemeArg::Shared => Scheme::Shared,
         SchemeArg::Ensemble => Scheme::Ensemble,
     };
-    let update = want_update.then(|| bench_update(args.repeats, scheme));
+    if args.learner_threads == 0 || args.learner_threads > MAX_LEARNER_THREADS {
+        anyhow::bail!("--learner-threads: must be between 1 and {MAX_LEARNER_THREADS}");
+    }
+    let update = want_update.then(|| bench_update(args.repeats, scheme, args.learner_threads));
     if let (Some(u), false) = (&update, args.json) {
         let mut config = RunConfig::default();
         config.train.scheme = scheme;
         println!(
-            "update  {:>9.2} ms/round (min {:.2})  {:.3} GFLOP/round  {:.1} GFLOP/s  ({}: {} trainer updates, batch 1024, 128 units)",
+            "update  {:>9.2} ms/round (min {:.2})  {:.3} GFLOP/round  {:.1} GFLOP/s  ({}: {} trainer updates, batch 1024, 128 units, {} thread(s))",
             u.round_ms,
             u.round_ms_min,
             u.gflop_per_round,
             u.gflops,
             scheme.name(),
-            common::seating::n_trainers(&config)
+            common::seating::n_trainers(&config),
+            args.learner_threads
         );
     }
     if args.json {

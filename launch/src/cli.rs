@@ -97,6 +97,10 @@ pub struct TrainArgs {
     /// CPU cores to pin the processes to: the learner on the first, actors and evaluator on the rest.
     #[arg(long, value_delimiter = ',', default_value = "0,1")]
     pub cores: Vec<usize>,
+    /// Threads the learner splits its matrix products over, on the first of --cores and the next
+    /// ones (bit-identical results for any count).
+    #[arg(long, default_value_t = 1)]
+    pub learner_threads: usize,
     /// Steps an actor may run ahead of what the learner consumed from it [default: one update period].
     #[arg(long)]
     pub max_ahead: Option<u64>,
@@ -261,6 +265,9 @@ pub struct BenchArgs {
     /// Repetitions; the median is reported.
     #[arg(long, default_value_t = 7)]
     pub repeats: usize,
+    /// Threads of the update round's matrix products (unpinned: restrict them with taskset).
+    #[arg(long, default_value_t = 1)]
+    pub learner_threads: usize,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,

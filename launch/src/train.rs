@@ -88,6 +88,7 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
         },
         lockstep: args.lockstep,
         cores: args.cores.clone(),
+        learner_threads: args.learner_threads,
         max_ahead: args.max_ahead.unwrap_or(0),
         eval_episodes: args.eval_episodes,
         eval_every: args.save_every,
@@ -187,6 +188,8 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
 fn learner_core(file: &ConfigFile, run_dir: &RunDir, resume: bool) -> Result<LearnerCore> {
     let options = CoreOptions {
         checkpoint_replay: file.deploy.checkpoint_replay,
+        learner_threads: file.deploy.learner_threads,
+        cores: file.deploy.cores.clone(),
     };
     if !resume {
         return Ok(LearnerCore::new(

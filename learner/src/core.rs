@@ -20,10 +20,14 @@ use crate::metrics::{MetricsWriter, RowStamp, Window};
 use crate::replay::Replay;
 
 /// Options of the learner that do not change what it computes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct CoreOptions {
     /// Save the replay buffer beside every checkpoint.
     pub checkpoint_replay: bool,
+    /// Threads of the update round's matrix products (`DeployConfig::learner_threads`).
+    pub learner_threads: usize,
+    /// Cores the learner's threads are pinned to, in order (`DeployConfig::cores`; empty: none).
+    pub cores: Vec<usize>,
 }
 
 /// What consuming one batch did.
@@ -119,6 +123,8 @@ impl LearnerCore {
         episodes: u64,
         rollouts: Vec<Option<RolloutRngs>>,
     ) -> Self {
+        let mut learner = learner;
+        learner.set_threads(options.learner_threads, &options.cores);
         Self {
             learner,
             run_dir,

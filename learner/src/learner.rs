@@ -19,6 +19,7 @@ use common::checkpoint::{AgentState, Checkpoint, Progress, RolloutRngs, TrainRng
 use common::config::{RunConfig, Scheme, SharedUpdates, ShuffleOrdering};
 use common::nn::Mlp;
 use common::nn::adam::AdamConfig;
+use common::nn::kernel::{Isa, Pool};
 use common::rng::{ProjectRng, Stream, below, stream};
 use common::seating::{Seating, n_acting, n_trainers};
 use common::transition::TransitionLayout;
@@ -51,6 +52,8 @@ pub struct Learner {
     order: Vec<usize>,
     steps: u64,
     update_rounds: u64,
+    /// Worker threads for the matrix products (none: this thread alone).
+    pool: Option<Pool>,
 }
 
 impl Learner {
@@ -114,6 +117,7 @@ impl Learner {
             noise_rng,
             steps: progress.steps,
             update_rounds: progress.update_rounds,
+            pool: None,
             config,
         }
     }
@@ -219,18 +223,31 @@ impl Learner {
     }
 
     fn update(&mut self, trainer: usize, roles: &UpdateRoles) -> UpdateStats {
-        update_trainer(
-            &mut self.agents,
-            trainer,
-            roles,
-            &self.config.maddpg,
-            &self.replay,
-            &mut self.workspace,
-            &mut UpdateRngs {
-                replay: &mut self.replay_rng,
-                noise: &mut self.noise_rng,
-            },
-        )
+        let mut update = || {
+            update_trainer(
+                &mut self.agents,
+                trainer,
+                roles,
+                &self.config.maddpg,
+                &self.replay,
+                &mut self.workspace,
+                &mut UpdateRngs {
+                    replay: &mut self.replay_rng,
+                    noise: &mut self.noise_rng,
+                },
+            )
+        };
+        match &self.pool {
+            Some(pool) => pool.install(update),
+            None => update(),
+        }
+    }
+
+    /// Splits the matrix products of every update over `threads` threads (this one and
+    /// `threads − 1` workers, worker t pinned to `cores[t]` when given). The results are
+    /// bit-identical for every thread count (`common::nn::kernel`).
+    pub fn set_threads(&mut self, threads: usize, cores: &[usize]) {
+        self.pool = (threads > 1).then(|| Pool::new(threads, cores, Isa::best()));
     }
 
     /// Shared-all: trainer k just updated the shared networks; every other trainer's copy follows.

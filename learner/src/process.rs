@@ -52,6 +52,8 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
     let deploy = &file.deploy;
     let options = CoreOptions {
         checkpoint_replay: deploy.checkpoint_replay,
+        learner_threads: deploy.learner_threads,
+        cores: deploy.cores.clone(),
     };
     let mut core = if resume {
         let path = Checkpoint::latest_in(&run_dir.root)?.ok_or_else(|| {

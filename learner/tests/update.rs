@@ -7,9 +7,13 @@ use common::transition::TransitionLayout;
 use learner::Learner;
 
 fn filled_learner(seed: u64, transitions: usize) -> Learner {
+    filled_learner_with_batch(seed, transitions, 256)
+}
+
+fn filled_learner_with_batch(seed: u64, transitions: usize, batch: usize) -> Learner {
     let mut config = RunConfig::default();
     config.train.seed = seed;
-    config.maddpg.batch_size = 256;
+    config.maddpg.batch_size = batch;
     let mut learner = Learner::new(config.clone());
     let layout = TransitionLayout::new(&config.env);
     let mut rng = stream(seed, Stream::Replay, 77);
@@ -57,4 +61,27 @@ fn the_same_seed_gives_bit_identical_networks() {
     };
     assert_eq!(run(3), run(3));
     assert_ne!(run(3), run(4));
+}
+
+#[test]
+fn rounds_split_over_two_threads_leave_every_bit_of_the_state_as_one_thread_does() {
+    // The default batch of 1024, so every product has the shapes of a real run (k = 1024 for the
+    // weight gradients: four blocks of 256).
+    let run = |threads: usize| {
+        let mut learner = filled_learner_with_batch(5, 3000, 1024);
+        learner.set_threads(threads, &[]);
+        let stats: Vec<_> = (0..3).map(|_| learner.update_round()).collect();
+        (learner.checkpoint(0, Vec::new(), Vec::new()), stats)
+    };
+    let (one, one_stats) = run(1);
+    let (two, two_stats) = run(2);
+    // Networks, Adam moments and step counts, every random stream, the losses.
+    assert_eq!(one.agents, two.agents);
+    assert_eq!(one.rngs, two.rngs);
+    assert_eq!(one_stats, two_stats);
+    // and the rounds did change the networks
+    assert_ne!(
+        one.agents,
+        filled_learner_with_batch(5, 3000, 1024).agents()
+    );
 }
