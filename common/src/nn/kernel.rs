@@ -374,8 +374,15 @@ impl Pool {
         }
         // SAFETY: the caller's product; part 0 is disjoint from the workers' parts.
         unsafe { run_tiles(isa, p.columns(part(p.n, 0, threads)), a) };
+        // Spin (a part takes tens of µs), then give the core away in case a worker was preempted.
+        let mut spins = 0;
         while shared.done.load(Ordering::Acquire) < threads - 1 {
-            std::hint::spin_loop();
+            spins += 1;
+            if spins < YIELD_AFTER {
+                std::hint::spin_loop();
+            } else {
+                std::thread::yield_now();
+            }
         }
     }
 }
@@ -394,8 +401,10 @@ impl Drop for Pool {
     }
 }
 
-/// Spins this long (iterations) for the next product before going to sleep.
+/// Waits this long (iterations) for the next product before going to sleep.
 const SPINS: usize = 1 << 16;
+/// Spin iterations of a wait before it yields the core on each further iteration.
+const YIELD_AFTER: usize = 1 << 12;
 
 fn worker(shared: &Shared, t: usize) {
     let mut seen = 0;
@@ -404,7 +413,11 @@ fn worker(shared: &Shared, t: usize) {
         while shared.generation.load(Ordering::SeqCst) == seen {
             if spins < SPINS {
                 spins += 1;
-                std::hint::spin_loop();
+                if spins < YIELD_AFTER {
+                    std::hint::spin_loop();
+                } else {
+                    std::thread::yield_now();
+                }
                 continue;
             }
             let guard = shared.sleep_lock.lock().expect("gemm sleep lock");
