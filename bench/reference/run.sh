@@ -8,7 +8,7 @@ set -euo pipefail
 
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 REPO="$(cd "$HERE/../.." && pwd)"
-SHARED_DIR="${SHARED_DIR:-$REPO/../shared/bench}"
+SHARED_DIR="$HERE"
 PY="$REPO/.venv-bench/bin/python"
 WHAT="${1:-all}"
 

@@ -30,11 +30,27 @@ struct UpdateBench {
 }
 
 #[derive(Debug, Serialize)]
+struct GemmShape {
+    shape: String,
+    us: f64,
+    gflops: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct GemmBench {
+    /// Σ flops / Σ median times over the shapes.
+    gflops: f64,
+    results: Vec<GemmShape>,
+}
+
+#[derive(Debug, Serialize)]
 struct BenchReport {
     #[serde(skip_serializing_if = "Option::is_none")]
     env: Option<EnvBench>,
     #[serde(skip_serializing_if = "Option::is_none")]
     update: Option<UpdateBench>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    gemm: Option<GemmBench>,
 }
 
 fn median(mut xs: Vec<f64>) -> f64 {
@@ -128,7 +144,69 @@ fn bench_update(repeats: usize, scheme: Scheme, threads: usize) -> UpdateBench {
     }
 }
 
+/// `C[m,n] = A[m,k] · B[k,n]` (A stored `k×m` when `transposed_a`), the shapes of
+/// bench/reference/sgemm_rate.py, through `common::nn::gemm`; each the median of 30 samples of 100.
+fn bench_gemm(threads: usize) -> GemmBench {
+    use common::nn::kernel::{Isa, Pool};
+    use common::nn::{Op, gemm};
+    use nalgebra::DMatrix;
+    const SHAPES: [(&str, usize, usize, usize, bool); 6] = [
+        ("fwd 1024x69 . 69x128", 1024, 69, 128, false),
+        ("fwd 1024x128 . 128x128", 1024, 128, 128, false),
+        ("fwd 1024x18 . 18x128", 1024, 18, 128, false),
+        ("dW 69x1024 . 1024x128 (A^T)", 69, 1024, 128, true),
+        ("dW 128x1024 . 1024x128 (A^T)", 128, 1024, 128, true),
+        ("dX 1024x128 . 128x69", 1024, 128, 69, false),
+    ];
+    let pool = (threads > 1).then(|| Pool::new(threads, &[], Isa::best()));
+    let mut rng = stream(0, Stream::Replay, 11);
+    let mut random =
+        |r: usize, c: usize| DMatrix::from_fn(r, c, |_, _| uniform_f64(&mut rng, -1.0, 1.0) as f32);
+    let (mut flops, mut seconds) = (0.0, 0.0);
+    let mut results = Vec::new();
+    for (name, m, k, n, transposed_a) in SHAPES {
+        let (a, op_a) = if transposed_a {
+            (random(k, m), Op::T)
+        } else {
+            (random(m, k), Op::N)
+        };
+        let b = random(k, n);
+        let mut c = DMatrix::<f32>::zeros(m, n);
+        let mut product = || gemm(1.0, &a, op_a, &b, Op::N, 0.0, &mut c);
+        let mut sample = || {
+            let start = Instant::now();
+            for _ in 0..100 {
+                product();
+            }
+            start.elapsed().as_secs_f64() / 100.0
+        };
+        let mut timed = || {
+            sample();
+            median((0..30).map(|_| sample()).collect())
+        };
+        let t = match &pool {
+            Some(pool) => pool.install(timed),
+            None => timed(),
+        };
+        let f = 2.0 * (m * k * n) as f64;
+        flops += f;
+        seconds += t;
+        results.push(GemmShape {
+            shape: name.to_string(),
+            us: t * 1e6,
+            gflops: f / t / 1e9,
+        });
+    }
+    GemmBench {
+        gflops: flops / seconds / 1e9,
+        results,
+    }
+}
+
 pub fn run(args: &BenchArgs) -> Result<ExitCode> {
+    if args.learner_threads == 0 || args.learner_threads > MAX_LEARNER_THREADS {
+        anyhow::bail!("--learner-threads: must be between 1 and {MAX_LEARNER_THREADS}");
+    }
     let want_env = matches!(args.target, BenchTarget::Env | BenchTarget::All);
     let want_update = matches!(args.target, BenchTarget::Update | BenchTarget::All);
     let env = want_env.then(|| bench_env(args.repeats));
@@ -144,9 +222,6 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         SchemeArg::Shared => Scheme::Shared,
         SchemeArg::Ensemble => Scheme::Ensemble,
     };
-    if args.learner_threads == 0 || args.learner_threads > MAX_LEARNER_THREADS {
-        anyhow::bail!("--learner-threads: must be between 1 and {MAX_LEARNER_THREADS}");
-    }
     let update = want_update.then(|| bench_update(args.repeats, scheme, args.learner_threads));
     if let (Some(u), false) = (&update, args.json) {
         let mut config = RunConfig::default();
@@ -162,8 +237,24 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             args.learner_threads
         );
     }
+    let gemm = matches!(args.target, BenchTarget::Gemm).then(|| bench_gemm(args.learner_threads));
+    if let (Some(g), false) = (&gemm, args.json) {
+        for r in &g.results {
+            println!(
+                "gemm    {:<30} {:>8.1} us  {:>6.1} GFLOP/s",
+                r.shape, r.us, r.gflops
+            );
+        }
+        println!(
+            "gemm    {:<30} {:>19.1} GFLOP/s  (Σ flops / Σ time)",
+            "all six shapes", g.gflops
+        );
+    }
     if args.json {
-        println!("{}", serde_json::to_string(&BenchReport { env, update })?);
+        println!(
+            "{}",
+            serde_json::to_string(&BenchReport { env, update, gemm })?
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -250,7 +250,9 @@ pub enum BenchTarget {
     Env,
     /// One MADDPG update round (3 agents, batch 1024, 128 units).
     Update,
-    /// Both.
+    /// The f32 products at the shapes of bench/reference/sgemm_rate.py (the SGEMM floor's shapes).
+    Gemm,
+    /// Env and update.
     All,
 }
 
