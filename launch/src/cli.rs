@@ -100,6 +100,10 @@ pub struct TrainArgs {
     /// replaces the run's cores.
     #[arg(long, value_delimiter = ',')]
     pub cores: Option<Vec<usize>>,
+    /// Threads the learner splits its matrix products over, on the first of --cores and the next
+    /// ones (bit-identical results for any count).
+    #[arg(long, default_value_t = 1)]
+    pub learner_threads: usize,
     /// Steps an actor may run ahead of what the learner consumed from it [default: one update period].
     #[arg(long)]
     pub max_ahead: Option<u64>,
@@ -310,7 +314,9 @@ pub enum BenchTarget {
     Env,
     /// One MADDPG update round (3 agents, batch 1024, 128 units).
     Update,
-    /// Both.
+    /// The f32 products at the shapes of bench/reference/sgemm_rate.py (the SGEMM floor's shapes).
+    Gemm,
+    /// Env and update.
     All,
 }
 
@@ -325,6 +331,9 @@ pub struct BenchArgs {
     /// Repetitions; the median is reported.
     #[arg(long, default_value_t = 7)]
     pub repeats: usize,
+    /// Threads of the update round's matrix products (unpinned: restrict them with taskset).
+    #[arg(long, default_value_t = 1)]
+    pub learner_threads: usize,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
