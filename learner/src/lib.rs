@@ -6,6 +6,7 @@ pub mod learner;
 pub mod maddpg;
 pub mod metrics;
 pub mod process;
+pub mod protocol;
 pub mod replay;
 
 pub use learner::{Learner, RoundStats};

@@ -1,12 +1,11 @@
 //! The learner process: consume transition batches from the actors over iceoryx2, run the update
 //! rounds, publish weights and credits, report status to launch.
 //!
-//! Loop: wait (blocking, with a timeout) for actor events; on HELLO connect the new publisher and ACK;
-//! drain the transition subscriber, consuming each batch straight from shared memory; after update
-//! rounds publish the new weights, then the credits (so an actor that sees new credit already finds
-//! the weights it must act with). Credits: actor i may have sent `consumed_i + max_ahead` steps; in
-//! lockstep, the credits of all actors together stop at the next update boundary and move on only
-//! after the round's weights are out.
+//! Loop: wait (blocking, with a timeout) for actor events, handing HELLOs to the protocol; drain the
+//! transition subscriber, consuming each batch straight from shared memory; then tell the protocol
+//! the drain is done and time has passed. What to send and when (weights, credits, ACKs, status, the
+//! stop) is decided by [`LearnerProtocol`](crate::protocol::LearnerProtocol); this file only turns
+//! iceoryx2 events into its events and its actions into sends.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -19,21 +18,17 @@ use common::ipc::{
     event,
 };
 use common::run_dir::RunDir;
+use common::transition::TransitionLayout;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
 use crate::core::{CoreOptions, LearnerCore};
+pub use crate::protocol::LearnerExit;
+use crate::protocol::{Action, CreditRule, Event, LearnerProgress, LearnerProtocol};
 use crate::replay::Replay;
-use common::transition::TransitionLayout;
-
-/// How the learner process ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LearnerExit {
-    /// The episode budget was spent.
-    Finished,
-    /// SIGINT or SIGTERM: a final checkpoint was written.
-    Interrupted,
-}
 
 #[derive(Debug, thiserror::Error)]
 pub enum LearnerError {
@@ -75,123 +70,52 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
     } else {
         LearnerCore::new(file.run.clone(), run_dir.clone(), options)?
     };
-    let window = deploy.max_ahead_steps(&file.run);
-    let lockstep = deploy.lockstep;
-    let update_every = file.run.maddpg.update_every;
+
+    let rule = if deploy.lockstep {
+        CreditRule::Lockstep {
+            update_every: file.run.maddpg.update_every,
+        }
+    } else {
+        CreditRule::Window {
+            max_ahead: deploy.max_ahead_steps(&file.run),
+        }
+    };
+    let mut protocol = LearnerProtocol::new(rule, progress_of(&core));
 
     let node = ipc::node(&deploy.run_id, "learner")?;
-    let transitions = ipc::open_transitions(&node)?;
-    let weights_service = ipc::open_weights(&node)?;
-    let control_service = ipc::open_control(&node)?;
-    let status_service = ipc::open_status(&node)?;
-    let actor_events = ipc::open_actor_events(&node)?;
-    let learner_events = ipc::open_learner_events(&node)?;
-    let subscriber = transitions
-        .subscriber_builder()
-        .buffer_size(8)
-        .create()
-        .ipc("transitions subscriber")?;
-    let params_len = core
-        .learner()
-        .actors()
-        .map(|a| a.params().len())
-        .sum::<usize>();
-    let weights = weights_service
-        .publisher_builder()
-        .initial_max_slice_len(params_len)
-        .create()
-        .ipc("weights publisher")?;
-    let control = control_service
-        .publisher_builder()
-        .create()
-        .ipc("control publisher")?;
-    let status = status_service
-        .publisher_builder()
-        .create()
-        .ipc("status publisher")?;
-    let listener = actor_events
+    let listener = ipc::open_actor_events(&node)?
         .listener_builder()
         .create()
         .ipc("actor-events listener")?;
-    let notifier = learner_events
-        .notifier_builder()
-        .create()
-        .ipc("learner-events notifier")?;
-
-    let mut params = Vec::with_capacity(params_len);
-    let publish_weights = |core: &LearnerCore, params: &mut Vec<f32>| -> Result<(), IpcError> {
-        core.actor_params(params);
-        let mut sample = weights
-            .loan_slice_uninit(params.len())
-            .ipc("loan weights")?;
-        *sample.user_header_mut() = WeightsV1 {
-            version: core.weights_version(),
-            update_rounds: core.learner().update_rounds(),
-            steps: core.learner().steps(),
-            episodes: core.episodes(),
-            // every acting network has the same shape (docs/schemes.md, "Weights")
-            params_per_actor: (params.len() / common::seating::n_acting(core.config())) as u64,
-        };
-        sample.write_from_slice(params).send().ipc("send weights")?;
-        Ok(())
-    };
-    publish_weights(&core, &mut params)?;
-
-    let mut ctrl = ControlV1 {
-        weights_version: core.weights_version(),
-        ..ControlV1::default()
-    };
-    // Steps consumed from each actor (its own counter, from the batch headers).
-    let mut consumed = [0u64; MAX_ACTORS];
-    let mut beat = 0u64;
-    let mut last_status = Instant::now() - Duration::from_secs(10);
-    let mut control_dirty = true;
-    let grant = |ctrl: &mut ControlV1, consumed: &[u64; MAX_ACTORS], core: &LearnerCore| {
-        let connected: Vec<usize> = (0..MAX_ACTORS)
-            .filter(|&i| ctrl.connected[i] == 1)
-            .collect();
-        if lockstep {
-            // Together, exactly up to the next update boundary, granted to one actor in turn (with one
-            // actor this is the serial loop); nothing more until those steps are consumed.
-            let to_boundary = update_every - core.learner().steps() % update_every;
-            let outstanding: u64 = connected
-                .iter()
-                .map(|&i| ctrl.credit[i].saturating_sub(consumed[i]))
-                .sum();
-            if outstanding == 0 {
-                if let Some(&i) = connected
-                    .get((core.learner().steps() / update_every) as usize % connected.len().max(1))
-                {
-                    ctrl.credit[i] = consumed[i] + to_boundary;
-                }
-            }
-        } else {
-            for &i in &connected {
-                ctrl.credit[i] = consumed[i] + window;
-            }
-        }
-    };
-
+    let mut ports = Ports::open(&node, &core)?;
+    ports.perform(&core, protocol.start())?;
     let exit = loop {
-        if node.wait(Duration::ZERO).is_err() {
-            core.interrupt()?;
-            break LearnerExit::Interrupted;
-        }
         let mut hellos = Vec::new();
-        let wait = listener.timed_wait(
-            |activation| {
-                let id = activation.id.as_value();
-                if (event::HELLO..event::HELLO + MAX_ACTORS).contains(&id) {
-                    hellos.push(id - event::HELLO);
-                }
-            },
-            Duration::from_millis(20),
-        );
-        if wait.is_err() {
+        let interrupted = node.wait(Duration::ZERO).is_err()
+            || listener
+                .timed_wait(
+                    |activation| hellos.push(activation.id.as_value()),
+                    Duration::from_millis(20),
+                )
+                .is_err();
+        if interrupted {
             core.interrupt()?;
+            // best effort: the final checkpoint is written, the actors may be gone already
+            for action in protocol.on_event(Event::Interrupted) {
+                let _ = ports.perform(&core, vec![action]);
+            }
             break LearnerExit::Interrupted;
         }
-        while let Some(sample) = subscriber.receive().ipc("receive transitions")? {
+        for id in hellos {
+            if (event::HELLO..event::HELLO + MAX_ACTORS).contains(&id) {
+                protocol.on_event(Event::Hello {
+                    actor: id - event::HELLO,
+                });
+            }
+        }
+        while protocol.exit().is_none()
+            && let Some(sample) = ports.subscriber.receive().ipc("receive transitions")?
+        {
             let header: TransitionBatchV1 = *sample.user_header();
             let actor = header.actor_id as usize;
             if actor >= MAX_ACTORS
@@ -204,94 +128,150 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
             }
             let outcome = core.consume(&header, sample.payload())?;
             drop(sample);
-            consumed[actor] = consumed[actor].max(header.actor_steps);
-            control_dirty = true;
-            if outcome.rounds > 0 {
-                // publish before consuming more, so that lockstep actors never act on stale weights
-                publish_weights(&core, &mut params)?;
-            }
-            if core.is_finished() {
-                break;
-            }
+            let actions = protocol.on_event(Event::Consumed {
+                actor,
+                actor_steps: header.actor_steps,
+                progress: progress_of(&core),
+                finished: outcome.finished,
+            });
+            ports.perform(&core, actions)?;
         }
-        if core.is_finished() {
-            ctrl.stop = 1;
-            ctrl.weights_version = core.weights_version();
-            control.send_copy(ctrl).ipc("send stop")?;
-            status
-                .send_copy(status_of(&core, beat + 1, true))
-                .ipc("send final status")?;
-            notifier
-                .notify_with_custom_event_id(EventId::new(event::CONTROL))
-                .ipc("notify stop")?;
-            notifier
-                .notify_with_custom_event_id(EventId::new(event::STATUS))
-                .ipc("notify status")?;
-            break LearnerExit::Finished;
+        if let Some(exit) = protocol.exit() {
+            break exit;
         }
-        // HELLOs after the drain: a respawned actor's predecessor's batches are consumed first.
-        if !hellos.is_empty() {
-            subscriber.update_connections().ipc("connect new actors")?;
-            weights
-                .update_connections()
-                .ipc("weights to new subscribers")?;
-            control
-                .update_connections()
-                .ipc("control to new subscribers")?;
-            for actor in hellos {
-                // A (re)started actor counts its steps from zero.
-                ctrl.connected[actor] = 1;
-                consumed[actor] = 0;
-                ctrl.credit[actor] = 0;
-            }
-            grant(&mut ctrl, &consumed, &core);
-            ctrl.weights_version = core.weights_version();
-            control.send_copy(ctrl).ipc("send control")?;
-            notifier
-                .notify_with_custom_event_id(EventId::new(event::CONTROL))
-                .ipc("notify control")?;
-            notifier
-                .notify_with_custom_event_id(EventId::new(event::ACK))
-                .ipc("ack")?;
-            control_dirty = false;
-        }
-        if control_dirty {
-            grant(&mut ctrl, &consumed, &core);
-            ctrl.weights_version = core.weights_version();
-            control.send_copy(ctrl).ipc("send control")?;
-            notifier
-                .notify_with_custom_event_id(EventId::new(event::CONTROL))
-                .ipc("notify control")?;
-            control_dirty = false;
-        }
-        if last_status.elapsed() > Duration::from_millis(250) {
-            beat += 1;
-            status
-                .send_copy(status_of(&core, beat, false))
-                .ipc("send status")?;
-            notifier
-                .notify_with_custom_event_id(EventId::new(event::STATUS))
-                .ipc("notify status")?;
-            // late joiners get the newest weights and control at once
-            weights
-                .update_connections()
-                .ipc("weights to new subscribers")?;
-            control
-                .update_connections()
-                .ipc("control to new subscribers")?;
-            last_status = Instant::now();
-        }
+        ports.perform(&core, protocol.on_event(Event::Drained))?;
+        let now = Instant::now();
+        ports.perform(&core, protocol.on_event(Event::Tick { now }))?;
     };
-    if exit == LearnerExit::Interrupted {
-        ctrl.stop = 1;
-        let _ = control.send_copy(ctrl);
-        let _ = status.send_copy(status_of(&core, beat + 1, false));
-        let _ = notifier.notify_with_custom_event_id(EventId::new(event::CONTROL));
-        let _ = notifier.notify_with_custom_event_id(EventId::new(event::STATUS));
-    }
     // Give subscribers a moment to read the final values before the services go away.
     std::thread::sleep(Duration::from_millis(200));
     Ok(exit)
+}
+
+fn progress_of(core: &LearnerCore) -> LearnerProgress {
+    LearnerProgress {
+        steps: core.learner().steps(),
+        weights_version: core.weights_version(),
+    }
+}
+
+type Ipc = iceoryx2::service::ipc::Service;
+
+/// The learner's iceoryx2 ports, which perform the protocol's actions.
+struct Ports {
+    subscriber: Subscriber<Ipc, [f32], TransitionBatchV1>,
+    weights: Publisher<Ipc, [f32], WeightsV1>,
+    control: Publisher<Ipc, ControlV1, ()>,
+    status: Publisher<Ipc, StatusV1, ()>,
+    notifier: Notifier<Ipc>,
+    /// The weights message payload, reused.
+    params: Vec<f32>,
+}
+
+impl std::fmt::Debug for Ports {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Ports").finish_non_exhaustive()
+    }
+}
+
+impl Ports {
+    fn open(node: &ipc::IpcNode, core: &LearnerCore) -> Result<Self, IpcError> {
+        let params_len = core
+            .learner()
+            .actors()
+            .map(|a| a.params().len())
+            .sum::<usize>();
+        Ok(Self {
+            subscriber: ipc::open_transitions(node)?
+                .subscriber_builder()
+                .buffer_size(8)
+                .create()
+                .ipc("transitions subscriber")?,
+            weights: ipc::open_weights(node)?
+                .publisher_builder()
+                .initial_max_slice_len(params_len)
+                .create()
+                .ipc("weights publisher")?,
+            control: ipc::open_control(node)?
+                .publisher_builder()
+                .create()
+                .ipc("control publisher")?,
+            status: ipc::open_status(node)?
+                .publisher_builder()
+                .create()
+                .ipc("status publisher")?,
+            notifier: ipc::open_learner_events(node)?
+                .notifier_builder()
+                .create()
+                .ipc("learner-events notifier")?,
+            params: Vec::with_capacity(params_len),
+        })
+    }
+
+    fn perform(&mut self, core: &LearnerCore, actions: Vec<Action>) -> Result<(), IpcError> {
+        for action in actions {
+            match action {
+                Action::PublishWeights => self.publish_weights(core)?,
+                Action::ConnectNewPorts => {
+                    self.subscriber
+                        .update_connections()
+                        .ipc("connect new actors")?;
+                    self.refresh_connections()?;
+                }
+                Action::SendControl(ctrl) => {
+                    self.control.send_copy(ctrl).ipc("send control")?;
+                    self.notify(event::CONTROL, "notify control")?;
+                }
+                Action::Ack => self.notify(event::ACK, "ack")?,
+                Action::SendStatus { beat, done } => {
+                    self.status
+                        .send_copy(status_of(core, beat, done))
+                        .ipc("send status")?;
+                    self.notify(event::STATUS, "notify status")?;
+                }
+                Action::RefreshConnections => self.refresh_connections()?,
+            }
+        }
+        Ok(())
+    }
+
+    fn publish_weights(&mut self, core: &LearnerCore) -> Result<(), IpcError> {
+        core.actor_params(&mut self.params);
+        let mut sample = self
+            .weights
+            .loan_slice_uninit(self.params.len())
+            .ipc("loan weights")?;
+        *sample.user_header_mut() = WeightsV1 {
+            version: core.weights_version(),
+            update_rounds: core.learner().update_rounds(),
+            steps: core.learner().steps(),
+            episodes: core.episodes(),
+            // every acting network has the same shape (docs/schemes.md, "Weights")
+            params_per_actor: (self.params.len() / common::seating::n_acting(core.config())) as u64,
+        };
+        sample
+            .write_from_slice(&self.params)
+            .send()
+            .ipc("send weights")?;
+        Ok(())
+    }
+
+    /// Late subscribers of weights and control receive the newest values at once.
+    fn refresh_connections(&self) -> Result<(), IpcError> {
+        self.weights
+            .update_connections()
+            .ipc("weights to new subscribers")?;
+        self.control
+            .update_connections()
+            .ipc("control to new subscribers")
+    }
+
+    fn notify(&self, id: usize, what: &str) -> Result<(), IpcError> {
+        self.notifier
+            .notify_with_custom_event_id(EventId::new(id))
+            .map(|_| ())
+            .ipc(what)
+    }
 }
 
 fn status_of(core: &LearnerCore, beat: u64, done: bool) -> StatusV1 {
