@@ -464,6 +464,20 @@ mod tests {
     }
 
     #[test]
+    fn an_actor_connecting_mid_round_in_lockstep_gets_nothing_until_the_rounds_holder_is_done() {
+        let mut p = connected(LOCKSTEP, at(200, 2), &[0, 1]);
+        assert_eq!(p.credits().outstanding(0), 100, "round 2 is actor 0's");
+        p.on_event(consumed(0, 50, at(250, 2)));
+        p.on_event(Event::Hello { actor: 2 });
+        p.on_event(Event::Drained);
+        assert_eq!(p.credits().outstanding(0), 50);
+        assert_eq!(p.credits().outstanding(2), 0);
+        p.on_event(consumed(0, 100, at(300, 3)));
+        p.on_event(Event::Drained);
+        assert_eq!(p.credits().outstanding(0), 100, "round 3 is the first of three: actor 0's");
+    }
+
+    #[test]
     fn a_stop_during_the_handshake_ends_the_learner_without_an_ack() {
         let mut p = LearnerProtocol::new(WINDOW, at(0, 0));
         p.on_event(Event::Hello { actor: 1 });
