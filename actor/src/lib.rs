@@ -4,5 +4,6 @@
 pub mod core;
 pub mod policy;
 pub mod process;
+pub mod protocol;
 pub mod rollout;
 pub mod sheldon;

@@ -1,25 +1,27 @@
 //! The actor process: step the environment with the newest weights it holds and publish batches of
 //! transitions to the learner, within the credits the learner grants.
 //!
-//! Start-up: wait for the first weights, then the connection handshake of `iceoryx2.md` §2.4 (HELLO
-//! until the learner's control message marks this actor connected), so that no batch is sent before the
-//! learner's subscriber is attached. Then: take the newest weights and credits; produce at most
-//! `credit − sent` steps; send them (lossless; a send that cannot be delivered for 2 s means the learner
-//! is gone); wait for new credit when there is none.
+//! The loop: take what arrived (weights, control messages) and hand it to the
+//! [`ActorProtocol`](crate::protocol::ActorProtocol), then do what it says: wait for events, say
+//! HELLO, ask whether the learner lives, or produce and send a batch (lossless; a send that cannot be
+//! delivered for 2 s means the learner is gone). The first weights build the actor's core. The
+//! handshake, the credits, liveness and the stop are the protocol's (see its module doc).
 
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 use common::checkpoint::{Checkpoint, RolloutRngs};
 use common::config::ConfigFile;
+use common::config::RunConfig;
 use common::error::CommonError;
-use common::ipc::{self, ControlV1, IpcContext, IpcError, event};
+use common::ipc::{self, IpcContext, IpcError, WeightsV1, event};
 use common::nn::Mlp;
 use common::run_dir::RunDir;
 use common::seating::{Seating, SeatingRule};
 use iceoryx2::prelude::*;
 
 use crate::core::ActorCore;
+use crate::protocol::{Action, ActorProtocol, Event, LearnerGone};
 use crate::rollout::Rollout;
 
 /// Which actor to run.
@@ -40,7 +42,7 @@ pub enum ActorError {
     #[error(transparent)]
     Ipc(#[from] IpcError),
     #[error("the learner is gone ({0})")]
-    LearnerGone(String),
+    LearnerGone(LearnerGone),
 }
 
 /// How the actor ended.
@@ -52,84 +54,148 @@ pub enum ActorExit {
     Interrupted,
 }
 
-/// How long an actor waits for the learner before it checks whether the learner still lives.
-const LIVENESS_CHECK: Duration = Duration::from_secs(1);
-/// How long an actor waits at start-up for the learner's node to appear.
-const LEARNER_GRACE: Duration = Duration::from_secs(10);
-/// How long an actor waits for the learner at start-up.
-const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
-
 pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
     let run_dir = RunDir::new(run_dir);
     let file = ConfigFile::load(&run_dir.config())?;
     let (run, deploy) = (&file.run, &file.deploy);
     let id = args.actor_id as usize;
     let node = ipc::node(&deploy.run_id, &format!("actor-{id}"))?;
-    let transitions = ipc::open_transitions(&node)?;
-    let weights_service = ipc::open_weights(&node)?;
-    let control_service = ipc::open_control(&node)?;
-    let actor_events = ipc::open_actor_events(&node)?;
-    let learner_events = ipc::open_learner_events(&node)?;
     let record_len = common::transition::TransitionLayout::new(&run.env).len();
-    let max_batch = deploy.max_ahead_steps(run) as usize;
-    let publisher = transitions
+    let max_batch = deploy.max_ahead_steps(run);
+    let publisher = ipc::open_transitions(&node)?
         .publisher_builder()
-        .initial_max_slice_len(max_batch * record_len)
+        .initial_max_slice_len(max_batch as usize * record_len)
         .allocation_strategy(AllocationStrategy::PowerOfTwo)
         .backpressure_strategy(ipc::TRANSITION_BACKPRESSURE)
         .set_backpressure_handler(ipc::bounded_backpressure)
         .create()
         .ipc("transitions publisher")?;
-    let weights = weights_service
+    let weights = ipc::open_weights(&node)?
         .subscriber_builder()
         .create()
         .ipc("weights subscriber")?;
-    let control = control_service
+    let control = ipc::open_control(&node)?
         .subscriber_builder()
         .create()
         .ipc("control subscriber")?;
-    let notifier = actor_events
+    let notifier = ipc::open_actor_events(&node)?
         .notifier_builder()
         .create()
         .ipc("actor-events notifier")?;
-    let listener = learner_events
+    let listener = ipc::open_learner_events(&node)?
         .listener_builder()
         .create()
         .ipc("learner-events listener")?;
 
-    let learner_gone = |what: &str| ActorError::LearnerGone(what.to_owned());
-
-    // 1. The first weights (history 1: the learner's newest).
-    let started = Instant::now();
-    let first = loop {
+    let mut protocol = ActorProtocol::new(id, max_batch, Instant::now());
+    // Built from the first weights (history 1: the learner's newest).
+    let mut core: Option<ActorCore> = None;
+    let mut stats = TransportStats::default();
+    loop {
         if node.wait(Duration::ZERO).is_err() {
             return Ok(ActorExit::Interrupted);
         }
-        if let Some(sample) = weights.receive().ipc("receive weights")? {
-            break (*sample.user_header(), sample.payload().to_vec());
+        while let Some(sample) = weights.receive().ipc("receive weights")? {
+            let header = *sample.user_header();
+            match &mut core {
+                None => core = Some(first_core(&run_dir, run, args, &header, sample.payload())?),
+                Some(core) if header.version > core.weights_version() => {
+                    core.set_weights(sample.payload(), header.version);
+                }
+                Some(_) => {}
+            }
+            protocol.on_event(Instant::now(), Event::Weights);
         }
-        if started.elapsed() > STARTUP_TIMEOUT {
-            return Err(learner_gone("no weights within 60 s of start-up"));
+        while let Some(sample) = control.receive().ipc("receive control")? {
+            protocol.on_event(Instant::now(), Event::Control(*sample.payload()));
         }
-        if started.elapsed() > LEARNER_GRACE && !ipc::node_alive(&deploy.run_id, "learner") {
-            return Err(learner_gone("no live learner node"));
+        let sent = core.as_ref().map_or(0, ActorCore::steps);
+        match protocol.poll(Instant::now(), sent) {
+            Action::Wait(timeout) => {
+                let waited = wait(&listener, timeout);
+                protocol.on_event(Instant::now(), waited);
+            }
+            Action::ForgetEvents => {
+                let _ = listener.try_wait(|_| {});
+            }
+            Action::SayHello { wait: timeout } => {
+                notifier
+                    .notify_with_custom_event_id(EventId::new(event::HELLO + id))
+                    .ipc("hello")?;
+                let waited = wait(&listener, timeout);
+                protocol.on_event(Instant::now(), waited);
+            }
+            Action::CheckLearner => {
+                let alive = ipc::node_alive(&deploy.run_id, "learner");
+                protocol.on_event(Instant::now(), Event::LearnerAlive(alive));
+            }
+            Action::Produce { steps } => {
+                let core = core
+                    .as_mut()
+                    .expect("streaming begins after the first weights");
+                // New weights may have arrived together with the credit: the control message is sent
+                // after the weights, so draining them again here makes a lockstep actor act on the
+                // newest ones.
+                while let Some(sample) = weights.receive().ipc("receive weights")? {
+                    let header = *sample.user_header();
+                    if header.version > core.weights_version() {
+                        core.set_weights(sample.payload(), header.version);
+                    }
+                }
+                // Zero-copy: the rollout writes its records straight into the loaned slice.
+                let t0 = Instant::now();
+                let mut sample = publisher
+                    .loan_slice(steps as usize * record_len)
+                    .ipc("loan transitions")?;
+                let t1 = Instant::now();
+                let header = core.produce(sample.payload_mut());
+                let t2 = Instant::now();
+                *sample.user_header_mut() = header;
+                if let Err(e) = sample.send() {
+                    if !ipc::node_alive(&deploy.run_id, "learner") {
+                        return Err(ActorError::LearnerGone(LearnerGone::Undeliverable));
+                    }
+                    return Err(ActorError::Ipc(IpcError {
+                        what: "send transitions".into(),
+                        detail: format!("{e:?}"),
+                    }));
+                }
+                notifier
+                    .notify_with_custom_event_id(EventId::new(event::DATA))
+                    .ipc("notify data")?;
+                stats.batches += 1;
+                stats.producing += t2 - t1;
+                stats.transport += (t1 - t0) + t2.elapsed();
+            }
+            Action::Stop => {
+                stats.report(id, sent);
+                return Ok(ActorExit::Stopped);
+            }
+            Action::Fail(gone) => return Err(ActorError::LearnerGone(gone)),
         }
-        wait_ids(&listener, Duration::from_millis(50));
-    };
-    let shapes = learner_shapes(run);
-    let per = first.0.params_per_actor as usize;
-    if per != shapes.n_params() || first.1.len() != per * common::seating::n_acting(run) {
-        return Err(learner_gone(
-            "weights of another shape: is this the actor of another build or run?",
-        ));
     }
-    let actors: Vec<Mlp> = first
-        .1
+}
+
+/// The actor's core, from the first weights the learner sent.
+fn first_core(
+    run_dir: &RunDir,
+    run: &RunConfig,
+    args: ActorArgs,
+    header: &WeightsV1,
+    params: &[f32],
+) -> Result<ActorCore, ActorError> {
+    let id = args.actor_id as usize;
+    let shapes = learner_shapes(run);
+    let per = header.params_per_actor as usize;
+    if per != shapes.n_params() || params.len() != per * common::seating::n_acting(run) {
+        return Err(ActorError::LearnerGone(LearnerGone::OtherShape));
+    }
+    let actors: Vec<Mlp> = params
         .chunks_exact(per)
         .map(|p| Mlp::from_params(shapes, p.to_vec()))
         .collect();
     let saved = if args.resume {
-        saved_rollout(&run_dir, id)?
+        saved_rollout(run_dir, id)?
     } else {
         None
     };
@@ -143,111 +209,8 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
     let rule = SeatingRule::training(run);
     let rollout = Rollout::new(run.env, run.train.episode_len, rngs, rule, seating);
     let mut core = ActorCore::new(args.actor_id, rollout, actors);
-    core.set_weights(&first.1, first.0.version);
-
-    // 2. Handshake (iceoryx2.md §2.4): HELLO until an ACK arrives that was sent after our HELLO. The
-    //    learner connects every publisher that exists when it handles a HELLO, so any such ACK means
-    //    ours is attached. Pending events are drained first, so an older ACK cannot be mistaken.
-    let _ = listener.try_wait(|_| {});
-    let started = Instant::now();
-    loop {
-        if node.wait(Duration::ZERO).is_err() {
-            return Ok(ActorExit::Interrupted);
-        }
-        notifier
-            .notify_with_custom_event_id(EventId::new(event::HELLO + id))
-            .ipc("hello")?;
-        if wait_ids(&listener, Duration::from_millis(100)).contains(&event::ACK) {
-            break;
-        }
-        // A short run can end before a late actor is connected: stop with it, do not wait it out.
-        while let Some(sample) = control.receive().ipc("receive control")? {
-            if sample.payload().stop == 1 {
-                return Ok(ActorExit::Stopped);
-            }
-        }
-        if started.elapsed() > LEARNER_GRACE && !ipc::node_alive(&deploy.run_id, "learner") {
-            return Err(learner_gone("it ended before this actor was connected"));
-        }
-        if started.elapsed() > STARTUP_TIMEOUT {
-            return Err(learner_gone("no handshake within 60 s"));
-        }
-    }
-    // The learner sends this actor's fresh credits before the ACK.
-    let mut ctrl = ControlV1::default();
-    while let Some(sample) = control.receive().ipc("receive control")? {
-        ctrl = *sample.payload();
-    }
-
-    // 3. Stream.
-    let mut stats = TransportStats::default();
-    let mut last_heard = Instant::now();
-    loop {
-        if node.wait(Duration::ZERO).is_err() {
-            return Ok(ActorExit::Interrupted);
-        }
-        while let Some(sample) = weights.receive().ipc("receive weights")? {
-            let header = *sample.user_header();
-            if header.version > core.weights_version() {
-                core.set_weights(sample.payload(), header.version);
-            }
-            last_heard = Instant::now();
-        }
-        while let Some(sample) = control.receive().ipc("receive control")? {
-            ctrl = *sample.payload();
-            last_heard = Instant::now();
-        }
-        if ctrl.stop == 1 {
-            stats.report(id, core.steps());
-            return Ok(ActorExit::Stopped);
-        }
-        let allowed = ctrl.credit[id].saturating_sub(core.steps()) as usize;
-        if allowed == 0 {
-            if wait_ids(&listener, Duration::from_millis(200)).is_empty()
-                && last_heard.elapsed() > LIVENESS_CHECK
-            {
-                if !ipc::node_alive(&deploy.run_id, "learner") {
-                    return Err(learner_gone("its node is dead"));
-                }
-                last_heard = Instant::now();
-            }
-            continue;
-        }
-        // New weights may have arrived together with the credit: the control message is sent after
-        // the weights, so draining weights again here makes a lockstep actor act on the newest ones.
-        while let Some(sample) = weights.receive().ipc("receive weights")? {
-            let header = *sample.user_header();
-            if header.version > core.weights_version() {
-                core.set_weights(sample.payload(), header.version);
-            }
-        }
-        // Zero-copy: the rollout writes its records straight into the loaned shared-memory slice.
-        let t0 = Instant::now();
-        let mut sample = publisher
-            .loan_slice(allowed.min(max_batch) * record_len)
-            .ipc("loan transitions")?;
-        let t1 = Instant::now();
-        let header = core.produce(sample.payload_mut());
-        let t2 = Instant::now();
-        *sample.user_header_mut() = header;
-        if let Err(e) = sample.send() {
-            if !ipc::node_alive(&deploy.run_id, "learner") {
-                return Err(learner_gone(
-                    "a batch could not be delivered and its node is dead",
-                ));
-            }
-            return Err(ActorError::Ipc(IpcError {
-                what: "send transitions".into(),
-                detail: format!("{e:?}"),
-            }));
-        }
-        notifier
-            .notify_with_custom_event_id(EventId::new(event::DATA))
-            .ipc("notify data")?;
-        stats.batches += 1;
-        stats.producing += t2 - t1;
-        stats.transport += (t1 - t0) + t2.elapsed();
-    }
+    core.set_weights(params, header.version);
+    Ok(core)
 }
 
 /// Where an actor's time goes: producing batches (acting and stepping) against moving them (loan,
@@ -271,11 +234,14 @@ impl TransportStats {
     }
 }
 
-/// The event ids that arrive within `timeout` (none when interrupted: the caller's `node.wait` sees it).
-fn wait_ids(listener: &ipc::Listener, timeout: Duration) -> Vec<usize> {
+/// Waits up to `timeout` for learner events (none when interrupted: the caller's `node.wait` sees it).
+fn wait(listener: &ipc::Listener, timeout: Duration) -> Event {
     let mut ids = Vec::new();
     let _ = listener.timed_wait(|activation| ids.push(activation.id.as_value()), timeout);
-    ids
+    Event::Waited {
+        ack: ids.contains(&event::ACK),
+        woken: !ids.is_empty(),
+    }
 }
 
 fn learner_shapes(run: &common::config::RunConfig) -> common::nn::MlpShape {

@@ -1,6 +1,8 @@
 //! `--transport inproc`: the actor and learner libraries wired together in one process, stepped
-//! serially. Each batch runs up to the next update boundary, so the acting policy takes the new
-//! weights right after each round: the reference loop of spec §2.5, step for step.
+//! serially. The credits are the learner's lockstep ones ([`Credits`] with
+//! [`CreditRule::Lockstep`], the same book the iceoryx2 learner keeps): each batch runs up to the
+//! next update boundary, so the acting policy takes the new weights right after each round: the
+//! reference loop of spec §2.5, step for step.
 
 use actor::core::ActorCore;
 use actor::rollout::Rollout;
@@ -8,6 +10,7 @@ use anyhow::Result;
 use common::checkpoint::RolloutRngs;
 use common::seating::SeatingRule;
 use learner::core::LearnerCore;
+use learner::protocol::{CreditRule, Credits};
 
 use crate::progress::{Progress, Signals};
 use crate::train::TrainSummary;
@@ -35,7 +38,10 @@ pub fn train(
     let mut params = Vec::new();
     core.actor_params(&mut params);
     actor.set_weights(&params, core.weights_version());
-    let update_every = config.maddpg.update_every;
+    let mut credits = Credits::new(CreditRule::Lockstep {
+        update_every: config.maddpg.update_every,
+    });
+    credits.connect(0);
     let mut records = Vec::new();
     let mut interrupted = None;
     loop {
@@ -44,10 +50,12 @@ pub fn train(
             interrupted = Some(signal);
             break;
         }
-        let to_boundary = update_every - core.learner().steps() % update_every;
-        records.resize(to_boundary as usize * actor.record_len(), 0.0);
+        credits.grant(core.learner().steps());
+        let allowed = credits.allowance(0, actor.steps());
+        records.resize(allowed as usize * actor.record_len(), 0.0);
         let header = actor.produce(&mut records);
         let outcome = core.consume(&header, &records)?;
+        credits.consumed(0, header.actor_steps);
         if outcome.rounds > 0 {
             core.actor_params(&mut params);
             actor.set_weights(&params, core.weights_version());

@@ -474,7 +474,11 @@ mod tests {
         assert_eq!(p.credits().outstanding(2), 0);
         p.on_event(consumed(0, 100, at(300, 3)));
         p.on_event(Event::Drained);
-        assert_eq!(p.credits().outstanding(0), 100, "round 3 is the first of three: actor 0's");
+        assert_eq!(
+            p.credits().outstanding(0),
+            100,
+            "round 3 is the first of three: actor 0's"
+        );
     }
 
     #[test]
