@@ -1,5 +1,7 @@
 //! `--transport iceoryx2`: spawn the learner, the actors and the evaluator, pin them, show one
-//! progress bar from the learner's status, respawn killed actors, and stop everything cleanly.
+//! progress bar from the learner's status, respawn killed actors, and stop everything cleanly. What
+//! a child's exit means (respawn, failure, the end) is the [`Supervisor`]'s decision; this file
+//! spawns, signals and reports.
 //!
 //! Placement on `--cores a,b,…`: the learner alone on the first core; the actors round-robin on the
 //! others, the evaluator on the last (with one core, everything shares it). Children run in their own
@@ -22,14 +24,10 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
 use crate::progress::{Progress, Signals};
+use crate::supervisor::{
+    Action, Event, Failure, HEARTBEAT_TIMEOUT, MAX_RESPAWNS, Outcome, Role, Supervisor,
+};
 use crate::train::TrainSummary;
-
-/// Respawns of one actor slot before the run is given up.
-const MAX_RESPAWNS: u64 = 20;
-/// A learner whose status has not changed for this long is considered hung.
-const HEARTBEAT_TIMEOUT: Duration = Duration::from_secs(120);
-/// How long the others may take to stop after the learner has.
-const STOP_GRACE: Duration = Duration::from_secs(30);
 
 /// One child process.
 #[derive(Debug)]
@@ -123,6 +121,38 @@ fn signal(proc: &Proc, sig: Signal) {
     }
 }
 
+/// The message of a failed run, with the tail of the log of the child that failed.
+fn explain(
+    failure: Failure,
+    run_dir: &RunDir,
+    learner: &Proc,
+    evaluator: &Proc,
+    actors: &[Proc],
+) -> String {
+    match failure {
+        Failure::LearnerExited(status) => format!(
+            "the learner exited ({}) before the end of training; continue with `intentions train --resume {}`\n{}",
+            describe(&status),
+            run_dir.root.display(),
+            tail(&learner.log, 10)
+        ),
+        Failure::LearnerSilent => format!(
+            "the learner has not reported for {} s",
+            HEARTBEAT_TIMEOUT.as_secs()
+        ),
+        Failure::EvaluatorExited(status) => format!(
+            "the evaluator exited ({}):\n{}",
+            describe(&status),
+            tail(&evaluator.log, 10)
+        ),
+        Failure::ActorDiedTooOften { actor } => format!(
+            "actor {actor} died {MAX_RESPAWNS} times:\n{}",
+            tail(&actors[actor].log, 10)
+        ),
+        Failure::DidNotStop => "the actors or the evaluator did not stop after the learner".into(),
+    }
+}
+
 /// Runs the distributed training to the end (or to a signal) and cleans up the run's shared memory.
 pub fn train(
     file: &ConfigFile,
@@ -177,7 +207,6 @@ fn supervise(
 
     let mut learner = spawner.spawn("learner", "learner", &resume_arg, learner_core)?;
     let mut evaluator = spawner.spawn("evaluator", "evaluator", &[], cores.last().copied())?;
-    let mut generations = vec![0u64; deploy.actors];
     let actor_args = |i: usize, generation: u64| {
         let mut a = vec![
             "--actor-id".to_string(),
@@ -207,26 +236,29 @@ fn supervise(
     };
     pids(&learner, &evaluator, &actors);
 
+    let mut supervisor = Supervisor::new(deploy.actors, Instant::now());
     let mut status = StatusV1::default();
-    let mut last_beat = Instant::now();
     let mut stop_signal = None;
-    let mut learner_done_at: Option<Instant> = None;
-    let mut failure: Option<String> = None;
-    loop {
-        if stop_signal.is_none() {
-            if let Some(sig) = signals.received() {
-                stop_signal = Some(sig);
+    let outcome = loop {
+        if stop_signal.is_none()
+            && let Some(sig) = signals.received()
+        {
+            stop_signal = Some(sig);
+            if let Some(Action::TerminateLearner) =
+                supervisor.on_event(Instant::now(), Event::StopRequested)
+            {
                 progress.println("stopping: the learner writes a final checkpoint …");
                 signal(&learner, Signal::SIGTERM);
             }
         }
         let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
         while let Some(sample) = status_sub.receive().ipc("receive status")? {
-            let s = *sample.payload();
-            if s.beat != status.beat {
-                last_beat = Instant::now();
-            }
-            status = s;
+            status = *sample.payload();
+            let event = Event::Status {
+                beat: status.beat,
+                done: status.done == 1,
+            };
+            supervisor.on_event(Instant::now(), event);
         }
         progress.update(
             status.episodes,
@@ -236,96 +268,52 @@ fn supervise(
             status.recent_reward,
         );
 
-        // children
-        if learner.exited.is_none() {
-            if let Some(code) = learner.child.try_wait()? {
-                learner.exited = Some(code);
-                learner_done_at = Some(Instant::now());
-                let clean = code.success() || (stop_signal.is_some() && code.code() == Some(130));
-                if !clean {
-                    failure = Some(format!(
-                        "the learner exited ({}) before the end of training; continue with `intentions train --resume {}`\n{}",
-                        describe(&code),
-                        run_dir.root.display(),
-                        tail(&learner.log, 10)
-                    ));
-                }
-            } else if last_beat.elapsed() > HEARTBEAT_TIMEOUT {
-                failure = Some(format!(
-                    "the learner has not reported for {} s",
-                    HEARTBEAT_TIMEOUT.as_secs()
-                ));
-            }
-        }
-        if evaluator.exited.is_none() {
-            if let Some(code) = evaluator.child.try_wait()? {
-                evaluator.exited = Some(code);
-                let expected = learner.exited.is_some() || stop_signal.is_some();
-                if !code.success() && !(expected && code.code() == Some(130)) && failure.is_none() {
-                    failure = Some(format!(
-                        "the evaluator exited ({}):\n{}",
-                        describe(&code),
-                        tail(&evaluator.log, 10)
-                    ));
-                }
+        // children, the learner first: an actor that exits after it is not replaced
+        let mut exits = Vec::new();
+        for (child, proc) in std::iter::once((Role::Learner, &mut learner))
+            .chain(std::iter::once((Role::Evaluator, &mut evaluator)))
+            .chain(
+                actors
+                    .iter_mut()
+                    .enumerate()
+                    .map(|(i, a)| (Role::Actor(i), a)),
+            )
+        {
+            if proc.exited.is_none()
+                && let Some(status) = proc.child.try_wait()?
+            {
+                proc.exited = Some(status);
+                exits.push(Event::Exited { child, status });
             }
         }
         let mut respawned = false;
-        for (i, actor) in actors.iter_mut().enumerate() {
-            if actor.exited.is_some() {
-                continue;
-            }
-            let Some(code) = actor.child.try_wait()? else {
-                continue;
-            };
-            actor.exited = Some(code);
-            // exit 0 means the learner said stop; only a failed or killed actor is replaced
-            let stopping = code.success()
-                || status.done == 1
-                || learner.exited.is_some()
-                || stop_signal.is_some()
-                || failure.is_some();
-            if stopping {
-                continue;
-            }
-            if generations[i] >= MAX_RESPAWNS {
-                failure = Some(format!(
-                    "actor {i} died {MAX_RESPAWNS} times:\n{}",
-                    tail(&actor.log, 10)
+        for event in exits {
+            if let Some(Action::Respawn {
+                actor: i,
+                generation,
+                status,
+            }) = supervisor.on_event(Instant::now(), event)
+            {
+                progress.println(&format!(
+                    "actor {i} exited ({}); respawned with a fresh random stream",
+                    describe(&status)
                 ));
-                continue;
+                actors[i] = spawner.spawn(
+                    &format!("actor-{i}"),
+                    "actor",
+                    &actor_args(i, generation),
+                    other_core(i),
+                )?;
+                respawned = true;
             }
-            generations[i] += 1;
-            progress.println(&format!(
-                "actor {i} exited ({}); respawned with a fresh random stream",
-                describe(&code)
-            ));
-            *actor = spawner.spawn(
-                &format!("actor-{i}"),
-                "actor",
-                &actor_args(i, generations[i]),
-                other_core(i),
-            )?;
-            respawned = true;
         }
         if respawned {
             pids(&learner, &evaluator, &actors);
         }
-
-        if failure.is_some() {
-            break;
+        if let Some(outcome) = supervisor.outcome(Instant::now()) {
+            break outcome;
         }
-        let all_exited = learner.exited.is_some()
-            && evaluator.exited.is_some()
-            && actors.iter().all(|a| a.exited.is_some());
-        if all_exited {
-            break;
-        }
-        if learner_done_at.is_some_and(|t| t.elapsed() > STOP_GRACE) {
-            failure = Some("the actors or the evaluator did not stop after the learner".into());
-            break;
-        }
-    }
+    };
     // Whatever is still running now is stopped: politely, then for good.
     let mut rest: Vec<&mut Proc> = std::iter::once(&mut learner)
         .chain(std::iter::once(&mut evaluator))
@@ -348,8 +336,11 @@ fn supervise(
         }
     }
     let _ = std::fs::remove_file(run_dir.root.join("processes.txt"));
-    if let Some(f) = failure {
-        bail!("{f}");
+    if let Outcome::Failed(failure) = outcome {
+        bail!(
+            "{}",
+            explain(failure, run_dir, &learner, &evaluator, &actors)
+        );
     }
     Ok(TrainSummary {
         episodes: status.episodes,

@@ -1,0 +1,416 @@
+//! Launch's supervision of the run's processes as a state machine without I/O (sans-IO): which child
+//! exit is the end of the run, which is a failure, which actor is respawned. `distributed.rs` spawns
+//! the processes, feeds [`Event`]s (a stop request, the learner's status, child exits) and performs
+//! the [`Action`]s; it asks [`Supervisor::outcome`] after every round whether the run is over.
+//!
+//! States: *running* (who is still alive, each actor slot's generation, whether a stop was requested,
+//! whether the learner reported done, the last heartbeat) and *over* ([`Outcome`]). Events:
+//! - [`Event::StopRequested`] (SIGINT or SIGTERM at launch): [`Action::TerminateLearner`] once; the
+//!   learner writes a final checkpoint and tells the others to stop.
+//! - [`Event::Status`]: a new `beat` is the learner's heartbeat; `done` means training is finished.
+//! - [`Event::Exited`]: the learner exiting is clean on success, or with 130 after a stop request;
+//!   otherwise [`Failure::LearnerExited`]. The evaluator exiting is a failure unless it succeeded or
+//!   was interrupted (130) after the learner ended or a stop was requested. An actor exiting with an
+//!   error or a signal while the run goes on is respawned ([`Action::Respawn`], the next generation:
+//!   a fresh random stream), at most [`MAX_RESPAWNS`] times per slot; an actor exiting once the run
+//!   is ending (it succeeded, the learner is done or gone, a stop was requested, or the run failed)
+//!   is not replaced.
+//!
+//! [`Supervisor::outcome`] at `now`: the first failure; [`Failure::LearnerSilent`] when a running
+//! learner's beat has not changed for [`HEARTBEAT_TIMEOUT`]; [`Outcome::Done`] when every child has
+//! exited; [`Failure::DidNotStop`] when some are still running [`STOP_GRACE`] after the learner ended.
+
+use std::process::ExitStatus;
+use std::time::{Duration, Instant};
+
+/// Respawns of one actor slot before the run is given up.
+pub const MAX_RESPAWNS: u64 = 20;
+/// A learner whose status has not changed for this long is considered hung.
+pub const HEARTBEAT_TIMEOUT: Duration = Duration::from_secs(120);
+/// How long the others may take to stop after the learner has.
+pub const STOP_GRACE: Duration = Duration::from_secs(30);
+
+/// The exit code of a process that ended on SIGINT or SIGTERM after a final checkpoint.
+const INTERRUPTED: i32 = 130;
+
+/// Which child process of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    Learner,
+    Evaluator,
+    Actor(usize),
+}
+
+/// What happened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Event {
+    /// Launch received SIGINT or SIGTERM.
+    StopRequested,
+    /// The learner's status: its heartbeat `beat`, and whether training is `done`.
+    Status { beat: u64, done: bool },
+    /// A child exited.
+    Exited { child: Role, status: ExitStatus },
+}
+
+/// What launch should do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Action {
+    /// Send SIGTERM to the learner.
+    TerminateLearner,
+    /// Start actor `actor` again as `generation` (it exited with `status`).
+    Respawn {
+        actor: usize,
+        generation: u64,
+        status: ExitStatus,
+    },
+}
+
+/// Why the run failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Failure {
+    /// The learner exited before the end of training.
+    LearnerExited(ExitStatus),
+    /// The learner's heartbeat stopped for [`HEARTBEAT_TIMEOUT`].
+    LearnerSilent,
+    /// The evaluator failed.
+    EvaluatorExited(ExitStatus),
+    /// An actor slot died [`MAX_RESPAWNS`] times after its first start.
+    ActorDiedTooOften { actor: usize },
+    /// Children were still running [`STOP_GRACE`] after the learner ended.
+    DidNotStop,
+}
+
+/// How the run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Every child exited, none in failure.
+    Done,
+    Failed(Failure),
+}
+
+/// Launch's supervisor (see the module doc).
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    generations: Vec<u64>,
+    actor_running: Vec<bool>,
+    evaluator_running: bool,
+    /// When the learner exited.
+    learner_ended: Option<Instant>,
+    stop_requested: bool,
+    done: bool,
+    beat: u64,
+    last_beat: Instant,
+    failure: Option<Failure>,
+}
+
+impl Supervisor {
+    /// A run of `actors` actors, the learner and the evaluator, all started at `now`.
+    pub fn new(actors: usize, now: Instant) -> Self {
+        Self {
+            generations: vec![0; actors],
+            actor_running: vec![true; actors],
+            evaluator_running: true,
+            learner_ended: None,
+            stop_requested: false,
+            done: false,
+            beat: 0,
+            last_beat: now,
+            failure: None,
+        }
+    }
+
+    /// Feeds an event that happened at `now`; returns what to do.
+    pub fn on_event(&mut self, now: Instant, event: Event) -> Option<Action> {
+        match event {
+            Event::StopRequested => {
+                if self.stop_requested {
+                    return None;
+                }
+                self.stop_requested = true;
+                return Some(Action::TerminateLearner);
+            }
+            Event::Status { beat, done } => {
+                if beat != self.beat {
+                    self.beat = beat;
+                    self.last_beat = now;
+                }
+                self.done = done;
+            }
+            Event::Exited {
+                child: Role::Learner,
+                status,
+            } => {
+                if self.learner_ended.is_none() {
+                    self.learner_ended = Some(now);
+                    let clean = status.success()
+                        || (self.stop_requested && status.code() == Some(INTERRUPTED));
+                    if !clean {
+                        self.fail(Failure::LearnerExited(status));
+                    }
+                }
+            }
+            Event::Exited {
+                child: Role::Evaluator,
+                status,
+            } => {
+                if self.evaluator_running {
+                    self.evaluator_running = false;
+                    let expected = self.learner_ended.is_some() || self.stop_requested;
+                    let interrupted = expected && status.code() == Some(INTERRUPTED);
+                    if !status.success() && !interrupted {
+                        self.fail(Failure::EvaluatorExited(status));
+                    }
+                }
+            }
+            Event::Exited {
+                child: Role::Actor(actor),
+                status,
+            } => return self.actor_exited(actor, status),
+        }
+        None
+    }
+
+    fn actor_exited(&mut self, actor: usize, status: ExitStatus) -> Option<Action> {
+        if !std::mem::replace(&mut self.actor_running[actor], false) {
+            return None;
+        }
+        // exit 0 means the learner said stop; only a failed or killed actor is replaced
+        let stopping = status.success()
+            || self.done
+            || self.learner_ended.is_some()
+            || self.stop_requested
+            || self.failure.is_some();
+        if stopping {
+            return None;
+        }
+        if self.generations[actor] >= MAX_RESPAWNS {
+            self.fail(Failure::ActorDiedTooOften { actor });
+            return None;
+        }
+        self.generations[actor] += 1;
+        self.actor_running[actor] = true;
+        Some(Action::Respawn {
+            actor,
+            generation: self.generations[actor],
+            status,
+        })
+    }
+
+    /// Whether the run is over at `now`, and how.
+    pub fn outcome(&mut self, now: Instant) -> Option<Outcome> {
+        if self.learner_ended.is_none() && now.duration_since(self.last_beat) > HEARTBEAT_TIMEOUT {
+            self.fail(Failure::LearnerSilent);
+        }
+        if let Some(failure) = self.failure {
+            return Some(Outcome::Failed(failure));
+        }
+        let all_exited = self.learner_ended.is_some()
+            && !self.evaluator_running
+            && !self.actor_running.iter().any(|&r| r);
+        if all_exited {
+            return Some(Outcome::Done);
+        }
+        if self
+            .learner_ended
+            .is_some_and(|t| now.duration_since(t) > STOP_GRACE)
+        {
+            self.fail(Failure::DidNotStop);
+            return Some(Outcome::Failed(Failure::DidNotStop));
+        }
+        None
+    }
+
+    /// The first failure is the one reported.
+    fn fail(&mut self, failure: Failure) {
+        self.failure.get_or_insert(failure);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::os::unix::process::ExitStatusExt;
+
+    use super::*;
+
+    fn code(c: i32) -> ExitStatus {
+        ExitStatus::from_raw(c << 8)
+    }
+
+    fn killed() -> ExitStatus {
+        ExitStatus::from_raw(9)
+    }
+
+    fn exited(child: Role, status: ExitStatus) -> Event {
+        Event::Exited { child, status }
+    }
+
+    #[test]
+    fn an_actor_killed_mid_run_is_respawned_as_the_next_generation() {
+        let t0 = Instant::now();
+        let mut s = Supervisor::new(3, t0);
+        assert_eq!(
+            s.on_event(t0, exited(Role::Actor(1), killed())),
+            Some(Action::Respawn {
+                actor: 1,
+                generation: 1,
+                status: killed()
+            })
+        );
+        assert_eq!(
+            s.on_event(t0, exited(Role::Actor(1), code(1))),
+            Some(Action::Respawn {
+                actor: 1,
+                generation: 2,
+                status: code(1)
+            })
+        );
+        assert_eq!(s.outcome(t0), None);
+    }
+
+    #[test]
+    fn an_actor_that_exits_cleanly_is_not_respawned() {
+        let t0 = Instant::now();
+        let mut s = Supervisor::new(1, t0);
+        assert_eq!(s.on_event(t0, exited(Role::Actor(0), code(0))), None);
+    }
+
+    #[test]
+    fn an_actor_dying_once_the_learner_reported_done_is_not_respawned() {
+        let t0 = Instant::now();
+        let mut s = Supervisor::new(1, t0);
+        s.on_event(
+            t0,
+            Event::Status {
+                beat: 1,
+                done: true,
+            },
+        );
+        assert_eq!(s.on_event(t0, exited(Role::Actor(0), code(1))), None);
+    }
+
+    #[test]
+    fn a_learner_death_fails_the_run_and_no_actor_is_respawned_after_it() {
+        let t0 = Instant::now();
+        let mut s = Supervisor::new(2, t0);
+        s.on_event(t0, exited(Role::Learner, killed()));
+        assert_eq!(s.on_event(t0, exited(Role::Actor(0), code(1))), None);
+        assert_eq!(
+            s.outcome(t0),
+            Some(Outcome::Failed(Failure::LearnerExited(killed())))
+        );
+    }
+
+    #[test]
+    fn a_stop_request_terminates_the_learner_once_and_the_interrupted_run_ends_cleanly() {
+        let t0 = Instant::now();
+        let mut s = Supervisor::new(2, t0);
+        assert_eq!(
+            s.on_event(t0, Event::StopRequested),
+            Some(Action::TerminateLearner)
+        );
+        assert_eq!(s.on_event(t0, Event::StopRequested), None);
+        s.on_event(t0, exited(Role::Learner, code(INTERRUPTED)));
+        assert_eq!(s.outcome(t0), None, "the others are still running");
+        s.on_event(t0, exited(Role::Evaluator, code(INTERRUPTED)));
+        assert_eq!(
+            s.on_event(t0, exited(Role::Actor(0), code(INTERRUPTED))),
+            None
+        );
+        s.on_event(t0, exited(Role::Actor(1), code(0)));
+        assert_eq!(s.outcome(t0), Some(Outcome::Done));
+    }
+
+    #[test]
+    fn a_learner_exiting_interrupted_without_a_stop_request_fails_the_run() {
+        let t0 = Instant::now();
+        let mut s = Supervisor::new(1, t0);
+        s.on_event(t0, exited(Role::Learner, code(INTERRUPTED)));
+        assert_eq!(
+            s.outcome(t0),
+            Some(Outcome::Failed(Failure::LearnerExited(code(INTERRUPTED))))
+        );
+    }
+
+    #[test]
+    fn an_actor_slot_is_given_up_after_its_last_allowed_respawn() {
+        let t0 = Instant::now();
+        let mut s = Supervisor::new(1, t0);
+        for generation in 1..=MAX_RESPAWNS {
+            let action = s.on_event(t0, exited(Role::Actor(0), killed()));
+            assert!(
+                matches!(action, Some(Action::Respawn { generation: g, .. }) if g == generation)
+            );
+        }
+        assert_eq!(s.on_event(t0, exited(Role::Actor(0), killed())), None);
+        assert_eq!(
+            s.outcome(t0),
+            Some(Outcome::Failed(Failure::ActorDiedTooOften { actor: 0 }))
+        );
+    }
+
+    #[test]
+    fn a_learner_whose_heartbeat_stops_fails_the_run_after_the_timeout_and_a_beat_resets_it() {
+        let t0 = Instant::now();
+        let mut s = Supervisor::new(1, t0);
+        let t1 = t0 + HEARTBEAT_TIMEOUT - Duration::from_secs(1);
+        s.on_event(
+            t1,
+            Event::Status {
+                beat: 7,
+                done: false,
+            },
+        );
+        s.on_event(
+            t1 + Duration::from_secs(100),
+            Event::Status {
+                beat: 7,
+                done: false,
+            },
+        );
+        assert_eq!(
+            s.outcome(t0 + HEARTBEAT_TIMEOUT + Duration::from_secs(1)),
+            None
+        );
+        assert_eq!(
+            s.outcome(t1 + HEARTBEAT_TIMEOUT + Duration::from_secs(1)),
+            Some(Outcome::Failed(Failure::LearnerSilent)),
+            "the same beat again is no heartbeat"
+        );
+    }
+
+    #[test]
+    fn children_still_running_after_the_grace_that_follows_the_learners_end_fail_the_run() {
+        let t0 = Instant::now();
+        let mut s = Supervisor::new(1, t0);
+        s.on_event(
+            t0,
+            Event::Status {
+                beat: 1,
+                done: true,
+            },
+        );
+        s.on_event(t0, exited(Role::Learner, code(0)));
+        s.on_event(t0, exited(Role::Evaluator, code(0)));
+        assert_eq!(s.outcome(t0 + STOP_GRACE / 2), None);
+        assert_eq!(
+            s.outcome(t0 + STOP_GRACE * 2),
+            Some(Outcome::Failed(Failure::DidNotStop))
+        );
+    }
+
+    #[test]
+    fn the_evaluator_failing_fails_the_run_but_interrupted_after_the_learner_it_does_not() {
+        let t0 = Instant::now();
+        let mut s = Supervisor::new(1, t0);
+        s.on_event(t0, exited(Role::Evaluator, code(INTERRUPTED)));
+        assert_eq!(
+            s.outcome(t0),
+            Some(Outcome::Failed(Failure::EvaluatorExited(code(INTERRUPTED))))
+        );
+        let mut s = Supervisor::new(1, t0);
+        s.on_event(t0, exited(Role::Learner, code(0)));
+        s.on_event(t0, exited(Role::Evaluator, code(INTERRUPTED)));
+        s.on_event(t0, exited(Role::Actor(0), code(0)));
+        assert_eq!(s.outcome(t0), Some(Outcome::Done));
+    }
+}
