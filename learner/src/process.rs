@@ -45,32 +45,7 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
     let run_dir = RunDir::new(run_dir);
     let file = ConfigFile::load(&run_dir.config())?;
     let deploy = &file.deploy;
-    let options = CoreOptions {
-        checkpoint_replay: deploy.checkpoint_replay,
-    };
-    let mut core = if resume {
-        let path = Checkpoint::latest_in(&run_dir.root)?.ok_or_else(|| {
-            LearnerError::Protocol(format!(
-                "{}: no checkpoint to resume from",
-                run_dir.root.display()
-            ))
-        })?;
-        let checkpoint = Checkpoint::load(&path)?;
-        let replay = if deploy.checkpoint_replay && run_dir.replay().exists() {
-            let layout = TransitionLayout::new(&checkpoint.config.env);
-            Some(Replay::load(
-                &run_dir.replay(),
-                layout,
-                checkpoint.progress.episodes,
-            )?)
-        } else {
-            None
-        };
-        LearnerCore::resume(checkpoint, replay, run_dir.clone(), options)?
-    } else {
-        LearnerCore::new(file.run.clone(), run_dir.clone(), options)?
-    };
-
+    let mut core = load_core(&run_dir, &file, resume)?;
     let rule = if deploy.lockstep {
         CreditRule::Lockstep {
             update_every: file.run.maddpg.update_every,
@@ -146,6 +121,49 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
     // Give subscribers a moment to read the final values before the services go away.
     std::thread::sleep(Duration::from_millis(200));
     Ok(exit)
+}
+
+/// The run's learner core: new, or resumed from the newest checkpoint (and the saved replay buffer).
+fn load_core(
+    run_dir: &RunDir,
+    file: &ConfigFile,
+    resume: bool,
+) -> Result<LearnerCore, LearnerError> {
+    let deploy = &file.deploy;
+    let options = CoreOptions {
+        checkpoint_replay: deploy.checkpoint_replay,
+    };
+    if resume {
+        let path = Checkpoint::latest_in(&run_dir.root)?.ok_or_else(|| {
+            LearnerError::Protocol(format!(
+                "{}: no checkpoint to resume from",
+                run_dir.root.display()
+            ))
+        })?;
+        let checkpoint = Checkpoint::load(&path)?;
+        let replay = if deploy.checkpoint_replay && run_dir.replay().exists() {
+            let layout = TransitionLayout::new(&checkpoint.config.env);
+            Some(Replay::load(
+                &run_dir.replay(),
+                layout,
+                checkpoint.progress.episodes,
+            )?)
+        } else {
+            None
+        };
+        Ok(LearnerCore::resume(
+            checkpoint,
+            replay,
+            run_dir.clone(),
+            options,
+        )?)
+    } else {
+        Ok(LearnerCore::new(
+            file.run.clone(),
+            run_dir.clone(),
+            options,
+        )?)
+    }
 }
 
 fn progress_of(core: &LearnerCore) -> LearnerProgress {
