@@ -289,6 +289,15 @@ mod tests {
     }
 
     #[test]
+    fn an_actor_dying_after_the_learner_exited_cleanly_is_not_respawned() {
+        let t0 = Instant::now();
+        let mut s = Supervisor::new(1, t0);
+        // the learner's done status may never have been read
+        s.on_event(t0, exited(Role::Learner, code(0)));
+        assert_eq!(s.on_event(t0, exited(Role::Actor(0), killed())), None);
+    }
+
+    #[test]
     fn a_learner_death_fails_the_run_and_no_actor_is_respawned_after_it() {
         let t0 = Instant::now();
         let mut s = Supervisor::new(2, t0);
