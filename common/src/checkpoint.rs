@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::RunConfig;
 use crate::error::{CommonError, io_error};
-use crate::nn::Mlp;
+use crate::nn::{Mlp, MlpShape};
 use crate::nn::adam::Adam;
 use crate::rng::ProjectRng;
 use crate::seating::Seating;
@@ -128,13 +128,23 @@ impl Checkpoint {
     pub fn to_bytes(&self) -> Vec<u8> {
         let payload = bincode::serde::encode_to_vec(self, bincode::config::standard())
             .expect("a checkpoint always encodes");
+        Self::frame(&payload)
+    }
+
+    /// A file around an encoded payload: magic, format, length and checksum, then the payload.
+    pub fn frame(payload: &[u8]) -> Vec<u8> {
         let mut bytes = Vec::with_capacity(HEADER_LEN + payload.len());
         bytes.extend_from_slice(CHECKPOINT_MAGIC);
         bytes.extend_from_slice(&CHECKPOINT_FORMAT.to_le_bytes());
         bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
         bytes.extend_from_slice(&fnv1a64(&payload).to_le_bytes());
-        bytes.extend_from_slice(&payload);
+        bytes.extend_from_slice(payload);
         bytes
+    }
+
+    /// The payload of a file (what follows the header), or `None` when the file is shorter than one.
+    pub fn payload_of(bytes: &[u8]) -> Option<&[u8]> {
+        bytes.get(HEADER_LEN..)
     }
 
     /// Decodes file contents; `path` only names the file in errors.
@@ -180,7 +190,75 @@ impl Checkpoint {
             .config
             .validate()
             .map_err(|e| bad(path, e.to_string()))?;
+        checkpoint.check_shapes().map_err(|e| bad(path, e))?;
         Ok(checkpoint)
+    }
+
+    /// Whether the stored networks, optimisers and seatings are those of the stored configuration, so
+    /// that a checkpoint that loads can be resumed and evaluated without a shape assertion firing.
+    fn check_shapes(&self) -> Result<(), String> {
+        let config = &self.config;
+        let (env, hidden) = (&config.env, config.maddpg.hidden);
+        let actor = MlpShape {
+            input: env.obs_dim(),
+            hidden,
+            output: crate::env::ACTION_DIM,
+        };
+        let critic = MlpShape {
+            input: env.critic_input_dim(),
+            hidden,
+            output: 1,
+        };
+        let trainers = crate::seating::n_trainers(config);
+        if self.agents.len() != trainers {
+            return Err(format!(
+                "{} trainers stored, the configuration has {trainers}",
+                self.agents.len()
+            ));
+        }
+        let net = |net: &Mlp, shape: MlpShape, what: &str, i: usize| {
+            if net.shape() != shape || net.params().len() != shape.n_params() {
+                return Err(format!(
+                    "trainer {i}: {what} of shape {:?} with {} parameters, the configuration needs {shape:?} with {}",
+                    net.shape(),
+                    net.params().len(),
+                    shape.n_params()
+                ));
+            }
+            Ok(())
+        };
+        let opt = |opt: &Adam, shape: MlpShape, what: &str, i: usize| {
+            let n = shape.n_params();
+            if opt.moment_lens() != (n, n) {
+                return Err(format!(
+                    "trainer {i}: {what} optimiser moments of {:?} entries, expected {n}",
+                    opt.moment_lens()
+                ));
+            }
+            Ok(())
+        };
+        for (i, a) in self.agents.iter().enumerate() {
+            net(&a.actor, actor, "actor", i)?;
+            net(&a.target_actor, actor, "target actor", i)?;
+            net(&a.critic, critic, "critic", i)?;
+            net(&a.target_critic, critic, "target critic", i)?;
+            opt(&a.actor_opt, actor, "actor", i)?;
+            opt(&a.critic_opt, critic, "critic", i)?;
+        }
+        let members = crate::seating::SeatingRule::training(config).ensemble_size;
+        for (i, s) in self.rngs.seatings.iter().enumerate() {
+            let fits = s.trainer.len() == env.n_agents
+                && s.member.len() == env.n_agents
+                && s.trainer.iter().all(|&t| t < trainers)
+                && s.member.iter().all(|&m| m < members);
+            if !fits {
+                return Err(format!(
+                    "actor {i}: seating {s:?} does not fit {} agents and {trainers} trainers",
+                    env.n_agents
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Writes the checkpoint atomically.
@@ -228,35 +306,44 @@ impl Checkpoint {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::MlpShape;
     use crate::nn::adam::AdamConfig;
     use crate::rng::{Stream, stream};
 
+    /// A small checkpoint whose networks fit its configuration (hidden 4).
     fn sample() -> Checkpoint {
         let mut rng = stream(1, Stream::Init, 0);
-        let shape = MlpShape {
-            input: 3,
+        let mut config = RunConfig::default();
+        config.maddpg.hidden = 4;
+        let actor = MlpShape {
+            input: config.env.obs_dim(),
             hidden: 4,
-            output: 2,
+            output: crate::env::ACTION_DIM,
         };
-        let net = Mlp::glorot(shape, &mut rng);
-        let opt = Adam::new(AdamConfig::default(), shape.n_params());
-        let agent = AgentState {
-            actor: net.clone(),
-            critic: net.clone(),
-            target_actor: net.clone(),
-            target_critic: net,
-            actor_opt: opt.clone(),
-            critic_opt: opt,
+        let critic = MlpShape {
+            input: config.env.critic_input_dim(),
+            hidden: 4,
+            output: 1,
         };
+        let agent = |rng: &mut ProjectRng| {
+            let (a, c) = (Mlp::glorot(actor, rng), Mlp::glorot(critic, rng));
+            AgentState {
+                target_actor: a.clone(),
+                target_critic: c.clone(),
+                actor: a,
+                critic: c,
+                actor_opt: Adam::new(AdamConfig::default(), actor.n_params()),
+                critic_opt: Adam::new(AdamConfig::default(), critic.n_params()),
+            }
+        };
+        let agents = (0..3).map(|_| agent(&mut rng)).collect();
         Checkpoint {
-            config: RunConfig::default(),
+            config,
             progress: Progress {
                 episodes: 3,
                 steps: 75,
                 update_rounds: 0,
             },
-            agents: vec![agent],
+            agents,
             rngs: TrainRngs {
                 replay: stream(1, Stream::Replay, 0),
                 update_noise: stream(1, Stream::UpdateNoise, 0),
@@ -281,6 +368,23 @@ mod tests {
         let c = sample();
         let back = Checkpoint::from_bytes(&c.to_bytes(), Path::new("x.bin")).unwrap();
         assert_eq!(c, back);
+    }
+
+    #[test]
+    fn a_checkpoint_whose_networks_do_not_fit_its_configuration_is_refused() {
+        let p = Path::new("runs/r/ckpt.bin");
+        let mut wider = sample();
+        wider.config.maddpg.hidden = 5;
+        let err = Checkpoint::from_bytes(&wider.to_bytes(), p).unwrap_err().to_string();
+        assert!(err.starts_with("runs/r/ckpt.bin: trainer 0: actor of shape"), "{err}");
+        let mut fewer = sample();
+        fewer.agents.pop();
+        let err = Checkpoint::from_bytes(&fewer.to_bytes(), p).unwrap_err().to_string();
+        assert!(err.contains("2 trainers stored, the configuration has 3"), "{err}");
+        let mut seated = sample();
+        seated.rngs.seatings[0].trainer[1] = 7;
+        let err = Checkpoint::from_bytes(&seated.to_bytes(), p).unwrap_err().to_string();
+        assert!(err.contains("actor 0: seating"), "{err}");
     }
 
     #[test]

@@ -8,6 +8,7 @@ pub mod env;
 pub mod error;
 pub mod fsutil;
 pub mod ipc;
+pub mod mutate;
 pub mod nn;
 pub mod rng;
 pub mod run_dir;

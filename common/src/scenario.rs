@@ -96,6 +96,15 @@ fn points(v: &Value, field: &str) -> Result<Vec<[f64; 2]>, ScenarioError> {
 }
 
 impl Scenario {
+    /// Reads and validates a scenario file; every error names the file (and the field at fault).
+    pub fn load(path: &std::path::Path) -> Result<Self, crate::error::CommonError> {
+        let text = std::fs::read_to_string(path).map_err(|e| crate::error::io_error(path, e))?;
+        Self::from_json(&text).map_err(|e| crate::error::CommonError::BadFile {
+            path: path.to_owned(),
+            problem: format!("invalid scenario: {e}"),
+        })
+    }
+
     /// Parses and validates a scenario from JSON text.
     pub fn from_json(text: &str) -> Result<Self, ScenarioError> {
         let root: Value = serde_json::from_str(text)?;

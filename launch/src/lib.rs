@@ -11,7 +11,7 @@ pub mod train;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use common::checkpoint::Checkpoint;
 use common::scenario::Scenario;
 use evaluator::session::{self, Request, Source};
@@ -29,10 +29,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
 }
 
 fn replay(path: &Path) -> Result<ExitCode> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let scenario = Scenario::from_json(&text)
-        .with_context(|| format!("{}: invalid scenario", path.display()))?;
+    let scenario = Scenario::load(path)?;
     let out = serde_json::to_string(&scenario.replay()).expect("a replay always serialises");
     println!("{out}");
     Ok(ExitCode::SUCCESS)

@@ -60,6 +60,11 @@ impl<T: Real> Adam<T> {
         }
     }
 
+    /// Lengths of the first and second moment vectors (each the parameter count it optimises).
+    pub fn moment_lens(&self) -> (usize, usize) {
+        (self.m.len(), self.v.len())
+    }
+
     /// Number of steps taken.
     pub fn steps(&self) -> u64 {
         self.steps
