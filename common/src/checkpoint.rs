@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::RunConfig;
 use crate::error::{CommonError, io_error};
-use crate::nn::{Mlp, MlpShape};
 use crate::nn::adam::Adam;
+use crate::nn::{Mlp, MlpShape};
 use crate::rng::ProjectRng;
 use crate::seating::Seating;
 
@@ -263,7 +263,11 @@ impl Checkpoint {
 
     /// Writes the checkpoint atomically.
     pub fn save(&self, path: &Path) -> Result<(), CommonError> {
-        crate::fsutil::write_atomic(path, &self.to_bytes())
+        crate::fsutil::write_atomic_with(
+            path,
+            &self.to_bytes(),
+            crate::fault::CheckpointFaults::get(),
+        )
     }
 
     pub fn load(path: &Path) -> Result<Self, CommonError> {
@@ -375,15 +379,27 @@ mod tests {
         let p = Path::new("runs/r/ckpt.bin");
         let mut wider = sample();
         wider.config.maddpg.hidden = 5;
-        let err = Checkpoint::from_bytes(&wider.to_bytes(), p).unwrap_err().to_string();
-        assert!(err.starts_with("runs/r/ckpt.bin: trainer 0: actor of shape"), "{err}");
+        let err = Checkpoint::from_bytes(&wider.to_bytes(), p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with("runs/r/ckpt.bin: trainer 0: actor of shape"),
+            "{err}"
+        );
         let mut fewer = sample();
         fewer.agents.pop();
-        let err = Checkpoint::from_bytes(&fewer.to_bytes(), p).unwrap_err().to_string();
-        assert!(err.contains("2 trainers stored, the configuration has 3"), "{err}");
+        let err = Checkpoint::from_bytes(&fewer.to_bytes(), p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("2 trainers stored, the configuration has 3"),
+            "{err}"
+        );
         let mut seated = sample();
         seated.rngs.seatings[0].trainer[1] = 7;
-        let err = Checkpoint::from_bytes(&seated.to_bytes(), p).unwrap_err().to_string();
+        let err = Checkpoint::from_bytes(&seated.to_bytes(), p)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("actor 0: seating"), "{err}");
     }
 

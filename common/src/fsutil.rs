@@ -5,10 +5,20 @@ use std::io::Write;
 use std::path::Path;
 
 use crate::error::{CommonError, io_error};
+use crate::fault::CheckpointFaults;
 
 /// Writes `bytes` to `path` through a temporary file in the same folder, synced, then renamed over the
 /// target: a crash or a full disk leaves either the old file or the new one, never a torn one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CommonError> {
+    write_atomic_with(path, bytes, CheckpointFaults::default())
+}
+
+/// [`write_atomic`] with the injected `faults` of a checkpoint write (`crate::fault`).
+pub fn write_atomic_with(
+    path: &Path,
+    bytes: &[u8],
+    faults: CheckpointFaults,
+) -> Result<(), CommonError> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -20,8 +30,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CommonError> {
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let result = (|| {
         let mut file = File::create(&tmp)?;
+        if faults.disk_full_now() {
+            file.write_all(&bytes[..bytes.len() / 2])?;
+            return Err(std::io::Error::from_raw_os_error(28)); // ENOSPC
+        }
         file.write_all(bytes)?;
         file.sync_all()?;
+        if let Some(pause) = faults.pause_before_rename {
+            std::thread::sleep(pause);
+        }
         std::fs::rename(&tmp, path)
     })();
     if let Err(e) = result {

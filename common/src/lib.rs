@@ -6,6 +6,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod env;
 pub mod error;
+pub mod fault;
 pub mod fsutil;
 pub mod ipc;
 pub mod mutate;
