@@ -17,6 +17,7 @@ use common::seating::{Seating, SeatingRule};
 
 use crate::learner::Learner;
 use crate::metrics::{MetricsWriter, RowStamp, Window};
+use crate::receipts::Receipts;
 use crate::replay::Replay;
 
 /// Options of the learner that do not change what it computes.
@@ -66,6 +67,8 @@ pub struct LearnerCore {
     /// Each actor's seating for its next step (the `next_seating` of its last record).
     seatings: Vec<Option<Seating>>,
     lag: LagStats,
+    /// What arrived from each actor (every batch, also those after the end).
+    receipts: Receipts,
     started: Instant,
     last_saved: Option<u64>,
     finished: bool,
@@ -130,6 +133,7 @@ impl LearnerCore {
             rollouts,
             seatings: Vec::new(),
             lag: LagStats::default(),
+            receipts: Receipts::default(),
             started: Instant::now(),
             last_saved: None,
             finished: false,
@@ -154,6 +158,11 @@ impl LearnerCore {
 
     pub fn is_finished(&self) -> bool {
         self.finished
+    }
+
+    /// What arrived from each actor so far.
+    pub fn receipts(&self) -> &Receipts {
+        &self.receipts
     }
 
     /// Mean per-agent episode reward of the last complete metrics window (NaN before the first).
@@ -197,6 +206,7 @@ impl LearnerCore {
         records: &[f32],
     ) -> Result<Consumed, CommonError> {
         let mut done = Consumed::default();
+        self.receipts.add(header);
         if self.finished {
             return Ok(done);
         }

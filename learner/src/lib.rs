@@ -6,6 +6,7 @@ pub mod learner;
 pub mod maddpg;
 pub mod metrics;
 pub mod process;
+pub mod receipts;
 pub mod replay;
 
 pub use learner::{Learner, RoundStats};
