@@ -289,6 +289,8 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
         let _ = notifier.notify_with_custom_event_id(EventId::new(event::CONTROL));
         let _ = notifier.notify_with_custom_event_id(EventId::new(event::STATUS));
     }
+    // The per-actor tally, beside each actor's own count of what it sent (docs/reliability.md).
+    eprintln!("learner: {}", core.receipts());
     // Give subscribers a moment to read the final values before the services go away.
     std::thread::sleep(Duration::from_millis(200));
     Ok(exit)
