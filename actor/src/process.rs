@@ -184,6 +184,7 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
     let mut last_heard = Instant::now();
     loop {
         if node.wait(Duration::ZERO).is_err() {
+            stats.report(id, core.steps());
             return Ok(ActorExit::Interrupted);
         }
         while let Some(sample) = weights.receive().ipc("receive weights")? {
