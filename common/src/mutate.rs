@@ -118,6 +118,9 @@ mod tests {
             changed += usize::from(out != input);
         }
         assert_eq!(kinds.len(), 7);
-        assert!(changed > 900, "{changed} of 1000 mutations changed the input");
+        assert!(
+            changed > 900,
+            "{changed} of 1000 mutations changed the input"
+        );
     }
 }

@@ -182,7 +182,10 @@ fn assert_usable(c: &Checkpoint) {
         assert_eq!(a.actor_opt.moment_lens().0, a.actor.params().len());
         assert_eq!(a.critic_opt.moment_lens().1, a.critic.params().len());
     }
-    assert_eq!(c.rngs.seatings[0].trainer.len(), valid.rngs.seatings[0].trainer.len());
+    assert_eq!(
+        c.rngs.seatings[0].trainer.len(),
+        valid.rngs.seatings[0].trainer.len()
+    );
 }
 
 #[test]
@@ -258,7 +261,12 @@ fn mutated_scenarios_are_refused_naming_the_file_or_replayed_without_a_panic() {
         format!("[{}]", v.join(", "))
     };
     let steps: Vec<String> = (0..6)
-        .map(|t| format!("[{}]", (0..3).map(|i| action(t, i)).collect::<Vec<_>>().join(", ")))
+        .map(|t| {
+            format!(
+                "[{}]",
+                (0..3).map(|i| action(t, i)).collect::<Vec<_>>().join(", ")
+            )
+        })
         .collect();
     let valid = format!(
         r#"{{"agents": [[0.1, -0.2], [0.5, 0.5], [-0.7, 0.3]], "landmarks": [[0.0, 0.9], [-0.4, -0.4], [0.8, -0.1]], "actions": [{}]}}"#,
