@@ -11,7 +11,7 @@ use common::config::{
     SwitchEvery, TransportKind,
 };
 use common::env::{EnvConfig, ObservationLayout};
-use common::run_dir::{RunDir, default_run_dir};
+use common::run_dir::{RunDir, RunLock, default_run_dir};
 use learner::core::{CoreOptions, LearnerCore};
 use learner::replay::Replay;
 
@@ -118,10 +118,13 @@ fn new_run_id() -> String {
 
 pub fn train(args: TrainArgs) -> Result<ExitCode> {
     let signals = Signals::install().context("cannot install the signal handlers")?;
-    let (file, run_dir, resume) = match &args.resume {
+    // `lock` claims the run directory until this function returns; the children inherit it, so
+    // that it stays claimed while any of them lives even if launch itself is killed.
+    let (file, run_dir, lock, resume) = match &args.resume {
         Some(dir) => {
             let run_dir = RunDir::new(dir);
             let mut file = ConfigFile::load(&run_dir.config()).context("cannot resume")?;
+            let lock = run_dir.lock()?;
             if Checkpoint::latest_in(&run_dir.root)?.is_none() {
                 bail!(
                     "{}: no checkpoint to resume from",
@@ -131,7 +134,7 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
             // a fresh iceoryx2 domain: the crashed run's files may still be there
             file.deploy.run_id = new_run_id();
             file.save(&run_dir.config())?;
-            (file, run_dir, true)
+            (file, run_dir, lock, true)
         }
         None => {
             let file = config_from_args(&args)?;
@@ -140,11 +143,12 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
                     .clone()
                     .unwrap_or_else(|| default_run_dir(file.run.train.scheme.name(), args.seed)),
             );
-            run_dir.create(args.force)?;
+            let lock = run_dir.create(args.force)?;
             file.save(&run_dir.config())?;
-            (file, run_dir, false)
+            (file, run_dir, lock, false)
         }
     };
+    inherited_by_children(&lock)?;
     let progress = Progress::new(file.run.train.episodes, !args.quiet);
     let started = Instant::now();
     let summary = match file.deploy.transport {
@@ -181,6 +185,14 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
         Some(signal) => ExitCode::from(signal.exit_code()),
         None => ExitCode::SUCCESS,
     })
+}
+
+/// Lets the child processes inherit the run directory's lock (Rust opens files close-on-exec).
+fn inherited_by_children(lock: &RunLock) -> Result<()> {
+    use nix::fcntl::{FcntlArg, FdFlag, fcntl};
+    fcntl(&lock.file, FcntlArg::F_SETFD(FdFlag::empty()))
+        .context("cannot pass the run directory's lock to the child processes")?;
+    Ok(())
 }
 
 /// The learner state of an inproc run: new, or resumed from the newest checkpoint.
