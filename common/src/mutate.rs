@@ -3,11 +3,22 @@
 //! own pieces, runs of random bytes, overwritten length fields).
 //!
 //! Seeded ([`ProjectRng`]), so a failing case is reproduced by its seed and index, which the tests
-//! print.
+//! print. [`fuzz`] runs a parser on thousands of mutations; a test binary that uses it installs
+//! [`PeakAllocator`] as its global allocator, so that a length field read as "allocate 2^60 bytes"
+//! is seen.
+
+// The allocation watch is a global allocator, which is `unsafe` by definition.
+#![allow(unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::fmt::Display;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::Path;
 
 use rand::{Rng, RngExt};
 
-use crate::rng::ProjectRng;
+use crate::rng::{ProjectRng, Stream, stream};
 
 /// What one mutation did (printed when a parser panics on its result).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -99,6 +110,94 @@ pub fn mutate_many(input: &[u8], max: usize, rng: &mut ProjectRng) -> (Vec<u8>, 
         }
     }
     (bytes, done)
+}
+
+/// A global allocator that records the largest single allocation each thread asks for. Install it
+/// in a test binary with `#[global_allocator] static A: PeakAllocator = PeakAllocator;`.
+#[derive(Debug)]
+pub struct PeakAllocator;
+
+thread_local! {
+    static LARGEST: Cell<usize> = const { Cell::new(0) };
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; the thread-local bookkeeping
+// does not allocate (a const-initialised `Cell<usize>`).
+unsafe impl GlobalAlloc for PeakAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = LARGEST.try_with(|l| l.set(l.get().max(layout.size())));
+        // SAFETY: forwarded with the caller's layout.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from `System.alloc` with this layout.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = LARGEST.try_with(|l| l.set(l.get().max(new_size)));
+        // SAFETY: forwarded unchanged.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+/// No mutated input of a few hundred kilobytes may make a parser ask for more than this at once.
+pub const ALLOCATION_LIMIT: usize = 64 << 20;
+
+/// What a parser did with the mutated inputs.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct Tally {
+    /// Inputs refused with an error.
+    pub errors: usize,
+    /// Inputs accepted (a flipped bit inside a number can leave a valid file).
+    pub accepted: usize,
+}
+
+/// Feeds `cases` mutations (up to 4 in a row) of `valid` to `parse`. Panics, naming the case, when
+/// `parse` panics, returns an error that does not contain `file`'s path, or asks for more than
+/// [`ALLOCATION_LIMIT`] bytes at once. The calling binary must install [`PeakAllocator`].
+pub fn fuzz<T, E: Display>(
+    what: &str,
+    seed: u64,
+    cases: usize,
+    valid: &[u8],
+    file: &Path,
+    mut parse: impl FnMut(&[u8]) -> Result<T, E>,
+) -> Tally {
+    LARGEST.with(|l| l.set(0));
+    drop(std::hint::black_box(Vec::<u8>::with_capacity(4096)));
+    assert!(
+        LARGEST.with(Cell::get) >= 4096,
+        "fuzz needs `#[global_allocator] static A: common::mutate::PeakAllocator = PeakAllocator;`"
+    );
+    let mut rng = stream(seed, Stream::Readout, 0);
+    let name = file.display().to_string();
+    let mut tally = Tally::default();
+    for case in 0..cases {
+        let (input, mutations) = mutate_many(valid, 4, &mut rng);
+        LARGEST.with(|l| l.set(0));
+        let outcome = catch_unwind(AssertUnwindSafe(|| parse(&input)));
+        let largest = LARGEST.with(Cell::get);
+        let context = || format!("{what}, seed {seed}, case {case}: {mutations:?}");
+        assert!(
+            largest <= ALLOCATION_LIMIT,
+            "{}: one allocation of {largest} bytes",
+            context()
+        );
+        match outcome {
+            Err(_) => panic!("{}: the parser panicked", context()),
+            Ok(Ok(_)) => tally.accepted += 1,
+            Ok(Err(e)) => {
+                let text = e.to_string();
+                assert!(
+                    text.contains(&name),
+                    "{}: the error does not name {name}: {text}",
+                    context()
+                );
+                tally.errors += 1;
+            }
+        }
+    }
+    tally
 }
 
 #[cfg(test)]

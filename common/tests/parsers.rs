@@ -4,105 +4,20 @@
 //!
 //! The generator is seeded, so a failure names the case (seed, index and the mutations applied).
 
-// The allocation watch is a global allocator, which is `unsafe` by definition.
-#![allow(unsafe_code)]
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::fmt::Display;
-use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 
 use common::checkpoint::{AgentState, Checkpoint, Progress, RolloutRngs, TrainRngs};
 use common::config::{ConfigFile, DeployConfig, RunConfig};
 use common::env::ACTION_DIM;
-use common::mutate::mutate_many;
+use common::mutate::{PeakAllocator, fuzz};
 use common::nn::adam::{Adam, AdamConfig};
 use common::nn::{Mlp, MlpShape};
 use common::rng::{Stream, stream};
 use common::scenario::Scenario;
 use common::seating::{SeatingRule, n_trainers};
 
-/// Records the largest single allocation each thread asks for, so that a length field read as
-/// "allocate 2^60 bytes" is seen even when the allocation would have succeeded lazily.
-struct PeakAllocator;
-
-thread_local! {
-    static LARGEST: Cell<usize> = const { Cell::new(0) };
-}
-
-// SAFETY: every call is forwarded unchanged to the system allocator; the thread-local bookkeeping
-// does not allocate (a const-initialised `Cell<usize>`).
-unsafe impl GlobalAlloc for PeakAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = LARGEST.try_with(|l| l.set(l.get().max(layout.size())));
-        // SAFETY: forwarded with the caller's layout.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = LARGEST.try_with(|l| l.set(l.get().max(new_size)));
-        // SAFETY: forwarded unchanged.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
 static ALLOCATOR: PeakAllocator = PeakAllocator;
-
-/// No mutated input of a few hundred kilobytes may make a parser ask for more than this at once.
-const ALLOCATION_LIMIT: usize = 64 << 20;
-
-/// What a parser did with the mutated inputs.
-#[derive(Debug, Default)]
-struct Tally {
-    errors: usize,
-    accepted: usize,
-}
-
-/// Feeds `cases` mutations of `valid` to `parse`; fails on a panic, on an error that does not name
-/// `file`, or on an allocation above [`ALLOCATION_LIMIT`].
-fn fuzz<T, E: Display>(
-    what: &str,
-    seed: u64,
-    cases: usize,
-    valid: &[u8],
-    file: &Path,
-    mut parse: impl FnMut(&[u8]) -> Result<T, E>,
-) -> Tally {
-    let mut rng = stream(seed, Stream::Readout, 0);
-    let name = file.display().to_string();
-    let mut tally = Tally::default();
-    for case in 0..cases {
-        let (input, mutations) = mutate_many(valid, 4, &mut rng);
-        LARGEST.with(|l| l.set(0));
-        let outcome = catch_unwind(AssertUnwindSafe(|| parse(&input)));
-        let largest = LARGEST.with(Cell::get);
-        let context = || format!("{what}, seed {seed}, case {case}: {mutations:?}");
-        assert!(
-            largest <= ALLOCATION_LIMIT,
-            "{}: one allocation of {largest} bytes",
-            context()
-        );
-        match outcome {
-            Err(_) => panic!("{}: the parser panicked", context()),
-            Ok(Ok(_)) => tally.accepted += 1,
-            Ok(Err(e)) => {
-                let text = e.to_string();
-                assert!(
-                    text.contains(&name),
-                    "{}: the error does not name {name}: {text}",
-                    context()
-                );
-                tally.errors += 1;
-            }
-        }
-    }
-    tally
-}
 
 fn temp_dir(tag: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("intentions-parsers-{tag}-{}", std::process::id()));
