@@ -40,7 +40,10 @@ fn main() -> ExitCode {
         generation: args.generation,
         resume: args.resume,
     };
-    match run(&args.run_dir, which) {
+    let result = run(&args.run_dir, which);
+    // the last process of a run whose launch was killed cleans the shared memory up
+    common::ipc::remove_run_files_if_last(&args.run_dir);
+    match result {
         Ok(ActorExit::Stopped) => ExitCode::SUCCESS,
         Ok(ActorExit::Interrupted) => ExitCode::from(130),
         Err(e) => {

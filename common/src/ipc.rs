@@ -343,6 +343,42 @@ pub fn node_alive(run_id: &str, name: &str) -> bool {
     alive
 }
 
+/// Live nodes of the run's domain (dead ones are cleaned up on the way).
+pub fn live_nodes(run_id: &str) -> usize {
+    let Ok(config) = run_config(run_id) else {
+        return 0;
+    };
+    let mut alive = 0;
+    let _ = IpcNode::list(&config, |state| {
+        match state {
+            NodeState::Alive(_) => alive += 1,
+            NodeState::Dead(view) => {
+                let _ = view.try_remove_stale_resources();
+            }
+            _ => {}
+        }
+        CallbackProgression::Continue
+    });
+    alive
+}
+
+/// What launch does after its children have exited, done by the last process of a run whose
+/// launch was killed: removes the run's files once no live node is left in its domain (the caller's
+/// own node already dropped). Returns the files removed.
+pub fn remove_run_files_if_unused(run_id: &str) -> usize {
+    if live_nodes(run_id) == 0 {
+        remove_run_files(run_id)
+    } else {
+        0
+    }
+}
+
+/// [`remove_run_files_if_unused`] for the run of `run_dir` (nothing when its config.toml is gone).
+pub fn remove_run_files_if_last(run_dir: &Path) -> usize {
+    crate::config::ConfigFile::load(&run_dir.join("config.toml"))
+        .map_or(0, |f| remove_run_files_if_unused(&f.deploy.run_id))
+}
+
 /// Where iceoryx2 0.10 puts the files of a domain (default config).
 const DOMAIN_DIRS: [&str; 4] = [
     "/dev/shm",

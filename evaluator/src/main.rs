@@ -27,7 +27,10 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     }
-    match run(&args.run_dir) {
+    let result = run(&args.run_dir);
+    // the last process of a run whose launch was killed cleans the shared memory up
+    common::ipc::remove_run_files_if_last(&args.run_dir);
+    match result {
         Ok(EvaluatorExit::Finished) => ExitCode::SUCCESS,
         Ok(EvaluatorExit::Interrupted) => ExitCode::from(130),
         Err(e) => {

@@ -28,6 +28,8 @@ fn main() -> ExitCode {
         .map_or(Ok(()), common::fsutil::pin_to_core)
         .map_err(Into::into)
         .and_then(|()| run(&args.run_dir, args.resume));
+    // the last process of a run whose launch was killed cleans the shared memory up
+    common::ipc::remove_run_files_if_last(&args.run_dir);
     match result {
         Ok(LearnerExit::Finished) => ExitCode::SUCCESS,
         Ok(LearnerExit::Interrupted) => ExitCode::from(130),
