@@ -107,6 +107,25 @@ impl RunDir {
         Ok(lock)
     }
 
+    /// Removes the temporary files of atomic writes (`.NAME.tmp-PID`, `common::fsutil`) that a
+    /// killed process left in the run directory and its checkpoints. Only for the holder of the
+    /// run's lock: no other process writes here then. Returns the files removed.
+    pub fn remove_partial_writes(&self) -> usize {
+        let mut removed = 0;
+        for dir in [self.root.clone(), self.checkpoints()] {
+            let Ok(entries) = std::fs::read_dir(&dir) else {
+                continue;
+            };
+            for entry in entries.flatten() {
+                let name = entry.file_name().to_string_lossy().into_owned();
+                if name.starts_with('.') && name.contains(".tmp-") && entry.path().is_file() {
+                    removed += usize::from(std::fs::remove_file(entry.path()).is_ok());
+                }
+            }
+        }
+        removed
+    }
+
     fn occupied(&self) -> CommonError {
         CommonError::BadFile {
             path: self.root.clone(),

@@ -149,6 +149,7 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
         }
     };
     inherited_by_children(&lock)?;
+    run_dir.remove_partial_writes();
     let progress = Progress::new(file.run.train.episodes, !args.quiet);
     let started = Instant::now();
     let summary = match file.deploy.transport {
