@@ -23,10 +23,10 @@ use tests::{
     TempDir, alive, binary, child_pid, intentions, leftover_ipc_files, run_id, send_signal, stderr,
 };
 
-/// Episodes of every run: 400 of warm-up (10 000 transitions before the first update), then 1200 of
+/// Episodes of every run: 800 of warm-up (20 000 transitions before the first update), then 800 of
 /// training.
 const EPISODES: u64 = 1600;
-const WARM_UP_EPISODES: u64 = 400;
+const WARM_UP_EPISODES: u64 = 800;
 
 /// Tiny networks and evaluations, two actors.
 const BASE: &[&str] = &[
@@ -37,7 +37,7 @@ const BASE: &[&str] = &[
     "--batch-size",
     "64",
     "--min-replay",
-    "10000",
+    "20000",
     "--metrics-every",
     "20",
     "--eval-episodes",
