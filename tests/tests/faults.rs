@@ -712,7 +712,11 @@ fn a_run_directory_deleted_mid_run_stops_the_run_naming_it_and_leaves_no_shared_
     let run = Run::start("deleted", 100, &[]);
     wait_for_moment(&run.dir, Moment::MidTraining);
     let children = pids(&run.dir);
-    std::fs::remove_dir_all(&run.dir).unwrap();
+    // the run writes into it meanwhile ("directory not empty"): retry until it is gone
+    assert!(
+        wait(|| std::fs::remove_dir_all(&run.dir).is_ok() || !run.dir.exists()),
+        "the run directory could not be deleted"
+    );
     let (out, session) = run.finish();
     let err = stderr(&out);
     assert!(!out.status.success(), "{err}");
