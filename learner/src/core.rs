@@ -26,6 +26,7 @@ use common::transition::TransitionLayout;
 
 use crate::learner::Learner;
 use crate::metrics::{MetricsWriter, RowStamp, Window};
+use crate::receipts::Receipts;
 use crate::replay::Replay;
 
 /// Options of the learner that do not change what it computes.
@@ -79,6 +80,8 @@ pub struct LearnerCore {
     /// ended an episode.
     rollouts: Vec<Option<SavedRollout>>,
     lag: LagStats,
+    /// What arrived from each actor (every batch, also those after the end).
+    receipts: Receipts,
     started: Instant,
     /// Episodes and steps of the last checkpoint written (or resumed from).
     last_saved: Option<(u64, u64)>,
@@ -211,6 +214,7 @@ impl LearnerCore {
             episodes,
             rollouts,
             lag: LagStats::default(),
+            receipts: Receipts::default(),
             started: Instant::now(),
             last_saved: None,
             finished: false,
@@ -235,6 +239,11 @@ impl LearnerCore {
 
     pub fn is_finished(&self) -> bool {
         self.finished
+    }
+
+    /// What arrived from each actor so far.
+    pub fn receipts(&self) -> &Receipts {
+        &self.receipts
     }
 
     /// Mean per-agent episode reward of the last complete metrics window (NaN before the first).
@@ -273,6 +282,7 @@ impl LearnerCore {
         records: &[f32],
     ) -> Result<Consumed, CommonError> {
         let mut done = Consumed::default();
+        self.receipts.add(header);
         if self.finished {
             return Ok(done);
         }

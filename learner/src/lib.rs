@@ -7,6 +7,7 @@ pub mod maddpg;
 pub mod metrics;
 pub mod process;
 pub mod protocol;
+pub mod receipts;
 pub mod replay;
 
 pub use learner::{Learner, RoundStats};

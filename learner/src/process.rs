@@ -116,6 +116,8 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
         let now = Instant::now();
         ports.perform(&core, protocol.on_event(Event::Tick { now }))?;
     };
+    // The per-actor tally, beside each actor's own count of what it sent (docs/reliability.md).
+    eprintln!("learner: {}", core.receipts());
     // Give subscribers a moment to read the final values before the services go away.
     std::thread::sleep(Duration::from_millis(200));
     Ok(exit)
