@@ -1,27 +1,66 @@
 #!/usr/bin/env bash
-# Side-by-side speed comparison with the reference programs of shared/bench, in one sitting, each
-# pinned to core 0, alternated ROUNDS times (default 2) so that machine noise hits both sides.
+# Side-by-side speed comparison with the reference programs of bench/reference, in one sitting,
+# alternated ROUNDS times (default 3) so that machine noise hits both sides, then a table of
+# medians and ratios (ours / reference).
 #   bench/compare.sh [ROUNDS]
-# Needs the reference venv: bench/reference/setup.sh (PyPI only). Prints raw outputs; the README
-# quotes the medians.
+# One core: everything pinned to core 0. Two cores: taskset -c 0,1, our round with
+# --learner-threads 2, JAX with its default threading. Needs the venv: bench/reference/setup.sh.
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 REPO="$(cd "$HERE/.." && pwd)"
-ROUNDS="${1:-2}"
+ROUNDS="${1:-3}"
 cd "$REPO"
 cargo build --release --bin intentions >/dev/null
 BIN="$REPO/target/release/intentions"
+PY="$REPO/.venv-bench/bin/python"
 "$HERE/reference/setup.sh" >/dev/null
+OUT="$(mktemp -d)"
+XLA_1CORE="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+NOBLAS=(env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1)
 for r in $(seq 1 "$ROUNDS"); do
-    echo "### round $r"
-    echo "--- intentions bench env (core 0)"
-    taskset -c 0 "$BIN" bench env --repeats 5
-    echo "--- mpe2 (core 0)"
-    taskset -c 0 "$HERE/reference/run.sh" mpe2 2>&1 | grep -E "parallel|core|AEC" || true
-    echo "--- intentions bench update (core 0)"
-    taskset -c 0 "$BIN" bench update --repeats 7
-    echo "--- jax update round (core 0)"
-    "$HERE/reference/run.sh" jax 2>&1 | grep -iE "median|round|GFLOP" | head -5 || true
+    echo "### round $r of $ROUNDS (load $(cut -d' ' -f1-3 /proc/loadavg))"
+    taskset -c 0 "$BIN" bench env --repeats 5 --json >>"$OUT/env.jsonl"
+    taskset -c 0 "$PY" "$HERE/reference/mpe2_speed.py" --steps 10000 --repeats 3 \
+        | grep "parallel, discrete, pre-generated" >>"$OUT/mpe2.txt"
+    taskset -c 0 "$BIN" bench update --repeats 7 --json >>"$OUT/update1.jsonl"
+    XLA_FLAGS="$XLA_1CORE" taskset -c 0 "$PY" "$HERE/reference/jax_update_round.py" --rounds 100 \
+        --json "$OUT/jax1-$r.json" >/dev/null
+    taskset -c 0,1 "$BIN" bench update --repeats 7 --learner-threads 2 --json >>"$OUT/update2.jsonl"
+    taskset -c 0,1 "$PY" "$HERE/reference/jax_update_round.py" --rounds 100 \
+        --json "$OUT/jax2-$r.json" >/dev/null
+    taskset -c 0 "$BIN" bench gemm --json >>"$OUT/gemm.jsonl"
+    "${NOBLAS[@]}" taskset -c 0 "$PY" "$HERE/reference/sgemm_rate.py" >"$OUT/sgemm-$r.json"
 done
-echo "### SGEMM floor (numpy/OpenBLAS, core 0)"
-"$HERE/reference/run.sh" sgemm 2>&1 | grep -E "GFLOP|blas|fwd|dW|dX" | head -16 || true
+echo "### $(lscpu | sed -n 's/^Model name: *//p'), $(nproc) cores; raw outputs in $OUT"
+python3 - "$OUT" <<'EOF'
+import glob, json, statistics, sys
+out = sys.argv[1]
+med = statistics.median
+jl = lambda f: [json.loads(l) for l in open(f"{out}/{f}")]
+env = med(x["env"]["steps_per_second"] for x in jl("env.jsonl"))
+mpe2 = med(float(l.split("median")[1].split()[0]) for l in open(f"{out}/mpe2.txt"))
+one = med(x["update"]["round_ms"] for x in jl("update1.jsonl"))
+two = med(x["update"]["round_ms"] for x in jl("update2.jsonl"))
+gflop = jl("update1.jsonl")[0]["update"]["gflop_per_round"]
+jax1 = med(json.load(open(f))["median_ms"] for f in glob.glob(f"{out}/jax1-*.json"))
+jax2 = med(json.load(open(f))["median_ms"] for f in glob.glob(f"{out}/jax2-*.json"))
+ours_gemm = med(x["gemm"]["gflops"] for x in jl("gemm.jsonl"))
+def blas(f):
+    r = json.load(open(f))["results"]
+    # Σ flops / Σ time, as `intentions bench gemm` reports it
+    flops = sum(x["gflops"] * x["us"] for x in r)
+    return flops / sum(x["us"] for x in r)
+ref_gemm = med(blas(f) for f in glob.glob(f"{out}/sgemm-*.json"))
+rows = [
+    ("env steps/s (1 core)", f"{env:,.0f}", f"{mpe2:,.0f} (mpe2)", env / mpe2),
+    ("update round ms (1 core)", f"{one:.2f}", f"{jax1:.2f} (JAX/XLA)", one / jax1),
+    ("update round ms (2 cores)", f"{two:.2f}", f"{jax2:.2f} (JAX/XLA)", two / jax2),
+    ("two-core / one-core round", f"{two / one:.2f}", f"{jax2 / jax1:.2f}", (two / one) / (jax2 / jax1)),
+    ("SGEMM GFLOP/s (6 shapes, 1 core)", f"{ours_gemm:.1f}", f"{ref_gemm:.1f} (OpenBLAS)", ours_gemm / ref_gemm),
+    ("round GFLOP/s (1 core)", f"{gflop / one * 1e3:.1f}", f"{ref_gemm:.1f} (SGEMM floor)", gflop / one * 1e3 / ref_gemm),
+]
+print(f"| {'medians':<34} | {'ours':>12} | {'reference':>22} | ours / ref |")
+print(f"|{'-' * 36}|{'-' * 14}|{'-' * 24}|-----------:|")
+for name, a, b, r in rows:
+    print(f"| {name:<34} | {a:>12} | {b:>22} | {r:>10.2f} |")
+EOF

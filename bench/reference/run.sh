@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Run the reference Python benchmarks from shared/bench with the single-core command
+# Run the reference Python benchmarks of this folder (copied from the team's shared/bench) with the single-core command
 # lines given in their docstrings, shortened where the scripts have options for it.
 #   usage: bench/reference/run.sh [mpe2|jax|sgemm]      (default: all three)
-# Needs the venv from bench/reference/setup.sh. SHARED_DIR overrides the benchmark folder.
+# Needs the venv from bench/reference/setup.sh.
 # The machine is noisy: compare with the Rust side in the same sitting, quote ratios.
 set -euo pipefail
 
