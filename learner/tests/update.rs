@@ -71,7 +71,7 @@ fn rounds_split_over_two_threads_leave_every_bit_of_the_state_as_one_thread_does
         let mut learner = filled_learner_with_batch(5, 3000, 1024);
         learner.set_threads(threads, &[]);
         let stats: Vec<_> = (0..3).map(|_| learner.update_round()).collect();
-        (learner.checkpoint(0, Vec::new(), Vec::new()), stats)
+        (learner.checkpoint(0, &[]), stats)
     };
     let (one, one_stats) = run(1);
     let (two, two_stats) = run(2);
