@@ -1,6 +1,6 @@
 //! Fixture scenarios: a start state and a list of joint actions, replayed through the environment.
 //!
-//! The input and output formats are those of `shared/fixtures/mpe_paper/README.md`. Input is validated
+//! The input and output formats are those of `tests/fixtures/mpe_paper/README.md`. Input is validated
 //! field by field, so a malformed scenario gets an error that names the offending field
 //! (`actions[3][1]: expected 5 numbers, found 4`), never a panic.
 

@@ -1,4 +1,4 @@
-//! Every fixture trajectory of the original MPE code (shared/fixtures/mpe_paper) is reproduced to 1e-9.
+//! Every fixture trajectory of the original MPE code (tests/fixtures/mpe_paper) is reproduced to 1e-9.
 
 use std::path::PathBuf;
 
@@ -6,7 +6,7 @@ use common::scenario::Scenario;
 use serde_json::Value;
 
 fn fixture_dir() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/fixtures/mpe_paper");
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/mpe_paper");
     assert!(dir.is_dir(), "fixtures not found at {}", dir.display());
     dir
 }

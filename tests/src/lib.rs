@@ -24,9 +24,10 @@ pub fn binary(name: &str) -> PathBuf {
     path
 }
 
-/// The repository's shared/ folder (beside the repository).
-pub fn shared_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared")
+/// The reference trajectories of the original MPE code, kept in the repository
+/// (`tests/fixtures/mpe_paper`, described by its README).
+pub fn fixture_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/mpe_paper")
 }
 
 /// A fresh, empty temporary directory, removed when dropped.

@@ -1,7 +1,7 @@
 //! End-to-end: the `intentions` binary on fixtures, bad input, and tiny training runs.
 
 use serde_json::Value;
-use tests::{TempDir, intentions, shared_dir, stderr, stdout, train_tiny};
+use tests::{TempDir, fixture_dir, intentions, stderr, stdout, train_tiny};
 
 fn assert_clean_failure(out: &std::process::Output, needle: &str) {
     assert!(!out.status.success(), "expected failure");
@@ -38,7 +38,7 @@ fn max_abs_diff(a: &Value, b: &Value) -> f64 {
 
 #[test]
 fn replay_prints_the_fixture_trajectory_to_1e9() {
-    let dir = shared_dir().join("fixtures/mpe_paper");
+    let dir = fixture_dir();
     for n in ["000", "007", "015"] {
         let out = intentions(&[
             "replay",
