@@ -3,8 +3,8 @@
 
 use common::ipc::{EpisodeSums, TransitionBatchV1};
 use common::nn::Mlp;
+use common::policy::Policy;
 
-use crate::policy::Policy;
 use crate::rollout::{EpisodeStats, Rollout};
 
 /// One actor: a rollout, the policy snapshot it acts with, and its counters.

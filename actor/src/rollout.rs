@@ -7,10 +7,9 @@
 
 pub use common::checkpoint::RolloutRngs;
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
+use common::policy::{ActionMode, Policy};
 use common::seating::{Seating, SeatingRule};
 use common::transition::TransitionLayout;
-
-use crate::policy::{ActionMode, Policy};
 
 /// What one finished episode looked like (for the learning curve).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

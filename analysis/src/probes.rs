@@ -20,7 +20,7 @@
 
 use std::path::Path;
 
-use actor::policy::{ActionMode, Policy};
+use common::policy::{ActionMode, Policy};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::Mlp;
 use common::rng::{Stream, stream};

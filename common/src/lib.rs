@@ -1,6 +1,7 @@
 //! Shared foundation of `intentions`: the paper-era simple_spread environment, the networks with their
-//! forward and backward passes, Adam, seeded random streams, the run configuration, the transition
-//! layout and the checkpoint format.
+//! forward and backward passes, Adam, seeded random streams, the policies that act with the networks
+//! and the scripted Sheldon partner, the run configuration, the transition layout and the checkpoint
+//! format.
 
 pub mod checkpoint;
 pub mod config;
@@ -9,8 +10,10 @@ pub mod error;
 pub mod fsutil;
 pub mod ipc;
 pub mod nn;
+pub mod policy;
 pub mod rng;
 pub mod run_dir;
 pub mod scenario;
 pub mod seating;
+pub mod sheldon;
 pub mod transition;

@@ -3,9 +3,9 @@
 //! `sample`: a_i = softmax(π_i(o_i) + g), g ~ Gumbel (training, spec §2.3);
 //! `mode`:   a_i = softmax(π_i(o_i))       (deterministic evaluation, the intentions fork's flag).
 
-use common::env::ACTION_DIM;
-use common::nn::gumbel::{gumbel_noise, softmax_in_place};
-use common::nn::{Activations, Mlp};
+use crate::env::ACTION_DIM;
+use crate::nn::gumbel::{gumbel_noise, softmax_in_place};
+use crate::nn::{Activations, Mlp};
 use nalgebra::DMatrix;
 use rand::Rng;
 

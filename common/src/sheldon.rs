@@ -11,7 +11,7 @@
 //! a proportional controller whose force is neither normalised nor clipped (up to ≈ 14 at the start,
 //! where learned agents can push at most 5 per axis). It ignores the other agents.
 
-use common::env::ACTION_DIM;
+use crate::env::ACTION_DIM;
 
 /// Index of the first relative landmark position in an observation (after velocity and position).
 const LANDMARK_OFFSET: usize = 4;
@@ -46,7 +46,7 @@ impl Sheldon {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::env::{EnvConfig, SimpleSpread};
+    use crate::env::{EnvConfig, SimpleSpread};
 
     #[test]
     fn a_sheldon_splits_the_landmark_offset_into_the_positive_and_negative_action_slots() {

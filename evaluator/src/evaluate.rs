@@ -14,7 +14,7 @@
 //!                          landmarks are covered
 //! ```
 
-use actor::policy::{ActionMode, Policy};
+use common::policy::{ActionMode, Policy};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::rng::{Stream, stream};
 use common::seating::SeatingRule;

@@ -7,7 +7,7 @@ use std::io::Write;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use actor::policy::Policy;
+use common::policy::Policy;
 use common::checkpoint::Checkpoint;
 use common::config::ConfigFile;
 use common::error::{CommonError, io_error};

@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use actor::policy::Policy;
+use common::policy::Policy;
 use common::checkpoint::Checkpoint;
 use common::nn::Mlp;
 use common::seating::SeatingRule;

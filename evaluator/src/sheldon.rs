@@ -15,8 +15,8 @@
 //! the n − 1 non-free landmarks in increasing order. Every configuration replays the same seeded
 //! resets as [`crate::evaluate`] (stream `Evaluation`, index 0), so the cells differ only by who acts.
 
-use actor::policy::{ActionMode, Policy};
-use actor::sheldon::Sheldon;
+use common::policy::{ActionMode, Policy};
+use common::sheldon::Sheldon;
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::Mlp;
 use common::rng::{Stream, stream};
