@@ -14,7 +14,7 @@ use std::sync::OnceLock;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
-use crate::error::EvalError;
+use crate::error::AnalysisError;
 use crate::probes::Feature;
 use crate::readout::{Readout, Split};
 use crate::sheldon::SheldonTable;
@@ -53,8 +53,8 @@ fn ensure_font() -> Result<(), String> {
     .clone()
 }
 
-fn figure_error(path: &Path) -> impl Fn(String) -> EvalError + '_ {
-    move |problem| EvalError::Figure {
+fn figure_error(path: &Path) -> impl Fn(String) -> AnalysisError + '_ {
+    move |problem| AnalysisError::Figure {
         path: path.to_owned(),
         problem,
     }
@@ -65,7 +65,7 @@ fn draw_err<E: std::fmt::Debug>(e: E) -> String {
 }
 
 /// Draws the readout grid into `path`.
-pub fn readout_figure(readout: &Readout, path: &Path) -> Result<(), EvalError> {
+pub fn readout_figure(readout: &Readout, path: &Path) -> Result<(), AnalysisError> {
     ensure_font().map_err(figure_error(path))?;
     draw_readout(readout, path).map_err(figure_error(path))
 }
@@ -155,7 +155,7 @@ fn draw_readout(readout: &Readout, path: &Path) -> Result<(), String> {
 }
 
 /// Draws the Sheldon table as a heatmap into `path`.
-pub fn sheldon_figure(table: &SheldonTable, path: &Path) -> Result<(), EvalError> {
+pub fn sheldon_figure(table: &SheldonTable, path: &Path) -> Result<(), AnalysisError> {
     ensure_font().map_err(figure_error(path))?;
     draw_sheldon(table, path).map_err(figure_error(path))
 }
@@ -236,7 +236,7 @@ pub fn bar_chart(
     series: &[&str],
     groups: &[BarGroup],
     path: &Path,
-) -> Result<(), EvalError> {
+) -> Result<(), AnalysisError> {
     ensure_font().map_err(figure_error(path))?;
     draw_bars(title, series, groups, path).map_err(figure_error(path))
 }
@@ -324,7 +324,7 @@ pub fn line_chart(
     y_desc: &str,
     lines: &[Line],
     path: &Path,
-) -> Result<(), EvalError> {
+) -> Result<(), AnalysisError> {
     ensure_font().map_err(figure_error(path))?;
     draw_lines(title, x_desc, y_desc, lines, path).map_err(figure_error(path))
 }
@@ -396,9 +396,9 @@ fn draw_lines(
 }
 
 /// `DIR/figures/NAME`, creating the folder.
-pub fn figure_path(dir: &Path, name: &str) -> Result<PathBuf, EvalError> {
+pub fn figure_path(dir: &Path, name: &str) -> Result<PathBuf, AnalysisError> {
     let figures = dir.join("figures");
-    std::fs::create_dir_all(&figures).map_err(|source| EvalError::Io {
+    std::fs::create_dir_all(&figures).map_err(|source| AnalysisError::Io {
         path: figures.clone(),
         source,
     })?;

@@ -23,7 +23,7 @@ use std::time::Instant;
 use common::rng::{Stream, shuffle, stream};
 
 use crate::classifier::{Classifier, ClassifierConfig, Samples};
-use crate::error::EvalError;
+use crate::error::AnalysisError;
 use crate::npz::{ArrayData, NamedArray, NpzFile, write_npz};
 use crate::probes::{Feature, Probes};
 
@@ -268,7 +268,7 @@ impl Readout {
     }
 
     /// Writes `readout.npz`.
-    pub fn save(&self, path: &Path) -> Result<(), EvalError> {
+    pub fn save(&self, path: &Path) -> Result<(), AnalysisError> {
         let [n, t, f] = [
             self.agents as u64,
             self.steps as u64,
@@ -303,12 +303,12 @@ impl Readout {
     }
 
     /// Reads a `readout.npz`.
-    pub fn load(path: &Path) -> Result<Self, EvalError> {
+    pub fn load(path: &Path) -> Result<Self, AnalysisError> {
         let mut npz = NpzFile::open(path)?;
         let accuracy = npz.read_shaped::<f64>("accuracy", &[None, None, None, Some(4), Some(2)])?;
         let (n, t) = (accuracy.shape[0], accuracy.shape[2]);
         if accuracy.shape[1] != n {
-            return Err(EvalError::BadProbes {
+            return Err(AnalysisError::BadProbes {
                 path: path.to_owned(),
                 problem: "accuracy is not reader × target".into(),
             });

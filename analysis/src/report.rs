@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::EvalError;
+use crate::error::AnalysisError;
 use crate::figures::{BarGroup, Line, bar_chart, figure_path, line_chart};
 use crate::probes::Feature;
 use crate::readout::{Readout, Split};
@@ -266,10 +266,10 @@ pub fn write_report(
     out: &Path,
     runs: &[RunSummary],
     meta: &ReportMeta,
-) -> Result<PathBuf, EvalError> {
+) -> Result<PathBuf, AnalysisError> {
     let io = |path: &Path| {
         let path = path.to_owned();
-        move |source| EvalError::Io {
+        move |source| AnalysisError::Io {
             path: path.clone(),
             source,
         }
@@ -312,7 +312,7 @@ pub fn write_report(
         .expect("writing to a string");
     }
     let csv_path = out.join("summary.csv");
-    common::fsutil::write_atomic(&csv_path, csv.as_bytes()).map_err(|e| EvalError::Io {
+    common::fsutil::write_atomic(&csv_path, csv.as_bytes()).map_err(|e| AnalysisError::Io {
         path: csv_path.clone(),
         source: std::io::Error::other(e.to_string()),
     })?;

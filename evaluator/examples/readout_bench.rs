@@ -8,11 +8,12 @@
 //! last observation: every episode is selected (the largest training sets the paper can have) and the
 //! labels are readable from obs, so the fits run as long as on real data.
 
+use analysis::probes::Feature;
+use analysis::readout::{ReadoutConfig, readout};
 use common::env::EnvConfig;
 use common::nn::{Mlp, MlpShape};
 use common::rng::{Stream, stream};
-use evaluator::probes::{Feature, ProbeConfig, Probes};
-use evaluator::readout::{ReadoutConfig, readout};
+use evaluator::probes::{ProbeConfig, record};
 
 fn main() {
     let episodes: usize = std::env::args()
@@ -33,7 +34,7 @@ fn main() {
         seating: common::seating::SeatingRule::vanilla(3),
     };
     let started = std::time::Instant::now();
-    let mut probes = Probes::record(&actors, &config);
+    let mut probes = record(&actors, &config);
     let record_seconds = started.elapsed().as_secs_f64();
     let (n, m, steps) = (3, 3, 25);
     for e in 0..episodes {
@@ -57,7 +58,7 @@ fn main() {
     );
     print!("{}", result.to_text());
     if let Some(figure) = std::env::args().nth(2) {
-        evaluator::figures::readout_figure(&result, std::path::Path::new(&figure))
+        analysis::figures::readout_figure(&result, std::path::Path::new(&figure))
             .expect("the figure is written");
     }
 }

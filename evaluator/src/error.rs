@@ -1,25 +1,41 @@
-//! Typed errors of the evaluator's edges: archives, probe files, configurations it cannot run.
+//! Typed errors of the evaluator's edges: the analysis files it writes, requests and configurations it
+//! cannot run.
 
 use std::path::PathBuf;
 
-use crate::npz::NpzError;
+use analysis::AnalysisError;
 
+/// Why an evaluation could not run or write its files.
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
+    /// Probes, readouts or figures could not be read, written or drawn.
     #[error(transparent)]
-    Npz(#[from] NpzError),
+    Analysis(#[from] AnalysisError),
+    /// A probe file that cannot serve the request.
     #[error("{path}: {problem}")]
-    BadProbes { path: PathBuf, problem: String },
+    BadProbes {
+        /// The probe file.
+        path: PathBuf,
+        /// What is wrong.
+        problem: String,
+    },
+    /// The Sheldon grid cannot be built for this environment.
     #[error(
         "the Sheldon grid needs as many landmarks as agents and at least 2 agents (this run has {agents} agents, {landmarks} landmarks)"
     )]
-    SheldonShape { agents: usize, landmarks: usize },
+    SheldonShape {
+        /// Agents of the run.
+        agents: usize,
+        /// Landmarks of the run.
+        landmarks: usize,
+    },
+    /// The output folder could not be made.
     #[error("{path}: {source}")]
     Io {
+        /// The folder.
         path: PathBuf,
+        /// The underlying error.
         #[source]
         source: std::io::Error,
     },
-    #[error("{path}: cannot draw the figure: {problem}")]
-    Figure { path: PathBuf, problem: String },
 }

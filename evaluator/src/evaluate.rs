@@ -14,8 +14,8 @@
 //!                          landmarks are covered
 //! ```
 
-use common::policy::{ActionMode, Policy};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
+use common::policy::{ActionMode, Policy};
 use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
 use serde::Serialize;

@@ -1,16 +1,11 @@
 //! The evaluator side of `intentions`: deterministic evaluation and the paper's metrics, the Sheldon
-//! grid, probe recording, the softmax readout, the figures, and the evaluator process.
+//! grid, probe recording, and the evaluator process. What runs on the recorded data (readout,
+//! figures, report) is the `analysis` crate.
 
-pub mod classifier;
 pub mod error;
 pub mod evaluate;
-pub mod figures;
-pub mod kernel;
-pub mod npz;
 pub mod probes;
 pub mod process;
-pub mod readout;
-pub mod report;
 pub mod session;
 pub mod sheldon;
 

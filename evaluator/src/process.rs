@@ -7,12 +7,12 @@ use std::io::Write;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use common::policy::Policy;
 use common::checkpoint::Checkpoint;
 use common::config::ConfigFile;
 use common::error::{CommonError, io_error};
 use common::ipc::{self, ControlV1, IpcContext, IpcError};
 use common::nn::{Mlp, MlpShape};
+use common::policy::Policy;
 use common::run_dir::RunDir;
 
 use crate::evaluate::{EvalConfig, evaluate};

@@ -8,17 +8,18 @@
 
 use std::path::{Path, PathBuf};
 
-use common::policy::Policy;
+use analysis::figures::{figure_path, readout_figure, sheldon_figure};
+use analysis::probes::Probes;
+use analysis::readout::{ReadoutConfig, readout};
 use common::checkpoint::Checkpoint;
 use common::nn::Mlp;
+use common::policy::Policy;
 use common::seating::SeatingRule;
 use serde::Serialize;
 
 use crate::error::EvalError;
 use crate::evaluate::{EvalConfig, EvalReport, evaluate};
-use crate::figures::{figure_path, readout_figure, sheldon_figure};
-use crate::probes::{ProbeConfig, Probes};
-use crate::readout::{ReadoutConfig, readout};
+use crate::probes::{ProbeConfig, record};
 use crate::sheldon::{SheldonConfig, SheldonTable, sheldon_grid};
 
 /// Where the actors come from.
@@ -154,7 +155,7 @@ pub fn run(request: &Request) -> Result<Outcome, EvalError> {
                     seed: request.seed,
                     seating,
                 };
-                let recorded = Probes::record(&actors, &config);
+                let recorded = record(&actors, &config);
                 recorded.save(&probes_path)?;
                 outcome.probes = Some(probes_path.clone());
                 probes = Some(recorded);

@@ -15,15 +15,15 @@
 //! the n − 1 non-free landmarks in increasing order. Every configuration replays the same seeded
 //! resets as [`crate::evaluate`] (stream `Evaluation`, index 0), so the cells differ only by who acts.
 
-use common::policy::{ActionMode, Policy};
-use common::sheldon::Sheldon;
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::Mlp;
+use common::policy::{ActionMode, Policy};
 use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
-use serde::Serialize;
+use common::sheldon::Sheldon;
 
 use crate::error::EvalError;
+pub use analysis::sheldon::SheldonTable;
 
 /// One Sheldon of a configuration: the env agent it drives and the landmark it heads for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,14 +73,6 @@ pub struct SheldonConfig {
     pub seed: u64,
     /// Who the trained agent is (its trainer; the ensemble still draws a member per episode, §3.5).
     pub seating: SeatingRule,
-}
-
-/// `covered[i][f]`: fraction of episodes fully covered at the final step with trained agent i and free
-/// landmark f. Serialised as rows per trained agent.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SheldonTable {
-    pub episodes: u64,
-    pub covered: Vec<Vec<f64>>,
 }
 
 /// Runs every configuration of the grid with the trained `actors` (all acting networks, trainer order).
@@ -145,30 +137,6 @@ fn run_configuration(
         }
     }
     full
-}
-
-impl SheldonTable {
-    /// The table for a person, in percent: rows = trained agent, columns = free landmark.
-    pub fn to_text(&self) -> String {
-        let n = self.covered.len();
-        let mut s = format!(
-            "Sheldon grid: % of {} episodes fully covered (row = trained agent, column = free landmark)\n",
-            self.episodes
-        );
-        s.push_str("          ");
-        for l in 0..n {
-            s.push_str(&format!("  L{}   ", l + 1));
-        }
-        s.push('\n');
-        for (i, row) in self.covered.iter().enumerate() {
-            s.push_str(&format!("agent {}  ", i + 1));
-            for v in row {
-                s.push_str(&format!("{:6.1} ", 100.0 * v));
-            }
-            s.push('\n');
-        }
-        s
-    }
 }
 
 #[cfg(test)]

@@ -14,10 +14,10 @@ use std::process::{Command, ExitCode, Stdio};
 use std::sync::Mutex;
 use std::time::Instant;
 
+use analysis::readout::Readout;
+use analysis::report::{ReadoutDigest, ReportMeta, RunEvaluation, RunSummary, write_report};
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
-use evaluator::readout::Readout;
-use evaluator::report::{ReadoutDigest, ReportMeta, RunEvaluation, RunSummary, write_report};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 

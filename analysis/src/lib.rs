@@ -1,0 +1,15 @@
+//! The analysis of `intentions`: what runs on recorded data, never on a live run. Probe sets and their
+//! npz files, the softmax readout (classifier and its kernel), the Sheldon table, the figures, and the
+//! reproduction report. It depends on `common` only; the evaluator process and `launch` use it.
+
+pub mod classifier;
+pub mod error;
+pub mod figures;
+pub mod kernel;
+pub mod npz;
+pub mod probes;
+pub mod readout;
+pub mod report;
+pub mod sheldon;
+
+pub use error::AnalysisError;

@@ -1,0 +1,251 @@
+//! Probe recording (reference spec §3.7): the deterministic episodes of the evaluation, with what
+//! each agent saw, what its actor computed and did, written into a [`Probes`] set (layouts in
+//! `analysis::probes`).
+//!
+//! "Agent i's online actor" is the one the scheme's evaluation seating puts in slot i: trainer i
+//! (vanilla, shuffle), the shared actor, or the ensemble member drawn for that episode (§3.4, §3.7).
+//! h1, h2 and act come from the very forward pass that chose the action (the activations the policy
+//! keeps), not from a second pass.
+
+use analysis::probes::{ProbeDims, Probes};
+use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
+use common::nn::Mlp;
+use common::policy::{ActionMode, Policy};
+use common::rng::{Stream, stream};
+use common::seating::SeatingRule;
+
+/// What to record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProbeConfig {
+    /// The environment.
+    pub env: EnvConfig,
+    /// Episodes to record.
+    pub episodes: usize,
+    /// Steps per episode.
+    pub episode_len: usize,
+    /// Seed of the resets (the evaluation's streams).
+    pub seed: u64,
+    /// Who acts in each slot (the evaluation seating).
+    pub seating: SeatingRule,
+}
+
+/// Runs `config.episodes` deterministic episodes with `actors` (all acting networks, in trainer
+/// order) and records them.
+pub fn record(actors: &[Mlp], config: &ProbeConfig) -> Probes {
+    let env_config = config.env;
+    let n = env_config.n_agents;
+    let ensemble = config.seating.scheme == common::config::Scheme::Ensemble;
+    let dims = ProbeDims {
+        agents: n,
+        episodes: config.episodes,
+        steps: config.episode_len,
+        obs_dim: env_config.obs_dim(),
+        hidden: actors[0].shape().hidden,
+        landmarks: env_config.n_landmarks,
+    };
+    let (d, h) = (dims.obs_dim, dims.hidden);
+    let rows = n * dims.episodes * dims.steps;
+    let mut probes = Probes {
+        dims,
+        obs: vec![0.0; rows * d],
+        h1: vec![0.0; rows * h],
+        h2: vec![0.0; rows * h],
+        act: vec![0.0; rows * ACTION_DIM],
+        final_cover: vec![0; dims.episodes * n * dims.landmarks],
+        member: ensemble.then(|| vec![0; dims.episodes * n]),
+    };
+    let mut members = crate::evaluate::member_stream(config.seed);
+    let mut policy = Policy::new(actors.to_vec());
+    let mut env = SimpleSpread::new(env_config);
+    let mut reset_rng = stream(config.seed, Stream::Evaluation, 0);
+    let mut no_noise = stream(config.seed, Stream::Evaluation, 1);
+    let mut obs = vec![0.0f32; n * d];
+    let mut actions = vec![0.0f32; n * ACTION_DIM];
+    let mut cover = vec![false; n * dims.landmarks];
+    for e in 0..dims.episodes {
+        env.reset(&mut reset_rng);
+        env.observe_all(&mut obs);
+        let seating = config.seating.episode(&mut members);
+        if let Some(member) = probes.member.as_mut() {
+            for i in 0..n {
+                member[e * n + i] = seating.member[i] as u8;
+            }
+        }
+        for t in 0..dims.steps {
+            for i in 0..n {
+                let row = (i * dims.episodes + e) * dims.steps + t;
+                let o = &obs[i * d..(i + 1) * d];
+                let a = &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM];
+                let trainer = seating.trainer[i];
+                policy.act(trainer, o, ActionMode::Mode, &mut no_noise, a);
+                let forward = policy.activations(trainer);
+                probes.obs[row * d..(row + 1) * d].copy_from_slice(o);
+                probes.h1[row * h..(row + 1) * h].copy_from_slice(forward.h1.as_slice());
+                probes.h2[row * h..(row + 1) * h].copy_from_slice(forward.h2.as_slice());
+                probes.act[row * ACTION_DIM..(row + 1) * ACTION_DIM].copy_from_slice(a);
+            }
+            env.step(&actions);
+            env.observe_all(&mut obs);
+        }
+        env.cover(&mut cover);
+        let out = &mut probes.final_cover[e * n * dims.landmarks..(e + 1) * n * dims.landmarks];
+        for (o, &c) in out.iter_mut().zip(&cover) {
+            *o = u8::from(c);
+        }
+    }
+    probes
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use analysis::npz::{ArrayData, NamedArray, write_npz};
+    use analysis::probes::Feature;
+    use common::nn::gumbel::softmax_in_place;
+    use common::nn::{Activations, MlpShape};
+    use nalgebra::DMatrix;
+
+    fn tiny_actors() -> Vec<Mlp> {
+        let mut rng = stream(9, Stream::Init, 0);
+        let shape = MlpShape {
+            input: 18,
+            hidden: 16,
+            output: 5,
+        };
+        (0..3).map(|_| Mlp::glorot(shape, &mut rng)).collect()
+    }
+
+    fn tiny_probes() -> Probes {
+        let config = ProbeConfig {
+            env: EnvConfig::default(),
+            episodes: 6,
+            episode_len: 25,
+            seed: 4,
+            seating: SeatingRule::vanilla(3),
+        };
+        record(&tiny_actors(), &config)
+    }
+
+    #[test]
+    fn hidden_states_equal_a_fresh_forward_pass_and_actions_are_the_softmax_of_the_logits() {
+        let actors = tiny_actors();
+        let probes = tiny_probes();
+        let d = probes.dims.obs_dim;
+        let mut act = Activations::new(actors[0].shape(), 1);
+        for (i, actor) in actors.iter().enumerate() {
+            let (obs, h1, h2, a) = (
+                probes.feature(Feature::Obs, i),
+                probes.feature(Feature::H1, i),
+                probes.feature(Feature::H2, i),
+                probes.feature(Feature::Act, i),
+            );
+            for row in [0, 1, 24, 77, 6 * 25 - 1] {
+                let x = DMatrix::from_column_slice(d, 1, &obs.data[row * d..(row + 1) * d]);
+                actor.forward(&x, &mut act);
+                assert_eq!(act.h1.as_slice(), &h1.data[row * 16..(row + 1) * 16]);
+                assert_eq!(act.h2.as_slice(), &h2.data[row * 16..(row + 1) * 16]);
+                let mut expected = act.out.as_slice().to_vec();
+                softmax_in_place(&mut expected);
+                assert_eq!(&expected[..], &a.data[row * 5..(row + 1) * 5]);
+            }
+        }
+    }
+
+    #[test]
+    fn ensemble_probes_record_the_member_of_each_episode_and_its_hidden_states() {
+        let mut run = common::config::RunConfig::default();
+        run.train.scheme = common::config::Scheme::Ensemble;
+        let mut rng = stream(9, Stream::Init, 1);
+        let shape = MlpShape {
+            input: 18,
+            hidden: 16,
+            output: 5,
+        };
+        let actors: Vec<Mlp> = (0..9).map(|_| Mlp::glorot(shape, &mut rng)).collect();
+        let config = ProbeConfig {
+            env: EnvConfig::default(),
+            episodes: 30,
+            episode_len: 25,
+            seed: 4,
+            seating: SeatingRule::evaluation(&run),
+        };
+        let probes = record(&actors, &config);
+        let member = probes
+            .member
+            .as_ref()
+            .expect("an ensemble records its members");
+        assert!((0..3).all(|k| member.contains(&k)), "{member:?}");
+        let mut act = Activations::new(shape, 1);
+        for i in 0..3 {
+            let (obs, h1) = (
+                probes.feature(Feature::Obs, i),
+                probes.feature(Feature::H1, i),
+            );
+            for e in [0, 7, 29] {
+                let row = e * 25 + 3;
+                let x = DMatrix::from_column_slice(18, 1, &obs.data[row * 18..(row + 1) * 18]);
+                actors[3 * i + member[e * 3 + i] as usize].forward(&x, &mut act);
+                assert_eq!(act.h1.as_slice(), &h1.data[row * 16..(row + 1) * 16]);
+            }
+        }
+    }
+
+    #[test]
+    fn the_first_observation_is_the_reset_and_coverage_matches_the_evaluation() {
+        let probes = tiny_probes();
+        let obs = probes.feature(Feature::Obs, 0);
+        assert_eq!(
+            &obs.data[0..2],
+            &[0.0, 0.0],
+            "velocity is zero at the reset"
+        );
+        let mut policy = Policy::new(tiny_actors());
+        let report = crate::evaluate(
+            &mut policy,
+            &crate::EvalConfig {
+                env: EnvConfig::default(),
+                episodes: 6,
+                episode_len: 25,
+                seed: 4,
+                seating: SeatingRule::vanilla(3),
+            },
+        );
+        let full = (0..6)
+            .filter(|&e| (0..3).all(|l| (0..3).any(|j| probes.covers(e, j, l))))
+            .count();
+        assert_eq!(full as f64 / 6.0, report.all_covered);
+    }
+
+    #[test]
+    fn probes_survive_an_npz_round_trip_and_a_mismatched_file_is_refused() {
+        let dir = std::env::temp_dir().join(format!("intentions-probes-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let probes = tiny_probes();
+        let path = dir.join("probes.npz");
+        probes.save(&path).unwrap();
+        assert_eq!(Probes::load(&path).unwrap(), probes);
+        let bad = dir.join("bad.npz");
+        write_npz(
+            &bad,
+            &[
+                NamedArray {
+                    name: "obs",
+                    shape: vec![1, 1, 1, 2],
+                    data: ArrayData::F32(&[0.0, 1.0]),
+                },
+                NamedArray {
+                    name: "h1",
+                    shape: vec![1, 2, 1, 1],
+                    data: ArrayData::F32(&[0.0, 1.0]),
+                },
+            ],
+        )
+        .unwrap();
+        let err = Probes::load(&bad).unwrap_err().to_string();
+        assert!(
+            err.contains("bad.npz") && err.contains("h1") && err.contains("shape"),
+            "{err}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
