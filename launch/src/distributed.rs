@@ -22,7 +22,7 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
 use crate::progress::{Progress, Signals};
-use crate::train::TrainSummary;
+use crate::summary::TrainSummary;
 
 /// Respawns of one actor slot before the run is given up.
 const MAX_RESPAWNS: u64 = 20;

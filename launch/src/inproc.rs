@@ -10,7 +10,7 @@ use common::seating::SeatingRule;
 use learner::core::LearnerCore;
 
 use crate::progress::{Progress, Signals};
-use crate::train::TrainSummary;
+use crate::summary::TrainSummary;
 
 /// Trains until the episode budget is spent or a signal arrives; checkpoints as configured, at the
 /// end, and on interruption.

@@ -6,6 +6,7 @@ pub mod distributed;
 pub mod inproc;
 pub mod progress;
 pub mod reproduce;
+pub mod summary;
 pub mod train;
 
 use std::path::{Path, PathBuf};

@@ -16,18 +16,7 @@ use learner::core::{CoreOptions, LearnerCore};
 use learner::replay::Replay;
 
 use crate::cli::{EveryArg, OrderingArg, SchemeArg, SharedUpdatesArg, TrainArgs, Transport};
-use crate::progress::{Progress, Signals, StopSignal};
-
-/// How a training run ended.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrainSummary {
-    pub episodes: u64,
-    pub steps: u64,
-    pub update_rounds: u64,
-    pub lag_mean: f64,
-    pub lag_max: u64,
-    pub interrupted: Option<StopSignal>,
-}
+use crate::progress::{Progress, Signals};
 
 /// The run configuration the flags describe, validated.
 pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
