@@ -229,6 +229,11 @@ fn preference_strength(rows: &[Vec<f64>]) -> f64 {
     .0
 }
 
+/// The paper's coverage numbers of `scheme`.
+fn paper_bars(scheme: &str) -> Option<&'static PaperBars> {
+    PAPER_BARS.iter().find(|p| p.scheme == scheme)
+}
+
 fn verdict(holds: bool) -> &'static str {
     if holds {
         "**holds**"
@@ -237,8 +242,16 @@ fn verdict(holds: bool) -> &'static str {
     }
 }
 
-/// Reads `metrics.csv` of a run: (episodes, all_covered, mean_min_dist) per row.
-fn learning_curve(run_dir: &Path) -> Vec<(f64, f64, f64)> {
+/// One row of a run's learning curve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct CurvePoint {
+    episodes: f64,
+    all_covered: f64,
+    mean_min_dist: f64,
+}
+
+/// Reads `metrics.csv` of a run: one point per row (none when the file is missing or foreign).
+fn learning_curve(run_dir: &Path) -> Vec<CurvePoint> {
     let Ok(text) = std::fs::read_to_string(run_dir.join("metrics.csv")) else {
         return Vec::new();
     };
@@ -252,13 +265,43 @@ fn learning_curve(run_dir: &Path) -> Vec<(f64, f64, f64)> {
     lines
         .filter_map(|l| {
             let v: Vec<&str> = l.split(',').collect();
-            Some((
-                v.get(e)?.parse().ok()?,
-                v.get(c)?.parse().ok()?,
-                v.get(d)?.parse().ok()?,
-            ))
+            Some(CurvePoint {
+                episodes: v.get(e)?.parse().ok()?,
+                all_covered: v.get(c)?.parse().ok()?,
+                mean_min_dist: v.get(d)?.parse().ok()?,
+            })
         })
         .collect()
+}
+
+/// The runs of a report, with the schemes that have any, in the paper's order.
+struct Grid<'a> {
+    runs: &'a [RunSummary],
+    schemes: Vec<&'static str>,
+}
+
+impl<'a> Grid<'a> {
+    fn new(runs: &'a [RunSummary]) -> Self {
+        let schemes = ["vanilla", "shuffle", "shared", "ensemble"]
+            .into_iter()
+            .filter(|s| runs.iter().any(|r| r.scheme == *s))
+            .collect();
+        Self { runs, schemes }
+    }
+
+    /// The runs of `scheme`, by seed.
+    fn of(&self, scheme: &str) -> Vec<&'a RunSummary> {
+        let mut v: Vec<&RunSummary> = self.runs.iter().filter(|r| r.scheme == scheme).collect();
+        v.sort_by_key(|r| r.seed);
+        v
+    }
+}
+
+/// A readout figure of one run copied into the report's figures (Figure 2 or 4 of the paper).
+struct CopiedFigure {
+    scheme: &'static str,
+    seed: u64,
+    name: &'static str,
 }
 
 /// Writes `report.md`, `summary.csv` and the figures into `out`.
@@ -267,24 +310,36 @@ pub fn write_report(
     runs: &[RunSummary],
     meta: &ReportMeta,
 ) -> Result<PathBuf, AnalysisError> {
-    let io = |path: &Path| {
-        let path = path.to_owned();
-        move |source| AnalysisError::Io {
-            path: path.clone(),
-            source,
+    let grid = Grid::new(runs);
+    let csv_path = out.join("summary.csv");
+    common::fsutil::write_atomic(&csv_path, summary_csv(runs).as_bytes()).map_err(|e| {
+        AnalysisError::Io {
+            path: csv_path.clone(),
+            source: std::io::Error::other(e.to_string()),
         }
-    };
-    let schemes: Vec<&str> = ["vanilla", "shuffle", "shared", "ensemble"]
-        .into_iter()
-        .filter(|s| runs.iter().any(|r| r.scheme == *s))
-        .collect();
-    let of = |scheme: &str| {
-        let mut v: Vec<&RunSummary> = runs.iter().filter(|r| r.scheme == scheme).collect();
-        v.sort_by_key(|r| r.seed);
-        v
-    };
+    })?;
+    coverage_figure(out, &grid)?;
+    learning_figures(out, &grid)?;
+    let copied = copy_readout_figures(out, &grid)?;
+    let md = [
+        header_section(runs, meta),
+        coverage_section(&grid),
+        preferences_section(&grid),
+        sheldon_section(&grid),
+        readout_section(&grid, &copied),
+        findings_section(&grid),
+    ]
+    .concat();
+    let path = out.join("report.md");
+    std::fs::write(&path, md).map_err(|source| AnalysisError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    Ok(path)
+}
 
-    // summary.csv
+/// `summary.csv`: one row per run, in the order given.
+fn summary_csv(runs: &[RunSummary]) -> String {
     let mut csv = String::from(
         "scheme,seed,all_covered,collisions_per_episode,mean_min_dist,sheldon_mean,sheldon_spread,readout_others_obs,readout_others_h1,readout_others_h2,readout_others_act,readout_chance,train_seconds,eval_seconds\n",
     );
@@ -311,26 +366,33 @@ pub fn write_report(
         )
         .expect("writing to a string");
     }
-    let csv_path = out.join("summary.csv");
-    common::fsutil::write_atomic(&csv_path, csv.as_bytes()).map_err(|e| AnalysisError::Io {
-        path: csv_path.clone(),
-        source: std::io::Error::other(e.to_string()),
-    })?;
+    csv
+}
 
-    // Figure 3: fully covered with trained partners and with two Sheldons, mean ± std over runs
-    // (trained: one value per run; Sheldon: every configuration of every run, as the paper's 45 rows).
-    let groups: Vec<BarGroup> = schemes
+/// Every Sheldon cell of every run of a scheme (the paper's 45 rows for 5 runs).
+fn sheldon_cells(runs: &[&RunSummary]) -> Vec<f64> {
+    runs.iter()
+        .flat_map(|r| r.evaluation.sheldon.iter().flatten().copied())
+        .collect()
+}
+
+/// Mean of `value` over runs.
+fn mean_of(runs: &[&RunSummary], value: impl Fn(&RunSummary) -> f64) -> f64 {
+    mean_std(&runs.iter().map(|r| value(r)).collect::<Vec<_>>()).0
+}
+
+/// Figure 3: fully covered with trained partners and with two Sheldons, mean ± std over runs
+/// (trained: one value per run; Sheldon: every configuration of every run, as the paper's 45 rows).
+fn coverage_figure(out: &Path, grid: &Grid) -> Result<(), AnalysisError> {
+    let groups: Vec<BarGroup> = grid
+        .schemes
         .iter()
         .map(|s| {
-            let rs = of(s);
+            let rs = grid.of(s);
             let trained: Vec<f64> = rs.iter().map(|r| r.evaluation.all_covered).collect();
-            let sheldon: Vec<f64> = rs
-                .iter()
-                .flat_map(|r| r.evaluation.sheldon.iter().flatten().copied())
-                .collect();
             BarGroup {
                 label: s.to_string(),
-                bars: vec![mean_std(&trained), mean_std(&sheldon)],
+                bars: vec![mean_std(&trained), mean_std(&sheldon_cells(&rs))],
             }
         })
         .collect();
@@ -340,35 +402,36 @@ pub fn write_report(
         &["trained partners", "two Sheldons"],
         &groups,
         &fig3,
-    )?;
+    )
+}
 
-    // learning curves: mean over seeds per scheme
+/// The learning curves: all covered and landmark distance over training, mean over seeds per scheme.
+fn learning_figures(out: &Path, grid: &Grid) -> Result<(), AnalysisError> {
     let mut covered_lines = Vec::new();
     let mut dist_lines = Vec::new();
-    for s in &schemes {
-        let curves: Vec<Vec<(f64, f64, f64)>> =
-            of(s).iter().map(|r| learning_curve(&r.run_dir)).collect();
+    for s in &grid.schemes {
+        let curves: Vec<Vec<CurvePoint>> = grid
+            .of(s)
+            .iter()
+            .map(|r| learning_curve(&r.run_dir))
+            .collect();
         let len = curves.iter().map(Vec::len).min().unwrap_or(0);
-        let avg = |k: usize| -> Vec<(f64, f64)> {
+        let avg = |value: fn(&CurvePoint) -> f64| -> Vec<(f64, f64)> {
             (0..len)
                 .map(|i| {
-                    let x = curves[0][i].0;
-                    let y = curves
-                        .iter()
-                        .map(|c| if k == 1 { c[i].1 } else { c[i].2 })
-                        .sum::<f64>()
-                        / curves.len() as f64;
+                    let x = curves[0][i].episodes;
+                    let y = curves.iter().map(|c| value(&c[i])).sum::<f64>() / curves.len() as f64;
                     (x, y)
                 })
                 .collect()
         };
         covered_lines.push(Line {
             name: s.to_string(),
-            points: avg(1),
+            points: avg(|p| p.all_covered),
         });
         dist_lines.push(Line {
             name: s.to_string(),
-            points: avg(2),
+            points: avg(|p| p.mean_min_dist),
         });
     }
     let curve_cov = figure_path(out, "learning-all-covered.png")?;
@@ -386,24 +449,34 @@ pub fn write_report(
         "distance",
         &dist_lines,
         &curve_dist,
-    )?;
+    )
+}
 
-    // readout grids of the paper's figures: Figure 2 = shuffle run 1, Figure 4 = vanilla run 1
+/// The readout grids of the paper's figures: Figure 2 = shuffle run 1, Figure 4 = vanilla run 1 (the
+/// first seed here), when those runs drew them.
+fn copy_readout_figures(out: &Path, grid: &Grid) -> Result<Vec<CopiedFigure>, AnalysisError> {
     let mut copied = Vec::new();
     for (scheme, name) in [
         ("shuffle", "figure2-readout-shuffle-1.png"),
         ("vanilla", "figure4-readout-vanilla-1.png"),
     ] {
-        if let Some(r) = of(scheme).first() {
+        if let Some(r) = grid.of(scheme).first() {
             let src = r.run_dir.join("figures/readout.png");
             let dst = figure_path(out, name)?;
             if std::fs::copy(&src, &dst).is_ok() {
-                copied.push((scheme, r.seed, name));
+                copied.push(CopiedFigure {
+                    scheme,
+                    seed: r.seed,
+                    name,
+                });
             }
         }
     }
+    Ok(copied)
+}
 
-    // report.md
+/// The title, how the report was made, and the time per run.
+fn header_section(runs: &[RunSummary], meta: &ReportMeta) -> String {
     let mut md = String::new();
     let w = &mut md;
     writeln!(
@@ -417,39 +490,28 @@ pub fn write_report(
     let eval_mean = mean_std(&runs.iter().map(|r| r.eval_seconds).collect::<Vec<_>>()).0;
     let e = meta.eval_episodes;
     writeln!(w, "Per run: training {train_mean:.0} s, evaluation ({e} episodes, 9 × {e} Sheldon episodes, {e} probe episodes, 900 readout fits) {eval_mean:.0} s, on average.\n").unwrap();
+    md
+}
 
+/// Coverage beside the paper's Figure 3, per run, and the learning curves.
+fn coverage_section(grid: &Grid) -> String {
+    let mut md = String::new();
+    let w = &mut md;
     writeln!(w, "## Coverage (paper Figure 3, spec §4.3)\n").unwrap();
     writeln!(w, "![Figure 3](figures/figure3-coverage.png)\n").unwrap();
     writeln!(w, "| scheme | runs | trained: all covered | paper | with two Sheldons | paper | collisions/ep | paper | mean min dist | paper |").unwrap();
     writeln!(w, "|---|---|---|---|---|---|---|---|---|---|").unwrap();
-    for s in &schemes {
-        let rs = of(s);
+    for s in &grid.schemes {
+        let rs = grid.of(s);
         let trained = mean_std(
             &rs.iter()
                 .map(|r| r.evaluation.all_covered)
                 .collect::<Vec<_>>(),
         );
-        let sheldon = mean_std(
-            &rs.iter()
-                .flat_map(|r| r.evaluation.sheldon.iter().flatten().copied())
-                .collect::<Vec<_>>(),
-        );
-        let coll = mean_std(
-            &rs.iter()
-                .map(|r| r.evaluation.collisions_per_episode)
-                .collect::<Vec<_>>(),
-        )
-        .0;
-        let dist = mean_std(
-            &rs.iter()
-                .map(|r| r.evaluation.mean_min_dist)
-                .collect::<Vec<_>>(),
-        )
-        .0;
-        let p = PAPER_BARS
-            .iter()
-            .find(|p| p.scheme == *s)
-            .expect("a known scheme");
+        let sheldon = mean_std(&sheldon_cells(&rs));
+        let coll = mean_of(&rs, |r| r.evaluation.collisions_per_episode);
+        let dist = mean_of(&rs, |r| r.evaluation.mean_min_dist);
+        let p = paper_bars(s).expect("a known scheme");
         writeln!(
             w,
             "| {s} | {} | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.3} ± {:.3} | {coll:.2} | {:.2} | {dist:.3} | {:.3} |",
@@ -458,15 +520,22 @@ pub fn write_report(
         .unwrap();
     }
     writeln!(w, "\nPer run (all covered with trained partners):\n").unwrap();
-    for s in &schemes {
-        let vals: Vec<String> = of(s)
+    for s in &grid.schemes {
+        let vals: Vec<String> = grid
+            .of(s)
             .iter()
             .map(|r| format!("{:.3}", r.evaluation.all_covered))
             .collect();
         writeln!(w, "* {s}: {}", vals.join(", ")).unwrap();
     }
     writeln!(w, "\nLearning curves (training episodes, Gumbel-sampled actions):\n\n![all covered](figures/learning-all-covered.png)\n![distance](figures/learning-min-dist.png)\n").unwrap();
+    md
+}
 
+/// The "exactly one" tables beside the paper's Table 1.
+fn preferences_section(grid: &Grid) -> String {
+    let mut md = String::new();
+    let w = &mut md;
     writeln!(w, "## Landmark preferences (paper Table 1, spec §4.1)\n").unwrap();
     writeln!(w, "\"Exactly one\" table: in the episodes where every agent ends on exactly one landmark and all are covered, how often agent i (row) ends on landmark l (%).\n").unwrap();
     writeln!(w, "| run | table | episodes | preference strength |").unwrap();
@@ -476,8 +545,8 @@ pub fn write_report(
         "| paper vanilla run 1 | 74/25/1 · 25/75/0 · 1/0/99 | 1915 of 4000 fully covered | 0.83 |"
     )
     .unwrap();
-    for s in &schemes {
-        for r in of(s) {
+    for s in &grid.schemes {
+        for r in grid.of(s) {
             writeln!(
                 w,
                 "| {s} {} | {} | {} | {:.2} |",
@@ -490,7 +559,13 @@ pub fn write_report(
         }
     }
     writeln!(w, "\nPreference strength = mean over agents of the largest share in its row (1/3 would be no preference).\n").unwrap();
+    md
+}
 
+/// The Sheldon tables beside the paper's Table 2.
+fn sheldon_section(grid: &Grid) -> String {
+    let mut md = String::new();
+    let w = &mut md;
     writeln!(w, "## Sheldon partners (paper Table 2, spec §4.2)\n").unwrap();
     writeln!(w, "Rows: trained agent 1..3; columns: the free landmark 1..3 (the one no Sheldon takes); % of 4000 episodes fully covered.\n").unwrap();
     writeln!(
@@ -499,9 +574,9 @@ pub fn write_report(
     )
     .unwrap();
     writeln!(w, "|---|---|---|---|---|").unwrap();
-    for s in &schemes {
+    for s in &grid.schemes {
         let paper = PAPER_SHELDON.iter().find(|(n, _)| n == s).map(|(_, t)| t);
-        for (k, r) in of(s).iter().enumerate() {
+        for (k, r) in grid.of(s).iter().enumerate() {
             let p = paper.and_then(|t| t.get(k)).copied().unwrap_or("");
             writeln!(
                 w,
@@ -514,7 +589,13 @@ pub fn write_report(
         }
     }
     writeln!(w, "\nSpread = mean over trained agents of (best − worst free landmark): how much an agent depends on which landmark its partners leave it.\n").unwrap();
+    md
+}
 
+/// The readout accuracies beside the paper's Figures 2 and 4, with the copied readout grids.
+fn readout_section(grid: &Grid, copied: &[CopiedFigure]) -> String {
+    let mut md = String::new();
+    let w = &mut md;
     writeln!(
         w,
         "## Reading intentions from the hidden layers (paper Figures 2 and 4, spec §4.4)\n"
@@ -523,16 +604,16 @@ pub fn write_report(
     writeln!(w, "Test accuracy of the linear readout (softmax regression as sklearn 0.19.1's MLPClassifier without hidden layers) predicting which landmark an agent will end on, from the reader's observation, first and second hidden layer, and action. Mean over runs; \"others\" = reader ≠ target.\n").unwrap();
     writeln!(w, "| scheme | target | t | obs | h1 | h2 | act | chance |").unwrap();
     writeln!(w, "|---|---|---|---|---|---|---|---|").unwrap();
-    for s in &schemes {
-        let rs = of(s);
+    for s in &grid.schemes {
+        let rs = grid.of(s);
         let avg = |pick: &dyn Fn(&ReadoutDigest) -> [f64; 4]| -> [f64; 4] {
             let mut out = [0.0; 4];
             for f in 0..4 {
-                out[f] = mean_std(&rs.iter().map(|r| pick(&r.readout)[f]).collect::<Vec<_>>()).0;
+                out[f] = mean_of(&rs, |r| pick(&r.readout)[f]);
             }
             out
         };
-        let chance = mean_std(&rs.iter().map(|r| r.readout.chance).collect::<Vec<_>>()).0;
+        let chance = mean_of(&rs, |r| r.readout.chance);
         for (label, t, v) in [
             ("own", "0", avg(&|d| d.own_first)),
             ("own", "24", avg(&|d| d.own_last)),
@@ -550,32 +631,25 @@ pub fn write_report(
         }
     }
     writeln!(w, "\nPaper, shuffle run 1 (Figure 2), t = 0 → 24: own target h1 0.76–0.80 → 0.99–1.00, h2 0.67–0.77 → 0.77–1.00, obs ≈ 0.4, act 0.37–0.63; others' targets h1 0.53–0.64 → 0.68–0.83, h2 0.46–0.52 → 0.52–0.59, obs 0.38–0.46. Vanilla run 1 (Figure 4): agent 3's landmark from obs alone ≈ 0.96; h1 ≈ 0.98–0.99 by t = 24 for all pairs.\n").unwrap();
-    for (scheme, seed, name) in &copied {
+    for CopiedFigure { scheme, seed, name } in copied {
         writeln!(
             w,
             "{scheme} run {seed}:\n\n![readout {scheme} {seed}](figures/{name})\n"
         )
         .unwrap();
     }
+    md
+}
 
-    // findings
+/// A plain verdict on each of the paper's findings.
+fn findings_section(grid: &Grid) -> String {
+    let mut md = String::new();
+    let w = &mut md;
+    let schemes = &grid.schemes;
     writeln!(w, "## Which of the paper's findings hold here\n").unwrap();
     // coverage levels and the order of the schemes, against the paper's
-    let covered = |s: &str| {
-        mean_std(
-            &of(s)
-                .iter()
-                .map(|r| r.evaluation.all_covered)
-                .collect::<Vec<_>>(),
-        )
-        .0
-    };
-    let paper_covered = |s: &str| {
-        PAPER_BARS
-            .iter()
-            .find(|p| p.scheme == s)
-            .map_or(f64::NAN, |p| p.trained.0)
-    };
+    let covered = |s: &str| mean_of(&grid.of(s), |r| r.evaluation.all_covered);
+    let paper_covered = |s: &str| paper_bars(s).map_or(f64::NAN, |p| p.trained.0);
     let ratios: Vec<String> = schemes
         .iter()
         .map(|s| format!("{s} {:.2}", covered(s) / paper_covered(s)))
@@ -587,18 +661,8 @@ pub fn write_report(
     let dist_gap = schemes
         .iter()
         .map(|s| {
-            let d = mean_std(
-                &of(s)
-                    .iter()
-                    .map(|r| r.evaluation.mean_min_dist)
-                    .collect::<Vec<_>>(),
-            )
-            .0;
-            (d - PAPER_BARS
-                .iter()
-                .find(|p| p.scheme == *s)
-                .map_or(d, |p| p.min_dist))
-            .abs()
+            let d = mean_of(&grid.of(s), |r| r.evaluation.mean_min_dist);
+            (d - paper_bars(s).map_or(d, |p| p.min_dist)).abs()
         })
         .fold(0.0, f64::max);
     let lower = schemes.iter().all(|s| covered(s) < paper_covered(s));
@@ -617,68 +681,72 @@ pub fn write_report(
         theirs.join(" > ")
     )
     .unwrap();
-    let spread = |s: &str| {
-        mean_std(
-            &of(s)
-                .iter()
-                .map(|r| sheldon_spread(&r.evaluation.sheldon))
-                .collect::<Vec<_>>(),
-        )
-        .0
-    };
     if schemes.contains(&"vanilla") {
-        let strength = mean_std(
-            &of("vanilla")
-                .iter()
-                .map(|r| preference_strength(&r.evaluation.exactly_one))
-                .collect::<Vec<_>>(),
-        )
-        .0;
-        writeln!(w, "* *Vanilla agents have landmark preferences*: {} — mean preference strength {strength:.2} over {} runs (1/3 = none; paper run 1: 0.83).", verdict(strength > 0.6), of("vanilla").len()).unwrap();
-        // least- vs most-favourite free landmark, from each agent's own preferences
-        let (mut fav, mut least) = (Vec::new(), Vec::new());
-        for r in of("vanilla") {
-            for (i, pref) in r.evaluation.exactly_one.iter().enumerate() {
-                let (Some(row), true) =
-                    (r.evaluation.sheldon.get(i), pref.iter().any(|&p| p > 0.0))
-                else {
-                    continue;
-                };
-                let argmax = (0..pref.len())
-                    .max_by(|&a, &b| pref[a].total_cmp(&pref[b]))
-                    .unwrap_or(0);
-                let argmin = (0..pref.len())
-                    .min_by(|&a, &b| pref[a].total_cmp(&pref[b]))
-                    .unwrap_or(0);
-                fav.push(row[argmax]);
-                least.push(row[argmin]);
-            }
-        }
-        let (f, l) = (mean_std(&fav).0, mean_std(&least).0);
-        writeln!(w, "* *With Sheldons, coverage drops when the free landmark is the trained agent's least favourite*: {} — fully covered {l:.2} on the least-favourite free landmark vs {f:.2} on the favourite (paper run 1: 0.02–0.05 vs 0.65–0.78).", verdict(l < 0.5 * f)).unwrap();
-        let v = spread("vanilla");
-        for s in ["shuffle", "shared"] {
-            if schemes.contains(&s) {
-                writeln!(w, "* *{s} flattens the Sheldon table*: {} — spread {:.2} vs vanilla {v:.2} (paper: ≈ 0.1 vs ≈ 0.6).", verdict(spread(s) < 0.5 * v), spread(s)).unwrap();
-            } else {
-                writeln!(w, "* *{s} flattens the Sheldon table*: not run.").unwrap();
-            }
-        }
-        if schemes.contains(&"ensemble") {
-            writeln!(
-                w,
-                "* *The ensemble does not fix it*: {} — spread {:.2} vs vanilla {v:.2}.",
-                verdict(spread("ensemble") >= 0.5 * v),
-                spread("ensemble")
-            )
-            .unwrap();
-        } else {
-            writeln!(w, "* *The ensemble does not fix it*: not run.").unwrap();
+        md.push_str(&sheldon_findings(grid));
+    }
+    md.push_str(&readout_findings(grid));
+    writeln!(md, "\nWhere a finding does not hold, the numbers above say by how much; the vanilla coverage gap is discussed in the repository README (section *Results*).\n").unwrap();
+    md
+}
+
+/// The findings on preferences and Sheldon partners (they compare with vanilla, so need it).
+fn sheldon_findings(grid: &Grid) -> String {
+    let mut md = String::new();
+    let w = &mut md;
+    let schemes = &grid.schemes;
+    let spread = |s: &str| mean_of(&grid.of(s), |r| sheldon_spread(&r.evaluation.sheldon));
+    let vanilla = grid.of("vanilla");
+    let strength = mean_of(&vanilla, |r| preference_strength(&r.evaluation.exactly_one));
+    writeln!(w, "* *Vanilla agents have landmark preferences*: {} — mean preference strength {strength:.2} over {} runs (1/3 = none; paper run 1: 0.83).", verdict(strength > 0.6), vanilla.len()).unwrap();
+    // least- vs most-favourite free landmark, from each agent's own preferences
+    let (mut fav, mut least) = (Vec::new(), Vec::new());
+    for r in &vanilla {
+        for (i, pref) in r.evaluation.exactly_one.iter().enumerate() {
+            let (Some(row), true) = (r.evaluation.sheldon.get(i), pref.iter().any(|&p| p > 0.0))
+            else {
+                continue;
+            };
+            let argmax = (0..pref.len())
+                .max_by(|&a, &b| pref[a].total_cmp(&pref[b]))
+                .unwrap_or(0);
+            let argmin = (0..pref.len())
+                .min_by(|&a, &b| pref[a].total_cmp(&pref[b]))
+                .unwrap_or(0);
+            fav.push(row[argmax]);
+            least.push(row[argmin]);
         }
     }
-    for s in &schemes {
-        let rs = of(s);
-        let o = |f: usize| mean_std(&rs.iter().map(|r| r.readout.others[f]).collect::<Vec<_>>()).0;
+    let (f, l) = (mean_std(&fav).0, mean_std(&least).0);
+    writeln!(w, "* *With Sheldons, coverage drops when the free landmark is the trained agent's least favourite*: {} — fully covered {l:.2} on the least-favourite free landmark vs {f:.2} on the favourite (paper run 1: 0.02–0.05 vs 0.65–0.78).", verdict(l < 0.5 * f)).unwrap();
+    let v = spread("vanilla");
+    for s in ["shuffle", "shared"] {
+        if schemes.contains(&s) {
+            writeln!(w, "* *{s} flattens the Sheldon table*: {} — spread {:.2} vs vanilla {v:.2} (paper: ≈ 0.1 vs ≈ 0.6).", verdict(spread(s) < 0.5 * v), spread(s)).unwrap();
+        } else {
+            writeln!(w, "* *{s} flattens the Sheldon table*: not run.").unwrap();
+        }
+    }
+    if schemes.contains(&"ensemble") {
+        writeln!(
+            w,
+            "* *The ensemble does not fix it*: {} — spread {:.2} vs vanilla {v:.2}.",
+            verdict(spread("ensemble") >= 0.5 * v),
+            spread("ensemble")
+        )
+        .unwrap();
+    } else {
+        writeln!(w, "* *The ensemble does not fix it*: not run.").unwrap();
+    }
+    md
+}
+
+/// The findings on the readout, per scheme.
+fn readout_findings(grid: &Grid) -> String {
+    let mut md = String::new();
+    let w = &mut md;
+    for s in &grid.schemes {
+        let rs = grid.of(s);
+        let o = |f: usize| mean_of(&rs, |r| r.readout.others[f]);
         let wins = rs
             .iter()
             .filter(|r| {
@@ -687,11 +755,196 @@ pub fn write_report(
             })
             .count();
         writeln!(w, "* *{s}: hidden layer 1 reads the others' targets better than the observation and than layer 2*: {} — h1 {:.2}, obs {:.2}, h2 {:.2} (mean over timesteps and pairs; h1 best in {wins} of {} runs).", verdict(o(1) > o(0) && o(1) > o(2)), o(1), o(0), o(2), rs.len()).unwrap();
-        let chance = mean_std(&rs.iter().map(|r| r.readout.chance).collect::<Vec<_>>()).0;
+        let chance = mean_of(&rs, |r| r.readout.chance);
         writeln!(w, "* *{s}: the actions carry about chance information on the others' targets*: {} — act {:.2} vs chance {chance:.2}.", verdict(o(3) - chance < 0.05), o(3)).unwrap();
     }
-    writeln!(w, "\nWhere a finding does not hold, the numbers above say by how much; the vanilla coverage gap is discussed in the repository README (section *Results*).\n").unwrap();
-    let path = out.join("report.md");
-    std::fs::write(&path, md).map_err(io(&path))?;
-    Ok(path)
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run with the given coverage, a strongly specialised "exactly one" table (agent i prefers
+    /// landmark i), a Sheldon table whose diagonal is `sheldon_diag` and whose other cells are 0.1, and a
+    /// readout where h1 reads the others' targets best.
+    fn run(scheme: &str, seed: u64, all_covered: f64, sheldon_diag: f64) -> RunSummary {
+        let table = |diag: f64, off: f64| -> Vec<Vec<f64>> {
+            (0..3)
+                .map(|i| (0..3).map(|l| if i == l { diag } else { off }).collect())
+                .collect()
+        };
+        RunSummary {
+            scheme: scheme.to_owned(),
+            seed,
+            episodes: 60_000,
+            train_seconds: 100.0 * seed as f64,
+            eval_seconds: 10.0,
+            evaluation: RunEvaluation {
+                all_covered,
+                collisions_per_episode: 0.5,
+                mean_min_dist: 0.23,
+                exactly_one: table(0.9, 0.05),
+                exactly_one_episodes: 1000,
+                sheldon: table(sheldon_diag, 0.1),
+            },
+            readout: ReadoutDigest {
+                own: [0.5, 0.9, 0.8, 0.4],
+                others: [0.45, 0.7, 0.6, 0.4],
+                own_first: [0.4, 0.8, 0.7, 0.4],
+                own_last: [0.6, 1.0, 0.9, 0.4],
+                others_first: [0.4, 0.6, 0.5, 0.4],
+                others_last: [0.5, 0.8, 0.7, 0.4],
+                chance: 0.4,
+            },
+            run_dir: PathBuf::from(format!("/nonexistent/{scheme}-{seed}")),
+        }
+    }
+
+    fn grid_runs() -> Vec<RunSummary> {
+        vec![
+            run("vanilla", 2, 0.5, 0.7),
+            run("vanilla", 1, 0.3, 0.7),
+            run("shuffle", 1, 0.2, 0.1),
+        ]
+    }
+
+    #[test]
+    fn the_grid_keeps_the_papers_scheme_order_and_sorts_runs_by_seed() {
+        let runs = grid_runs();
+        let grid = Grid::new(&runs);
+        assert_eq!(grid.schemes, ["vanilla", "shuffle"]);
+        let seeds: Vec<u64> = grid.of("vanilla").iter().map(|r| r.seed).collect();
+        assert_eq!(seeds, [1, 2]);
+        assert!(grid.of("ensemble").is_empty());
+    }
+
+    #[test]
+    fn the_summary_csv_has_a_header_and_one_row_per_run_with_the_sheldon_mean_and_spread() {
+        let csv = summary_csv(&grid_runs());
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 4);
+        assert!(lines[0].starts_with("scheme,seed,all_covered,"));
+        // Sheldon mean (3 · 0.7 + 6 · 0.1) / 9 = 0.3, spread 0.7 − 0.1 = 0.6.
+        assert_eq!(
+            lines[1],
+            "vanilla,2,0.5000,0.5000,0.2300,0.3000,0.6000,0.4500,0.7000,0.6000,0.4000,0.4000,200.0,10.0"
+        );
+    }
+
+    #[test]
+    fn the_header_says_the_command_the_minutes_and_the_mean_time_per_run() {
+        let meta = ReportMeta {
+            command: "intentions reproduce --out x".into(),
+            wall_seconds: 150.0,
+            eval_episodes: 4000,
+        };
+        let md = header_section(&grid_runs(), &meta);
+        assert!(md.starts_with("# Reproduction of Matiisen et al. (2018)"));
+        assert!(md.contains("Made by `intentions reproduce --out x` in 2.5 minutes (3 runs)."));
+        assert!(md.contains("Per run: training 133 s, evaluation (4000 episodes, 9 × 4000"));
+    }
+
+    #[test]
+    fn the_coverage_table_gives_mean_and_population_std_over_runs_beside_the_paper() {
+        let runs = grid_runs();
+        let md = coverage_section(&Grid::new(&runs));
+        assert!(
+            md.contains("| vanilla | 2 | 0.400 ± 0.100 | 0.552 ± 0.098 |"),
+            "{md}"
+        );
+        assert!(md.contains("| shuffle | 1 | 0.200 ± 0.000 | 0.430 ± 0.076 |"));
+        assert!(md.contains("* vanilla: 0.300, 0.500\n"));
+    }
+
+    #[test]
+    fn the_preference_table_lists_every_run_with_its_preference_strength() {
+        let runs = grid_runs();
+        let md = preferences_section(&Grid::new(&runs));
+        assert!(
+            md.contains("| vanilla 1 | 90/5/5 · 5/90/5 · 5/5/90 | 1000 | 0.90 |"),
+            "{md}"
+        );
+        assert!(md.contains("| shuffle 1 |"));
+    }
+
+    #[test]
+    fn the_sheldon_table_puts_each_run_beside_the_papers_run_of_the_same_number() {
+        let runs = grid_runs();
+        let md = sheldon_section(&Grid::new(&runs));
+        assert!(
+            md.contains("| vanilla | 1 | 70/10/10 · 10/70/10 · 10/10/70 | 0.60 | 65/42/3 · 28/75/2 · 5/2/78 |"),
+            "{md}"
+        );
+        assert!(md.contains(
+            "| vanilla | 2 | 70/10/10 · 10/70/10 · 10/10/70 | 0.60 | 2/8/54 · 2/54/7 · 81/1/3 |"
+        ));
+        assert!(md.contains("| shuffle | 1 | 10/10/10 · 10/10/10 · 10/10/10 | 0.00 | 40/40/44"));
+    }
+
+    #[test]
+    fn the_readout_table_has_six_rows_per_scheme_and_links_the_copied_figures() {
+        let runs = grid_runs();
+        let copied = [CopiedFigure {
+            scheme: "shuffle",
+            seed: 1,
+            name: "figure2-readout-shuffle-1.png",
+        }];
+        let md = readout_section(&Grid::new(&runs), &copied);
+        assert_eq!(md.matches("| vanilla |").count(), 6);
+        assert!(md.contains("| vanilla | others | all | 0.45 | 0.70 | 0.60 | 0.40 | 0.40 |"));
+        assert!(md.contains("![readout shuffle 1](figures/figure2-readout-shuffle-1.png)"));
+    }
+
+    #[test]
+    fn the_findings_give_a_verdict_from_the_numbers() {
+        let runs = grid_runs();
+        let md = findings_section(&Grid::new(&runs));
+        // ours: vanilla 0.4 > shuffle 0.2, as the paper's 0.552 > 0.430.
+        assert!(
+            md.contains("*Order of the schemes by coverage*: **holds** — here vanilla > shuffle")
+        );
+        assert!(md.contains("*Coverage levels*: **lower here** — all covered with trained partners, here ÷ paper: vanilla 0.72, shuffle 0.47."));
+        assert!(md.contains("*Vanilla agents have landmark preferences*: **holds** — mean preference strength 0.90 over 2 runs"));
+        // the favourite free landmark is the diagonal (0.7), the least favourite an off-diagonal (0.1)
+        assert!(md.contains(
+            "**holds** — fully covered 0.10 on the least-favourite free landmark vs 0.70"
+        ));
+        assert!(md.contains(
+            "*shuffle flattens the Sheldon table*: **holds** — spread 0.00 vs vanilla 0.60"
+        ));
+        assert!(md.contains("*shared flattens the Sheldon table*: not run."));
+        assert!(md.contains("*The ensemble does not fix it*: not run."));
+        assert!(md.contains("*vanilla: the actions carry about chance information on the others' targets*: **holds** — act 0.40 vs chance 0.40."));
+    }
+
+    #[test]
+    fn without_vanilla_runs_the_findings_skip_what_compares_with_vanilla() {
+        let runs = vec![run("shuffle", 1, 0.2, 0.1)];
+        let md = findings_section(&Grid::new(&runs));
+        assert!(!md.contains("landmark preferences"));
+        assert!(md.contains("*shuffle: hidden layer 1 reads the others' targets better"));
+    }
+
+    #[test]
+    fn a_learning_curve_reads_its_columns_by_name_and_a_missing_file_gives_none() {
+        let dir = std::env::temp_dir().join(format!("intentions-report-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join("metrics.csv"),
+            "episodes,steps,mean_min_dist,all_covered\n1000,25000,0.4,0.1\n2000,50000,0.3,0.2\n",
+        )
+        .unwrap();
+        let curve = learning_curve(&dir);
+        assert_eq!(
+            curve[1],
+            CurvePoint {
+                episodes: 2000.0,
+                all_covered: 0.2,
+                mean_min_dist: 0.3
+            }
+        );
+        assert!(learning_curve(&dir.join("missing")).is_empty());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
