@@ -13,8 +13,8 @@
 //! Rust. The two differ only in the rounding of fused multiply-adds.
 #![allow(unsafe_code)]
 
-/// Most outputs a fit can have (one per landmark; configs allow at most 16).
-pub const MAX_OUTPUTS: usize = 16;
+/// Most outputs a fit can have (one per landmark).
+pub const MAX_OUTPUTS: usize = common::config::MAX_LANDMARKS;
 const CLIP: f64 = 1e-10;
 
 /// One mini-batch's inputs and outputs.
@@ -102,9 +102,11 @@ mod avx {
         let (mut lo, mut hi) = (_mm256_setzero_pd(), _mm256_setzero_pd());
         let (xp, wp) = (x.as_ptr(), w.as_ptr());
         let mut k = 0;
-        // SAFETY (every load): k + 8 ≤ whole ≤ n, the length of both slices.
+        // Every load below reads 4 lanes at k + 4j with k + 16 ≤ whole (first loop) or k + 8 ≤ whole
+        // (second loop), and whole ≤ n, the length of both slices.
         while k + 16 <= whole {
             let (mut lo2, mut hi2) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+            // SAFETY: k + 16 ≤ whole ≤ n: the 16 values read from each slice are inside it.
             unsafe {
                 lo = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k)), _mm256_loadu_pd(wp.add(k)), lo);
                 hi = _mm256_fmadd_pd(
@@ -128,6 +130,7 @@ mod avx {
             k += 16;
         }
         while k < whole {
+            // SAFETY: k + 8 ≤ whole ≤ n (whole is a multiple of 8): the 8 values read are inside.
             unsafe {
                 lo = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(k)), _mm256_loadu_pd(wp.add(k)), lo);
                 hi = _mm256_fmadd_pd(

@@ -102,6 +102,12 @@ impl Default for SchemeOptions {
 /// Most ensemble members per agent (member ids are stored as u8 in probes.npz).
 pub const MAX_ENSEMBLE_SIZE: usize = 16;
 
+/// Most agents a run can have (the one bound every fixed-size table of the code uses).
+pub const MAX_AGENTS: usize = 16;
+
+/// Most landmarks a run can have (the readout's classes: `analysis::kernel::MAX_OUTPUTS` holds them).
+pub const MAX_LANDMARKS: usize = 16;
+
 /// MADDPG hyperparameters (reference spec §2.1, the intentions fork's defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -340,11 +346,17 @@ impl RunConfig {
                 &format!("is {}, this build reads {CONFIG_FORMAT}", self.format),
             );
         }
-        if self.env.n_agents == 0 || self.env.n_agents > 16 {
-            return invalid("env.n_agents", "must be between 1 and 16");
+        if self.env.n_agents == 0 || self.env.n_agents > MAX_AGENTS {
+            return invalid(
+                "env.n_agents",
+                &format!("must be between 1 and {MAX_AGENTS}"),
+            );
         }
-        if self.env.n_landmarks == 0 || self.env.n_landmarks > 16 {
-            return invalid("env.n_landmarks", "must be between 1 and 16");
+        if self.env.n_landmarks == 0 || self.env.n_landmarks > MAX_LANDMARKS {
+            return invalid(
+                "env.n_landmarks",
+                &format!("must be between 1 and {MAX_LANDMARKS}"),
+            );
         }
         let m = &self.maddpg;
         if m.hidden == 0 {

@@ -2,7 +2,7 @@
 //! Gumbel-softmax with its noise held fixed, in f64 so the check is tight.
 
 use common::nn::gumbel::{gumbel_noise, softmax, softmax_backward};
-use common::nn::{Activations, BackwardScratch, InputGrad, Mlp, MlpShape};
+use common::nn::{Activations, Backward, BackwardScratch, InputGrad, Mlp, MlpShape};
 use common::rng::{Stream, stream, uniform_f64};
 use nalgebra::DMatrix;
 
@@ -58,15 +58,17 @@ impl Problem {
         let mut dx = DMatrix::zeros(SHAPE.input, BATCH);
         let mut scratch = BackwardScratch::new(SHAPE, BATCH);
         net.backward(
-            &self.x,
-            &act,
-            &d_out,
-            Some(&mut grads),
+            Backward {
+                x: &self.x,
+                act: &act,
+                d_out: &d_out,
+                grads: Some(&mut grads),
+                input_grad: Some(InputGrad {
+                    rows: 0..SHAPE.input,
+                    out: &mut dx,
+                }),
+            },
             &mut scratch,
-            Some(InputGrad {
-                rows: 0..SHAPE.input,
-                out: &mut dx,
-            }),
         );
         (grads, dx)
     }
@@ -140,27 +142,31 @@ fn a_partial_input_gradient_equals_the_same_rows_of_the_full_one() {
     let mut scratch = BackwardScratch::new(SHAPE, BATCH);
     let mut full = DMatrix::zeros(SHAPE.input, BATCH);
     net.backward(
-        &x,
-        &act,
-        &d_out,
-        None,
+        Backward {
+            x: &x,
+            act: &act,
+            d_out: &d_out,
+            grads: None,
+            input_grad: Some(InputGrad {
+                rows: 0..SHAPE.input,
+                out: &mut full,
+            }),
+        },
         &mut scratch,
-        Some(InputGrad {
-            rows: 0..SHAPE.input,
-            out: &mut full,
-        }),
     );
     let mut part = DMatrix::zeros(3, BATCH);
     net.backward(
-        &x,
-        &act,
-        &d_out,
-        None,
+        Backward {
+            x: &x,
+            act: &act,
+            d_out: &d_out,
+            grads: None,
+            input_grad: Some(InputGrad {
+                rows: 2..5,
+                out: &mut part,
+            }),
+        },
         &mut scratch,
-        Some(InputGrad {
-            rows: 2..5,
-            out: &mut part,
-        }),
     );
     assert_eq!(part, full.rows(2, 3).into_owned());
 }

@@ -16,11 +16,11 @@
 use std::ops::Range;
 
 use common::checkpoint::AgentState;
-use common::config::MaddpgConfig;
+use common::config::{MAX_AGENTS, MAX_ENSEMBLE_SIZE, MaddpgConfig};
 use common::env::{ACTION_DIM, EnvConfig};
 use common::nn::adam::{Adam, AdamConfig, clip_per_tensor, polyak};
 use common::nn::gumbel::{gumbel_softmax, softmax_backward};
-use common::nn::{Activations, BackwardScratch, InputGrad, Mlp, MlpShape};
+use common::nn::{Activations, Backward, BackwardScratch, InputGrad, Mlp, MlpShape};
 use common::rng::{Stream, stream};
 use nalgebra::DMatrix;
 use rand::Rng;
@@ -211,7 +211,8 @@ impl UpdateWorkspace {
         let rows = self.x.nrows();
         let x = self.x.as_mut_slice();
         let x_next = self.x_next.as_mut_slice();
-        let mut slot_of = [0usize; 16];
+        // trainer ids are below n·K (common::seating)
+        let mut slot_of = [0usize; MAX_AGENTS * MAX_ENSEMBLE_SIZE];
         for (b, &i) in self.indices.iter().enumerate() {
             let record = replay.record(i);
             for (s, &t) in record[layout.trainer()].iter().enumerate() {
@@ -318,12 +319,14 @@ pub fn update_trainer(
         ws.d_q[(0, b)] = 2.0 * err * scale;
     }
     agent.critic.backward(
-        &ws.x,
-        &ws.critic_act,
-        &ws.d_q,
-        Some(&mut ws.critic_grads),
+        Backward {
+            x: &ws.x,
+            act: &ws.critic_act,
+            d_out: &ws.d_q,
+            grads: Some(&mut ws.critic_grads),
+            input_grad: None,
+        },
         &mut ws.critic_scratch,
-        None,
     );
     clip_per_tensor(
         &mut ws.critic_grads,
@@ -347,15 +350,17 @@ pub fn update_trainer(
     let mean_q_hat = ws.critic_act.out.iter().map(|&q| f64::from(q)).sum::<f64>() / batch as f64;
     ws.d_q.fill(-scale);
     agent.critic.backward(
-        &ws.x,
-        &ws.critic_act,
-        &ws.d_q,
-        None,
+        Backward {
+            x: &ws.x,
+            act: &ws.critic_act,
+            d_out: &ws.d_q,
+            grads: None,
+            input_grad: Some(InputGrad {
+                rows: own_action.clone(),
+                out: &mut ws.d_a,
+            }),
+        },
         &mut ws.critic_scratch,
-        Some(InputGrad {
-            rows: own_action.clone(),
-            out: &mut ws.d_a,
-        }),
     );
     softmax_backward(&ws.a_hat, &ws.d_a, &mut ws.d_logits);
     let reg = config.actor_reg as f32;
@@ -367,12 +372,14 @@ pub fn update_trainer(
     }
     let actor_loss = -mean_q_hat + f64::from(reg) * reg_loss / (batch * ACTION_DIM) as f64;
     agent.actor.backward(
-        &ws.x.rows(own_obs.start, ws.obs_dim),
-        &ws.actor_act,
-        &ws.d_logits,
-        Some(&mut ws.actor_grads),
+        Backward {
+            x: &ws.x.rows(own_obs.start, ws.obs_dim),
+            act: &ws.actor_act,
+            d_out: &ws.d_logits,
+            grads: Some(&mut ws.actor_grads),
+            input_grad: None,
+        },
         &mut ws.actor_scratch,
-        None,
     );
     clip_per_tensor(
         &mut ws.actor_grads,

@@ -136,6 +136,34 @@ pub struct InputGrad<'a, T: Real> {
     pub out: &'a mut DMatrix<T>,
 }
 
+/// What one [`Mlp::backward`] differentiates and which gradients it writes.
+pub struct Backward<'a, T: Real, S: RawStorage<T, Dyn, Dyn>> {
+    /// The input of the forward pass (`input × B`).
+    pub x: &'a Matrix<T, Dyn, Dyn, S>,
+    /// The activations that forward pass filled.
+    pub act: &'a Activations<T>,
+    /// ∂L/∂y (`out × B`).
+    pub d_out: &'a DMatrix<T>,
+    /// Where the parameter gradients go (written, not added), if they are wanted.
+    pub grads: Option<&'a mut [T]>,
+    /// Which rows of the input gradient ∂L/∂x to compute, and where, if any.
+    pub input_grad: Option<InputGrad<'a, T>>,
+}
+
+impl<T: Real, S: RawStorage<T, Dyn, Dyn>> std::fmt::Debug for Backward<'_, T, S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Backward")
+            .field("x", &self.x.shape())
+            .field("d_out", &self.d_out.shape())
+            .field("grads", &self.grads.as_ref().map(|g| g.len()))
+            .field(
+                "input_rows",
+                &self.input_grad.as_ref().map(|g| g.rows.clone()),
+            )
+            .finish_non_exhaustive()
+    }
+}
+
 /// A network: its shape and its flat parameters (layout in the module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Mlp<T: Real = f32> {
@@ -217,17 +245,20 @@ impl<T: Real> Mlp<T> {
     /// ∂W₁ = ∂z₁ xᵀ    ∂b₁ = Σ_b ∂z₁   ∂x  = W₁ᵀ ∂z₁
     /// ```
     ///
-    /// Parameter gradients are written (not added) into `grads` when given; the input gradient only
-    /// for the rows `input_grad` asks for.
+    /// Parameter gradients are written (not added) into `request.grads` when given; the input
+    /// gradient only for the rows `request.input_grad` asks for.
     pub fn backward<S: RawStorage<T, Dyn, Dyn>>(
         &self,
-        x: &Matrix<T, Dyn, Dyn, S>,
-        act: &Activations<T>,
-        d_out: &DMatrix<T>,
-        mut grads: Option<&mut [T]>,
+        request: Backward<'_, T, S>,
         scratch: &mut BackwardScratch<T>,
-        input_grad: Option<InputGrad<'_, T>>,
     ) {
+        let Backward {
+            x,
+            act,
+            d_out,
+            mut grads,
+            input_grad,
+        } = request;
         let [l1, l2, l3] = self.shape.layers();
         assert_eq!(d_out.shape(), act.out.shape(), "output gradient shape");
         if let Some(g) = grads.as_deref_mut() {
