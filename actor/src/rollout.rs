@@ -158,22 +158,18 @@ impl Rollout {
 mod tests {
     use super::*;
     use common::config::{RunConfig, Scheme};
-    use common::nn::{Mlp, MlpShape};
     use common::rng::{Stream, stream};
+    use common::testing::{actor_shape, glorot_actors};
 
     fn records(scheme: Scheme, steps: usize) -> (TransitionLayout, Vec<Vec<f32>>) {
         let mut run = RunConfig::default();
         run.train.scheme = scheme;
         let rule = SeatingRule::training(&run);
-        let shape = MlpShape {
-            input: 18,
-            hidden: 8,
-            output: ACTION_DIM,
-        };
-        let mut init = stream(1, Stream::Init, 0);
-        let actors = (0..common::seating::n_acting(&run))
-            .map(|_| Mlp::glorot(shape, &mut init))
-            .collect();
+        let actors = glorot_actors(
+            common::seating::n_acting(&run),
+            actor_shape(8),
+            &mut stream(1, Stream::Init, 0),
+        );
         let mut policy = Policy::new(actors);
         let mut rollout = Rollout::new(run.env, 25, RolloutRngs::derive(3, 0, 0), rule, None);
         let layout = rollout.layout();

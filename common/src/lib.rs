@@ -16,4 +16,6 @@ pub mod run_dir;
 pub mod scenario;
 pub mod seating;
 pub mod sheldon;
+#[cfg(any(test, feature = "testing"))]
+pub mod testing;
 pub mod transition;

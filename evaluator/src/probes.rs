@@ -101,18 +101,13 @@ mod tests {
     use super::*;
     use analysis::npz::{ArrayData, NamedArray, write_npz};
     use analysis::probes::Feature;
+    use common::nn::Activations;
     use common::nn::gumbel::softmax_in_place;
-    use common::nn::{Activations, MlpShape};
+    use common::testing::{actor_shape, glorot_actors};
     use nalgebra::DMatrix;
 
     fn tiny_actors() -> Vec<Mlp> {
-        let mut rng = stream(9, Stream::Init, 0);
-        let shape = MlpShape {
-            input: 18,
-            hidden: 16,
-            output: 5,
-        };
-        (0..3).map(|_| Mlp::glorot(shape, &mut rng)).collect()
+        glorot_actors(3, actor_shape(16), &mut stream(9, Stream::Init, 0))
     }
 
     fn tiny_probes() -> Probes {
@@ -155,13 +150,8 @@ mod tests {
     fn ensemble_probes_record_the_member_of_each_episode_and_its_hidden_states() {
         let mut run = common::config::RunConfig::default();
         run.train.scheme = common::config::Scheme::Ensemble;
-        let mut rng = stream(9, Stream::Init, 1);
-        let shape = MlpShape {
-            input: 18,
-            hidden: 16,
-            output: 5,
-        };
-        let actors: Vec<Mlp> = (0..9).map(|_| Mlp::glorot(shape, &mut rng)).collect();
+        let shape = actor_shape(16);
+        let actors = glorot_actors(9, shape, &mut stream(9, Stream::Init, 1));
         let config = ProbeConfig {
             env: EnvConfig::default(),
             episodes: 30,

@@ -22,8 +22,9 @@ use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
 use common::sheldon::Sheldon;
 
-use crate::error::EvalError;
 pub use analysis::sheldon::SheldonTable;
+
+use crate::error::EvalError;
 
 /// One Sheldon of a configuration: the env agent it drives and the landmark it heads for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -142,7 +143,7 @@ fn run_configuration(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::nn::MlpShape;
+    use common::testing::{actor_shape, glorot_actors};
 
     #[test]
     fn the_three_agent_grid_is_the_papers_nine_configurations() {
@@ -171,13 +172,7 @@ mod tests {
 
     #[test]
     fn the_grid_on_a_tiny_network_is_a_three_by_three_table_of_fractions() {
-        let mut rng = stream(5, Stream::Init, 0);
-        let shape = MlpShape {
-            input: 18,
-            hidden: 8,
-            output: 5,
-        };
-        let actors: Vec<Mlp> = (0..3).map(|_| Mlp::glorot(shape, &mut rng)).collect();
+        let actors = glorot_actors(3, actor_shape(8), &mut stream(5, Stream::Init, 0));
         let config = SheldonConfig {
             env: EnvConfig::default(),
             episodes: 20,

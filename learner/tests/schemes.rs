@@ -1,9 +1,9 @@
 //! The update rounds of the training schemes (reference spec §3.2–3.4) on random data.
 
 use common::config::{RunConfig, Scheme, SharedUpdates, ShuffleOrdering};
-use common::env::ACTION_DIM;
-use common::rng::{Stream, below, shuffle, stream, uniform_f64};
+use common::rng::{Stream, below, shuffle, stream};
 use common::seating::Seating;
+use common::testing::random_record;
 use common::transition::TransitionLayout;
 use learner::Learner;
 
@@ -24,14 +24,7 @@ fn fill(learner: &mut Learner, transitions: usize, permute: bool) {
     let mut rng = stream(9, Stream::Replay, 77);
     let mut record = vec![0.0f32; layout.len()];
     for _ in 0..transitions {
-        for x in record.iter_mut() {
-            *x = uniform_f64(&mut rng, -1.0, 1.0) as f32;
-        }
-        for a in record[layout.actions()].chunks_exact_mut(ACTION_DIM) {
-            let sum: f32 = a.iter().map(|v| v.abs()).sum();
-            a.iter_mut().for_each(|v| *v = v.abs() / sum);
-        }
-        record[layout.done()].fill(0.0);
+        random_record(&layout, &mut rng, &mut record);
         let mut trainer: Vec<usize> = (0..3).collect();
         let mut next = trainer.clone();
         if permute {

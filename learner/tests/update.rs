@@ -1,8 +1,8 @@
 //! The MADDPG update on random data: finite, deterministic, and the critic fits a fixed batch.
 
 use common::config::RunConfig;
-use common::env::ACTION_DIM;
-use common::rng::{Stream, stream, uniform_f64};
+use common::rng::{Stream, stream};
+use common::testing::random_record;
 use common::transition::TransitionLayout;
 use learner::Learner;
 
@@ -15,14 +15,7 @@ fn filled_learner(seed: u64, transitions: usize) -> Learner {
     let mut rng = stream(seed, Stream::Replay, 77);
     let mut record = vec![0.0f32; layout.len()];
     for _ in 0..transitions {
-        for x in record.iter_mut() {
-            *x = uniform_f64(&mut rng, -1.0, 1.0) as f32;
-        }
-        for a in record[layout.actions()].chunks_exact_mut(ACTION_DIM) {
-            let sum: f32 = a.iter().map(|v| v.abs()).sum();
-            a.iter_mut().for_each(|v| *v = v.abs() / sum);
-        }
-        record[layout.done()].fill(0.0);
+        random_record(&layout, &mut rng, &mut record);
         learner.push_only(&record);
     }
     learner
