@@ -3,6 +3,8 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use common::config::{DeployConfig, MaddpgConfig, SchemeOptions, TrainConfig};
+use common::env::EnvConfig;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -89,22 +91,22 @@ pub struct TrainArgs {
     #[arg(long, value_enum, default_value = "iceoryx2")]
     pub transport: Transport,
     /// Actor processes (iceoryx2 transport).
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = DeployConfig::default().actors)]
     pub actors: usize,
     /// Actors wait for each new weight version before going on (with one actor: bit-identical to inproc).
     #[arg(long)]
     pub lockstep: bool,
     /// CPU cores to pin the processes to: the learner on the first, actors and evaluator on the rest.
-    #[arg(long, value_delimiter = ',', default_value = "0,1")]
+    #[arg(long, value_delimiter = ',', default_values_t = DeployConfig::default().cores)]
     pub cores: Vec<usize>,
     /// Steps an actor may run ahead of what the learner consumed from it [default: one update period].
     #[arg(long)]
     pub max_ahead: Option<u64>,
     /// Episodes of each periodic evaluation by the evaluator process.
-    #[arg(long, default_value_t = 400)]
+    #[arg(long, default_value_t = DeployConfig::default().eval_episodes)]
     pub eval_episodes: u64,
     /// Episodes of the final evaluation by the evaluator process.
-    #[arg(long, default_value_t = 4000)]
+    #[arg(long, default_value_t = DeployConfig::default().final_eval_episodes)]
     pub final_eval_episodes: u64,
     /// Save the replay buffer with every checkpoint, so that --resume continues with it.
     #[arg(long)]
@@ -125,13 +127,13 @@ pub struct TrainArgs {
     #[arg(long, value_enum, default_value = "episode")]
     pub ensemble_every: EveryArg,
     /// Ensemble: sub-policies per agent (K).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = SchemeOptions::default().ensemble_size)]
     pub ensemble_size: usize,
     /// Seed of every random stream of the run.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = TrainConfig::default().seed)]
     pub seed: u64,
     /// Training episodes (25 steps each).
-    #[arg(long, default_value_t = 60_000)]
+    #[arg(long, default_value_t = TrainConfig::default().episodes)]
     pub episodes: u64,
     /// Run directory [default: runs/SCHEME-SEED].
     #[arg(long)]
@@ -140,19 +142,19 @@ pub struct TrainArgs {
     #[arg(long)]
     pub force: bool,
     /// A checkpoint every this many episodes (and one at the end).
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = TrainConfig::default().save_every)]
     pub save_every: u64,
     /// A metrics.csv row every this many episodes.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = TrainConfig::default().metrics_every)]
     pub metrics_every: u64,
     /// Transitions stored before the first update [default: 25600 = batch × episode length].
     #[arg(long)]
     pub min_replay: Option<usize>,
     /// Update batch size.
-    #[arg(long, default_value_t = 1024)]
+    #[arg(long, default_value_t = MaddpgConfig::default().batch_size)]
     pub batch_size: usize,
     /// Hidden units of every network.
-    #[arg(long, default_value_t = 128)]
+    #[arg(long, default_value_t = MaddpgConfig::default().hidden)]
     pub hidden: usize,
     /// Environment option: every agent receives the sum of all rewards (post-2018 MPE; off in the paper).
     #[arg(long)]
@@ -164,7 +166,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub paper_observation: bool,
     /// Number of agents (and of landmarks unless --landmarks is given).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = EnvConfig::default().n_agents)]
     pub agents: usize,
     /// Number of landmarks [default: as many as agents].
     #[arg(long)]
@@ -178,8 +180,8 @@ pub struct TrainArgs {
 pub struct EvaluateArgs {
     /// A checkpoint file, a run directory (its newest checkpoint is used), or a probes.npz (--readout only).
     pub path: PathBuf,
-    /// Evaluation episodes.
-    #[arg(long, default_value_t = 4000)]
+    /// Evaluation episodes (those of a run's final evaluation).
+    #[arg(long, default_value_t = DeployConfig::default().final_eval_episodes)]
     pub episodes: u64,
     /// Seed of the evaluation resets [default: the run's seed].
     #[arg(long)]
@@ -224,16 +226,16 @@ pub struct ReproduceArgs {
     )]
     pub schemes: Vec<SchemeArg>,
     /// Training episodes per run.
-    #[arg(long, default_value_t = 60_000)]
+    #[arg(long, default_value_t = TrainConfig::default().episodes)]
     pub episodes: u64,
     /// Episodes of each evaluation, of each of the 9 Sheldon configurations and of the probes.
-    #[arg(long, default_value_t = 4000)]
+    #[arg(long, default_value_t = DeployConfig::default().final_eval_episodes)]
     pub eval_episodes: u64,
     /// Runs at a time; run k is pinned to core k of --cores.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
     /// Cores for the jobs.
-    #[arg(long, value_delimiter = ',', default_value = "0,1")]
+    #[arg(long, value_delimiter = ',', default_values_t = DeployConfig::default().cores)]
     pub cores: Vec<usize>,
     /// Keep each run's probes.npz (335 MB each at 4000 episodes) instead of deleting it after the readout.
     #[arg(long)]
