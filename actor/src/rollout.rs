@@ -11,10 +11,9 @@
 
 pub use common::checkpoint::{RolloutRngs, SavedRollout};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
+use common::policy::{ActionMode, Policy};
 use common::seating::{Seating, SeatingRule};
 use common::transition::TransitionLayout;
-
-use crate::policy::{ActionMode, Policy};
 
 /// What one finished episode looked like (for the learning curve).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -198,23 +197,19 @@ fn start_episode(env: &mut SimpleSpread, rngs: &mut RolloutRngs) {
 mod tests {
     use super::*;
     use common::config::{RunConfig, Scheme};
-    use common::nn::{Mlp, MlpShape};
     use common::rng::{Stream, stream};
+    use common::testing::{actor_shape, glorot_actors};
 
     /// A rollout of `scheme` from seed 3 and a tiny random policy.
     fn rollout_and_policy(scheme: Scheme) -> (Rollout, Policy) {
         let mut run = RunConfig::default();
         run.train.scheme = scheme;
         let rule = SeatingRule::training(&run);
-        let shape = MlpShape {
-            input: 18,
-            hidden: 8,
-            output: ACTION_DIM,
-        };
-        let mut init = stream(1, Stream::Init, 0);
-        let actors = (0..common::seating::n_acting(&run))
-            .map(|_| Mlp::glorot(shape, &mut init))
-            .collect();
+        let actors = glorot_actors(
+            common::seating::n_acting(&run),
+            actor_shape(8),
+            &mut stream(1, Stream::Init, 0),
+        );
         let rollout = Rollout::new(run.env, 25, RolloutRngs::derive(3, 0, 0), rule, None);
         (rollout, Policy::new(actors))
     }

@@ -171,9 +171,9 @@ fn final_analysis(
     common::fsutil::write_atomic(&run_dir.final_eval(), json.as_bytes())?;
     let csv = run_dir.root.join("readout.csv");
     if csv.is_file() {
-        crate::figures::readout_training_figure(
+        analysis::figures::readout_training_figure(
             &csv,
-            &crate::figures::figure_path(&run_dir.root, "readout-training.png")?,
+            &analysis::figures::figure_path(&run_dir.root, "readout-training.png")?,
         )?;
     }
     Ok(())

@@ -15,13 +15,14 @@
 //! the n − 1 non-free landmarks in increasing order. Every configuration replays the same seeded
 //! resets as [`crate::evaluate`] (stream `Evaluation`, index 0), so the cells differ only by who acts.
 
-use actor::policy::{ActionMode, Policy};
-use actor::sheldon::Sheldon;
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::Mlp;
+use common::policy::{ActionMode, Policy};
 use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
-use serde::Serialize;
+use common::sheldon::Sheldon;
+
+pub use analysis::sheldon::SheldonTable;
 
 use crate::error::EvalError;
 
@@ -73,14 +74,6 @@ pub struct SheldonConfig {
     pub seed: u64,
     /// Who the trained agent is (its trainer; the ensemble still draws a member per episode, §3.5).
     pub seating: SeatingRule,
-}
-
-/// `covered[i][f]`: fraction of episodes fully covered at the final step with trained agent i and free
-/// landmark f. Serialised as rows per trained agent.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SheldonTable {
-    pub episodes: u64,
-    pub covered: Vec<Vec<f64>>,
 }
 
 /// Runs every configuration of the grid with the trained `actors` (all acting networks, trainer order).
@@ -147,34 +140,10 @@ fn run_configuration(
     full
 }
 
-impl SheldonTable {
-    /// The table for a person, in percent: rows = trained agent, columns = free landmark.
-    pub fn to_text(&self) -> String {
-        let n = self.covered.len();
-        let mut s = format!(
-            "Sheldon grid: % of {} episodes fully covered (row = trained agent, column = free landmark)\n",
-            self.episodes
-        );
-        s.push_str("          ");
-        for l in 0..n {
-            s.push_str(&format!("  L{}   ", l + 1));
-        }
-        s.push('\n');
-        for (i, row) in self.covered.iter().enumerate() {
-            s.push_str(&format!("agent {}  ", i + 1));
-            for v in row {
-                s.push_str(&format!("{:6.1} ", 100.0 * v));
-            }
-            s.push('\n');
-        }
-        s
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::nn::MlpShape;
+    use common::testing::{actor_shape, glorot_actors};
 
     #[test]
     fn the_three_agent_grid_is_the_papers_nine_configurations() {
@@ -203,13 +172,7 @@ mod tests {
 
     #[test]
     fn the_grid_on_a_tiny_network_is_a_three_by_three_table_of_fractions() {
-        let mut rng = stream(5, Stream::Init, 0);
-        let shape = MlpShape {
-            input: 18,
-            hidden: 8,
-            output: 5,
-        };
-        let actors: Vec<Mlp> = (0..3).map(|_| Mlp::glorot(shape, &mut rng)).collect();
+        let actors = glorot_actors(3, actor_shape(8), &mut stream(5, Stream::Init, 0));
         let config = SheldonConfig {
             env: EnvConfig::default(),
             episodes: 20,

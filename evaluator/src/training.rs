@@ -23,12 +23,14 @@ use common::config::ConfigFile;
 use common::error::{CommonError, io_error};
 use common::seating::SeatingRule;
 
+use analysis::probes::Feature;
+use analysis::readout::{Readout, ReadoutConfig, Split, readout};
+use common::policy::Policy;
+
 use crate::error::EvalError;
 use crate::evaluate::{EvalConfig, EvalReport, evaluate};
-use crate::probes::{Feature, ProbeConfig, Probes};
-use crate::readout::{Readout, ReadoutConfig, Split, readout};
+use crate::probes::{ProbeConfig, record};
 use crate::session::acting_actors;
-use actor::policy::Policy;
 
 /// The header of eval.csv.
 pub const EVAL_CSV_HEADER: &str =
@@ -158,7 +160,7 @@ impl TrainingRecorder {
             seed: run.train.seed,
             seating: SeatingRule::evaluation(run),
         };
-        let probes = Probes::record(&acting_actors(checkpoint), &probe_config);
+        let probes = record(&acting_actors(checkpoint), &probe_config);
         let result = readout(
             &probes,
             &ReadoutConfig {

@@ -3,7 +3,8 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use common::config::AnalysisConfig;
+use common::config::{AnalysisConfig, DeployConfig, SchemeOptions, TrainConfig};
+use common::env::EnvConfig;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -90,7 +91,7 @@ pub struct TrainArgs {
     #[arg(long, value_enum, default_value = "iceoryx2")]
     pub transport: Transport,
     /// Actor processes (iceoryx2 transport).
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = DeployConfig::default().actors)]
     pub actors: usize,
     /// Actors wait for each new weight version before going on (with one actor: bit-identical to inproc).
     #[arg(long)]
@@ -102,16 +103,16 @@ pub struct TrainArgs {
     pub cores: Option<Vec<usize>>,
     /// Threads the learner splits its matrix products over, on the first of --cores and the next
     /// ones (bit-identical results for any count).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = DeployConfig::default().learner_threads)]
     pub learner_threads: usize,
     /// Steps an actor may run ahead of what the learner consumed from it [default: one update period].
     #[arg(long)]
     pub max_ahead: Option<u64>,
     /// Episodes of each periodic evaluation by the evaluator process.
-    #[arg(long, default_value_t = 400)]
+    #[arg(long, default_value_t = DeployConfig::default().eval_episodes)]
     pub eval_episodes: u64,
     /// Episodes of the final evaluation by the evaluator process.
-    #[arg(long, default_value_t = 4000)]
+    #[arg(long, default_value_t = DeployConfig::default().final_eval_episodes)]
     pub final_eval_episodes: u64,
     /// Save the replay buffer with every checkpoint, so that --resume continues with it (a stop by
     /// SIGINT/SIGTERM always saves it with its final checkpoint).
@@ -146,14 +147,14 @@ pub struct TrainArgs {
     #[arg(long, value_enum, default_value = "episode")]
     pub ensemble_every: EveryArg,
     /// Ensemble: sub-policies per agent (K).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = SchemeOptions::default().ensemble_size)]
     pub ensemble_size: usize,
     /// Seed of every random stream of the run.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = TrainConfig::default().seed)]
     pub seed: u64,
     /// Training episodes (25 steps each): the paper's 100 000 (spec §5.2); the reference code's
     /// default is 60 000.
-    #[arg(long, default_value_t = common::config::PAPER_EPISODES)]
+    #[arg(long, default_value_t = TrainConfig::default().episodes)]
     pub episodes: u64,
     /// Run directory [default: runs/SCHEME-SEED].
     #[arg(long)]
@@ -162,10 +163,10 @@ pub struct TrainArgs {
     #[arg(long)]
     pub force: bool,
     /// A checkpoint every this many episodes (and one at the end).
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = TrainConfig::default().save_every)]
     pub save_every: u64,
     /// A metrics.csv row every this many episodes.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = TrainConfig::default().metrics_every)]
     pub metrics_every: u64,
     #[command(flatten)]
     pub sizes: SizeArgs,
@@ -179,7 +180,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub paper_observation: bool,
     /// Number of agents (and of landmarks unless --landmarks is given).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = EnvConfig::default().n_agents)]
     pub agents: usize,
     /// Number of landmarks [default: as many as agents].
     #[arg(long)]
@@ -193,8 +194,8 @@ pub struct TrainArgs {
 pub struct EvaluateArgs {
     /// A checkpoint file, a run directory (its newest checkpoint is used), or a probes.npz (--readout only).
     pub path: PathBuf,
-    /// Evaluation episodes.
-    #[arg(long, default_value_t = 4000)]
+    /// Evaluation episodes (those of a run's final evaluation).
+    #[arg(long, default_value_t = DeployConfig::default().final_eval_episodes)]
     pub episodes: u64,
     /// Seed of the evaluation resets [default: the run's seed].
     #[arg(long)]
@@ -240,16 +241,16 @@ pub struct ReproduceArgs {
     pub schemes: Vec<SchemeArg>,
     /// Training episodes per run: the paper's 100 000 (spec §5.2); the reference code's default is
     /// 60 000 (results/paper-60k).
-    #[arg(long, default_value_t = common::config::PAPER_EPISODES)]
+    #[arg(long, default_value_t = TrainConfig::default().episodes)]
     pub episodes: u64,
     /// Episodes of each evaluation, of each of the 9 Sheldon configurations and of the probes.
-    #[arg(long, default_value_t = 4000)]
+    #[arg(long, default_value_t = DeployConfig::default().final_eval_episodes)]
     pub eval_episodes: u64,
     /// Runs at a time; run k is pinned to core k of --cores.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
     /// Cores for the jobs.
-    #[arg(long, value_delimiter = ',', default_value = "0,1")]
+    #[arg(long, value_delimiter = ',', default_values_t = DeployConfig::default().cores)]
     pub cores: Vec<usize>,
     /// Keep each run's probes.npz (335 MB each at 4000 episodes) instead of deleting it after the readout.
     #[arg(long)]

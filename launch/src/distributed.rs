@@ -27,7 +27,7 @@ use crate::progress::{Progress, Signals};
 use crate::supervisor::{
     Action, Event, Failure, HEARTBEAT_TIMEOUT, MAX_RESPAWNS, Outcome, Role, Supervisor,
 };
-use crate::train::TrainSummary;
+use crate::summary::TrainSummary;
 
 /// One child process.
 #[derive(Debug)]

@@ -13,7 +13,7 @@ use learner::core::LearnerCore;
 use learner::protocol::{CreditRule, Credits};
 
 use crate::progress::{Progress, Signals};
-use crate::train::TrainSummary;
+use crate::summary::TrainSummary;
 
 /// Trains until the episode budget is spent or a signal arrives; checkpoints as configured, at the
 /// end, and on interruption.

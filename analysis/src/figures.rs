@@ -14,7 +14,7 @@ use std::sync::OnceLock;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
-use crate::error::EvalError;
+use crate::error::AnalysisError;
 use crate::probes::Feature;
 use crate::readout::{Readout, Split};
 use crate::sheldon::SheldonTable;
@@ -53,8 +53,8 @@ fn ensure_font() -> Result<(), String> {
     .clone()
 }
 
-fn figure_error(path: &Path) -> impl Fn(String) -> EvalError + '_ {
-    move |problem| EvalError::Figure {
+fn figure_error(path: &Path) -> impl Fn(String) -> AnalysisError + '_ {
+    move |problem| AnalysisError::Figure {
         path: path.to_owned(),
         problem,
     }
@@ -65,7 +65,7 @@ fn draw_err<E: std::fmt::Debug>(e: E) -> String {
 }
 
 /// Draws the readout grid into `path`.
-pub fn readout_figure(readout: &Readout, path: &Path) -> Result<(), EvalError> {
+pub fn readout_figure(readout: &Readout, path: &Path) -> Result<(), AnalysisError> {
     ensure_font().map_err(figure_error(path))?;
     draw_readout(readout, path).map_err(figure_error(path))
 }
@@ -155,7 +155,7 @@ fn draw_readout(readout: &Readout, path: &Path) -> Result<(), String> {
 }
 
 /// Draws the Sheldon table as a heatmap into `path`.
-pub fn sheldon_figure(table: &SheldonTable, path: &Path) -> Result<(), EvalError> {
+pub fn sheldon_figure(table: &SheldonTable, path: &Path) -> Result<(), AnalysisError> {
     ensure_font().map_err(figure_error(path))?;
     draw_sheldon(table, path).map_err(figure_error(path))
 }
@@ -236,7 +236,7 @@ pub fn bar_chart(
     series: &[&str],
     groups: &[BarGroup],
     path: &Path,
-) -> Result<(), EvalError> {
+) -> Result<(), AnalysisError> {
     ensure_font().map_err(figure_error(path))?;
     draw_bars(title, series, groups, path).map_err(figure_error(path))
 }
@@ -324,7 +324,7 @@ pub fn line_chart(
     y_desc: &str,
     lines: &[Line],
     path: &Path,
-) -> Result<(), EvalError> {
+) -> Result<(), AnalysisError> {
     ensure_font().map_err(figure_error(path))?;
     draw_lines(title, x_desc, y_desc, lines, path).map_err(figure_error(path))
 }
@@ -411,12 +411,12 @@ pub struct TrainingReadoutPoint {
 
 /// Reads readout.csv (crate::training) into the mean over reader ≠ target pairs per (episodes,
 /// feature, t), sorted by episodes.
-pub fn training_readout_points(csv: &Path) -> Result<Vec<TrainingReadoutPoint>, EvalError> {
-    let text = std::fs::read_to_string(csv).map_err(|source| EvalError::Io {
+pub fn training_readout_points(csv: &Path) -> Result<Vec<TrainingReadoutPoint>, AnalysisError> {
+    let text = std::fs::read_to_string(csv).map_err(|source| AnalysisError::Io {
         path: csv.to_owned(),
         source,
     })?;
-    let bad = |line: usize, problem: &str| EvalError::BadProbes {
+    let bad = |line: usize, problem: &str| AnalysisError::BadProbes {
         path: csv.to_owned(),
         problem: format!("line {line}: {problem}"),
     };
@@ -430,7 +430,7 @@ pub fn training_readout_points(csv: &Path) -> Result<Vec<TrainingReadoutPoint>, 
         if cols.len() != 9 {
             return Err(bad(n + 1, "expected 9 columns"));
         }
-        let num = |k: usize| -> Result<f64, EvalError> {
+        let num = |k: usize| -> Result<f64, AnalysisError> {
             cols[k]
                 .parse::<f64>()
                 .map_err(|_| bad(n + 1, &format!("column {} is not a number", k + 1)))
@@ -463,7 +463,7 @@ pub fn training_readout_points(csv: &Path) -> Result<Vec<TrainingReadoutPoint>, 
 
 /// `readout-training.png`: test accuracy of the readout of others' final landmarks from obs, h1 and h2
 /// at the first and the last step, against training episodes (from readout.csv), with chance.
-pub fn readout_training_figure(csv: &Path, path: &Path) -> Result<(), EvalError> {
+pub fn readout_training_figure(csv: &Path, path: &Path) -> Result<(), AnalysisError> {
     let points = training_readout_points(csv)?;
     let last = points.iter().map(|p| p.t).max().unwrap_or(0);
     let mut lines = Vec::new();
@@ -497,9 +497,9 @@ pub fn readout_training_figure(csv: &Path, path: &Path) -> Result<(), EvalError>
 }
 
 /// `DIR/figures/NAME`, creating the folder.
-pub fn figure_path(dir: &Path, name: &str) -> Result<PathBuf, EvalError> {
+pub fn figure_path(dir: &Path, name: &str) -> Result<PathBuf, AnalysisError> {
     let figures = dir.join("figures");
-    std::fs::create_dir_all(&figures).map_err(|source| EvalError::Io {
+    std::fs::create_dir_all(&figures).map_err(|source| AnalysisError::Io {
         path: figures.clone(),
         source,
     })?;

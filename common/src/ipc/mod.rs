@@ -1,0 +1,53 @@
+//! The iceoryx2 side shared by every process: nodes, service names and QoS, and the `#[repr(C)]`
+//! message headers (see `shared/design/iceoryx2.md` for the recipe and its traps).
+//!
+//! Every run is its own iceoryx2 *domain*: the config prefix `intentions_<run id>_` starts every file
+//! iceoryx2 creates in `/dev/shm` and `/tmp/iceoryx2`, so two runs on one machine never see each other,
+//! and [`remove_run_files`] can clear a run's leftovers after a crash. Each service is opened by one
+//! function here, with the same QoS in every process.
+//!
+//! | service | pattern | payload | QoS |
+//! |---|---|---|---|
+//! | `transitions` | actors → learner | `[f32]` records + [`TransitionBatchV1`] | lossless: no overflow, bounded backpressure |
+//! | `weights` | learner → actors, evaluator | `[f32]` actor parameters + [`WeightsV1`] | newest value, history 1 |
+//! | `control` | learner → actors | [`ControlV1`] (credits, stop) | newest value, history 1 |
+//! | `status` | learner → launch | [`StatusV1`] (counters, heartbeat) | newest value, history 1 |
+//! | `actor-events` | actors → learner | event ids [`event::HELLO`]+actor, [`event::DATA`] | |
+//! | `learner-events` | learner → everyone | [`event::ACK`], [`event::CONTROL`], [`event::STATUS`] | |
+//!
+//! Message types carry a layout version in their type name (`intentions::TransitionBatchV1`): a binary
+//! of another build refuses to connect (`IncompatibleTypes`) instead of misreading bytes.
+//!
+//! The module is split by what changes together: [`messages`] (the `#[repr(C)]` layouts and event
+//! ids), [`services`] (one opener per service, with its QoS), [`domain`] (nodes, the run's domain and
+//! its files). Everything is re-exported here, so `common::ipc::X` names every item.
+
+pub mod domain;
+pub mod messages;
+pub mod services;
+
+pub use domain::*;
+pub use messages::*;
+pub use services::*;
+
+/// An iceoryx2 failure, with what was being done.
+#[derive(Debug, thiserror::Error)]
+#[error("iceoryx2: {what}: {detail}")]
+pub struct IpcError {
+    pub what: String,
+    pub detail: String,
+}
+
+/// Attaches context to an iceoryx2 error.
+pub trait IpcContext<T> {
+    fn ipc(self, what: &str) -> Result<T, IpcError>;
+}
+
+impl<T, E: std::fmt::Debug> IpcContext<T> for Result<T, E> {
+    fn ipc(self, what: &str) -> Result<T, IpcError> {
+        self.map_err(|e| IpcError {
+            what: what.to_owned(),
+            detail: format!("{e:?}"),
+        })
+    }
+}
