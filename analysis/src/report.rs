@@ -794,6 +794,8 @@ mod tests {
             episodes: 60_000,
             train_seconds: 100.0 * seed as f64,
             eval_seconds: 10.0,
+            evaluator_training_seconds: None,
+            transport: "inproc".into(),
             evaluation: RunEvaluation {
                 all_covered,
                 collisions_per_episode: 0.5,

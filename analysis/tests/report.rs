@@ -1,4 +1,4 @@
-//! The report of the delivered reproduction (`results/paper`) is rebuilt byte for byte from its run
+//! The report of the 60 000-episode reproduction (`results/paper-60k`) is rebuilt byte for byte from its run
 //! summaries: what `intentions reproduce` does when every run is finished.
 
 use std::path::{Path, PathBuf};
@@ -8,7 +8,7 @@ use analysis::report::{ReportMeta, RunSummary, write_report};
 #[test]
 fn the_delivered_report_and_summary_csv_are_rebuilt_byte_for_byte_from_the_run_summaries() {
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    let paper = repo.join("results/paper");
+    let paper = repo.join("results/paper-60k");
     let mut runs: Vec<RunSummary> = std::fs::read_dir(paper.join("runs"))
         .unwrap()
         .map(|e| e.unwrap().path().join("summary.json"))

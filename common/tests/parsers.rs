@@ -69,6 +69,7 @@ fn small_checkpoint() -> Checkpoint {
             target_members: stream(3, Stream::TargetMembers, 0),
             rollouts: (0..2).map(|i| RolloutRngs::derive(3, i, 0)).collect(),
             seatings: vec![rule.fixed(), rule.fixed()],
+            episode_starts: vec![true, true],
         },
     }
 }

@@ -171,10 +171,9 @@ fn final_analysis(
     common::fsutil::write_atomic(&run_dir.final_eval(), json.as_bytes())?;
     let csv = run_dir.root.join("readout.csv");
     if csv.is_file() {
-        analysis::figures::readout_training_figure(
-            &csv,
-            &analysis::figures::figure_path(&run_dir.root, "readout-training.png")?,
-        )?;
+        let figure = analysis::figures::figure_path(&run_dir.root, "readout-training.png")
+            .map_err(EvalError::from)?;
+        analysis::figures::readout_training_figure(&csv, &figure).map_err(EvalError::from)?;
     }
     Ok(())
 }

@@ -2,12 +2,13 @@
 //! mutated archives (bit flips, truncations, splices, random bytes, overwritten length fields;
 //! `common::mutate`) each get an error that names the file, never a panic, never a huge allocation.
 
+use analysis::probes::Probes;
 use common::env::EnvConfig;
 use common::mutate::{PeakAllocator, fuzz};
 use common::nn::{Mlp, MlpShape};
 use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
-use evaluator::probes::{ProbeConfig, Probes};
+use evaluator::probes::{ProbeConfig, record};
 
 #[global_allocator]
 static ALLOCATOR: PeakAllocator = PeakAllocator;
@@ -31,7 +32,7 @@ fn mutated_probe_archives_are_refused_naming_the_file_without_a_panic() {
         seed: 4,
         seating: SeatingRule::vanilla(3),
     };
-    Probes::record(&actors, &config).save(&path).unwrap();
+    record(&actors, &config).save(&path).unwrap();
     let valid = std::fs::read(&path).unwrap();
     assert!(Probes::load(&path).is_ok());
     let tally = fuzz("probes.npz", 6, 3000, &valid, &path, |bytes| {

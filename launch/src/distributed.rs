@@ -24,10 +24,10 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
 use crate::progress::{Progress, Signals};
+use crate::summary::TrainSummary;
 use crate::supervisor::{
     Action, Event, Failure, HEARTBEAT_TIMEOUT, MAX_RESPAWNS, Outcome, Role, Supervisor,
 };
-use crate::summary::TrainSummary;
 
 /// One child process.
 #[derive(Debug)]

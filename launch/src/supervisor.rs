@@ -434,7 +434,13 @@ mod tests {
     fn the_evaluator_of_a_finished_run_may_work_past_the_grace_but_not_after_a_stop() {
         let t0 = Instant::now();
         let mut s = Supervisor::new(1, t0);
-        s.on_event(t0, Event::Status { beat: 1, done: true });
+        s.on_event(
+            t0,
+            Event::Status {
+                beat: 1,
+                done: true,
+            },
+        );
         s.on_event(t0, exited(Role::Actor(0), code(0)));
         s.on_event(t0, exited(Role::Learner, code(0)));
         assert!(s.evaluator_at_final_work());
@@ -444,7 +450,13 @@ mod tests {
 
         let mut stopped = Supervisor::new(1, t0);
         stopped.on_event(t0, Event::StopRequested);
-        stopped.on_event(t0, Event::Status { beat: 1, done: true });
+        stopped.on_event(
+            t0,
+            Event::Status {
+                beat: 1,
+                done: true,
+            },
+        );
         stopped.on_event(t0, exited(Role::Actor(0), code(0)));
         stopped.on_event(t0, exited(Role::Learner, code(INTERRUPTED)));
         assert!(!stopped.evaluator_at_final_work());
