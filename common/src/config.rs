@@ -238,7 +238,8 @@ pub struct AnalysisConfig {
     pub final_sheldon: bool,
     /// After training: probes.npz of `final_eval_episodes` episodes, all readouts into readout.npz, figures.
     pub final_probes: bool,
-    /// During training: probes and readouts every this many episodes into readout.csv [0 = never].
+    /// During training: probes and readouts every this many episodes into readout.csv [0 = never],
+    /// from the first checkpoint at or past each mark.
     pub probe_every: u64,
     /// Episodes of each probe set recorded during training.
     pub probe_episodes: u64,
@@ -336,14 +337,6 @@ impl ConfigFile {
             return invalid(
                 "deploy.analysis",
                 "probe_episodes must be at least 2 and probe_step_stride positive",
-            );
-        }
-        // The evaluator works from the checkpoints of its marks.
-        let save_every = self.run.train.save_every;
-        if !a.probe_every.is_multiple_of(save_every) || !d.eval_every.is_multiple_of(save_every) {
-            return invalid(
-                "deploy.analysis.probe_every / deploy.eval_every",
-                &format!("must be multiples of train.save_every ({save_every})"),
             );
         }
         if !d
