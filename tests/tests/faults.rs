@@ -272,13 +272,18 @@ fn accounting(run: &Path) -> Accounting {
         else {
             continue;
         };
-        let received: u64 = lives
-            .rsplit("life ")
-            .next()
-            .and_then(|l| l.split(": ").nth(1))
-            .and_then(|l| l.split(' ').next())
-            .and_then(|n| n.parse().ok())
-            .expect("steps of a life");
+        // "[]": the slot delivered nothing before the run stopped (a fast fault)
+        let received: u64 = if lives.trim().is_empty() {
+            0
+        } else {
+            lives
+                .rsplit("life ")
+                .next()
+                .and_then(|l| l.split(": ").nth(1))
+                .and_then(|l| l.split(' ').next())
+                .and_then(|n| n.parse().ok())
+                .expect("steps of a life")
+        };
         let log =
             std::fs::read_to_string(logs.join(format!("actor-{actor}.log"))).unwrap_or_default();
         let sent: Option<u64> = log.lines().rev().find_map(|l| {
