@@ -76,7 +76,7 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
     if !ignore.exists() {
         std::fs::write(
             &ignore,
-            "runs/*/checkpoints/\nruns/*/probes.npz\nruns/*/logs/\n",
+            "runs/*/checkpoints/\nruns/*/probes.npz\nruns/*/logs/\nruns/*/.lock\n",
         )
         .with_context(|| format!("cannot write {}", ignore.display()))?;
     }
