@@ -106,6 +106,16 @@ pub fn leftover_ipc_files(run_id: &str) -> Vec<String> {
     common::ipc::run_files(run_id)
 }
 
+/// Asserts that the run in `run` left no files of its iceoryx2 domain behind.
+pub fn assert_no_leftovers(run: &Path) {
+    let id = run_id(run);
+    assert!(
+        leftover_ipc_files(&id).is_empty(),
+        "leftover shared-memory files: {:?}",
+        leftover_ipc_files(&id)
+    );
+}
+
 /// Waits until `cond` holds, polling every 20 ms; false after `timeout`.
 pub fn wait_for(timeout: std::time::Duration, mut cond: impl FnMut() -> bool) -> bool {
     let start = std::time::Instant::now();

@@ -6,20 +6,11 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use tests::{
-    TempDir, alive, binary, child_pid, intentions, leftover_ipc_files, run_id, send_signal, stderr,
+    TempDir, alive, assert_no_leftovers, binary, child_pid, intentions, send_signal, stderr,
     train_tiny, wait_for,
 };
 
 /// Tiny networks and batches: a run of a few hundred episodes takes well under a second.
-
-fn assert_no_leftovers(run: &Path) {
-    let id = run_id(run);
-    assert!(
-        leftover_ipc_files(&id).is_empty(),
-        "leftover shared-memory files: {:?}",
-        leftover_ipc_files(&id)
-    );
-}
 
 #[test]
 fn one_actor_and_the_learner_exchange_transitions_and_weights() {

@@ -10,8 +10,7 @@ use std::time::Duration;
 use common::checkpoint::Checkpoint;
 use common::run_dir::{Resume, read_resumes};
 use tests::{
-    TempDir, binary, child_pid, intentions, leftover_ipc_files, run_id, send_signal, stderr,
-    wait_for,
+    TempDir, assert_no_leftovers, binary, child_pid, intentions, send_signal, stderr, wait_for,
 };
 
 /// Long enough to be stopped after its first periodic checkpoint, while it is updating: a few seconds
@@ -178,12 +177,7 @@ fn a_lockstep_run_stopped_by_sigterm_to_launch_resumes_to_the_uninterrupted_fina
     let resumes = read_resumes(&run).unwrap();
     assert_eq!(resumes.len(), 1);
     assert_eq!((resumes[0].episodes, resumes[0].exact), (stopped, true));
-    let id = run_id(&run);
-    assert!(
-        leftover_ipc_files(&id).is_empty(),
-        "{:?}",
-        leftover_ipc_files(&id)
-    );
+    assert_no_leftovers(&run);
 }
 
 /// The crash leaves the replay buffer of the earlier stop (as a crash between writing a checkpoint and
