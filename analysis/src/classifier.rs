@@ -278,35 +278,60 @@ fn adam(
 }
 
 impl Fitted {
+    /// z_o = b_o + W_oᵀ x, the logit of output `o`.
+    fn logit(&self, o: usize, x: &[f64]) -> f64 {
+        let d = x.len();
+        self.bias[o]
+            + self.weights[o * d..(o + 1) * d]
+                .iter()
+                .zip(x)
+                .map(|(w, x)| w * x)
+                .sum::<f64>()
+    }
+
     /// The predicted label of one sample.
     pub fn predict(&self, x: &[f64]) -> usize {
-        let d = x.len();
         let outputs = self.bias.len();
         if self.classes.len() == 1 {
             return self.classes[0];
         }
-        let logit = |o: usize| {
-            self.bias[o]
-                + self.weights[o * d..(o + 1) * d]
-                    .iter()
-                    .zip(x)
-                    .map(|(w, x)| w * x)
-                    .sum::<f64>()
-        };
         if outputs == 1 {
             // σ(z) > 0.5 ⇔ z > 0
-            return self.classes[usize::from(logit(0) > 0.0)];
+            return self.classes[usize::from(self.logit(0, x) > 0.0)];
         }
         let mut best = 0;
         let mut best_z = f64::NEG_INFINITY;
         for o in 0..outputs {
-            let z = logit(o);
+            let z = self.logit(o, x);
             if z > best_z {
                 best = o;
                 best_z = z;
             }
         }
         self.classes[best]
+    }
+
+    /// sklearn's `predict_proba` of one sample, by label: `out[label]` = P(label | x), 0 for the labels
+    /// absent from the training set (`out` is as long as the label range, e.g. the landmarks). One
+    /// class: probability 1; two: σ(z) for the second and 1 − σ(z) for the first; more: softmax(z).
+    pub fn probabilities(&self, x: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        match self.classes.len() {
+            1 => out[self.classes[0]] = 1.0,
+            2 => {
+                let p = 1.0 / (1.0 + (-self.logit(0, x)).exp());
+                out[self.classes[0]] = 1.0 - p;
+                out[self.classes[1]] = p;
+            }
+            _ => {
+                let z: Vec<f64> = (0..self.bias.len()).map(|o| self.logit(o, x)).collect();
+                let max = z.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                let total: f64 = z.iter().map(|z| (z - max).exp()).sum();
+                for (&class, z) in self.classes.iter().zip(&z) {
+                    out[class] = (z - max).exp() / total;
+                }
+            }
+        }
     }
 
     /// Fraction of `samples` predicted correctly.
@@ -445,6 +470,51 @@ mod tests {
             (0, 1),
             "one class: no training, always that class"
         );
+    }
+
+    #[test]
+    fn probabilities_sum_to_one_over_the_labels_and_their_argmax_is_the_prediction() {
+        let label = |r: &[f64]| (0..3).max_by(|&a, &b| r[a].total_cmp(&r[b])).unwrap();
+        let (x, y) = data(600, 4, 8, label);
+        let mut rng = stream(8, Stream::Readout, 0);
+        let samples = Samples {
+            x: &x,
+            labels: &y,
+            dim: 4,
+        };
+        let three = Classifier::new(ClassifierConfig::default()).fit(&samples, &mut rng);
+        // labels 0 and 2 only: a logistic unit, and label 1 gets probability 0
+        let y2: Vec<usize> = y.iter().map(|&l| if l == 1 { 2 } else { l }).collect();
+        let two = Classifier::new(ClassifierConfig::default()).fit(
+            &Samples {
+                x: &x,
+                labels: &y2,
+                dim: 4,
+            },
+            &mut rng,
+        );
+        let mut p = [0.0; 4];
+        for fit in [&three, &two] {
+            for s in 0..50 {
+                let row = &x[s * 4..(s + 1) * 4];
+                fit.probabilities(row, &mut p);
+                assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{p:?}");
+                assert_eq!(p[3], 0.0, "a label beyond the classes");
+                let best = (0..4).max_by(|&a, &b| p[a].total_cmp(&p[b])).unwrap();
+                assert_eq!(best, fit.predict(row));
+            }
+        }
+        two.probabilities(&x[..4], &mut p);
+        assert_eq!(p[1], 0.0, "a label absent from the training set");
+        let one = Fitted {
+            classes: vec![2],
+            weights: vec![0.0; 4],
+            bias: vec![0.0],
+            epochs: 0,
+            loss_curve: Vec::new(),
+        };
+        one.probabilities(&x[..4], &mut p);
+        assert_eq!(p, [0.0, 0.0, 1.0, 0.0]);
     }
 
     #[test]

@@ -15,14 +15,15 @@
 //! `stream(seed, Readout, fit_index)` with `fit_index = ((i·n + j)·T + t)·4 + f`, so each result is
 //! reproducible on its own and independent of the others, as the unseeded originals were.
 //! `readout.npz`: `accuracy` f64 [n, n, T, 4, 2], `epochs` i64 [n, n, T, 4], `selected_episodes` i64 [n],
-//! `chance` f64 [n] (share of the most frequent label in S_j). A fit without data is NaN.
+//! `chance` f64 [n] (share of the most frequent label in S_j). A fit without data is NaN. [`fit_cells`]
+//! hands out the fitted models themselves (the viewer applies them to the episodes it shows).
 
 use std::path::Path;
 use std::time::Instant;
 
 use common::rng::{Stream, shuffle, stream};
 
-use crate::classifier::{Classifier, ClassifierConfig, Samples};
+use crate::classifier::{Classifier, ClassifierConfig, Fitted, Samples};
 use crate::error::AnalysisError;
 use crate::npz::{ArrayData, NamedArray, NpzFile, write_npz};
 use crate::probes::{Feature, Probes};
@@ -150,16 +151,37 @@ struct Workspace {
     test_y: Vec<usize>,
 }
 
-/// Runs every fit on `probes`.
-pub fn readout(probes: &Probes, config: &ReadoutConfig) -> Readout {
-    let start = Instant::now();
+/// One readout cell: reader `reader`'s feature at step `t` → target `target`'s final landmark.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Cell {
+    pub reader: usize,
+    pub target: usize,
+    pub t: usize,
+    pub feature: Feature,
+}
+
+/// One fitted cell: the training standardisation, the classifier, and its accuracies.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellFit {
+    pub scaler: Standardiser,
+    pub model: Fitted,
+    pub train: f64,
+    pub test: f64,
+}
+
+/// Fits every cell of `probes` that `select` keeps (and [`ReadoutConfig::fits_step`] allows), and hands
+/// each fit to `visit`. A cell's fit depends only on the probes, the seed and the cell (its own stream),
+/// not on which other cells are selected. Targets with fewer than 2 selected episodes, or too few to
+/// leave a training set, are skipped.
+pub fn fit_cells(
+    probes: &Probes,
+    config: &ReadoutConfig,
+    select: impl Fn(&Cell) -> bool,
+    mut visit: impl FnMut(&Cell, CellFit),
+) {
     let n = probes.dims.agents;
     let steps = probes.dims.steps;
     let features = Feature::ALL.len();
-    let mut accuracy = vec![f64::NAN; n * n * steps * features * 2];
-    let mut epochs = vec![0i64; n * n * steps * features];
-    let mut selected_episodes = vec![0i64; n];
-    let mut chance = vec![f64::NAN; n];
     let mut ws = Workspace {
         classifier: Classifier::new(config.classifier),
         order: Vec::new(),
@@ -170,6 +192,44 @@ pub fn readout(probes: &Probes, config: &ReadoutConfig) -> Readout {
     };
     for j in 0..n {
         let (episodes, labels) = select_episodes(probes, j);
+        let n_test = (config.test_fraction * episodes.len() as f64).ceil() as usize;
+        if episodes.len() < 2 || n_test >= episodes.len() {
+            continue;
+        }
+        for i in 0..n {
+            for t in (0..steps).filter(|&t| config.fits_step(t, steps)) {
+                for (fi, &feature) in Feature::ALL.iter().enumerate() {
+                    let cell = Cell {
+                        reader: i,
+                        target: j,
+                        t,
+                        feature,
+                    };
+                    if !select(&cell) {
+                        continue;
+                    }
+                    let fit_index = (((i * n + j) * steps + t) * features + fi) as u64;
+                    let mut rng = stream(config.seed, Stream::Readout, fit_index);
+                    let fit = fit_one(probes, &cell, &episodes, &labels, n_test, &mut ws, &mut rng);
+                    visit(&cell, fit);
+                }
+            }
+        }
+    }
+}
+
+/// Runs every fit on `probes`.
+pub fn readout(probes: &Probes, config: &ReadoutConfig) -> Readout {
+    let start = Instant::now();
+    let n = probes.dims.agents;
+    let steps = probes.dims.steps;
+    let features = Feature::ALL.len();
+    let mut accuracy = vec![f64::NAN; n * n * steps * features * 2];
+    let mut epochs = vec![0i64; n * n * steps * features];
+    let mut selected_episodes = vec![0i64; n];
+    let mut chance = vec![f64::NAN; n];
+    for j in 0..n {
+        let (episodes, labels) = select_episodes(probes, j);
         selected_episodes[j] = episodes.len() as i64;
         if !labels.is_empty() {
             let most = (0..probes.dims.landmarks)
@@ -177,26 +237,22 @@ pub fn readout(probes: &Probes, config: &ReadoutConfig) -> Readout {
                 .max();
             chance[j] = most.unwrap_or(0) as f64 / labels.len() as f64;
         }
-        let n_test = (config.test_fraction * episodes.len() as f64).ceil() as usize;
-        if episodes.len() < 2 || n_test >= episodes.len() {
-            continue;
-        }
-        for i in 0..n {
-            for t in (0..steps).filter(|&t| config.fits_step(t, steps)) {
-                for (fi, &f) in Feature::ALL.iter().enumerate() {
-                    let fit_index = (((i * n + j) * steps + t) * features + fi) as u64;
-                    let mut rng = stream(config.seed, Stream::Readout, fit_index);
-                    let cell = ((i * n + j) * steps + t) * features + fi;
-                    let result = fit_one(
-                        probes, f, i, t, &episodes, &labels, n_test, &mut ws, &mut rng,
-                    );
-                    accuracy[cell * 2 + Split::Train as usize] = result.train;
-                    accuracy[cell * 2 + Split::Test as usize] = result.test;
-                    epochs[cell] = result.epochs as i64;
-                }
-            }
-        }
     }
+    fit_cells(
+        probes,
+        config,
+        |_| true,
+        |c, fit| {
+            let fi = Feature::ALL
+                .iter()
+                .position(|&f| f == c.feature)
+                .expect("a feature");
+            let cell = ((c.reader * n + c.target) * steps + c.t) * features + fi;
+            accuracy[cell * 2 + Split::Train as usize] = fit.train;
+            accuracy[cell * 2 + Split::Test as usize] = fit.test;
+            epochs[cell] = fit.model.epochs as i64;
+        },
+    );
     Readout {
         agents: n,
         steps,
@@ -208,28 +264,20 @@ pub fn readout(probes: &Probes, config: &ReadoutConfig) -> Readout {
     }
 }
 
-struct FitResult {
-    train: f64,
-    test: f64,
-    epochs: usize,
-}
-
-/// One fit: reader `i`'s feature `f` at step `t` → the labels of the selected episodes.
-#[allow(clippy::too_many_arguments)]
+/// One fit: the cell's reader feature at its step → the labels of the selected episodes.
 fn fit_one(
     probes: &Probes,
-    f: Feature,
-    i: usize,
-    t: usize,
+    cell: &Cell,
     episodes: &[usize],
     labels: &[usize],
     n_test: usize,
     ws: &mut Workspace,
     rng: &mut common::rng::ProjectRng,
-) -> FitResult {
-    let view = probes.feature(f, i);
+) -> CellFit {
+    let view = probes.feature(cell.feature, cell.reader);
     let dim = view.dim;
     let steps = probes.dims.steps;
+    let t = cell.t;
     let row = |e: usize| &view.data[(e * steps + t) * dim..(e * steps + t + 1) * dim];
     // train_test_split(test_size=0.25, shuffle=True): a permutation, the first ⌈0.25 n⌉ are the test set
     ws.order.clear();
@@ -259,11 +307,12 @@ fn fit_one(
         labels: &ws.test_y,
         dim,
     };
-    let fitted = ws.classifier.fit(&train, rng);
-    FitResult {
-        train: fitted.accuracy(&train),
-        test: fitted.accuracy(&test),
-        epochs: fitted.epochs,
+    let model = ws.classifier.fit(&train, rng);
+    CellFit {
+        train: model.accuracy(&train),
+        test: model.accuracy(&test),
+        scaler,
+        model,
     }
 }
 
