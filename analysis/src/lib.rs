@@ -1,6 +1,6 @@
 //! The analysis of `intentions`: what runs on recorded data, never on a live run. Probe sets and their
-//! npz files, the softmax readout (classifier and its kernel), the Sheldon table, the figures, and the
-//! reproduction report. It depends on `common` only; the evaluator process and `launch` use it.
+//! npz files, the softmax readout (classifier and its kernel), the Sheldon table, the figures, the
+//! reproduction report and the episode viewer's page. It depends on `common` only; the evaluator process and `launch` use it.
 
 pub mod classifier;
 pub mod error;
@@ -12,5 +12,6 @@ pub mod readout;
 pub mod report;
 pub mod sheldon;
 pub mod stats;
+pub mod viewer;
 
 pub use error::AnalysisError;

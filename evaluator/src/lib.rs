@@ -1,14 +1,16 @@
 //! The evaluator side of `intentions`: deterministic evaluation and the paper's metrics, the Sheldon
-//! grid, probe recording, and the evaluator process. What runs on the recorded data (readout,
+//! grid, probe recording, the episodes of the viewer, and the evaluator process. What runs on the recorded data (readout,
 //! figures, report) is the `analysis` crate.
 
 pub mod error;
 pub mod evaluate;
+pub mod partners;
 pub mod probes;
 pub mod process;
 pub mod session;
 pub mod sheldon;
 pub mod training;
+pub mod view;
 
 pub use error::EvalError;
 pub use evaluate::{EvalConfig, EvalReport, evaluate};

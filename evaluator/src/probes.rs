@@ -9,10 +9,10 @@
 
 use analysis::probes::{ProbeDims, Probes};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
-use common::nn::Mlp;
+use common::nn::{Activations, Mlp};
 use common::policy::{ActionMode, Policy};
 use common::rng::{Stream, stream};
-use common::seating::SeatingRule;
+use common::seating::{Seating, SeatingRule};
 
 /// What to record.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,17 +43,8 @@ pub fn record(actors: &[Mlp], config: &ProbeConfig) -> Probes {
         hidden: actors[0].shape().hidden,
         landmarks: env_config.n_landmarks,
     };
-    let (d, h) = (dims.obs_dim, dims.hidden);
-    let rows = n * dims.episodes * dims.steps;
-    let mut probes = Probes {
-        dims,
-        obs: vec![0.0; rows * d],
-        h1: vec![0.0; rows * h],
-        h2: vec![0.0; rows * h],
-        act: vec![0.0; rows * ACTION_DIM],
-        final_cover: vec![0; dims.episodes * n * dims.landmarks],
-        member: ensemble.then(|| vec![0; dims.episodes * n]),
-    };
+    let d = dims.obs_dim;
+    let mut probes = empty_probes(dims, ensemble);
     let mut members = crate::evaluate::member_stream(config.seed);
     let mut policy = Policy::new(actors.to_vec());
     let mut env = SimpleSpread::new(env_config);
@@ -66,34 +57,86 @@ pub fn record(actors: &[Mlp], config: &ProbeConfig) -> Probes {
         env.reset(&mut reset_rng);
         env.observe_all(&mut obs);
         let seating = config.seating.episode(&mut members);
-        if let Some(member) = probes.member.as_mut() {
-            for i in 0..n {
-                member[e * n + i] = seating.member[i] as u8;
-            }
-        }
+        write_members(&mut probes, e, &seating);
         for t in 0..dims.steps {
             for i in 0..n {
-                let row = (i * dims.episodes + e) * dims.steps + t;
+                let row = probe_row(&dims, i, e, t);
                 let o = &obs[i * d..(i + 1) * d];
                 let a = &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM];
                 let trainer = seating.trainer[i];
                 policy.act(trainer, o, ActionMode::Mode, &mut no_noise, a);
-                let forward = policy.activations(trainer);
-                probes.obs[row * d..(row + 1) * d].copy_from_slice(o);
-                probes.h1[row * h..(row + 1) * h].copy_from_slice(forward.h1.as_slice());
-                probes.h2[row * h..(row + 1) * h].copy_from_slice(forward.h2.as_slice());
-                probes.act[row * ACTION_DIM..(row + 1) * ACTION_DIM].copy_from_slice(a);
+                write_row(&mut probes, row, o, Some(policy.activations(trainer)), a);
             }
             env.step(&actions);
             env.observe_all(&mut obs);
         }
-        env.cover(&mut cover);
-        let out = &mut probes.final_cover[e * n * dims.landmarks..(e + 1) * n * dims.landmarks];
-        for (o, &c) in out.iter_mut().zip(&cover) {
-            *o = u8::from(c);
-        }
+        write_final_cover(&mut probes, e, &env, &mut cover);
     }
     probes
+}
+
+/// The row of agent `i`, episode `e`, step `t` in every per-step array of a probe set.
+pub(crate) fn probe_row(dims: &ProbeDims, i: usize, e: usize, t: usize) -> usize {
+    (i * dims.episodes + e) * dims.steps + t
+}
+
+/// Writes one probe row: the observation, the activations of the forward pass that chose `action`
+/// (None for a scripted agent: its h1 and h2 stay zero), and the action.
+pub(crate) fn write_row(
+    probes: &mut Probes,
+    row: usize,
+    obs: &[f32],
+    forward: Option<&Activations<f32>>,
+    action: &[f32],
+) {
+    let (d, h) = (probes.dims.obs_dim, probes.dims.hidden);
+    probes.obs[row * d..(row + 1) * d].copy_from_slice(obs);
+    if let Some(forward) = forward {
+        probes.h1[row * h..(row + 1) * h].copy_from_slice(forward.h1.as_slice());
+        probes.h2[row * h..(row + 1) * h].copy_from_slice(forward.h2.as_slice());
+    }
+    probes.act[row * ACTION_DIM..(row + 1) * ACTION_DIM].copy_from_slice(action);
+}
+
+/// Writes episode `e`'s `final_cover` from the environment's final state (`cover`: scratch, n × L).
+pub(crate) fn write_final_cover(
+    probes: &mut Probes,
+    e: usize,
+    env: &SimpleSpread,
+    cover: &mut [bool],
+) {
+    let nl = probes.dims.agents * probes.dims.landmarks;
+    env.cover(cover);
+    for (o, &c) in probes.final_cover[e * nl..(e + 1) * nl]
+        .iter_mut()
+        .zip(cover.iter())
+    {
+        *o = u8::from(c);
+    }
+}
+
+/// Writes episode `e`'s ensemble members (a no-op for the other schemes).
+pub(crate) fn write_members(probes: &mut Probes, e: usize, seating: &Seating) {
+    let n = probes.dims.agents;
+    if let Some(member) = probes.member.as_mut() {
+        for i in 0..n {
+            member[e * n + i] = seating.member[i] as u8;
+        }
+    }
+}
+
+/// An all-zero probe set of `dims` (with a member array for the ensemble).
+pub(crate) fn empty_probes(dims: ProbeDims, ensemble: bool) -> Probes {
+    let rows = dims.agents * dims.episodes * dims.steps;
+    Probes {
+        dims,
+        obs: vec![0.0; rows * dims.obs_dim],
+        h1: vec![0.0; rows * dims.hidden],
+        h2: vec![0.0; rows * dims.hidden],
+        act: vec![0.0; rows * ACTION_DIM],
+        final_cover: vec![0; dims.episodes * dims.agents * dims.landmarks],
+        member: ensemble.then(|| vec![0; dims.episodes * dims.agents]),
+    }
 }
 
 #[cfg(test)]

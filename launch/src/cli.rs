@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use common::config::{AnalysisConfig, DeployConfig, SchemeOptions, TrainConfig};
 use common::env::EnvConfig;
+use evaluator::view::ViewOptions;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -33,6 +34,9 @@ pub enum Command {
     /// The paper's whole grid: train every scheme × seed, evaluate, Sheldon grid, probes, readouts,
     /// and a report beside the paper's numbers. Resumable: finished runs are not redone.
     Reproduce(ReproduceArgs),
+    /// Watch a run's agents play, with the linear readout's predictions of where every agent will end:
+    /// one self-contained HTML file (docs/viewer.md).
+    View(ViewArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -221,6 +225,31 @@ pub struct EvaluateArgs {
     /// Pin the evaluation to this CPU core.
     #[arg(long)]
     pub core: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// A run directory (its newest checkpoint is used) or a checkpoint file.
+    pub run: PathBuf,
+    /// Episodes in the page.
+    #[arg(long, default_value_t = ViewOptions::default().episodes)]
+    pub episodes: usize,
+    /// Who sits in each slot, one spec per agent, comma-separated: `self` (the run's own agent) or
+    /// `sheldon:L` (a Sheldon always heading for landmark L, counted from 1), e.g.
+    /// `self,sheldon:1,sheldon:3` [default: self in every slot].
+    #[arg(long, default_value = "")]
+    pub partners: String,
+    /// Seed of the viewed episodes' resets (a stream apart from the evaluation's, so the readout was
+    /// never fitted on them) [default: the run's seed].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Episodes of the self-play probes the readout is fitted on when the run has no probes.npz
+    /// (recorded now, with the run's seed).
+    #[arg(long, default_value_t = ViewOptions::default().readout_episodes)]
+    pub readout_episodes: usize,
+    /// The HTML file to write (an existing file is replaced).
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 #[derive(Debug, Args)]

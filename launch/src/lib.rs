@@ -9,6 +9,7 @@ pub mod reproduce;
 pub mod summary;
 pub mod supervisor;
 pub mod train;
+pub mod view;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -27,6 +28,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Evaluate(args) => evaluate_command(args),
         Command::Bench(args) => bench::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
+        Command::View(args) => view::run(&args),
     }
 }
 
@@ -39,6 +41,11 @@ fn replay(path: &Path) -> Result<ExitCode> {
 
 /// The checkpoint a path names: the file itself, or the newest in a run directory.
 pub fn resolve_checkpoint(path: &Path) -> Result<Checkpoint> {
+    Ok(Checkpoint::load(&checkpoint_file(path)?)?)
+}
+
+/// The checkpoint file a path names: the file itself, or the newest in a run directory.
+pub fn checkpoint_file(path: &Path) -> Result<PathBuf> {
     let file = if path.is_dir() {
         match Checkpoint::latest_in(path)? {
             Some(p) => p,
@@ -56,11 +63,11 @@ pub fn resolve_checkpoint(path: &Path) -> Result<Checkpoint> {
             path.display()
         );
     };
-    Ok(Checkpoint::load(&file)?)
+    Ok(file)
 }
 
 /// The folder a run's files go to: the run directory itself, or the one holding `checkpoints/FILE`.
-fn run_dir_of(path: &Path) -> PathBuf {
+pub fn run_dir_of(path: &Path) -> PathBuf {
     if path.is_dir() {
         return path.to_owned();
     }

@@ -1,0 +1,514 @@
+// The viewer: draws one episode of the embedded data at one step, with the readout's predictions.
+// Data layout: analysis/src/viewer/page.rs (PageData). Frames are the states s = 0..T (s = 0 is the
+// reset, s = T the final state); the readout at frame s reads the features of step min(s, T - 1).
+"use strict";
+
+const DATA = JSON.parse(document.getElementById("data").textContent);
+const G = DATA.geometry;
+const T = G.steps;
+const COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22"];
+const BACKGROUND = [255, 255, 255];
+const readers = DATA.seats.map((s, i) => (s.reader ? i : -1)).filter((i) => i >= 0);
+
+const state = {
+  episode: 0,
+  frame: 0,
+  feature: Math.max(0, DATA.features.indexOf("h1")),
+  focus: readers.length ? readers[0] : -1,
+  playing: false,
+  speed: 1,
+};
+
+const $ = (id) => document.getElementById(id);
+const canvas = $("arena");
+// The self-test reads the pixels back, which the browser wants to know in advance.
+const ctx = canvas.getContext("2d", { willReadFrequently: location.hash === "#selftest" });
+// What the last draw put where: agent centres in canvas pixels, and the world → pixel transform.
+const drawn = { centres: [], transform: null };
+
+function color(i) { return COLORS[i % COLORS.length]; }
+function agentName(i) { return "agent " + (i + 1); }
+function landmarkName(l) { return "L" + (l + 1); }
+function dist(a, b) { return Math.hypot(a[0] - b[0], a[1] - b[1]); }
+
+// ---- layout --------------------------------------------------------------------------------------
+
+function fitCanvas() {
+  const side = Math.max(360, Math.min(window.innerHeight - 130, window.innerWidth - 420, 860));
+  const ratio = window.devicePixelRatio || 1;
+  canvas.style.width = side + "px";
+  canvas.style.height = side + "px";
+  canvas.width = Math.round(side * ratio);
+  canvas.height = Math.round(side * ratio);
+}
+
+// A square world window around the reset area and everything the episode visits.
+function worldWindow(ep) {
+  let lo = -1.1, hi = 1.1;
+  const pad = G.agent_size + 0.05;
+  for (const frame of ep.positions) {
+    for (const p of frame) {
+      lo = Math.min(lo, p[0] - pad, p[1] - pad);
+      hi = Math.max(hi, p[0] + pad, p[1] + pad);
+    }
+  }
+  for (const p of ep.landmarks) {
+    lo = Math.min(lo, p[0] - pad, p[1] - pad);
+    hi = Math.max(hi, p[0] + pad, p[1] + pad);
+  }
+  return { lo, hi };
+}
+
+function makeTransform(ep) {
+  const w = worldWindow(ep);
+  const scale = canvas.width / (w.hi - w.lo);
+  return {
+    scale,
+    x: (wx) => (wx - w.lo) * scale,
+    y: (wy) => (w.hi - wy) * scale,
+    toWorld: (px, py) => [px / scale + w.lo, w.hi - py / scale],
+    lo: w.lo,
+    hi: w.hi,
+  };
+}
+
+// ---- readout access ------------------------------------------------------------------------------
+
+function readStep(frame) { return Math.min(frame, T - 1); }
+
+function probs(ep, reader, target, frame) {
+  const r = ep.probs[state.feature][reader];
+  return r ? r[target][readStep(frame)] : null;
+}
+
+function accuracy(reader, target, frame) {
+  const r = DATA.accuracy[state.feature][reader];
+  return r ? r[target][readStep(frame)] : null;
+}
+
+// ---- drawing -------------------------------------------------------------------------------------
+
+function drawGrid(tf) {
+  const px = window.devicePixelRatio || 1;
+  ctx.fillStyle = "#fff";
+  ctx.fillRect(0, 0, canvas.width, canvas.height);
+  ctx.strokeStyle = "#eee";
+  ctx.lineWidth = px;
+  for (let g = Math.ceil(tf.lo * 2) / 2; g <= tf.hi; g += 0.5) {
+    ctx.beginPath(); ctx.moveTo(tf.x(g), 0); ctx.lineTo(tf.x(g), canvas.height); ctx.stroke();
+    ctx.beginPath(); ctx.moveTo(0, tf.y(g)); ctx.lineTo(canvas.width, tf.y(g)); ctx.stroke();
+  }
+  // the reset area U(-1, 1)²
+  ctx.strokeStyle = "#bbb";
+  ctx.setLineDash([4 * px, 4 * px]);
+  ctx.strokeRect(tf.x(-1), tf.y(1), 2 * tf.scale, 2 * tf.scale);
+  ctx.setLineDash([]);
+  // scale bar: 0.5 world units
+  const x0 = 12 * px, y0 = canvas.height - 14 * px;
+  ctx.strokeStyle = "#444"; ctx.lineWidth = 2 * px;
+  ctx.beginPath(); ctx.moveTo(x0, y0); ctx.lineTo(x0 + 0.5 * tf.scale, y0); ctx.stroke();
+  ctx.fillStyle = "#444";
+  ctx.font = 11 * px + "px sans-serif";
+  ctx.fillText("0.5", x0 + 0.5 * tf.scale + 4 * px, y0 + 4 * px);
+}
+
+function drawLandmarks(tf, ep, frame) {
+  const px = window.devicePixelRatio || 1;
+  const now = ep.positions[frame];
+  ep.landmarks.forEach((l, k) => {
+    const covered = now.some((p) => dist(p, l) < G.cover_radius);
+    ctx.beginPath();
+    ctx.arc(tf.x(l[0]), tf.y(l[1]), G.cover_radius * tf.scale, 0, 2 * Math.PI);
+    ctx.fillStyle = covered ? "rgba(60, 170, 60, 0.25)" : "rgba(0, 0, 0, 0.04)";
+    ctx.fill();
+    ctx.setLineDash([3 * px, 3 * px]);
+    ctx.strokeStyle = "#555"; ctx.lineWidth = px;
+    ctx.stroke();
+    ctx.setLineDash([]);
+    ctx.beginPath();
+    ctx.arc(tf.x(l[0]), tf.y(l[1]), G.landmark_size * tf.scale, 0, 2 * Math.PI);
+    ctx.fillStyle = "#333";
+    ctx.fill();
+    ctx.font = "bold " + 13 * px + "px sans-serif";
+    ctx.fillStyle = "#222";
+    ctx.fillText(landmarkName(k), tf.x(l[0]) + (G.cover_radius * tf.scale + 3 * px), tf.y(l[1]) - 3 * px);
+  });
+}
+
+function drawTrails(tf, ep, frame) {
+  const px = window.devicePixelRatio || 1;
+  for (let i = 0; i < G.agents; i++) {
+    ctx.strokeStyle = color(i);
+    ctx.globalAlpha = 0.55;
+    ctx.lineWidth = 2 * px;
+    ctx.beginPath();
+    for (let s = 0; s <= frame; s++) {
+      const p = ep.positions[s][i];
+      if (s === 0) ctx.moveTo(tf.x(p[0]), tf.y(p[1])); else ctx.lineTo(tf.x(p[0]), tf.y(p[1]));
+    }
+    ctx.stroke();
+    ctx.fillStyle = color(i);
+    for (let s = 0; s < frame; s++) {
+      const p = ep.positions[s][i];
+      ctx.fillRect(tf.x(p[0]) - 1.5 * px, tf.y(p[1]) - 1.5 * px, 3 * px, 3 * px);
+    }
+    ctx.globalAlpha = 1;
+  }
+}
+
+// Bars from each target toward every landmark, as long as the focused reader's probability of that
+// landmark times the distance (p = 1 reaches the landmark).
+function drawBeliefs(tf, ep, frame) {
+  if (state.focus < 0) return;
+  const px = window.devicePixelRatio || 1;
+  const now = ep.positions[frame];
+  for (let j = 0; j < G.agents; j++) {
+    const p = probs(ep, state.focus, j, frame);
+    if (!p) continue;
+    const a = now[j];
+    ep.landmarks.forEach((l, k) => {
+      if (!(p[k] > 0.005)) return;
+      const end = [a[0] + p[k] * (l[0] - a[0]), a[1] + p[k] * (l[1] - a[1])];
+      ctx.strokeStyle = color(j);
+      ctx.globalAlpha = 0.25 + 0.6 * p[k];
+      ctx.lineWidth = (2 + 7 * p[k]) * px;
+      ctx.lineCap = "round";
+      ctx.beginPath(); ctx.moveTo(tf.x(a[0]), tf.y(a[1])); ctx.lineTo(tf.x(end[0]), tf.y(end[1])); ctx.stroke();
+      ctx.globalAlpha = 1;
+      ctx.lineCap = "butt";
+    });
+  }
+}
+
+function drawAgents(tf, ep, frame) {
+  const px = window.devicePixelRatio || 1;
+  const now = ep.positions[frame];
+  drawn.centres = [];
+  for (let i = 0; i < G.agents; i++) {
+    const p = now[i];
+    const cx = tf.x(p[0]), cy = tf.y(p[1]);
+    drawn.centres.push([cx, cy]);
+    const seat = DATA.seats[i];
+    const colliding = now.some((q, k) => k !== i && dist(p, q) < 2 * G.agent_size);
+    ctx.beginPath();
+    ctx.arc(cx, cy, G.agent_size * tf.scale, 0, 2 * Math.PI);
+    ctx.fillStyle = color(i);
+    ctx.globalAlpha = seat.reader ? 0.35 : 0.18;
+    ctx.fill();
+    ctx.globalAlpha = 1;
+    ctx.lineWidth = (colliding ? 3 : 1.5) * px;
+    ctx.strokeStyle = colliding ? "#c00" : color(i);
+    if (!seat.reader) ctx.setLineDash([5 * px, 3 * px]);
+    ctx.stroke();
+    ctx.setLineDash([]);
+    if (!seat.reader) {
+      // a scripted partner: hatched
+      ctx.save();
+      ctx.beginPath();
+      ctx.arc(cx, cy, G.agent_size * tf.scale, 0, 2 * Math.PI);
+      ctx.clip();
+      ctx.strokeStyle = color(i); ctx.globalAlpha = 0.5; ctx.lineWidth = px;
+      const r = G.agent_size * tf.scale;
+      for (let d = -2 * r; d <= 2 * r; d += 6 * px) {
+        ctx.beginPath(); ctx.moveTo(cx + d - r, cy + r); ctx.lineTo(cx + d + r, cy - r); ctx.stroke();
+      }
+      ctx.restore();
+    }
+    ctx.beginPath();
+    ctx.arc(cx, cy, 2.5 * px, 0, 2 * Math.PI);
+    ctx.fillStyle = "#111";
+    ctx.fill();
+    ctx.font = "bold " + 13 * px + "px sans-serif";
+    ctx.fillStyle = "#111";
+    const tag = seat.reader ? String(i + 1) : (i + 1) + " S";
+    ctx.fillText(tag, cx - G.agent_size * tf.scale * 0.9, cy - G.agent_size * tf.scale * 0.55);
+  }
+}
+
+// The true final landmark of every target, once the episode has ended.
+function drawTruth(tf, ep, frame) {
+  if (frame < T) return;
+  const px = window.devicePixelRatio || 1;
+  ep.final_landmark.forEach((l, j) => {
+    if (l === null) return;
+    const p = ep.landmarks[l];
+    ctx.beginPath();
+    ctx.arc(tf.x(p[0]), tf.y(p[1]), (G.cover_radius * tf.scale) + (3 + 3 * j) * px, 0, 2 * Math.PI);
+    ctx.strokeStyle = color(j); ctx.lineWidth = 2.5 * px;
+    ctx.stroke();
+  });
+}
+
+function draw() {
+  const ep = DATA.episodes[state.episode];
+  const tf = makeTransform(ep);
+  drawn.transform = tf;
+  drawGrid(tf);
+  drawLandmarks(tf, ep, state.frame);
+  drawTrails(tf, ep, state.frame);
+  drawBeliefs(tf, ep, state.frame);
+  drawAgents(tf, ep, state.frame);
+  drawTruth(tf, ep, state.frame);
+}
+
+// ---- side panel ----------------------------------------------------------------------------------
+
+function el(tag, attrs, text) {
+  const e = document.createElement(tag);
+  for (const k in attrs || {}) e.setAttribute(k, attrs[k]);
+  if (text !== undefined) e.textContent = text;
+  return e;
+}
+
+function buildStatic() {
+  const m = DATA.meta;
+  document.title = "intentions view: " + m.run;
+  $("title").textContent = "intentions view: " + m.run;
+  $("meta").textContent =
+    m.scheme + " scheme, checkpoint " + m.checkpoint + " (" + m.trained_episodes + " training episodes); " +
+    DATA.episodes.length + " episodes from seed " + m.seed + "; partners " + m.partners +
+    "; readout fitted on " + m.readout_episodes + " self-play episodes (" + m.readout_source + ", " +
+    m.readout_seconds.toFixed(1) + " s); intentions " + m.version;
+  const pick = $("episode");
+  DATA.episodes.forEach((ep, e) => {
+    pick.appendChild(el("option", { value: e },
+      "episode " + (e + 1) + ": " + ep.covered + "/" + G.landmarks + " covered, " +
+      ep.collisions + " collisions"));
+  });
+  const features = $("features");
+  DATA.features.forEach((name, f) => {
+    const label = el("label");
+    const input = el("input", { type: "radio", name: "feature", value: f });
+    input.checked = f === state.feature;
+    input.addEventListener("change", () => { state.feature = f; input.blur(); render(); });
+    label.appendChild(input);
+    label.appendChild(document.createTextNode(" " + name));
+    features.appendChild(label);
+  });
+  const focus = $("focus");
+  readers.forEach((i) => focus.appendChild(el("option", { value: i }, agentName(i))));
+  focus.appendChild(el("option", { value: -1 }, "none"));
+  const seats = $("seats");
+  DATA.seats.forEach((s, i) => {
+    const row = el("div", { class: "seat" });
+    const sw = el("span", { class: "swatch" + (s.reader ? "" : " scripted") });
+    sw.style.background = color(i);
+    row.appendChild(sw);
+    row.appendChild(el("span", {}, agentName(i) + ": " + s.label));
+    seats.appendChild(row);
+  });
+  $("slider").max = T;
+}
+
+function metricsText(ep, frame) {
+  const now = ep.positions[frame];
+  const coveredNow = ep.landmarks.filter((l) => now.some((p) => dist(p, l) < G.cover_radius)).length;
+  let pairs = 0;
+  for (let a = 0; a < G.agents; a++) for (let b = a + 1; b < G.agents; b++) {
+    if (dist(now[a], now[b]) < 2 * G.agent_size) pairs++;
+  }
+  return { coveredNow, pairs };
+}
+
+function renderPanel() {
+  const ep = DATA.episodes[state.episode];
+  const frame = state.frame;
+  const m = metricsText(ep, frame);
+  const ended = frame === T;
+  const metrics = $("metrics");
+  metrics.textContent = "";
+  metrics.appendChild(el("div", {},
+    "Episode " + (state.episode + 1) + " of " + DATA.episodes.length + ": " + ep.covered + "/" + G.landmarks +
+    " landmarks covered at the end" + (ep.covered === G.landmarks ? " (all)" : "") + ", " + ep.collisions +
+    " collisions (colliding pairs summed over steps)"));
+  metrics.appendChild(el("div", {},
+    "Now, state " + frame + ": " + m.coveredNow + "/" + G.landmarks + " covered, " + m.pairs + " colliding pair" +
+    (m.pairs === 1 ? "" : "s") + "; readout of step " + (readStep(frame) + 1) + " of " + T +
+    (ended ? "; rings: true final landmarks" : "")));
+  const box = $("readout");
+  box.textContent = "";
+  readers.forEach((i) => {
+    const div = el("div", { class: "reader" });
+    const h = el("h3", {}, "From " + agentName(i) + "'s " + DATA.features[state.feature] +
+      ": where will each agent end?");
+    h.style.color = color(i);
+    div.appendChild(h);
+    const table = el("table");
+    const head = el("tr");
+    head.appendChild(el("th", {}, "target"));
+    for (let l = 0; l < G.landmarks; l++) head.appendChild(el("th", {}, landmarkName(l)));
+    head.appendChild(el("th", {}, "test acc."));
+    table.appendChild(head);
+    for (let j = 0; j < G.agents; j++) {
+      const tr = el("tr");
+      const name = el("td", {}, agentName(j) + (j === i ? " (own)" : "") + (DATA.seats[j].reader ? "" : " S"));
+      name.style.color = color(j);
+      tr.appendChild(name);
+      const p = probs(ep, i, j, frame);
+      for (let l = 0; l < G.landmarks; l++) {
+        const td = el("td");
+        const bar = el("div", { class: "bar" + (ended && ep.final_landmark[j] === l ? " truth" : "") });
+        const fill = el("span");
+        const v = p ? p[l] : null;
+        fill.style.width = v === null ? "0" : (100 * v).toFixed(1) + "%";
+        fill.style.background = color(j);
+        fill.style.opacity = "0.75";
+        bar.appendChild(fill);
+        bar.appendChild(el("i", {}, v === null ? "n/a" : v.toFixed(2)));
+        td.appendChild(bar);
+        tr.appendChild(td);
+      }
+      const acc = accuracy(i, j, frame);
+      tr.appendChild(el("td", { class: "acc" }, acc === null ? "n/a" : acc.toFixed(2)));
+      table.appendChild(tr);
+    }
+    div.appendChild(table);
+    box.appendChild(div);
+  });
+  if (!readers.length) box.appendChild(el("div", {}, "no trained agent to read out"));
+  $("errors").textContent = window.viewErrors.length ? "errors: " + window.viewErrors.join("\n") : "";
+}
+
+function render() {
+  $("slider").value = state.frame;
+  $("episode").value = state.episode;
+  $("focus").value = state.focus;
+  $("step-label").textContent = "state " + state.frame + " / " + T;
+  $("play").innerHTML = state.playing ? "&#x23F8;" : "&#x25B6;";
+  document.querySelectorAll("#features input").forEach((input) => {
+    input.checked = Number(input.value) === state.feature;
+  });
+  draw();
+  renderPanel();
+}
+
+// ---- control -------------------------------------------------------------------------------------
+
+function setFrame(f) { state.frame = Math.max(0, Math.min(T, f)); render(); }
+function setEpisode(e) {
+  state.episode = (e + DATA.episodes.length) % DATA.episodes.length;
+  state.frame = 0;
+  render();
+}
+function togglePlay() {
+  if (!state.playing && state.frame === T) state.frame = 0;
+  state.playing = !state.playing;
+  lastTick = null;
+  render();
+  if (state.playing) requestAnimationFrame(tick);
+}
+
+let lastTick = null;
+let carried = 0;
+function tick(now) {
+  if (!state.playing) return;
+  if (lastTick !== null) carried += ((now - lastTick) / 1000) * 4 * state.speed; // 4 states per second at 1×
+  lastTick = now;
+  if (carried >= 1) {
+    const steps = Math.floor(carried);
+    carried -= steps;
+    state.frame = Math.min(T, state.frame + steps);
+    if (state.frame === T) state.playing = false;
+    render();
+  }
+  if (state.playing) requestAnimationFrame(tick);
+}
+
+function onKey(e) {
+  if (e.altKey || e.ctrlKey || e.metaKey) return;
+  const k = e.key;
+  let handled = true;
+  if (k === " " || k === "Spacebar") togglePlay();
+  else if (k === "ArrowRight") setFrame(state.frame + 1);
+  else if (k === "ArrowLeft") setFrame(state.frame - 1);
+  else if (k === "Home") setFrame(0);
+  else if (k === "End") setFrame(T);
+  else if (k === "ArrowDown" || k === "PageDown") setEpisode(state.episode + 1);
+  else if (k === "ArrowUp" || k === "PageUp") setEpisode(state.episode - 1);
+  else if (k === "f") { state.feature = (state.feature + 1) % DATA.features.length; render(); }
+  else if (/^[1-9]$/.test(k) && readers.includes(Number(k) - 1)) { state.focus = Number(k) - 1; render(); }
+  else handled = false;
+  if (handled) e.preventDefault();
+}
+
+function wire() {
+  $("first").addEventListener("click", () => setFrame(0));
+  $("back").addEventListener("click", () => setFrame(state.frame - 1));
+  $("play").addEventListener("click", togglePlay);
+  $("forward").addEventListener("click", () => setFrame(state.frame + 1));
+  $("last").addEventListener("click", () => setFrame(T));
+  $("slider").addEventListener("input", (e) => setFrame(Number(e.target.value)));
+  $("episode").addEventListener("change", (e) => { setEpisode(Number(e.target.value)); e.target.blur(); });
+  $("focus").addEventListener("change", (e) => { state.focus = Number(e.target.value); e.target.blur(); render(); });
+  $("speed").addEventListener("change", (e) => { state.speed = Number(e.target.value); e.target.blur(); });
+  // The window gets every key (a focused button or slider would otherwise take space and arrows).
+  window.addEventListener("keydown", onKey, true);
+  window.addEventListener("resize", () => { fitCanvas(); render(); });
+}
+
+// view.html#e=3&s=12&f=h1&r=2: open at episode 3, state 12, feature h1, reader 2 (1-based).
+function applyHash() {
+  const params = new URLSearchParams(location.hash.slice(1));
+  if (params.has("e")) state.episode = Math.max(0, Math.min(DATA.episodes.length - 1, Number(params.get("e")) - 1));
+  if (params.has("s")) state.frame = Math.max(0, Math.min(T, Number(params.get("s"))));
+  if (params.has("f") && DATA.features.includes(params.get("f"))) state.feature = DATA.features.indexOf(params.get("f"));
+  if (params.has("r") && readers.includes(Number(params.get("r")) - 1)) state.focus = Number(params.get("r")) - 1;
+}
+
+// ---- self-test -----------------------------------------------------------------------------------
+
+function nonBlankPixels() {
+  const img = ctx.getImageData(0, 0, canvas.width, canvas.height).data;
+  let count = 0;
+  for (let k = 0; k < img.length; k += 4) {
+    if (img[k] !== BACKGROUND[0] || img[k + 1] !== BACKGROUND[1] || img[k + 2] !== BACKGROUND[2]) count++;
+  }
+  return count;
+}
+
+function snapshot(label) {
+  return {
+    label,
+    episode: state.episode,
+    frame: state.frame,
+    feature: DATA.features[state.feature],
+    playing: state.playing,
+    // the drawn centres taken back through the canvas transform into world coordinates
+    positions: drawn.centres.map((c) => drawn.transform.toWorld(c[0], c[1])),
+    nonblank: nonBlankPixels(),
+    pixels: canvas.width * canvas.height,
+    panel_rows: document.querySelectorAll("#readout tr").length,
+  };
+}
+
+function key(k) { window.dispatchEvent(new KeyboardEvent("keydown", { key: k, bubbles: true })); }
+
+function selftest() {
+  const shots = [];
+  shots.push(snapshot("start"));
+  key("ArrowRight"); key("ArrowRight"); key("ArrowRight");
+  shots.push(snapshot("right x3"));
+  key("ArrowLeft");
+  shots.push(snapshot("left"));
+  key("End");
+  shots.push(snapshot("end"));
+  key(" ");
+  const playing = state.playing;
+  key(" ");
+  shots.push(snapshot("space twice"));
+  key("ArrowDown");
+  key("ArrowRight");
+  shots.push(snapshot("next episode, right"));
+  key("f");
+  shots.push(snapshot("next feature"));
+  const out = $("selftest");
+  out.textContent = JSON.stringify({ errors: window.viewErrors, played: playing, snapshots: shots });
+  out.hidden = false;
+}
+
+fitCanvas();
+buildStatic();
+wire();
+applyHash();
+render();
+if (location.hash === "#selftest") selftest();

@@ -1,0 +1,198 @@
+//! The viewer page: one HTML file with its style, script and data inline, so that it opens from disk
+//! with no network. The template is `page.html`, `page.css` and `page.js` beside this file; the data is
+//! one JSON object in `<script id="data" type="application/json">` ([`PageData`], read by `page.js`).
+//!
+//! `page.js` also answers `view.html#selftest`: it steps the player with its own keyboard handler,
+//! and writes what it drew (positions read back from the canvas transform, non-blank pixel counts,
+//! JavaScript errors) as JSON into `<pre id="selftest">` (the browser test reads it with `--dump-dom`).
+
+use serde::Serialize;
+
+use super::{SeatInfo, VIEW_FEATURES, ViewReadout, ViewedEpisodes, final_landmark};
+use common::env::{AGENT_SIZE, OCCUPIED_RADIUS};
+
+const TEMPLATE: &str = include_str!("page.html");
+const STYLE: &str = include_str!("page.css");
+const SCRIPT: &str = include_str!("page.js");
+
+/// The radius MPE draws a landmark with (its entity size; landmarks never collide).
+const LANDMARK_SIZE: f64 = 0.05;
+
+/// What the page says about where its data came from.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ViewMeta {
+    /// The run directory or checkpoint as given.
+    pub run: String,
+    /// The checkpoint file's name.
+    pub checkpoint: String,
+    pub scheme: String,
+    /// Training episodes of the checkpoint.
+    pub trained_episodes: u64,
+    /// Seed of the viewed episodes' resets.
+    pub seed: u64,
+    /// The `--partners` list, slot by slot.
+    pub partners: String,
+    /// Where the readout's training probes came from, e.g. "RUN/probes.npz" or "recorded now".
+    pub readout_source: String,
+    /// Episodes of the readout's training probe set.
+    pub readout_episodes: usize,
+    /// Seconds the readout fits took.
+    pub readout_seconds: f64,
+    /// `intentions` version that wrote the page.
+    pub version: String,
+}
+
+/// The sizes the page draws with (world units).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+struct Geometry {
+    agent_size: f64,
+    cover_radius: f64,
+    landmark_size: f64,
+    agents: usize,
+    landmarks: usize,
+    steps: usize,
+}
+
+/// A reader's `[j][t]` grid of some value, or null for a slot that is no reader.
+type PerReader<T> = Vec<Option<Vec<Vec<T>>>>;
+
+/// One episode as the page reads it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+struct PageEpisode<'a> {
+    landmarks: &'a [[f64; 2]],
+    positions: &'a [Vec<[f64; 2]>],
+    covered: u32,
+    collisions: f64,
+    /// Per target: the one landmark it covers at the end, or null.
+    final_landmark: Vec<Option<usize>>,
+    /// `probs[f][i][j][t]`: P over the landmarks, rounded to 4 decimals; null for a non-reader i and
+    /// for a cell that was not fitted.
+    probs: Vec<PerReader<Option<Vec<f64>>>>,
+}
+
+/// The page's data object.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PageData<'a> {
+    meta: &'a ViewMeta,
+    geometry: Geometry,
+    seats: &'a [SeatInfo],
+    features: Vec<&'static str>,
+    /// `accuracy[f][i][j][t]`: test accuracy; null for a non-reader i and where not fitted.
+    accuracy: Vec<PerReader<Option<f64>>>,
+    episodes: Vec<PageEpisode<'a>>,
+}
+
+/// `value(f, i, j, t)` for every feature and reader, `[j][t]` inside, null for the non-readers.
+fn per_reader<T>(
+    readers: &[bool],
+    steps: usize,
+    value: impl Fn(usize, usize, usize, usize) -> T,
+) -> Vec<PerReader<T>> {
+    let n = readers.len();
+    (0..VIEW_FEATURES.len())
+        .map(|f| {
+            (0..n)
+                .map(|i| {
+                    readers[i].then(|| {
+                        (0..n)
+                            .map(|j| (0..steps).map(|t| value(f, i, j, t)).collect())
+                            .collect()
+                    })
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn round4(p: f64) -> f64 {
+    (p * 1e4).round() / 1e4
+}
+
+impl<'a> PageData<'a> {
+    pub fn new(meta: &'a ViewMeta, viewed: &'a ViewedEpisodes, readout: &ViewReadout) -> Self {
+        let dims = viewed.features.dims;
+        let (n, steps, m) = (dims.agents, dims.steps, dims.landmarks);
+        let readers: Vec<bool> = viewed.seats.iter().map(|s| s.reader).collect();
+        let accuracy = per_reader(&readers, steps, |f, i, j, t| {
+            Some(readout.test_accuracy(f, i, j, t)).filter(|a| !a.is_nan())
+        });
+        let episodes = viewed
+            .trajectories
+            .iter()
+            .enumerate()
+            .map(|(e, tr)| PageEpisode {
+                landmarks: &tr.landmarks,
+                positions: &tr.positions,
+                covered: tr.covered,
+                collisions: tr.collisions,
+                final_landmark: (0..n)
+                    .map(|j| final_landmark(&viewed.features, e, j))
+                    .collect(),
+                probs: per_reader(&readers, steps, |f, i, j, t| {
+                    let p = readout.probabilities(e, f, i, j, t);
+                    (!p[0].is_nan()).then(|| p.iter().map(|&p| round4(p)).collect())
+                }),
+            })
+            .collect();
+        Self {
+            meta,
+            geometry: Geometry {
+                agent_size: AGENT_SIZE,
+                cover_radius: OCCUPIED_RADIUS,
+                landmark_size: LANDMARK_SIZE,
+                agents: n,
+                landmarks: m,
+                steps,
+            },
+            seats: &viewed.seats,
+            features: VIEW_FEATURES.iter().map(|f| f.name()).collect(),
+            accuracy,
+            episodes,
+        }
+    }
+}
+
+/// The whole page. `<` inside the JSON becomes `\u003c`, so no string in it can end the script element.
+pub fn render(data: &PageData<'_>) -> String {
+    let json = serde_json::to_string(data)
+        .expect("page data always serialises")
+        .replace('<', "\\u003c");
+    let mut page = String::with_capacity(TEMPLATE.len() + STYLE.len() + SCRIPT.len() + json.len());
+    let (head, rest) = TEMPLATE
+        .split_once("/*@STYLE@*/")
+        .expect("the template has a style slot");
+    let (middle, rest) = rest
+        .split_once("@DATA@")
+        .expect("the template has a data slot");
+    let (before_script, tail) = rest
+        .split_once("/*@SCRIPT@*/")
+        .expect("the template has a script slot");
+    page.push_str(head);
+    page.push_str(STYLE);
+    page.push_str(middle);
+    page.push_str(&json);
+    page.push_str(before_script);
+    page.push_str(SCRIPT);
+    page.push_str(tail);
+    page
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_template_has_each_slot_once_and_the_script_no_closing_tag() {
+        for slot in ["/*@STYLE@*/", "@DATA@", "/*@SCRIPT@*/"] {
+            assert_eq!(TEMPLATE.matches(slot).count(), 1, "{slot}");
+        }
+        assert!(!SCRIPT.contains("</script"), "the script would end early");
+        assert!(!STYLE.contains("</style"));
+        for url in ["http://", "https://", "src=\"//"] {
+            assert!(
+                !TEMPLATE.contains(url) && !SCRIPT.contains(url) && !STYLE.contains(url),
+                "the page loads nothing from the network ({url})"
+            );
+        }
+    }
+}

@@ -1,0 +1,300 @@
+//! End-to-end: `intentions view` on a tiny trained run, opened in a real headless Chromium.
+//!
+//! The page's self-test (`view.html#selftest`) steps the player with its own keyboard handler and
+//! writes what it drew into `<pre id="selftest">`; `chromium --dump-dom` hands the page back, and this
+//! test compares the drawn agent positions with the positions recorded in the page's data. Chromium
+//! comes from Debian's packages: `tests/setup-browser.sh` installs it when /usr/bin/chromium is missing.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+use tests::{TempDir, intentions, stderr, train_tiny};
+
+const CHROMIUM: &str = "/usr/bin/chromium";
+
+/// /usr/bin/chromium, installed by the repository's script if it is missing.
+fn chromium() -> PathBuf {
+    if !Path::new(CHROMIUM).exists() {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("setup-browser.sh");
+        let out = Command::new("bash")
+            .arg(&script)
+            .output()
+            .expect("bash runs");
+        assert!(
+            out.status.success() && Path::new(CHROMIUM).exists(),
+            "the browser test needs Debian's chromium and {} could not install it:\n{}",
+            script.display(),
+            stderr(&out)
+        );
+    }
+    PathBuf::from(CHROMIUM)
+}
+
+/// The DOM of `url` after its scripts ran, and Chromium's standard error.
+fn dump_dom(url: &str, profile: &Path) -> (String, String) {
+    let out = Command::new("timeout")
+        .arg("120")
+        .arg(chromium())
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--window-size=1280,800",
+            "--enable-logging=stderr",
+            "--v=0",
+            "--virtual-time-budget=5000",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg("--dump-dom")
+        .arg(url)
+        .output()
+        .expect("chromium runs");
+    assert!(
+        out.status.success(),
+        "chromium failed ({}):\n{}",
+        out.status,
+        stderr(&out)
+    );
+    (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr(&out),
+    )
+}
+
+/// The text between `open` and the next `close`.
+fn between<'a>(text: &'a str, open: &str, close: &str) -> &'a str {
+    let start = text
+        .find(open)
+        .unwrap_or_else(|| panic!("no {open:?} in the page"))
+        + open.len();
+    let len = text[start..].find(close).expect("a closing tag");
+    &text[start..start + len]
+}
+
+fn unescape_html(text: &str) -> String {
+    text.replace("&lt;", "<")
+        .replace("&gt;", ">")
+        .replace("&quot;", "\"")
+        .replace("&amp;", "&")
+}
+
+fn point(v: &Value) -> [f64; 2] {
+    [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()]
+}
+
+fn tiny_run(run: &Path) {
+    let out = train_tiny(
+        run,
+        &[
+            "--episodes",
+            "40",
+            "--save-every",
+            "20",
+            "--metrics-every",
+            "20",
+            "--transport",
+            "inproc",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+}
+
+#[test]
+fn the_page_loads_without_errors_draws_the_arena_and_steps_to_the_recorded_positions() {
+    let tmp = TempDir::new("viewer");
+    let run = tmp.path.join("run");
+    tiny_run(&run);
+    let page = tmp.path.join("view.html");
+    let out = intentions(&[
+        "view",
+        run.to_str().unwrap(),
+        "--episodes",
+        "3",
+        "--readout-episodes",
+        "400",
+        "--partners",
+        "self,sheldon:2,self",
+        "--out",
+        page.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("wrote"), "{}", stderr(&out));
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(
+        !html.contains("http://") && !html.contains("https://"),
+        "the page loads nothing from the network"
+    );
+    let data: Value = serde_json::from_str(between(
+        &html,
+        "<script id=\"data\" type=\"application/json\">",
+        "</script>",
+    ))
+    .expect("the embedded data is JSON");
+    let seats = data["seats"].as_array().unwrap();
+    let readers: Vec<bool> = seats.iter().map(|s| s["reader"] == true).collect();
+    assert_eq!(readers, [true, false, true], "a Sheldon is not read out");
+    assert_eq!(seats[1]["kind"], "sheldon");
+    assert_eq!(data["features"], serde_json::json!(["obs", "h1", "h2"]));
+    let episodes = data["episodes"].as_array().unwrap();
+    assert_eq!(episodes.len(), 3);
+    let mut fitted = 0;
+    for ep in episodes {
+        assert_eq!(
+            ep["positions"].as_array().unwrap().len(),
+            26,
+            "T + 1 states"
+        );
+        for f in 0..3 {
+            assert!(ep["probs"][f][1].is_null(), "the Sheldon is no reader");
+            for reader in [0, 2] {
+                for target in 0..3 {
+                    for t in 0..25 {
+                        // null where the target ended on one landmark in too few probe episodes
+                        if let Some(p) = ep["probs"][f][reader][target][t].as_array() {
+                            let sum: f64 = p.iter().map(|v| v.as_f64().unwrap()).sum();
+                            assert!((sum - 1.0).abs() < 1e-3, "probabilities sum to 1: {sum}");
+                            fitted += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        fitted >= 3 * 3 * 2 * 25,
+        "at least one fitted target per reader and feature"
+    );
+
+    let url = format!("file://{}#selftest", page.display());
+    let (dom, log) = dump_dom(&url, &tmp.path.join("profile"));
+    let console: Vec<&str> = log.lines().filter(|l| l.contains(":CONSOLE")).collect();
+    assert!(
+        console.is_empty(),
+        "the page wrote to the console:\n{}",
+        console.join("\n")
+    );
+    let report: Value = serde_json::from_str(&unescape_html(between(
+        &dom,
+        "<pre id=\"selftest\">",
+        "</pre>",
+    )))
+    .expect("the self-test wrote JSON");
+    assert_eq!(report["errors"], serde_json::json!([]), "JavaScript errors");
+    assert_eq!(report["played"], true, "space started playback");
+    let shots = report["snapshots"].as_array().unwrap();
+    let visited: Vec<(u64, u64)> = shots
+        .iter()
+        .map(|s| (s["episode"].as_u64().unwrap(), s["frame"].as_u64().unwrap()))
+        .collect();
+    assert_eq!(
+        visited,
+        [(0, 0), (0, 3), (0, 2), (0, 25), (0, 0), (1, 1), (1, 1)],
+        "→ ×3, ←, End, space twice, ↓ and →, f"
+    );
+    assert_eq!(shots[5]["feature"], "h1");
+    assert_eq!(shots[6]["feature"], "h2", "f moves to the next feature");
+    for shot in shots {
+        let (e, s) = (
+            shot["episode"].as_u64().unwrap() as usize,
+            shot["frame"].as_u64().unwrap() as usize,
+        );
+        let recorded = episodes[e]["positions"][s].as_array().unwrap();
+        let drawn = shot["positions"].as_array().unwrap();
+        assert_eq!(drawn.len(), 3);
+        for (d, r) in drawn.iter().zip(recorded) {
+            let (d, r) = (point(d), point(r));
+            assert!(
+                (d[0] - r[0]).abs() < 1e-6 && (d[1] - r[1]).abs() < 1e-6,
+                "{}: drawn {d:?}, recorded {r:?}",
+                shot["label"]
+            );
+        }
+        let (nonblank, pixels) = (
+            shot["nonblank"].as_f64().unwrap(),
+            shot["pixels"].as_f64().unwrap(),
+        );
+        assert!(
+            nonblank > 0.02 * pixels,
+            "the arena is drawn: {nonblank} of {pixels} pixels"
+        );
+        assert_eq!(
+            shot["panel_rows"],
+            2 * 4,
+            "two readers × (header + 3 targets)"
+        );
+    }
+    let moved = (0..3).any(|i| {
+        let (a, b) = (
+            point(&shots[0]["positions"][i]),
+            point(&shots[1]["positions"][i]),
+        );
+        (a[0] - b[0]).abs() + (a[1] - b[1]).abs() > 1e-3
+    });
+    assert!(moved, "stepping moves the agents shown");
+}
+
+fn assert_clean_failure(out: &std::process::Output, needle: &str) {
+    assert!(!out.status.success(), "expected failure");
+    let err = stderr(out);
+    assert!(
+        err.contains(needle),
+        "stderr does not mention {needle:?}:\n{err}"
+    );
+    assert!(
+        !err.contains("panicked"),
+        "a user mistake must not panic:\n{err}"
+    );
+}
+
+#[test]
+fn bad_view_requests_fail_with_the_flag_or_file_named() {
+    let tmp = TempDir::new("viewer-bad");
+    let run = tmp.path.join("run");
+    tiny_run(&run);
+    let r = run.to_str().unwrap();
+    let out_file = tmp.path.join("v.html");
+    let o = out_file.to_str().unwrap();
+    let missing = tmp.path.join("nope");
+    assert_clean_failure(
+        &intentions(&["view", missing.to_str().unwrap(), "--out", o]),
+        "no such checkpoint file or run directory",
+    );
+    let empty = tmp.path.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    assert_clean_failure(
+        &intentions(&["view", empty.to_str().unwrap(), "--out", o]),
+        "no checkpoint",
+    );
+    assert_clean_failure(
+        &intentions(&["view", r, "--partners", "self,sheldon:x,self", "--out", o]),
+        "--partners",
+    );
+    assert_clean_failure(
+        &intentions(&["view", r, "--partners", "self,sheldon:1", "--out", o]),
+        "2 partner specs for a run of 3 agents",
+    );
+    assert_clean_failure(
+        &intentions(&["view", r, "--partners", "self,self,sheldon:4", "--out", o]),
+        "3 landmarks",
+    );
+    assert_clean_failure(
+        &intentions(&["view", r, "--episodes", "0", "--out", o]),
+        "--episodes",
+    );
+    let nowhere = tmp.path.join("no-such-folder/v.html");
+    assert_clean_failure(
+        &intentions(&["view", r, "--out", nowhere.to_str().unwrap()]),
+        "does not exist",
+    );
+    assert_clean_failure(
+        &intentions(&["view", r, "--out", tmp.path.to_str().unwrap()]),
+        "is a directory",
+    );
+    assert!(!out_file.exists(), "no page from a refused request");
+}
