@@ -217,13 +217,14 @@ pub fn view(request: &ViewRequest) -> Result<ViewOutcome, EvalError> {
         seating,
     };
     let viewed = record_view(&actors, &request.partners, &config, labels);
-    let started = Instant::now();
-    let (training, source) = match &request.run_probes {
+    let (training, source, probe_seconds) = match &request.run_probes {
         Some(path) => (
             load_matching(path, &viewed.features)?,
             path.display().to_string(),
+            0.0,
         ),
         None => {
+            let started = Instant::now();
             let probe_config = ProbeConfig {
                 env: run.env,
                 episodes: request.readout_episodes,
@@ -231,13 +232,10 @@ pub fn view(request: &ViewRequest) -> Result<ViewOutcome, EvalError> {
                 seed: run.train.seed,
                 seating,
             };
-            (record(&actors, &probe_config), "recorded now".to_owned())
+            let probes = record(&actors, &probe_config);
+            let seconds = started.elapsed().as_secs_f64();
+            (probes, "recorded now".to_owned(), seconds)
         }
-    };
-    let probe_seconds = if request.run_probes.is_some() {
-        0.0
-    } else {
-        started.elapsed().as_secs_f64()
     };
     let readers: Vec<usize> = (0..run.env.n_agents)
         .filter(|&i| request.partners[i].is_trained())

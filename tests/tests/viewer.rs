@@ -298,3 +298,42 @@ fn bad_view_requests_fail_with_the_flag_or_file_named() {
     );
     assert!(!out_file.exists(), "no page from a refused request");
 }
+
+#[test]
+fn a_run_with_probes_is_read_out_from_its_own_probes_npz() {
+    let tmp = TempDir::new("viewer-probes");
+    let run = tmp.path.join("run");
+    tiny_run(&run);
+    let r = run.to_str().unwrap();
+    let out = intentions(&["evaluate", r, "--episodes", "150", "--probe"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let page = tmp.path.join("view.html");
+    let out = intentions(&[
+        "view",
+        r,
+        "--episodes",
+        "2",
+        "--out",
+        page.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("150 self-play episodes") && stderr(&out).contains("probes.npz"),
+        "{}",
+        stderr(&out)
+    );
+    let html = std::fs::read_to_string(&page).unwrap();
+    let data: Value = serde_json::from_str(between(
+        &html,
+        "<script id=\"data\" type=\"application/json\">",
+        "</script>",
+    ))
+    .unwrap();
+    assert_eq!(data["meta"]["readout_episodes"], 150);
+    assert!(
+        data["meta"]["readout_source"]
+            .as_str()
+            .unwrap()
+            .ends_with("probes.npz")
+    );
+}

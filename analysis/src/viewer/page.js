@@ -34,7 +34,7 @@ function dist(a, b) { return Math.hypot(a[0] - b[0], a[1] - b[1]); }
 // ---- layout --------------------------------------------------------------------------------------
 
 function fitCanvas() {
-  const side = Math.max(360, Math.min(window.innerHeight - 130, window.innerWidth - 420, 860));
+  const side = Math.max(360, Math.min(window.innerHeight - 130, window.innerWidth - 440, 860));
   const ratio = window.devicePixelRatio || 1;
   canvas.style.width = side + "px";
   canvas.style.height = side + "px";
@@ -127,11 +127,22 @@ function drawLandmarks(tf, ep, frame) {
     ctx.setLineDash([]);
     ctx.beginPath();
     ctx.arc(tf.x(l[0]), tf.y(l[1]), G.landmark_size * tf.scale, 0, 2 * Math.PI);
-    ctx.fillStyle = "#333";
+    ctx.fillStyle = "rgba(70, 70, 70, 0.8)";
     ctx.fill();
-    ctx.font = "bold " + 13 * px + "px sans-serif";
-    ctx.fillStyle = "#222";
-    ctx.fillText(landmarkName(k), tf.x(l[0]) + (G.cover_radius * tf.scale + 3 * px), tf.y(l[1]) - 3 * px);
+  });
+}
+
+// Landmark names go on top of everything, with a white halo.
+function drawLandmarkNames(tf, ep) {
+  const px = window.devicePixelRatio || 1;
+  ctx.font = "bold " + 14 * px + "px sans-serif";
+  ctx.lineWidth = 3 * px;
+  ctx.strokeStyle = "#fff";
+  ctx.fillStyle = "#222";
+  ep.landmarks.forEach((l, k) => {
+    const x = tf.x(l[0]) + G.cover_radius * tf.scale * 0.75, y = tf.y(l[1]) - G.cover_radius * tf.scale * 0.75;
+    ctx.strokeText(landmarkName(k), x, y);
+    ctx.fillText(landmarkName(k), x, y);
   });
 }
 
@@ -249,6 +260,7 @@ function draw() {
   drawBeliefs(tf, ep, state.frame);
   drawAgents(tf, ep, state.frame);
   drawTruth(tf, ep, state.frame);
+  drawLandmarkNames(tf, ep);
 }
 
 // ---- side panel ----------------------------------------------------------------------------------
@@ -267,7 +279,7 @@ function buildStatic() {
   $("meta").textContent =
     m.scheme + " scheme, checkpoint " + m.checkpoint + " (" + m.trained_episodes + " training episodes); " +
     DATA.episodes.length + " episodes from seed " + m.seed + "; partners " + m.partners +
-    "; readout fitted on " + m.readout_episodes + " self-play episodes (" + m.readout_source + ", " +
+    "; readout fitted on " + m.readout_episodes + " self-play episodes (" + m.readout_source + "; fits " +
     m.readout_seconds.toFixed(1) + " s); intentions " + m.version;
   const pick = $("episode");
   DATA.episodes.forEach((ep, e) => {
@@ -320,11 +332,11 @@ function renderPanel() {
   metrics.appendChild(el("div", {},
     "Episode " + (state.episode + 1) + " of " + DATA.episodes.length + ": " + ep.covered + "/" + G.landmarks +
     " landmarks covered at the end" + (ep.covered === G.landmarks ? " (all)" : "") + ", " + ep.collisions +
-    " collisions (colliding pairs summed over steps)"));
+    " collisions (colliding pairs summed over the steps)"));
   metrics.appendChild(el("div", {},
     "Now, state " + frame + ": " + m.coveredNow + "/" + G.landmarks + " covered, " + m.pairs + " colliding pair" +
-    (m.pairs === 1 ? "" : "s") + "; readout of step " + (readStep(frame) + 1) + " of " + T +
-    (ended ? "; rings: true final landmarks" : "")));
+    (m.pairs === 1 ? "" : "s") + "; readout of the features at t = " + readStep(frame) +
+    (ended ? "; rings and framed bars: where each agent really ended" : "")));
   const box = $("readout");
   box.textContent = "";
   readers.forEach((i) => {
@@ -337,7 +349,7 @@ function renderPanel() {
     const head = el("tr");
     head.appendChild(el("th", {}, "target"));
     for (let l = 0; l < G.landmarks; l++) head.appendChild(el("th", {}, landmarkName(l)));
-    head.appendChild(el("th", {}, "test acc."));
+    head.appendChild(el("th", { title: "this cell's accuracy on the held-out quarter of the readout's probe episodes" }, "test acc."));
     table.appendChild(head);
     for (let j = 0; j < G.agents; j++) {
       const tr = el("tr");
@@ -374,7 +386,7 @@ function render() {
   $("episode").value = state.episode;
   $("focus").value = state.focus;
   $("step-label").textContent = "state " + state.frame + " / " + T;
-  $("play").innerHTML = state.playing ? "&#x23F8;" : "&#x25B6;";
+  $("play").textContent = state.playing ? "pause" : "play";
   document.querySelectorAll("#features input").forEach((input) => {
     input.checked = Number(input.value) === state.feature;
   });
