@@ -237,7 +237,7 @@ pub struct ViewArgs {
     /// Who sits in each slot, one spec per agent, comma-separated: `self` (the run's own agent) or
     /// `sheldon:L` (a Sheldon always heading for landmark L, counted from 1), e.g.
     /// `self,sheldon:1,sheldon:3` [default: self in every slot].
-    #[arg(long, default_value = "")]
+    #[arg(long, default_value = "", hide_default_value = true)]
     pub partners: String,
     /// Seed of the viewed episodes' resets (a stream apart from the evaluation's, so the readout was
     /// never fitted on them) [default: the run's seed].

@@ -406,6 +406,7 @@ function togglePlay() {
   if (!state.playing && state.frame === T) state.frame = 0;
   state.playing = !state.playing;
   lastTick = null;
+  carried = 0;
   render();
   if (state.playing) requestAnimationFrame(tick);
 }
@@ -453,6 +454,8 @@ function wire() {
   $("episode").addEventListener("change", (e) => { setEpisode(Number(e.target.value)); e.target.blur(); });
   $("focus").addEventListener("change", (e) => { state.focus = Number(e.target.value); e.target.blur(); render(); });
   $("speed").addEventListener("change", (e) => { state.speed = Number(e.target.value); e.target.blur(); });
+  // A clicked button keeps the focus, and space would then press it again after the key handler.
+  document.querySelectorAll("#transport button").forEach((b) => b.addEventListener("click", () => b.blur()));
   // The window gets every key (a focused button or slider would otherwise take space and arrows).
   window.addEventListener("keydown", onKey, true);
   window.addEventListener("resize", () => { fitCanvas(); render(); });
