@@ -1,20 +1,7 @@
 //! End-to-end: the `intentions` binary on fixtures, bad input, and tiny training runs.
 
 use serde_json::Value;
-use tests::{TempDir, fixture_dir, intentions, stderr, stdout, train_tiny};
-
-fn assert_clean_failure(out: &std::process::Output, needle: &str) {
-    assert!(!out.status.success(), "expected failure");
-    let err = stderr(out);
-    assert!(
-        err.contains(needle),
-        "stderr does not mention {needle:?}:\n{err}"
-    );
-    assert!(
-        !err.contains("panicked"),
-        "a user mistake must not panic:\n{err}"
-    );
-}
+use tests::{TempDir, assert_clean_failure, fixture_dir, intentions, stderr, stdout, train_tiny};
 
 fn max_abs_diff(a: &Value, b: &Value) -> f64 {
     match (a, b) {

@@ -3,20 +3,7 @@
 use std::path::Path;
 
 use serde_json::Value;
-use tests::{TempDir, intentions, stderr, stdout, train_tiny};
-
-fn assert_clean_failure(out: &std::process::Output, needle: &str) {
-    assert!(!out.status.success(), "expected failure");
-    let err = stderr(out);
-    assert!(
-        err.contains(needle),
-        "stderr does not mention {needle:?}:\n{err}"
-    );
-    assert!(
-        !err.contains("panicked"),
-        "a user mistake must not panic:\n{err}"
-    );
-}
+use tests::{TempDir, assert_clean_failure, intentions, stderr, stdout, train_tiny};
 
 /// A tiny run: 40 episodes, 16 hidden units.
 fn tiny_run(dir: &Path) {

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use serde_json::Value;
-use tests::{TempDir, intentions, stderr, train_tiny};
+use tests::{TempDir, assert_clean_failure, intentions, stderr, train_tiny};
 
 const CHROMIUM: &str = "/usr/bin/chromium";
 
@@ -237,19 +237,6 @@ fn the_page_loads_without_errors_draws_the_arena_and_steps_to_the_recorded_posit
         (a[0] - b[0]).abs() + (a[1] - b[1]).abs() > 1e-3
     });
     assert!(moved, "stepping moves the agents shown");
-}
-
-fn assert_clean_failure(out: &std::process::Output, needle: &str) {
-    assert!(!out.status.success(), "expected failure");
-    let err = stderr(out);
-    assert!(
-        err.contains(needle),
-        "stderr does not mention {needle:?}:\n{err}"
-    );
-    assert!(
-        !err.contains("panicked"),
-        "a user mistake must not panic:\n{err}"
-    );
 }
 
 #[test]
