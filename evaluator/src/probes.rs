@@ -35,16 +35,15 @@ pub fn record(actors: &[Mlp], config: &ProbeConfig) -> Probes {
     let env_config = config.env;
     let n = env_config.n_agents;
     let ensemble = config.seating.scheme == common::config::Scheme::Ensemble;
-    let dims = ProbeDims {
-        agents: n,
-        episodes: config.episodes,
-        steps: config.episode_len,
-        obs_dim: env_config.obs_dim(),
-        hidden: actors[0].shape().hidden,
-        landmarks: env_config.n_landmarks,
-    };
+    let mut probes = empty_probes(
+        &env_config,
+        config.episodes,
+        config.episode_len,
+        actors,
+        ensemble,
+    );
+    let dims = probes.dims;
     let d = dims.obs_dim;
-    let mut probes = empty_probes(dims, ensemble);
     let mut members = crate::evaluate::member_stream(config.seed);
     let mut policy = Policy::new(actors.to_vec());
     let mut env = SimpleSpread::new(env_config);
@@ -125,8 +124,23 @@ pub(crate) fn write_members(probes: &mut Probes, e: usize, seating: &Seating) {
     }
 }
 
-/// An all-zero probe set of `dims` (with a member array for the ensemble).
-pub(crate) fn empty_probes(dims: ProbeDims, ensemble: bool) -> Probes {
+/// An all-zero probe set of `episodes` × `steps` for the environment and the `actors`' hidden size
+/// (with a member array for the ensemble).
+pub(crate) fn empty_probes(
+    env: &EnvConfig,
+    episodes: usize,
+    steps: usize,
+    actors: &[Mlp],
+    ensemble: bool,
+) -> Probes {
+    let dims = ProbeDims {
+        agents: env.n_agents,
+        episodes,
+        steps,
+        obs_dim: env.obs_dim(),
+        hidden: actors[0].shape().hidden,
+        landmarks: env.n_landmarks,
+    };
     let rows = dims.agents * dims.episodes * dims.steps;
     Probes {
         dims,

@@ -14,7 +14,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use analysis::probes::{ProbeDims, Probes};
+use analysis::probes::Probes;
 use analysis::readout::ReadoutConfig;
 use analysis::viewer::page::{PageData, ViewMeta, render};
 use analysis::viewer::{SeatInfo, Trajectory, ViewedEpisodes, read_out};
@@ -79,16 +79,16 @@ pub fn record_view(
     let env_config = config.env;
     let n = env_config.n_agents;
     assert_eq!(partners.len(), n, "one partner spec per slot");
-    let dims = ProbeDims {
-        agents: n,
-        episodes: config.episodes,
-        steps: config.episode_len,
-        obs_dim: env_config.obs_dim(),
-        hidden: actors[0].shape().hidden,
-        landmarks: env_config.n_landmarks,
-    };
+    let ensemble = config.seating.scheme == Scheme::Ensemble;
+    let mut features = empty_probes(
+        &env_config,
+        config.episodes,
+        config.episode_len,
+        actors,
+        ensemble,
+    );
+    let dims = features.dims;
     let d = dims.obs_dim;
-    let mut features = empty_probes(dims, config.seating.scheme == Scheme::Ensemble);
     let mut trajectories = Vec::with_capacity(config.episodes);
     let mut policy = Policy::new(actors.to_vec());
     let mut env = SimpleSpread::new(env_config);
