@@ -247,8 +247,25 @@ pub fn bar_chart(
     groups: &[BarGroup],
     path: &Path,
 ) -> Result<(), AnalysisError> {
+    bar_chart_with(
+        title,
+        "fraction of episodes fully covered",
+        series,
+        groups,
+        path,
+    )
+}
+
+/// [`bar_chart`] with another y-axis description (values still in [0, 1]).
+pub fn bar_chart_with(
+    title: &str,
+    y_desc: &str,
+    series: &[&str],
+    groups: &[BarGroup],
+    path: &Path,
+) -> Result<(), AnalysisError> {
     ensure_font().map_err(figure_error(path))?;
-    draw_bars(title, series, groups, path).map_err(figure_error(path))
+    draw_bars(title, y_desc, series, groups, path).map_err(figure_error(path))
 }
 
 /// The fill and outline of series `k` (see [`bar_chart`]).
@@ -264,7 +281,13 @@ fn bar_style(k: usize) -> (ShapeStyle, RGBColor) {
     }
 }
 
-fn draw_bars(title: &str, series: &[&str], groups: &[BarGroup], path: &Path) -> Result<(), String> {
+fn draw_bars(
+    title: &str,
+    y_desc: &str,
+    series: &[&str],
+    groups: &[BarGroup],
+    path: &Path,
+) -> Result<(), String> {
     let legend_rows = series.len().div_ceil(2) as u32;
     let height = 560 + 28 * legend_rows;
     let root = BitMapBackend::new(path, ((230 * groups.len() as u32 + 160).max(820), height))
@@ -283,7 +306,7 @@ fn draw_bars(title: &str, series: &[&str], groups: &[BarGroup], path: &Path) -> 
         .configure_mesh()
         .disable_x_mesh()
         .x_labels(0)
-        .y_desc("fraction of episodes fully covered")
+        .y_desc(y_desc)
         .label_style(("sans-serif", 16))
         .draw()
         .map_err(draw_err)?;

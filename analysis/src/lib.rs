@@ -5,6 +5,7 @@
 pub mod classifier;
 pub mod error;
 pub mod figures;
+pub mod intervention;
 pub mod kernel;
 pub mod npz;
 pub mod probes;

@@ -22,7 +22,7 @@ use std::time::Instant;
 
 use common::rng::{Stream, shuffle, stream};
 
-use crate::classifier::{Classifier, ClassifierConfig, Samples};
+use crate::classifier::{Classifier, ClassifierConfig, Fitted, Samples};
 use crate::error::AnalysisError;
 use crate::npz::{ArrayData, NamedArray, NpzFile, write_npz};
 use crate::probes::{Feature, Probes};
@@ -187,12 +187,12 @@ pub fn readout(probes: &Probes, config: &ReadoutConfig) -> Readout {
                     let fit_index = (((i * n + j) * steps + t) * features + fi) as u64;
                     let mut rng = stream(config.seed, Stream::Readout, fit_index);
                     let cell = ((i * n + j) * steps + t) * features + fi;
-                    let result = fit_one(
+                    let (result, fit_epochs) = fit_one(
                         probes, f, i, t, &episodes, &labels, n_test, &mut ws, &mut rng,
                     );
-                    accuracy[cell * 2 + Split::Train as usize] = result.train;
-                    accuracy[cell * 2 + Split::Test as usize] = result.test;
-                    epochs[cell] = result.epochs as i64;
+                    accuracy[cell * 2 + Split::Train as usize] = result.train_accuracy;
+                    accuracy[cell * 2 + Split::Test as usize] = result.test_accuracy;
+                    epochs[cell] = fit_epochs as i64;
                 }
             }
         }
@@ -208,10 +208,78 @@ pub fn readout(probes: &Probes, config: &ReadoutConfig) -> Readout {
     }
 }
 
-struct FitResult {
-    train: f64,
-    test: f64,
-    epochs: usize,
+/// One fitted readout with the standardiser of its training rows:
+/// `logits(h) = b + Wᵀ ((h − μ) / σ)` over the classes present in training (sklearn's pipeline).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FittedReadout {
+    /// μ and σ of the training rows (`StandardScaler`).
+    pub scaler: Standardiser,
+    /// W (d × K'), b and the classes.
+    pub fitted: Fitted,
+    /// Accuracy on the training and on the held-out episodes.
+    pub train_accuracy: f64,
+    pub test_accuracy: f64,
+}
+
+impl FittedReadout {
+    /// The predicted label of a raw feature row (d values).
+    pub fn predict(&self, row: &[f32]) -> usize {
+        let mut x = Vec::with_capacity(row.len());
+        self.scaler.transform_into(row, &mut x);
+        self.fitted.predict(&x)
+    }
+
+    /// The class directions in raw feature space: `u_k[d] = W[d, k] / σ_d`, one d-vector per output
+    /// (K' of them: K for a softmax, 1 for the logistic unit of two classes). The logits change by
+    /// `u_k · δ` when a row changes by δ.
+    pub fn raw_directions(&self) -> Vec<Vec<f64>> {
+        let d = self.scaler.scale.len();
+        (0..self.fitted.bias.len())
+            .map(|o| {
+                self.fitted.weights[o * d..(o + 1) * d]
+                    .iter()
+                    .zip(&self.scaler.scale)
+                    .map(|(w, s)| w / s)
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+/// The single fit of `readout`'s grid for (reader, target, t, feature), with its weights: the same
+/// selected episodes, split and random stream as that cell of [`readout`], so its test accuracy is the
+/// grid's. None when the target has fewer than 2 selected episodes.
+pub fn fit_readout(
+    probes: &Probes,
+    f: Feature,
+    reader: usize,
+    target: usize,
+    t: usize,
+    config: &ReadoutConfig,
+) -> Option<FittedReadout> {
+    let n = probes.dims.agents;
+    let steps = probes.dims.steps;
+    let features = Feature::ALL.len();
+    let (episodes, labels) = select_episodes(probes, target);
+    let n_test = (config.test_fraction * episodes.len() as f64).ceil() as usize;
+    if episodes.len() < 2 || n_test >= episodes.len() {
+        return None;
+    }
+    let fi = Feature::ALL.iter().position(|&g| g == f)?;
+    let fit_index = (((reader * n + target) * steps + t) * features + fi) as u64;
+    let mut rng = stream(config.seed, Stream::Readout, fit_index);
+    let mut ws = Workspace {
+        classifier: Classifier::new(config.classifier),
+        order: Vec::new(),
+        train_x: Vec::new(),
+        train_y: Vec::new(),
+        test_x: Vec::new(),
+        test_y: Vec::new(),
+    };
+    let (fit, _) = fit_one(
+        probes, f, reader, t, &episodes, &labels, n_test, &mut ws, &mut rng,
+    );
+    Some(fit)
 }
 
 /// One fit: reader `i`'s feature `f` at step `t` → the labels of the selected episodes.
@@ -226,7 +294,7 @@ fn fit_one(
     n_test: usize,
     ws: &mut Workspace,
     rng: &mut common::rng::ProjectRng,
-) -> FitResult {
+) -> (FittedReadout, usize) {
     let view = probes.feature(f, i);
     let dim = view.dim;
     let steps = probes.dims.steps;
@@ -260,11 +328,14 @@ fn fit_one(
         dim,
     };
     let fitted = ws.classifier.fit(&train, rng);
-    FitResult {
-        train: fitted.accuracy(&train),
-        test: fitted.accuracy(&test),
-        epochs: fitted.epochs,
-    }
+    let epochs = fitted.epochs;
+    let fit = FittedReadout {
+        train_accuracy: fitted.accuracy(&train),
+        test_accuracy: fitted.accuracy(&test),
+        scaler,
+        fitted,
+    };
+    (fit, epochs)
 }
 
 impl Readout {

@@ -70,8 +70,25 @@ impl Policy {
         rng: &mut impl Rng,
         action: &mut [f32],
     ) {
+        self.act_with_h1(i, obs, mode, rng, action, |_| {});
+    }
+
+    /// [`Self::act`] with `edit` applied to the first hidden layer h1 (H values, post-ReLU) before the
+    /// rest of the forward pass: the same forward pass, cut after h1 (`Mlp::forward_to_h1`,
+    /// `Mlp::forward_from_h1`). The kept activations hold the edited h1.
+    pub fn act_with_h1(
+        &mut self,
+        i: usize,
+        obs: &[f32],
+        mode: ActionMode,
+        rng: &mut impl Rng,
+        action: &mut [f32],
+        edit: impl FnOnce(&mut [f32]),
+    ) {
         self.input.as_mut_slice().copy_from_slice(obs);
-        self.actors[i].forward(&self.input, &mut self.act[i]);
+        self.actors[i].forward_to_h1(&self.input, &mut self.act[i]);
+        edit(self.act[i].h1.as_mut_slice());
+        self.actors[i].forward_from_h1(&mut self.act[i]);
         action.copy_from_slice(self.act[i].out.as_slice());
         if mode == ActionMode::Sample {
             for a in action.iter_mut() {

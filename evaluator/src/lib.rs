@@ -4,6 +4,7 @@
 
 pub mod error;
 pub mod evaluate;
+pub mod intervene;
 pub mod probes;
 pub mod process;
 pub mod session;

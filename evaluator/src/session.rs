@@ -19,6 +19,7 @@ use serde::Serialize;
 
 use crate::error::EvalError;
 use crate::evaluate::{EvalConfig, EvalReport, evaluate};
+use crate::intervene::{InterveneConfig, intervene};
 use crate::probes::{ProbeConfig, record};
 use crate::sheldon::{SheldonConfig, SheldonTable, sheldon_grid};
 
@@ -42,8 +43,45 @@ pub struct Request {
     pub sheldon: bool,
     pub probe: bool,
     pub readout: bool,
+    /// The intervention on h1 (`--intervene`), when asked for.
+    pub intervene: Option<InterveneRequest>,
     /// Folder for the files.
     pub out: PathBuf,
+}
+
+/// What `--intervene` asks for (the rest of [`InterveneConfig`] comes from the checkpoint).
+#[derive(Debug, Clone, PartialEq)]
+pub struct InterveneRequest {
+    /// Probe episodes that fit the readouts.
+    pub fit_episodes: usize,
+    /// Test episodes.
+    pub episodes: usize,
+    /// First edited steps.
+    pub onsets: Vec<usize>,
+    /// α, the edit's scale.
+    pub scale: f64,
+}
+
+impl Default for InterveneRequest {
+    fn default() -> Self {
+        Self {
+            fit_episodes: 4000,
+            episodes: 1000,
+            onsets: vec![0, 8, 16],
+            scale: 1.0,
+        }
+    }
+}
+
+/// The intervention's files and its table.
+#[derive(Debug, Clone, Serialize)]
+pub struct InterventionSummary {
+    /// intervene.json.
+    pub path: PathBuf,
+    /// figures/intervene.png.
+    pub figure: PathBuf,
+    #[serde(skip)]
+    pub text: String,
 }
 
 /// The readout's files and timing.
@@ -70,6 +108,8 @@ pub struct Outcome {
     pub probes: Option<PathBuf>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub readout: Option<ReadoutSummary>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub intervention: Option<InterventionSummary>,
 }
 
 fn rows<S: serde::Serializer>(table: &Option<SheldonTable>, s: S) -> Result<S::Ok, S::Error> {
@@ -98,8 +138,10 @@ pub fn run(request: &Request) -> Result<Outcome, EvalError> {
         sheldon_figure: None,
         probes: None,
         readout: None,
+        intervention: None,
     };
-    let needs_out = request.probe || request.readout || request.sheldon;
+    let needs_out =
+        request.probe || request.readout || request.sheldon || request.intervene.is_some();
     if needs_out {
         std::fs::create_dir_all(&request.out).map_err(|source| EvalError::Io {
             path: request.out.clone(),
@@ -110,10 +152,10 @@ pub fn run(request: &Request) -> Result<Outcome, EvalError> {
     let mut probes: Option<Probes> = None;
     match &request.source {
         Source::Probes(path) => {
-            if request.sheldon || request.probe {
+            if request.sheldon || request.probe || request.intervene.is_some() {
                 return Err(EvalError::BadProbes {
                     path: path.clone(),
-                    problem: "a probe file can only be read out (--readout); --sheldon and --probe need a checkpoint".into(),
+                    problem: "a probe file can only be read out (--readout); --sheldon, --probe and --intervene need a checkpoint".into(),
                 });
             }
             probes = Some(Probes::load(path)?);
@@ -162,6 +204,32 @@ pub fn run(request: &Request) -> Result<Outcome, EvalError> {
             } else if reuse {
                 probes = Some(Probes::load(&probes_path)?);
             }
+            if let Some(ask) = &request.intervene {
+                let report = intervene(
+                    &actors,
+                    &InterveneConfig {
+                        env,
+                        episode_len,
+                        seating,
+                        fit_episodes: ask.fit_episodes,
+                        episodes: ask.episodes,
+                        seed: request.seed,
+                        onsets: ask.onsets.clone(),
+                        scale: ask.scale,
+                    },
+                );
+                let path = request.out.join("intervene.json");
+                let json =
+                    serde_json::to_string_pretty(&report).expect("a report always serialises");
+                common::fsutil::write_atomic(&path, json.as_bytes())?;
+                let figure = figure_path(&request.out, "intervene.png")?;
+                report.figure(&figure)?;
+                outcome.intervention = Some(InterventionSummary {
+                    path,
+                    figure,
+                    text: report.to_text(),
+                });
+            }
         }
     }
     if request.readout {
@@ -202,6 +270,9 @@ impl Outcome {
         if let Some(r) = &self.readout {
             s.push_str(&r.text);
         }
+        if let Some(i) = &self.intervention {
+            s.push_str(&i.text);
+        }
         s
     }
 
@@ -213,6 +284,10 @@ impl Outcome {
         if let Some(r) = &self.readout {
             files.push(r.path.as_path());
             files.push(r.figure.as_path());
+        }
+        if let Some(i) = &self.intervention {
+            files.push(i.path.as_path());
+            files.push(i.figure.as_path());
         }
         files
     }

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use common::config::{AnalysisConfig, DeployConfig, SchemeOptions, TrainConfig};
 use common::env::EnvConfig;
+use evaluator::session::InterveneRequest;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -214,6 +215,25 @@ pub struct EvaluateArgs {
     /// first if it does not exist; writes readout.npz and figures/readout.png. PATH may be a probes.npz.
     #[arg(long)]
     pub readout: bool,
+    /// Intervene on the first hidden layer: set the readout of agent j's target in agent i's h1 to
+    /// "j goes to i's landmark" from each onset step on, against an equal-norm random control, and
+    /// measure whether i switches landmark (docs/intervention.md); writes intervene.json and
+    /// figures/intervene.png.
+    #[arg(long)]
+    pub intervene: bool,
+    /// Test episodes of --intervene (per reader, target and onset; baseline, edit and control each).
+    #[arg(long, default_value_t = InterveneRequest::default().episodes)]
+    pub intervene_episodes: usize,
+    /// Probe episodes whose h1 fits the readouts and class means of --intervene.
+    #[arg(long, default_value_t = InterveneRequest::default().fit_episodes)]
+    pub intervene_fit_episodes: usize,
+    /// First edited steps of --intervene (every step from there to the end is edited).
+    #[arg(long, value_delimiter = ',', default_values_t = InterveneRequest::default().onsets)]
+    pub intervene_onsets: Vec<usize>,
+    /// Scale α of --intervene: the edit is α·δ (1 = exactly the other landmark's class mean in the
+    /// readout's subspace), the control's norm α·‖δ‖.
+    #[arg(long, default_value_t = InterveneRequest::default().scale)]
+    pub intervene_scale: f64,
     /// Folder for probes.npz, readout.npz and figures/ [default: the run directory, or the folder of
     /// the probes.npz given as PATH].
     #[arg(long)]

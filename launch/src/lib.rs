@@ -16,7 +16,7 @@ use std::process::ExitCode;
 use anyhow::{Result, bail};
 use common::checkpoint::Checkpoint;
 use common::scenario::Scenario;
-use evaluator::session::{self, Request, Source};
+use evaluator::session::{self, InterveneRequest, Request, Source};
 
 use crate::cli::{Cli, Command, EvaluateArgs};
 
@@ -93,8 +93,28 @@ fn evaluate_command(args: EvaluateArgs) -> Result<ExitCode> {
     } else {
         let checkpoint = resolve_checkpoint(&args.path)?;
         let seed = args.seed.unwrap_or(checkpoint.config.train.seed);
+        let steps = checkpoint.config.train.episode_len;
+        if args.intervene
+            && let Some(bad) = args.intervene_onsets.iter().find(|&&t| t >= steps)
+        {
+            bail!(
+                "--intervene-onsets: {bad} is not a step of the run's {steps}-step episodes (0..{steps})"
+            );
+        }
         (Source::Checkpoint(Box::new(checkpoint)), seed)
     };
+    if args.intervene && (args.intervene_episodes == 0 || args.intervene_fit_episodes < 8) {
+        bail!("--intervene-episodes must be positive and --intervene-fit-episodes at least 8");
+    }
+    if args.intervene && !(args.intervene_scale.is_finite() && args.intervene_scale > 0.0) {
+        bail!(
+            "--intervene-scale must be a positive number, not {}",
+            args.intervene_scale
+        );
+    }
+    if args.intervene && args.intervene_onsets.is_empty() {
+        bail!("--intervene-onsets needs at least one step");
+    }
     let request = Request {
         source,
         episodes: args.episodes,
@@ -102,6 +122,12 @@ fn evaluate_command(args: EvaluateArgs) -> Result<ExitCode> {
         sheldon: args.sheldon,
         probe: args.probe,
         readout: args.readout,
+        intervene: args.intervene.then(|| InterveneRequest {
+            fit_episodes: args.intervene_fit_episodes,
+            episodes: args.intervene_episodes,
+            onsets: args.intervene_onsets.clone(),
+            scale: args.intervene_scale,
+        }),
         out: args.out.clone().unwrap_or_else(|| run_dir_of(&args.path)),
     };
     let outcome = session::run(&request)?;

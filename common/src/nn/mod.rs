@@ -224,15 +224,33 @@ impl<T: Real> Mlp<T> {
         x: &Matrix<T, Dyn, Dyn, S>,
         act: &mut Activations<T>,
     ) {
+        self.forward_to_h1(x, act);
+        self.forward_from_h1(act);
+    }
+
+    /// The first half of [`Self::forward`]: `h₁ = relu(W₁ x + b₁)` into `act.h1`. With
+    /// [`Self::forward_from_h1`] after it, this is exactly `forward` (the same operations in the same
+    /// order); in between, `h₁` may be edited (an intervention on the hidden layer,
+    /// `evaluator::intervene`).
+    pub fn forward_to_h1<S: RawStorage<T, Dyn, Dyn>>(
+        &self,
+        x: &Matrix<T, Dyn, Dyn, S>,
+        act: &mut Activations<T>,
+    ) {
         assert_eq!(x.nrows(), self.shape.input, "input width");
         assert_eq!(
             x.ncols(),
             act.batch(),
             "batch size of the activation buffers"
         );
-        let [l1, l2, l3] = self.shape.layers();
+        let [l1, _, _] = self.shape.layers();
         affine(&self.params, &l1, x, &mut act.h1);
         relu(&mut act.h1);
+    }
+
+    /// The second half of [`Self::forward`]: `h₂ = relu(W₂ h₁ + b₂)`, `y = W₃ h₂ + b₃` from `act.h1`.
+    pub fn forward_from_h1(&self, act: &mut Activations<T>) {
+        let [_, l2, l3] = self.shape.layers();
         affine(&self.params, &l2, &act.h1, &mut act.h2);
         relu(&mut act.h2);
         affine(&self.params, &l3, &act.h2, &mut act.out);
