@@ -160,3 +160,47 @@ fn foreign_and_malformed_probe_files_get_clear_errors() {
     assert_clean_failure(&out, "readout.npz");
     assert_clean_failure(&out, "no array `obs`");
 }
+
+#[test]
+fn the_intervention_writes_its_json_and_figure_and_bad_flags_are_refused() {
+    let tmp = TempDir::new("eval-intervene");
+    let run = tmp.path.join("run");
+    tiny_run(&run);
+    let out = intentions(&[
+        "evaluate",
+        run.to_str().unwrap(),
+        "--episodes",
+        "10",
+        "--intervene",
+        "--intervene-episodes",
+        "8",
+        "--intervene-fit-episodes",
+        "80",
+        "--intervene-onsets",
+        "0,20",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let json: Value = serde_json::from_str(&stdout(&out)).unwrap();
+    let path = json["intervention"]["path"].as_str().expect("an intervention key");
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    assert_eq!(report["onsets"], serde_json::json!([0, 20]));
+    assert_eq!(report["cells"].as_array().unwrap().len(), 6 * 2);
+    assert!(run.join("figures/intervene.png").is_file());
+
+    let bad_onset = intentions(&[
+        "evaluate",
+        run.to_str().unwrap(),
+        "--intervene",
+        "--intervene-onsets",
+        "25",
+    ]);
+    assert_clean_failure(&bad_onset, "--intervene-onsets: 25 is not a step");
+    let bad_scale = intentions(&[
+        "evaluate",
+        run.to_str().unwrap(),
+        "--intervene",
+        "--intervene-scale=0",
+    ]);
+    assert_clean_failure(&bad_scale, "--intervene-scale must be a positive number");
+}
