@@ -316,6 +316,53 @@ fn fit_one(
     }
 }
 
+impl CellFit {
+    /// The predicted label of a raw feature row (d values, before standardisation).
+    pub fn predict_row(&self, row: &[f32]) -> usize {
+        let mut x = Vec::with_capacity(row.len());
+        self.scaler.transform_into(row, &mut x);
+        self.model.predict(&x)
+    }
+
+    /// The class directions in raw feature space: `u_k[d] = W[d, k] / σ_d`, one d-vector per output
+    /// (K' of them: K for a softmax, 1 for the logistic unit of two classes). The logits change by
+    /// `u_k · δ` when a raw row changes by δ.
+    pub fn raw_directions(&self) -> Vec<Vec<f64>> {
+        let d = self.scaler.scale.len();
+        (0..self.model.bias.len())
+            .map(|o| {
+                self.model.weights[o * d..(o + 1) * d]
+                    .iter()
+                    .zip(&self.scaler.scale)
+                    .map(|(w, s)| w / s)
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+/// The single fit of [`readout`]'s grid for one cell, with its weights (the same selected episodes,
+/// split and random stream, so its test accuracy is the grid's); None when the cell is not fitted
+/// (too few selected episodes, or a step `config.step_stride` skips).
+pub fn fit_readout(
+    probes: &Probes,
+    feature: Feature,
+    reader: usize,
+    target: usize,
+    t: usize,
+    config: &ReadoutConfig,
+) -> Option<CellFit> {
+    let wanted = Cell {
+        reader,
+        target,
+        t,
+        feature,
+    };
+    let mut out = None;
+    fit_cells(probes, config, |c| *c == wanted, |_, fit| out = Some(fit));
+    out
+}
+
 impl Readout {
     /// Accuracy of one fit.
     pub fn get(&self, reader: usize, target: usize, t: usize, f: Feature, split: Split) -> f64 {
