@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{FontStyle, register_font};
 
 use crate::error::AnalysisError;
@@ -222,15 +223,24 @@ fn draw_sheldon(table: &SheldonTable, path: &Path) -> Result<(), String> {
     root.present().map_err(draw_err)
 }
 
-/// One group of bars of [`bar_chart`]: a label and, per series, a mean and a standard deviation.
+/// One bar of [`bar_chart`]: a mean and the half-length of its error bar (a standard deviation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bar {
+    pub mean: f64,
+    pub std: f64,
+}
+
+/// One group of bars of [`bar_chart`]: a label (drawn under the axis) and one bar per series.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BarGroup {
     pub label: String,
-    pub bars: Vec<(f64, f64)>,
+    pub bars: Vec<Bar>,
 }
 
 /// A grouped bar chart with error bars (the paper's Figure 3): one group per scheme, one bar per
-/// series (e.g. "trained partners", "with two Sheldons"), values in [0, 1].
+/// series, values in [0, 1]. Series come in pairs: series 2k is drawn solid in colour k and series
+/// 2k + 1 in a light shade of the same colour with an outline (ours beside the paper's). Group labels
+/// sit under the x axis and the legend under the chart, so neither covers a bar.
 pub fn bar_chart(
     title: &str,
     series: &[&str],
@@ -241,15 +251,31 @@ pub fn bar_chart(
     draw_bars(title, series, groups, path).map_err(figure_error(path))
 }
 
+/// The fill and outline of series `k` (see [`bar_chart`]).
+fn bar_style(k: usize) -> (ShapeStyle, RGBColor) {
+    let color = FEATURE_COLORS[(k / 2 + 1) % FEATURE_COLORS.len()];
+    if k % 2 == 0 {
+        (color.filled(), color)
+    } else {
+        // a solid light shade (not transparency, so the grid does not show through)
+        let light = |c: u8| c + ((255 - c) as f64 * 0.65) as u8;
+        let RGBColor(r, g, b) = color;
+        (RGBColor(light(r), light(g), light(b)).filled(), color)
+    }
+}
+
 fn draw_bars(title: &str, series: &[&str], groups: &[BarGroup], path: &Path) -> Result<(), String> {
-    let root = BitMapBackend::new(path, ((220 * groups.len() as u32 + 160).max(760), 560))
+    let legend_rows = series.len().div_ceil(2) as u32;
+    let height = 560 + 28 * legend_rows;
+    let root = BitMapBackend::new(path, ((230 * groups.len() as u32 + 160).max(820), height))
         .into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
+    let (plot, legend) = root.split_vertically(height - 28 * legend_rows - 10);
     let n_series = series.len().max(1);
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(&plot)
         .caption(title, ("sans-serif", 24))
         .margin(20)
-        .x_label_area_size(50)
+        .x_label_area_size(40)
         .y_label_area_size(70)
         .build_cartesian_2d(0f64..groups.len() as f64, 0f64..1f64)
         .map_err(draw_err)?;
@@ -263,50 +289,60 @@ fn draw_bars(title: &str, series: &[&str], groups: &[BarGroup], path: &Path) -> 
         .map_err(draw_err)?;
     let width = 0.8 / n_series as f64;
     for (g, group) in groups.iter().enumerate() {
-        chart
-            .draw_series(std::iter::once(Text::new(
-                group.label.clone(),
-                (g as f64 + 0.3, -0.04),
-                ("sans-serif", 18).into_font(),
-            )))
-            .map_err(draw_err)?;
-        for (k, &(mean, std)) in group.bars.iter().enumerate() {
+        for (k, bar) in group.bars.iter().enumerate() {
             let x0 = g as f64 + 0.1 + width * k as f64;
-            let color = FEATURE_COLORS[(k + 1) % FEATURE_COLORS.len()];
+            let (fill, outline) = bar_style(k);
             chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(x0, 0.0), (x0 + width * 0.9, mean)],
-                    color.filled(),
-                )))
+                .draw_series([
+                    Rectangle::new([(x0, 0.0), (x0 + width * 0.9, bar.mean)], fill),
+                    Rectangle::new(
+                        [(x0, 0.0), (x0 + width * 0.9, bar.mean)],
+                        outline.stroke_width(1),
+                    ),
+                ])
                 .map_err(draw_err)?;
             let xc = x0 + width * 0.45;
             chart
                 .draw_series(std::iter::once(PathElement::new(
-                    vec![(xc, (mean - std).max(0.0)), (xc, (mean + std).min(1.0))],
+                    vec![
+                        (xc, (bar.mean - bar.std).max(0.0)),
+                        (xc, (bar.mean + bar.std).min(1.0)),
+                    ],
                     BLACK.stroke_width(2),
                 )))
                 .map_err(draw_err)?;
         }
+        // the label under the axis, centred on the group (pixel coordinates of the plot area)
+        let (px, py) = chart.backend_coord(&(g as f64 + 0.5, 0.0));
+        let style = ("sans-serif", 18)
+            .into_font()
+            .into_text_style(&plot)
+            .pos(Pos::new(HPos::Center, VPos::Top));
+        plot.draw(&Text::new(group.label.clone(), (px, py + 8), style))
+            .map_err(draw_err)?;
     }
+    // the legend: two series (ours, the paper's) per row
     for (k, name) in series.iter().enumerate() {
-        let color = FEATURE_COLORS[(k + 1) % FEATURE_COLORS.len()];
-        chart
-            .draw_series(std::iter::once(Rectangle::new(
-                [(0.0, 0.0), (0.0, 0.0)],
-                color.filled(),
-            )))
-            .map_err(draw_err)?
-            .label(*name)
-            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], color.filled()));
+        let (fill, outline) = bar_style(k);
+        let x = 90 + (k % 2) as i32 * 330;
+        let y = 6 + (k / 2) as i32 * 28;
+        legend
+            .draw(&Rectangle::new([(x, y), (x + 22, y + 16)], fill))
+            .map_err(draw_err)?;
+        legend
+            .draw(&Rectangle::new(
+                [(x, y), (x + 22, y + 16)],
+                outline.stroke_width(1),
+            ))
+            .map_err(draw_err)?;
+        legend
+            .draw(&Text::new(
+                name.to_string(),
+                (x + 30, y),
+                ("sans-serif", 16).into_font(),
+            ))
+            .map_err(draw_err)?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(draw_err)?;
     root.present().map_err(draw_err)
 }
 
@@ -361,6 +397,7 @@ fn draw_lines(
         .configure_mesh()
         .x_desc(x_desc)
         .y_desc(y_desc)
+        .x_label_formatter(&|x| format!("{x:.0}"))
         .label_style(("sans-serif", 16))
         .draw()
         .map_err(draw_err)?;

@@ -8,7 +8,11 @@
 //!             ν = (s₁²/n₁ + s₂²/n₂)² / ((s₁²/n₁)²/(n₁ − 1) + (s₂²/n₂)²/(n₂ − 1))
 //!             p = 2 · (1 − F_ν(|t|))                            (two-sided)
 //! ```
-//! The paper reports mean ± std over 5 runs (spec §4.3); its std is taken as the sample std of n = 5.
+//! Welch's interval of the difference x̄₁ − x̄₂ ± t₀.₉₇₅(ν) · √(s₁²/n₁ + s₂²/n₂) is what a claim
+//! "scheme A > scheme B" is judged by (crate::report::verdict).
+//!
+//! The paper reports mean ± *population* std over 5 runs (spec §4.3, `Barplots.ipynb` uses numpy's
+//! default ddof = 0); [`Published::from_population`] turns it into the sample std, s = σ·√(n/(n − 1)).
 //! The t distribution is statrs' (regularised incomplete beta function).
 
 use serde::Serialize;
@@ -90,26 +94,67 @@ fn t_quantile(df: usize) -> f64 {
         .inverse_cdf(0.5 + LEVEL / 2.0)
 }
 
-/// A published value: mean ± std over `n` runs.
+/// A published value: mean ± sample std over `n` runs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Published {
     pub mean: f64,
+    /// Sample standard deviation (n − 1).
     pub std: f64,
     pub n: usize,
+}
+
+impl Published {
+    /// A mean ± population std (ddof = 0) over `n` runs, as the paper prints them.
+    pub fn from_population(mean: f64, population_std: f64, n: usize) -> Self {
+        let n_f = n as f64;
+        Self {
+            mean,
+            std: population_std * (n_f / (n_f - 1.0)).sqrt(),
+            n,
+        }
+    }
+
+    /// The same sample scaled by `k` (mean and std times k), for claims like "A < ½·B".
+    pub fn scaled(&self, k: f64) -> Self {
+        Self {
+            mean: self.mean * k,
+            std: self.std * k.abs(),
+            n: self.n,
+        }
+    }
+}
+
+impl From<&Estimate> for Published {
+    fn from(e: &Estimate) -> Self {
+        Self {
+            mean: e.mean,
+            std: e.std,
+            n: e.n,
+        }
+    }
 }
 
 /// Welch's unequal-variance t-test of our estimate against a published mean ± std.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Welch {
+    /// x̄₁ − x̄₂.
+    pub difference: f64,
+    /// The 95 % Welch interval of the difference.
+    pub low: f64,
+    pub high: f64,
     pub t: f64,
     pub df: f64,
     /// Two-sided p-value.
     pub p: f64,
 }
 
-/// Welch's test of `ours` against `theirs` (NaN when either side has fewer than 2 runs or no spread).
+/// Welch's test of `ours` against `theirs` (NaN when either side has fewer than 2 runs; without
+/// spread on either side the difference is exact: a zero-width interval, p = 0, or 1 when equal).
 pub fn welch(ours: &Estimate, theirs: &Published) -> Welch {
     let nan = Welch {
+        difference: ours.mean - theirs.mean,
+        low: f64::NAN,
+        high: f64::NAN,
         t: f64::NAN,
         df: f64::NAN,
         p: f64::NAN,
@@ -120,13 +165,31 @@ pub fn welch(ours: &Estimate, theirs: &Published) -> Welch {
     let a = ours.std.powi(2) / ours.n as f64;
     let b = theirs.std.powi(2) / theirs.n as f64;
     if a + b <= 0.0 {
-        return nan;
+        // no spread on either side: the difference is known exactly
+        let d = ours.mean - theirs.mean;
+        return Welch {
+            low: d,
+            high: d,
+            t: if d == 0.0 {
+                0.0
+            } else {
+                d.signum() * f64::INFINITY
+            },
+            df: f64::INFINITY,
+            p: if d == 0.0 { 1.0 } else { 0.0 },
+            ..nan
+        };
     }
     let t = (ours.mean - theirs.mean) / (a + b).sqrt();
     let df =
         (a + b).powi(2) / (a.powi(2) / (ours.n - 1) as f64 + b.powi(2) / (theirs.n - 1) as f64);
     let dist = StudentsT::new(0.0, 1.0, df).expect("positive degrees of freedom");
+    let difference = ours.mean - theirs.mean;
+    let half = dist.inverse_cdf(0.5 + LEVEL / 2.0) * (a + b).sqrt();
     Welch {
+        difference,
+        low: difference - half,
+        high: difference + half,
         t,
         df,
         p: 2.0 * (1.0 - dist.cdf(t.abs())),
@@ -171,6 +234,38 @@ mod tests {
         assert!((w.t + 0.48569662997147434).abs() < 1e-12, "{w:?}");
         assert!((w.df - 7.895577638882055).abs() < 1e-9, "{w:?}");
         assert!((w.p - 0.6403733012084984).abs() < 1e-9, "{w:?}");
+        // scipy 1.17.1: −0.032 ∓ stats.t.ppf(0.975, 7.895577638882055) · √(0.11²/5 + 0.098²/5)
+        assert!((w.difference + 0.032).abs() < 1e-12);
+        assert!((w.low + 0.1842809661736771).abs() < 1e-9, "{w:?}");
+        assert!((w.high - 0.12028096617367709).abs() < 1e-9, "{w:?}");
+    }
+
+    /// numpy: std([0.479, 0.698, 0.414, 0.599, 0.569]) = 0.09817… (ddof 0), ddof 1 = 0.10976…
+    #[test]
+    fn the_papers_population_std_becomes_the_sample_std() {
+        let p = Published::from_population(0.552, 0.09817, 5);
+        assert!((p.std - 0.10976).abs() < 1e-4, "{p:?}");
+        let half = p.scaled(0.5);
+        assert_eq!((half.mean, half.std, half.n), (0.276, p.std / 2.0, 5));
+    }
+
+    #[test]
+    fn two_samples_without_spread_differ_exactly() {
+        let e = Estimate::of(&[0.3, 0.3]);
+        let w = welch(
+            &e,
+            &Published {
+                mean: 0.1,
+                std: 0.0,
+                n: 3,
+            },
+        );
+        assert!(
+            (w.low - 0.2).abs() < 1e-12 && (w.high - 0.2).abs() < 1e-12,
+            "{w:?}"
+        );
+        assert_eq!(w.p, 0.0);
+        assert_eq!(welch(&e, &Published::from(&e)).p, 1.0);
     }
 
     #[test]

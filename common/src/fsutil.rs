@@ -84,6 +84,20 @@ pub fn set_idle_priority() -> Result<(), CommonError> {
     }
 }
 
+/// CPU time (user + system) this process has used so far, in seconds (0 if the kernel does not say).
+#[allow(unsafe_code)]
+pub fn process_cpu_seconds() -> f64 {
+    // SAFETY: an all-zero `rusage` is a valid value of this plain C struct.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: `getrusage` writes one `rusage` into the struct we pass and keeps no reference to it.
+    let rc = unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) };
+    if rc != 0 {
+        return 0.0;
+    }
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    secs(usage.ru_utime) + secs(usage.ru_stime)
+}
+
 /// CPU cores of the machine (not only those this process may run on).
 pub fn online_cores() -> usize {
     std::fs::read_to_string("/proc/cpuinfo")

@@ -52,6 +52,10 @@ pub struct EvaluatorTimes {
     pub final_seconds: f64,
     /// Whether the evaluator ran at idle priority (it shared the learner's core).
     pub idle_priority: bool,
+    /// CPU time (user + system) of the evaluator process when the file was written: what its work
+    /// cost, unlike the wall times above, which at idle priority include the waits for the learner.
+    #[serde(default)]
+    pub cpu_seconds: f64,
 }
 
 impl EvaluatorTimes {
@@ -136,6 +140,7 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
         training_readout_seconds: recorder.probe_seconds,
         final_seconds: 0.0,
         idle_priority,
+        cpu_seconds: 0.0,
     };
     if checkpoint.progress.episodes < run.train.episodes {
         write_times(&run_dir, &times)?;
@@ -179,7 +184,11 @@ fn final_analysis(
 }
 
 fn write_times(run_dir: &RunDir, times: &EvaluatorTimes) -> Result<(), EvaluatorError> {
-    let json = serde_json::to_string_pretty(times).expect("times always serialise");
+    let times = EvaluatorTimes {
+        cpu_seconds: common::fsutil::process_cpu_seconds(),
+        ..*times
+    };
+    let json = serde_json::to_string_pretty(&times).expect("times always serialise");
     common::fsutil::write_atomic(&run_dir.root.join("evaluator.json"), json.as_bytes())?;
     Ok(())
 }

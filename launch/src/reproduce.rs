@@ -143,6 +143,8 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
         }
     });
     if let Some(signal) = shared.signals.received() {
+        // the time spent so far counts towards the grid's wall time when it is continued
+        report_wall(&args.out, shared.started)?;
         eprintln!("reproduce: interrupted; run the same command again to continue");
         return Ok(ExitCode::from(signal.exit_code()));
     }
@@ -290,8 +292,12 @@ fn run_job(shared: &Shared<'_>, job: &Job, core: usize) -> Result<JobOutcome> {
         .and_then(|b| serde_json::from_slice::<RunSummary>(&b).ok())
     {
         if summary.episodes == args.episodes {
+            // the run's folder as found now (the results may have been moved since it was written)
             return Ok(JobOutcome {
-                summary,
+                summary: RunSummary {
+                    run_dir: job.dir.clone(),
+                    ..summary
+                },
                 resumed: false,
             });
         }

@@ -10,9 +10,18 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::AnalysisError;
-use crate::figures::{BarGroup, Line, bar_chart, figure_path, line_chart};
+use crate::figures::{Bar, BarGroup, Line, bar_chart, figure_path, line_chart};
 use crate::probes::Feature;
 use crate::readout::{Readout, Split};
+
+mod findings;
+mod over_training;
+pub mod paper;
+pub mod verdict;
+
+use findings::{coverage_table, estimate, findings_section};
+use over_training::over_training_section;
+use paper::{PAPER_SHELDON, paper_bars};
 
 /// The evaluation numbers of one run (the keys of `intentions evaluate --json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -116,91 +125,6 @@ pub struct ReportMeta {
     pub eval_episodes: u64,
 }
 
-/// The paper's numbers (spec §4.3): trained all-covered mean ± std, with two Sheldons mean ± std,
-/// collisions per episode, mean min distance.
-struct PaperBars {
-    scheme: &'static str,
-    trained: (f64, f64),
-    sheldon: (f64, f64),
-    collisions: f64,
-    min_dist: f64,
-}
-
-const PAPER_BARS: [PaperBars; 4] = [
-    PaperBars {
-        scheme: "vanilla",
-        trained: (0.552, 0.098),
-        sheldon: (0.310, 0.299),
-        collisions: 0.50,
-        min_dist: 0.221,
-    },
-    PaperBars {
-        scheme: "shuffle",
-        trained: (0.430, 0.076),
-        sheldon: (0.404, 0.055),
-        collisions: 0.49,
-        min_dist: 0.215,
-    },
-    PaperBars {
-        scheme: "shared",
-        trained: (0.328, 0.077),
-        sheldon: (0.380, 0.053),
-        collisions: 0.30,
-        min_dist: 0.220,
-    },
-    PaperBars {
-        scheme: "ensemble",
-        trained: (0.608, 0.048),
-        sheldon: (0.295, 0.324),
-        collisions: 0.53,
-        min_dist: 0.212,
-    },
-];
-
-/// The paper's Sheldon tables (spec §4.2), per scheme, runs 1..5, as "row · row · row" in %.
-const PAPER_SHELDON: [(&str, [&str; 5]); 4] = [
-    (
-        "vanilla",
-        [
-            "65/42/3 · 28/75/2 · 5/2/78",
-            "2/8/54 · 2/54/7 · 81/1/3",
-            "4/6/76 · 71/2/16 · 2/77/5",
-            "73/8/26 · 20/30/54 · 2/59/40",
-            "86/1/1 · 2/64/49 · 1/50/58",
-        ],
-    ),
-    (
-        "shuffle",
-        [
-            "40/40/44 · 37/45/42 · 27/40/42",
-            "31/44/23 · 34/39/39 · 33/42/36",
-            "45/47/40 · 42/38/40 · 45/43/45",
-            "43/46/41 · 44/42/47 · 43/41/27",
-            "37/40/44 · 43/42/49 · 38/42/45",
-        ],
-    ),
-    (
-        "shared",
-        [
-            "42/41/44 · 42/41/44 · 42/41/42",
-            "42/39/31 · 43/37/30 · 43/37/30",
-            "46/33/34 · 47/35/35 · 46/33/36",
-            "40/36/43 · 40/37/42 · 40/36/42",
-            "25/35/39 · 26/35/37 · 26/36/39",
-        ],
-    ),
-    (
-        "ensemble",
-        [
-            "24/1/76 · 57/2/27 · 2/88/1",
-            "2/71/14 · 19/13/38 · 80/1/6",
-            "43/40/2 · 6/2/83 · 31/73/3",
-            "7/77/5 · 84/10/2 · 1/2/83",
-            "2/83/2 · 6/3/68 · 80/2/4",
-        ],
-    ),
-];
-
 fn mean_std(xs: &[f64]) -> (f64, f64) {
     let n = xs.len().max(1) as f64;
     let m = xs.iter().sum::<f64>() / n;
@@ -241,19 +165,6 @@ fn preference_strength(rows: &[Vec<f64>]) -> f64 {
             .collect::<Vec<_>>(),
     )
     .0
-}
-
-/// The paper's coverage numbers of `scheme`.
-fn paper_bars(scheme: &str) -> Option<&'static PaperBars> {
-    PAPER_BARS.iter().find(|p| p.scheme == scheme)
-}
-
-fn verdict(holds: bool) -> &'static str {
-    if holds {
-        "**holds**"
-    } else {
-        "**does not hold**"
-    }
 }
 
 /// One row of a run's learning curve.
@@ -341,6 +252,7 @@ pub fn write_report(
         preferences_section(&grid),
         sheldon_section(&grid),
         readout_section(&grid, &copied),
+        over_training_section(out, &grid)?,
         findings_section(&grid),
     ]
     .concat();
@@ -395,25 +307,42 @@ fn mean_of(runs: &[&RunSummary], value: impl Fn(&RunSummary) -> f64) -> f64 {
     mean_std(&runs.iter().map(|r| value(r)).collect::<Vec<_>>()).0
 }
 
-/// Figure 3: fully covered with trained partners and with two Sheldons, mean ± std over runs
-/// (trained: one value per run; Sheldon: every configuration of every run, as the paper's 45 rows).
+/// Figure 3: fully covered with trained partners and with two Sheldons, ours (mean ± sample std
+/// over runs; Sheldon: every configuration of every run) beside the paper's (mean ± its population
+/// std, spec §4.3).
 fn coverage_figure(out: &Path, grid: &Grid) -> Result<(), AnalysisError> {
     let groups: Vec<BarGroup> = grid
         .schemes
         .iter()
         .map(|s| {
             let rs = grid.of(s);
-            let trained: Vec<f64> = rs.iter().map(|r| r.evaluation.all_covered).collect();
+            let trained = estimate(&rs, |r| r.evaluation.all_covered);
+            let sheldon = crate::stats::Estimate::of(&sheldon_cells(&rs));
+            let p = paper_bars(s).expect("a known scheme");
+            let bar = |mean: f64, std: f64| Bar {
+                mean,
+                std: if std.is_finite() { std } else { 0.0 },
+            };
             BarGroup {
                 label: s.to_string(),
-                bars: vec![mean_std(&trained), mean_std(&sheldon_cells(&rs))],
+                bars: vec![
+                    bar(trained.mean, trained.std),
+                    bar(p.trained.0, p.trained.1),
+                    bar(sheldon.mean, sheldon.std),
+                    bar(p.sheldon.0, p.sheldon.1),
+                ],
             }
         })
         .collect();
     let fig3 = figure_path(out, "figure3-coverage.png")?;
     bar_chart(
-        "Episodes fully covered (mean ± std over runs)",
-        &["trained partners", "two Sheldons"],
+        "Episodes fully covered: here and in the paper (mean ± std)",
+        &[
+            "here, trained partners",
+            "paper, trained partners",
+            "here, two Sheldons",
+            "paper, two Sheldons",
+        ],
         &groups,
         &fig3,
     )
@@ -489,7 +418,7 @@ fn copy_readout_figures(out: &Path, grid: &Grid) -> Result<Vec<CopiedFigure>, An
     Ok(copied)
 }
 
-/// The title, how the report was made, and the time per run.
+/// The title, how the report was made, the time per run, resumed runs, and the rule of the verdicts.
 fn header_section(runs: &[RunSummary], meta: &ReportMeta) -> String {
     let mut md = String::new();
     let w = &mut md;
@@ -500,39 +429,74 @@ fn header_section(runs: &[RunSummary], meta: &ReportMeta) -> String {
     .unwrap();
     writeln!(w, "Made by `{}` in {:.1} minutes ({} runs). Every number below was measured by that command; the", meta.command, meta.wall_seconds / 60.0, runs.len()).unwrap();
     writeln!(w, "paper's numbers are those of its published code and results (spec §4). Nothing was tuned to match.\n").unwrap();
+    let mut episodes: Vec<u64> = runs.iter().map(|r| r.episodes).collect();
+    episodes.sort_unstable();
+    episodes.dedup();
+    let episodes: Vec<String> = episodes.iter().map(u64::to_string).collect();
+    let protocol = match episodes.as_slice() {
+        [e] if e == "100000" => {
+            "the paper's protocol (spec §5.2: \"We train the agents for 100,000 episodes\")"
+                .to_string()
+        }
+        [e] if e == "60000" => {
+            "the reference code's default (the paper's text says 100 000, spec §5.2)".to_string()
+        }
+        _ => "not the paper's 100 000".to_string(),
+    };
+    writeln!(
+        w,
+        "Training episodes per run: {}, {protocol}.\n",
+        episodes.join(", ")
+    )
+    .unwrap();
     let train_mean = mean_std(&runs.iter().map(|r| r.train_seconds).collect::<Vec<_>>()).0;
     let eval_mean = mean_std(&runs.iter().map(|r| r.eval_seconds).collect::<Vec<_>>()).0;
     let e = meta.eval_episodes;
     writeln!(w, "Per run: training {train_mean:.0} s, evaluation ({e} episodes, 9 × {e} Sheldon episodes, {e} probe episodes, 900 readout fits) {eval_mean:.0} s, on average.\n").unwrap();
+    let during: Vec<f64> = runs
+        .iter()
+        .filter_map(|r| r.evaluator_training_seconds)
+        .collect();
+    if !during.is_empty() {
+        writeln!(w, "The evaluator process's work during training (evaluations every 1000 episodes, readouts every 10 000) took {:.0} s of wall time per run on average, at idle priority on the run's core: it ran in the time the learner left and caught up from the checkpoints, so this is not CPU time taken from the learner.\n", mean_std(&during).0).unwrap();
+    }
+    let resumed = resumed_runs(runs);
+    if !resumed.is_empty() {
+        writeln!(w, "Resumed runs: {}. An exact resume (after Ctrl-C or SIGTERM) continues bit-identically; a run marked *inexact* was resumed after a crash from its last periodic checkpoint, without its replay buffer, and is not the run it would have been.\n", resumed.join("; ")).unwrap();
+    }
+    writeln!(w, "{}\n", verdict::RULE).unwrap();
     md
 }
 
-/// Coverage beside the paper's Figure 3, per run, and the learning curves.
+/// `vanilla 1 (exact at 40000)` for every run with a resumes.csv.
+fn resumed_runs(runs: &[RunSummary]) -> Vec<String> {
+    runs.iter()
+        .filter_map(|r| {
+            let resumes = common::run_dir::read_resumes(&r.run_dir).ok()?;
+            if resumes.is_empty() {
+                return None;
+            }
+            let how: Vec<String> = resumes
+                .iter()
+                .map(|x| {
+                    let exact = if x.exact { "exact" } else { "*inexact*" };
+                    format!("{exact} at {}", x.episodes)
+                })
+                .collect();
+            Some(format!("{} {} ({})", r.scheme, r.seed, how.join(", ")))
+        })
+        .collect()
+}
+
+/// Coverage beside the paper's Figure 3, with the statistics, per run, and the learning curves.
 fn coverage_section(grid: &Grid) -> String {
     let mut md = String::new();
     let w = &mut md;
     writeln!(w, "## Coverage (paper Figure 3, spec §4.3)\n").unwrap();
     writeln!(w, "![Figure 3](figures/figure3-coverage.png)\n").unwrap();
-    writeln!(w, "| scheme | runs | trained: all covered | paper | with two Sheldons | paper | collisions/ep | paper | mean min dist | paper |").unwrap();
-    writeln!(w, "|---|---|---|---|---|---|---|---|---|---|").unwrap();
-    for s in &grid.schemes {
-        let rs = grid.of(s);
-        let trained = mean_std(
-            &rs.iter()
-                .map(|r| r.evaluation.all_covered)
-                .collect::<Vec<_>>(),
-        );
-        let sheldon = mean_std(&sheldon_cells(&rs));
-        let coll = mean_of(&rs, |r| r.evaluation.collisions_per_episode);
-        let dist = mean_of(&rs, |r| r.evaluation.mean_min_dist);
-        let p = paper_bars(s).expect("a known scheme");
-        writeln!(
-            w,
-            "| {s} | {} | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.3} ± {:.3} | {coll:.2} | {:.2} | {dist:.3} | {:.3} |",
-            rs.len(), trained.0, trained.1, p.trained.0, p.trained.1, sheldon.0, sheldon.1, p.sheldon.0, p.sheldon.1, p.collisions, p.min_dist
-        )
-        .unwrap();
-    }
+    writeln!(w, "Mean ± sample std over seeds, the 95 % t-interval of the mean, and the paper's mean ± population std with Welch's test against it (two Sheldons: over the 9 configurations of every run, as the paper's 45 rows; collisions and distances: the paper gives means only).\n").unwrap();
+    md.push_str(&coverage_table(grid));
+    let w = &mut md;
     writeln!(w, "\nPer run (all covered with trained partners):\n").unwrap();
     for s in &grid.schemes {
         let vals: Vec<String> = grid
@@ -655,126 +619,6 @@ fn readout_section(grid: &Grid, copied: &[CopiedFigure]) -> String {
     md
 }
 
-/// A plain verdict on each of the paper's findings.
-fn findings_section(grid: &Grid) -> String {
-    let mut md = String::new();
-    let w = &mut md;
-    let schemes = &grid.schemes;
-    writeln!(w, "## Which of the paper's findings hold here\n").unwrap();
-    // coverage levels and the order of the schemes, against the paper's
-    let covered = |s: &str| mean_of(&grid.of(s), |r| r.evaluation.all_covered);
-    let paper_covered = |s: &str| paper_bars(s).map_or(f64::NAN, |p| p.trained.0);
-    let ratios: Vec<String> = schemes
-        .iter()
-        .map(|s| format!("{s} {:.2}", covered(s) / paper_covered(s)))
-        .collect();
-    let mut ours: Vec<&str> = schemes.clone();
-    ours.sort_by(|a, b| covered(b).total_cmp(&covered(a)));
-    let mut theirs: Vec<&str> = schemes.clone();
-    theirs.sort_by(|a, b| paper_covered(b).total_cmp(&paper_covered(a)));
-    let dist_gap = schemes
-        .iter()
-        .map(|s| {
-            let d = mean_of(&grid.of(s), |r| r.evaluation.mean_min_dist);
-            (d - paper_bars(s).map_or(d, |p| p.min_dist)).abs()
-        })
-        .fold(0.0, f64::max);
-    let lower = schemes.iter().all(|s| covered(s) < paper_covered(s));
-    writeln!(
-        w,
-        "* *Coverage levels*: {} — all covered with trained partners, here ÷ paper: {}. The mean landmark distances are within {dist_gap:.3} of the paper's; the gap is in the sharply thresholded all-covered fraction, on learning curves still rising at the end of training (figures above). No implementation difference was found (see the repository README, *Results*); open is whether the paper trained longer than the code's default of 60 000 episodes (spec §5.2).",
-        if lower { "**lower here**" } else { "**mixed**" },
-        ratios.join(", ")
-    )
-    .unwrap();
-    writeln!(
-        w,
-        "* *Order of the schemes by coverage*: {} — here {}, paper {}.\n",
-        verdict(ours == theirs),
-        ours.join(" > "),
-        theirs.join(" > ")
-    )
-    .unwrap();
-    if schemes.contains(&"vanilla") {
-        md.push_str(&sheldon_findings(grid));
-    }
-    md.push_str(&readout_findings(grid));
-    writeln!(md, "\nWhere a finding does not hold, the numbers above say by how much; the vanilla coverage gap is discussed in the repository README (section *Results*).\n").unwrap();
-    md
-}
-
-/// The findings on preferences and Sheldon partners (they compare with vanilla, so need it).
-fn sheldon_findings(grid: &Grid) -> String {
-    let mut md = String::new();
-    let w = &mut md;
-    let schemes = &grid.schemes;
-    let spread = |s: &str| mean_of(&grid.of(s), |r| sheldon_spread(&r.evaluation.sheldon));
-    let vanilla = grid.of("vanilla");
-    let strength = mean_of(&vanilla, |r| preference_strength(&r.evaluation.exactly_one));
-    writeln!(w, "* *Vanilla agents have landmark preferences*: {} — mean preference strength {strength:.2} over {} runs (1/3 = none; paper run 1: 0.83).", verdict(strength > 0.6), vanilla.len()).unwrap();
-    // least- vs most-favourite free landmark, from each agent's own preferences
-    let (mut fav, mut least) = (Vec::new(), Vec::new());
-    for r in &vanilla {
-        for (i, pref) in r.evaluation.exactly_one.iter().enumerate() {
-            let (Some(row), true) = (r.evaluation.sheldon.get(i), pref.iter().any(|&p| p > 0.0))
-            else {
-                continue;
-            };
-            let argmax = (0..pref.len())
-                .max_by(|&a, &b| pref[a].total_cmp(&pref[b]))
-                .unwrap_or(0);
-            let argmin = (0..pref.len())
-                .min_by(|&a, &b| pref[a].total_cmp(&pref[b]))
-                .unwrap_or(0);
-            fav.push(row[argmax]);
-            least.push(row[argmin]);
-        }
-    }
-    let (f, l) = (mean_std(&fav).0, mean_std(&least).0);
-    writeln!(w, "* *With Sheldons, coverage drops when the free landmark is the trained agent's least favourite*: {} — fully covered {l:.2} on the least-favourite free landmark vs {f:.2} on the favourite (paper run 1: 0.02–0.05 vs 0.65–0.78).", verdict(l < 0.5 * f)).unwrap();
-    let v = spread("vanilla");
-    for s in ["shuffle", "shared"] {
-        if schemes.contains(&s) {
-            writeln!(w, "* *{s} flattens the Sheldon table*: {} — spread {:.2} vs vanilla {v:.2} (paper: ≈ 0.1 vs ≈ 0.6).", verdict(spread(s) < 0.5 * v), spread(s)).unwrap();
-        } else {
-            writeln!(w, "* *{s} flattens the Sheldon table*: not run.").unwrap();
-        }
-    }
-    if schemes.contains(&"ensemble") {
-        writeln!(
-            w,
-            "* *The ensemble does not fix it*: {} — spread {:.2} vs vanilla {v:.2}.",
-            verdict(spread("ensemble") >= 0.5 * v),
-            spread("ensemble")
-        )
-        .unwrap();
-    } else {
-        writeln!(w, "* *The ensemble does not fix it*: not run.").unwrap();
-    }
-    md
-}
-
-/// The findings on the readout, per scheme.
-fn readout_findings(grid: &Grid) -> String {
-    let mut md = String::new();
-    let w = &mut md;
-    for s in &grid.schemes {
-        let rs = grid.of(s);
-        let o = |f: usize| mean_of(&rs, |r| r.readout.others[f]);
-        let wins = rs
-            .iter()
-            .filter(|r| {
-                r.readout.others[1] > r.readout.others[0]
-                    && r.readout.others[1] > r.readout.others[2]
-            })
-            .count();
-        writeln!(w, "* *{s}: hidden layer 1 reads the others' targets better than the observation and than layer 2*: {} — h1 {:.2}, obs {:.2}, h2 {:.2} (mean over timesteps and pairs; h1 best in {wins} of {} runs).", verdict(o(1) > o(0) && o(1) > o(2)), o(1), o(0), o(2), rs.len()).unwrap();
-        let chance = mean_of(&rs, |r| r.readout.chance);
-        writeln!(w, "* *{s}: the actions carry about chance information on the others' targets*: {} — act {:.2} vs chance {chance:.2}.", verdict(o(3) - chance < 0.05), o(3)).unwrap();
-    }
-    md
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -861,15 +705,20 @@ mod tests {
         assert!(md.contains("Per run: training 133 s, evaluation (4000 episodes, 9 × 4000"));
     }
 
+    /// Expected values from scipy 1.17.1: vanilla 0.3, 0.5 → mean 0.4, std 0.1414, t-interval
+    /// [−0.871, 1.671]; `ttest_ind_from_stats(0.4, 0.1414, 2, 0.552, 0.098·√(5/4), 5,
+    /// equal_var=False)` → p = 0.3399.
     #[test]
-    fn the_coverage_table_gives_mean_and_population_std_over_runs_beside_the_paper() {
+    fn the_coverage_table_gives_mean_std_interval_and_welch_against_the_paper() {
         let runs = grid_runs();
         let md = coverage_section(&Grid::new(&runs));
         assert!(
-            md.contains("| vanilla | 2 | 0.400 ± 0.100 | 0.552 ± 0.098 |"),
+            md.contains("| vanilla | all covered, trained partners | 0.400 ± 0.141 | [-0.871, 1.671] | 0.552 ± 0.098 | **matches** (p = 0.340) |"),
             "{md}"
         );
-        assert!(md.contains("| shuffle | 1 | 0.200 ± 0.000 | 0.430 ± 0.076 |"));
+        // one run: no interval, no test
+        assert!(md.contains("| shuffle | all covered, trained partners | 0.200 ± NaN | no interval | 0.430 ± 0.076 | not tested (one run) (–) |"), "{md}");
+        assert!(md.contains("| vanilla | collisions per episode | 0.500 ± 0.000 | [0.500, 0.500] | 0.50 | inside our interval |"), "{md}");
         assert!(md.contains("* vanilla: 0.300, 0.500\n"));
     }
 
@@ -913,25 +762,30 @@ mod tests {
     }
 
     #[test]
-    fn the_findings_give_a_verdict_from_the_numbers() {
-        let runs = grid_runs();
+    fn the_findings_give_a_verdict_from_the_intervals() {
+        let mut runs = grid_runs();
+        runs.push(run("shuffle", 2, 0.21, 0.1));
+        runs.push(run("shuffle", 3, 0.19, 0.1));
         let md = findings_section(&Grid::new(&runs));
-        // ours: vanilla 0.4 > shuffle 0.2, as the paper's 0.552 > 0.430.
+        // vanilla 0.3, 0.5 vs shuffle ≈ 0.2: the interval of the difference contains 0
         assert!(
-            md.contains("*Order of the schemes by coverage*: **holds** — here vanilla > shuffle")
+            md.contains(
+                "*The schemes keep the paper's order by coverage, vanilla > shuffle*: **undecided**"
+            ),
+            "{md}"
         );
-        assert!(md.contains("*Coverage levels*: **lower here** — all covered with trained partners, here ÷ paper: vanilla 0.72, shuffle 0.47."));
-        assert!(md.contains("*Vanilla agents have landmark preferences*: **holds** — mean preference strength 0.90 over 2 runs"));
+        // every vanilla run has strength 0.9: zero spread, interval [0.9, 0.9] > 0.5
+        assert!(md.contains("*Vanilla agents have landmark preferences* (preference strength > 0.5; 1/3 = none; paper run 1: 0.83): **holds** — 0.900 [0.900, 0.900] over 2 runs."), "{md}");
         // the favourite free landmark is the diagonal (0.7), the least favourite an off-diagonal (0.1)
-        assert!(md.contains(
-            "**holds** — fully covered 0.10 on the least-favourite free landmark vs 0.70"
-        ));
-        assert!(md.contains(
-            "*shuffle flattens the Sheldon table*: **holds** — spread 0.00 vs vanilla 0.60"
-        ));
+        assert!(
+            md.contains("**holds** — 0.10 vs 0.70, drop 0.600 [0.600, 0.600]"),
+            "{md}"
+        );
+        assert!(md.contains("*shuffle flattens the Sheldon table* (spread − ½ · vanilla's spread < 0; paper ≈ 0.1 vs ≈ 0.6): **holds** — spread 0.00 vs vanilla 0.60; spread − ½ · vanilla's = -0.300 [-0.300, -0.300]"), "{md}");
         assert!(md.contains("*shared flattens the Sheldon table*: not run."));
-        assert!(md.contains("*The ensemble does not fix it*: not run."));
-        assert!(md.contains("*vanilla: the actions carry about chance information on the others' targets*: **holds** — act 0.40 vs chance 0.40."));
+        assert!(md.contains("*The ensemble does not flatten it*: not run."));
+        assert!(md.contains("*vanilla: the actions carry about chance information on the others' targets* (act − chance within ±0.05): **holds**"), "{md}");
+        assert!(md.contains("*shuffle: h1 already reads the others' targets at t = 0, before anyone moved* (h1 − obs > 0 at the first step; paper shuffle run 1: h1 0.53–0.64, obs 0.38–0.46): **holds** — h1 0.60, obs 0.40"), "{md}");
     }
 
     #[test]
