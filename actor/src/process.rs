@@ -18,6 +18,7 @@ use common::ipc::{self, IpcContext, IpcError, WeightsV1, event};
 use common::nn::Mlp;
 use common::run_dir::RunDir;
 use common::seating::SeatingRule;
+use iceoryx2::port::SendError;
 use iceoryx2::prelude::*;
 
 use crate::core::ActorCore;
@@ -151,15 +152,19 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
                 let header = core.produce(sample.payload_mut());
                 let t2 = Instant::now();
                 *sample.user_header_mut() = header;
-                if let Err(e) = sample.send() {
-                    if !ipc::node_alive(&deploy.run_id, "learner") {
-                        return Err(ActorError::LearnerGone(LearnerGone::Undeliverable));
-                    }
-                    return Err(ActorError::Ipc(IpcError {
-                        what: "send transitions".into(),
-                        detail: format!("{e:?}"),
-                    }));
+                let sent = sample.send();
+                // A batch the bounded backpressure gave up on, or a broken connection, is the
+                // learner's death when its node is gone; any other send error is this actor's own.
+                if let Err(
+                    SendError::UnableToDeliver
+                    | SendError::ConnectionCorrupted
+                    | SendError::ConnectionError(_),
+                ) = sent
+                    && !ipc::node_alive(&deploy.run_id, "learner")
+                {
+                    return Err(ActorError::LearnerGone(LearnerGone::Undeliverable));
                 }
+                sent.ipc("send transitions")?;
                 notifier
                     .notify_with_custom_event_id(EventId::new(event::DATA))
                     .ipc("notify data")?;

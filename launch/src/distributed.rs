@@ -20,6 +20,7 @@ use anyhow::{Context, Result, bail};
 use common::config::ConfigFile;
 use common::ipc::{self, IpcContext, StatusV1};
 use common::run_dir::RunDir;
+use iceoryx2::port::ReceiveError;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
@@ -253,7 +254,16 @@ fn supervise(
             }
         }
         let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
-        while let Some(sample) = status_sub.receive().ipc("receive status")? {
+        loop {
+            let sample = match status_sub.receive() {
+                Ok(Some(sample)) => sample,
+                Ok(None) => break,
+                // The learner's publisher is gone or going (it crashed): not launch's failure. The
+                // supervisor judges the learner by its exit and heartbeat, and the children are
+                // still stopped below.
+                Err(ReceiveError::ConnectionFailure(_)) => break,
+                Err(e) => return Err(e).ipc("receive status").map_err(Into::into),
+            };
             status = *sample.payload();
             let event = Event::Status {
                 beat: status.beat,

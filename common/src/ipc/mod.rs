@@ -20,34 +20,15 @@
 //!
 //! The module is split by what changes together: [`messages`] (the `#[repr(C)]` layouts and event
 //! ids), [`services`] (one opener per service, with its QoS), [`domain`] (nodes, the run's domain and
-//! its files). Everything is re-exported here, so `common::ipc::X` names every item.
+//! its files), [`error`] (the typed iceoryx2 failures). Everything is re-exported here, so
+//! `common::ipc::X` names every item.
 
 pub mod domain;
+pub mod error;
 pub mod messages;
 pub mod services;
 
 pub use domain::*;
+pub use error::*;
 pub use messages::*;
 pub use services::*;
-
-/// An iceoryx2 failure, with what was being done.
-#[derive(Debug, thiserror::Error)]
-#[error("iceoryx2: {what}: {detail}")]
-pub struct IpcError {
-    pub what: String,
-    pub detail: String,
-}
-
-/// Attaches context to an iceoryx2 error.
-pub trait IpcContext<T> {
-    fn ipc(self, what: &str) -> Result<T, IpcError>;
-}
-
-impl<T, E: std::fmt::Debug> IpcContext<T> for Result<T, E> {
-    fn ipc(self, what: &str) -> Result<T, IpcError> {
-        self.map_err(|e| IpcError {
-            what: what.to_owned(),
-            detail: format!("{e:?}"),
-        })
-    }
-}
