@@ -16,6 +16,7 @@ use crate::nn::{Mlp, MlpShape};
 use crate::rng::ProjectRng;
 use crate::seating::Seating;
 
+/// The first 8 bytes of every checkpoint file.
 pub const CHECKPOINT_MAGIC: &[u8; 8] = b"INTCKPT\0";
 /// Version of the checkpoint payload; bumped whenever a stored struct changes.
 /// 2: the training schemes (scheme options in the config, every trainer, the scheme streams).
@@ -28,11 +29,17 @@ const HEADER_LEN: usize = 8 + 4 + 8 + 8;
 /// of the scheme, in the learner's order (`common::seating::n_trainers`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AgentState {
+    /// The online actor (policy), observation → 5 action logits.
     pub actor: Mlp,
+    /// The online critic, all observations and actions → Q.
     pub critic: Mlp,
+    /// The target actor, Polyak-averaged from `actor` (spec §2.6).
     pub target_actor: Mlp,
+    /// The target critic, Polyak-averaged from `critic`.
     pub target_critic: Mlp,
+    /// Adam state of the actor's parameters.
     pub actor_opt: Adam,
+    /// Adam state of the critic's parameters.
     pub critic_opt: Adam,
 }
 
@@ -85,6 +92,7 @@ impl RolloutRngs {
         out
     }
 
+    /// Decodes [`Self::to_bytes`]; `None` when the bytes are not such an encoding.
     pub fn from_bytes(bytes: &[u8; crate::ipc::RNG_STATE_BYTES]) -> Option<Self> {
         let config = bincode::config::standard().with_fixed_int_encoding();
         bincode::serde::decode_from_slice(bytes, config)
@@ -116,6 +124,7 @@ pub struct TrainRngs {
 /// What a resumed rollout continues from: one actor's part of a checkpoint.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SavedRollout {
+    /// The actor's random streams at the end of its last reported batch.
     pub rngs: RolloutRngs,
     /// The seating for the rollout's next step.
     pub seating: Seating,
@@ -137,9 +146,13 @@ impl TrainRngs {
 /// A checkpoint: the run configuration and the learner's whole state.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Checkpoint {
+    /// The configuration the run trains with (its algorithm part, not the deployment).
     pub config: RunConfig,
+    /// Counters at the moment of the checkpoint.
     pub progress: Progress,
+    /// Every trainer of the scheme, in the learner's order (`common::seating::n_trainers`).
     pub agents: Vec<AgentState>,
+    /// Every random stream of the run.
     pub rngs: TrainRngs,
 }
 
@@ -382,6 +395,8 @@ impl Checkpoint {
         )
     }
 
+    /// Reads and checks the checkpoint at `path`: a foreign, truncated or corrupt file, or one of an
+    /// unknown format, is a [`CommonError::BadFile`] that names it.
     pub fn load(path: &Path) -> Result<Self, CommonError> {
         let bytes = std::fs::read(path).map_err(|e| io_error(path, e))?;
         Self::from_bytes(&bytes, path)
@@ -430,7 +445,9 @@ impl Checkpoint {
 /// A checkpoint file of a run directory and the episode count in its name.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct CheckpointFile {
+    /// Training episodes completed when it was written (the number in `ckpt-NNNNNNNNN.bin`).
     pub episodes: u64,
+    /// Where the file is.
     pub path: PathBuf,
 }
 

@@ -27,6 +27,7 @@ pub enum Scheme {
 }
 
 impl Scheme {
+    /// The scheme's name in configs and on the command line (`vanilla`, `shuffle`, `shared`, `ensemble`).
     pub fn name(&self) -> &'static str {
         match self {
             Scheme::Vanilla => "vanilla",
@@ -159,6 +160,7 @@ pub const PAPER_EPISODES: u64 = 100_000;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrainConfig {
+    /// How trainers are assigned to agents [default: vanilla].
     pub scheme: Scheme,
     /// Every random stream of the run is derived from this seed.
     pub seed: u64,
@@ -201,6 +203,7 @@ pub enum TransportKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DeployConfig {
+    /// How the processes are connected [default: iceoryx2].
     pub transport: TransportKind,
     /// Actor processes.
     pub actors: usize,
@@ -300,11 +303,16 @@ impl DeployConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ConfigFile {
+    /// What is computed: stored in every checkpoint.
     pub run: RunConfig,
+    /// How it is deployed: processes, cores, evaluation and analysis.
     pub deploy: DeployConfig,
 }
 
 impl ConfigFile {
+    /// Checks the deployment's values (actor and thread counts, evaluation sizes, the run id's characters)
+    /// and the run's ([`RunConfig::validate`]); the first bad one is a [`CommonError::InvalidConfig`]
+    /// that names its field.
     pub fn validate(&self) -> Result<(), CommonError> {
         self.run.validate()?;
         let d = &self.deploy;
@@ -375,9 +383,13 @@ impl ConfigFile {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunConfig {
+    /// Version of the config format; must be [`CONFIG_FORMAT`].
     pub format: u32,
+    /// The environment (spec §1).
     pub env: EnvConfig,
+    /// MADDPG's hyperparameters (spec §2.1).
     pub maddpg: MaddpgConfig,
+    /// The scheme, the seed and the budgets.
     pub train: TrainConfig,
     /// Options of `train.scheme` (absent in configs written before the schemes: the defaults).
     #[serde(default)]

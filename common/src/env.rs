@@ -102,7 +102,9 @@ impl EnvConfig {
 /// Position and velocity of one agent.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Body {
+    /// Centre `[x, y]`, world units.
     pub pos: [f64; 2],
+    /// Velocity `[x, y]`, world units per second (spec §1.4 integrates it with dt = 0.1).
     pub vel: [f64; 2],
 }
 
@@ -165,14 +167,17 @@ impl SimpleSpread {
         }
     }
 
+    /// The world's configuration.
     pub fn config(&self) -> &EnvConfig {
         &self.config
     }
 
+    /// The agents, in env-agent order.
     pub fn agents(&self) -> &[Body] {
         &self.agents
     }
 
+    /// The landmark centres `[x, y]`, fixed for the episode.
     pub fn landmarks(&self) -> &[[f64; 2]] {
         &self.landmarks
     }
@@ -339,6 +344,7 @@ impl SimpleSpread {
 
 /// A float type an observation can be written in: `f64` for the fixtures, `f32` for the networks.
 pub trait ObsScalar: Copy {
+    /// `x` rounded to this type.
     fn from_f64(x: f64) -> Self;
 }
 

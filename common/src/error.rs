@@ -2,16 +2,28 @@
 
 use std::path::{Path, PathBuf};
 
+/// A failure of `common` at a file or configuration edge; every message names its file or field.
 #[derive(Debug, thiserror::Error)]
 pub enum CommonError {
+    /// Reading, writing, listing or renaming `path` failed.
     #[error("{path}: {source}")]
     Io {
+        /// The file or directory the operation was on.
         path: PathBuf,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
+    /// `path` was read but its content is unusable: a foreign, truncated or corrupt checkpoint, a
+    /// config that does not parse or validate, a malformed CSV or scenario.
     #[error("{path}: {problem}")]
-    BadFile { path: PathBuf, problem: String },
+    BadFile {
+        /// The file at fault.
+        path: PathBuf,
+        /// What is wrong with it, in words.
+        problem: String,
+    },
+    /// A configuration value no type can rule out is out of range: `"{field}: {problem}"`.
     #[error("invalid configuration: {0}")]
     InvalidConfig(String),
 }

@@ -24,19 +24,52 @@ use crate::rng::{ProjectRng, Stream, stream};
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mutation {
     /// One bit flipped at a byte offset.
-    BitFlip { at: usize },
+    BitFlip {
+        /// The byte offset.
+        at: usize,
+    },
     /// The input cut to its first `len` bytes.
-    Truncate { len: usize },
+    Truncate {
+        /// Bytes kept.
+        len: usize,
+    },
     /// A piece of the input copied over another place of it.
-    Splice { from: usize, to: usize, len: usize },
+    Splice {
+        /// Offset of the piece copied.
+        from: usize,
+        /// Offset it is written to.
+        to: usize,
+        /// Its length in bytes.
+        len: usize,
+    },
     /// A run of random bytes written at an offset.
-    RandomBytes { at: usize, len: usize },
+    RandomBytes {
+        /// The offset.
+        at: usize,
+        /// Bytes overwritten.
+        len: usize,
+    },
     /// Eight bytes overwritten with a large little-endian integer (a length or count field gone wrong).
-    BigInteger { at: usize, value: u64 },
+    BigInteger {
+        /// The offset of the eight bytes.
+        at: usize,
+        /// The integer written.
+        value: u64,
+    },
     /// A run of bytes removed.
-    Delete { at: usize, len: usize },
+    Delete {
+        /// Offset of the first byte removed.
+        at: usize,
+        /// Bytes removed.
+        len: usize,
+    },
     /// A run of random bytes inserted.
-    Insert { at: usize, len: usize },
+    Insert {
+        /// Offset the bytes are inserted at.
+        at: usize,
+        /// Bytes inserted.
+        len: usize,
+    },
 }
 
 /// Applies one random mutation to a copy of `input` (never empty unless `input` is).

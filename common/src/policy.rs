@@ -28,6 +28,7 @@ pub struct Policy {
 }
 
 impl Policy {
+    /// The policy of `actors` (at least one, all of one shape), with its batch-1 buffers.
     pub fn new(actors: Vec<Mlp>) -> Self {
         assert!(!actors.is_empty());
         let shape = actors[0].shape();
@@ -47,10 +48,12 @@ impl Policy {
         }
     }
 
+    /// Actor networks held: one per trainer id (n for vanilla and shuffle, 1 shared, n·K ensemble).
     pub fn n_agents(&self) -> usize {
         self.actors.len()
     }
 
+    /// The actor networks, indexed by trainer id.
     pub fn actors(&self) -> &[Mlp] {
         &self.actors
     }

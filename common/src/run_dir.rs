@@ -8,22 +8,27 @@ use crate::error::{CommonError, io_error};
 /// Paths inside one run directory.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RunDir {
+    /// The run directory itself (`--run-dir`).
     pub root: PathBuf,
 }
 
 impl RunDir {
+    /// The run directory at `root` (nothing is created).
     pub fn new(root: impl Into<PathBuf>) -> Self {
         Self { root: root.into() }
     }
 
+    /// `config.toml`: the run's [`crate::config::ConfigFile`].
     pub fn config(&self) -> PathBuf {
         self.root.join("config.toml")
     }
 
+    /// `checkpoints/`: one `ckpt-NNNNNNNNN.bin` per saved episode mark.
     pub fn checkpoints(&self) -> PathBuf {
         self.root.join("checkpoints")
     }
 
+    /// The checkpoint taken after `episodes` training episodes.
     pub fn checkpoint(&self, episodes: u64) -> PathBuf {
         self.checkpoints()
             .join(crate::checkpoint::Checkpoint::file_name(episodes))
@@ -35,14 +40,17 @@ impl RunDir {
         self.checkpoints().join("replay.bin")
     }
 
+    /// `metrics.csv`: one row per `train.metrics_every` episodes (the learning curve).
     pub fn metrics(&self) -> PathBuf {
         self.root.join("metrics.csv")
     }
 
+    /// `eval.csv`: the evaluator's periodic deterministic evaluations.
     pub fn eval_csv(&self) -> PathBuf {
         self.root.join("eval.csv")
     }
 
+    /// `eval-final.json`: the final evaluation (metrics, and the Sheldon grid when it ran).
     pub fn final_eval(&self) -> PathBuf {
         self.root.join("eval-final.json")
     }

@@ -12,10 +12,17 @@ use crate::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 /// What is wrong with a scenario file.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
+    /// The text is not JSON at all.
     #[error("not valid JSON: {0}")]
     Json(#[from] serde_json::Error),
+    /// A field is missing, unknown, or holds a value of the wrong kind, length or range.
     #[error("{field}: {problem}")]
-    Field { field: String, problem: String },
+    Field {
+        /// The path of the field, as in `actions[3][1]`.
+        field: String,
+        /// What is wrong with it (`expected 5 numbers, found 4`).
+        problem: String,
+    },
 }
 
 fn bad(field: impl Into<String>, problem: impl Into<String>) -> ScenarioError {
@@ -28,7 +35,9 @@ fn bad(field: impl Into<String>, problem: impl Into<String>) -> ScenarioError {
 /// A parsed, validated scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
+    /// Positions `[x, y]` of the agents at the start, one per agent.
     pub agents: Vec<[f64; 2]>,
+    /// Positions `[x, y]` of the landmarks (fixed), one per landmark.
     pub landmarks: Vec<[f64; 2]>,
     /// One entry per step: every agent's 5-vector, concatenated.
     pub actions: Vec<Vec<f64>>,
@@ -37,19 +46,28 @@ pub struct Scenario {
 /// One step of the replayed trajectory, in the fixture's key order.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ReplayStep {
+    /// Each agent's observation after the step, `[n_agents][obs_dim]` (spec §1.5).
     pub obs: Vec<Vec<f64>>,
+    /// Each agent's reward for the step (spec §1.6).
     pub reward: Vec<f64>,
+    /// Each agent's position `[x, y]` after the step.
     pub pos: Vec<[f64; 2]>,
+    /// Each agent's velocity `[x, y]` after the step.
     pub vel: Vec<[f64; 2]>,
+    /// Per agent: the agents colliding with it, itself included (benchmark `collisions`, spec §1.7).
     pub collisions: Vec<u32>,
+    /// Σ over landmarks of the distance to the closest agent (benchmark `min_dists`).
     pub min_dists: f64,
+    /// Landmarks with an agent centre strictly within 0.1 (benchmark `occupied`).
     pub occupied: u32,
 }
 
 /// The replayed trajectory: the start observations and every step.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Replay {
+    /// Each agent's observation at the start state, `[n_agents][obs_dim]`.
     pub obs0: Vec<Vec<f64>>,
+    /// One entry per action of the scenario, in order.
     pub steps: Vec<ReplayStep>,
 }
 

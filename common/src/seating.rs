@@ -57,7 +57,9 @@ impl Seating {
 /// How a scheme seats its trainers, during training or evaluation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SeatingRule {
+    /// The training scheme whose seating this is.
     pub scheme: Scheme,
+    /// Agents (env-agent slots) to seat.
     pub n_agents: usize,
     /// K (ensemble only; 1 otherwise).
     pub ensemble_size: usize,

@@ -24,6 +24,7 @@ pub struct Sheldon {
 }
 
 impl Sheldon {
+    /// A Sheldon heading for landmark `target` (0-based, below `n_landmarks`).
     pub fn new(target: usize) -> Self {
         Self { target }
     }

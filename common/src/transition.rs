@@ -23,11 +23,14 @@ use crate::seating::Seating;
 /// Offsets of the blocks of a transition record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TransitionLayout {
+    /// Agents n of the environment.
     pub n_agents: usize,
+    /// Length of one agent's observation (spec §1.5: 18 with 3 agents and 3 landmarks).
     pub obs_dim: usize,
 }
 
 impl TransitionLayout {
+    /// The layout of `env`'s records.
     pub fn new(env: &EnvConfig) -> Self {
         Self {
             n_agents: env.n_agents,
@@ -40,29 +43,35 @@ impl TransitionLayout {
         self.n_agents * (2 * self.obs_dim + ACTION_DIM + 2) + 2 * Seating::record_len(self.n_agents)
     }
 
+    /// Whether a record has no floats (never, for a valid environment).
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
 
+    /// `obs (n·obs_dim)`: agent after agent, each its observation before the step.
     pub fn obs(&self) -> Range<usize> {
         0..self.n_agents * self.obs_dim
     }
 
+    /// `actions (n·5)`: agent after agent, each the 5-vector it sent to the environment.
     pub fn actions(&self) -> Range<usize> {
         let start = self.obs().end;
         start..start + self.n_agents * ACTION_DIM
     }
 
+    /// `rewards (n)`: each agent's reward for the step.
     pub fn rewards(&self) -> Range<usize> {
         let start = self.actions().end;
         start..start + self.n_agents
     }
 
+    /// `next_obs (n·obs_dim)`: each agent's observation after the step (also at an episode's last step).
     pub fn next_obs(&self) -> Range<usize> {
         let start = self.rewards().end;
         start..start + self.n_agents * self.obs_dim
     }
 
+    /// `done (n)`: always 0 (the environment never ends an episode, it is truncated; spec §2.5).
     pub fn done(&self) -> Range<usize> {
         let start = self.next_obs().end;
         start..start + self.n_agents

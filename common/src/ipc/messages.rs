@@ -27,10 +27,16 @@ pub mod event {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 pub struct EpisodeSums {
+    /// Episodes the batch ended (0: the other sums are 0 too).
     pub episodes: u64,
+    /// Sum over those episodes of the mean over agents of each agent's summed episode reward.
     pub reward: f64,
+    /// Episodes that ended with every landmark covered at the final step (spec §3.6), as f64.
     pub covered: f64,
+    /// Sum over those episodes of the agent–agent collisions (each pair once, self excluded; spec §3.6).
     pub collisions: f64,
+    /// Sum over those episodes of the per-episode mean over steps of the mean landmark-to-closest-agent
+    /// distance (world units).
     pub min_dist: f64,
 }
 
@@ -39,6 +45,7 @@ pub struct EpisodeSums {
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("intentions::TransitionBatchV1")]
 pub struct TransitionBatchV1 {
+    /// Which actor sent the batch (0-based, below [`MAX_ACTORS`]).
     pub actor_id: u32,
     /// Records in the payload.
     pub records: u32,
@@ -80,9 +87,13 @@ impl Default for TransitionBatchV1 {
 pub struct WeightsV1 {
     /// Increases by one with every update round (0 = the initial networks).
     pub version: u64,
+    /// Update rounds the learner has run when these weights were published.
     pub update_rounds: u64,
+    /// Environment steps (transition records) the learner has stored when these weights were published.
     pub steps: u64,
+    /// Training episodes the learner has consumed when these weights were published.
     pub episodes: u64,
+    /// Floats of one acting network: the payload is `params_per_actor × n_acting` floats.
     pub params_per_actor: u64,
 }
 
@@ -99,6 +110,7 @@ pub struct ControlV1 {
     pub weights_version: u64,
     /// 1 = stop now.
     pub stop: u32,
+    /// Padding to a multiple of 8 bytes (always 0).
     pub _pad: u32,
 }
 
@@ -107,17 +119,27 @@ pub struct ControlV1 {
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("intentions::StatusV1")]
 pub struct StatusV1 {
+    /// Training episodes consumed so far.
     pub episodes: u64,
+    /// The episode budget, `train.episodes` of the run's config.
     pub target_episodes: u64,
+    /// Environment steps (transition records) the learner has stored.
     pub steps: u64,
+    /// Update rounds run (spec §2.5).
     pub update_rounds: u64,
+    /// The newest weights version published.
     pub weights_version: u64,
+    /// Mean policy lag in weight versions per batch (how far behind the acting weights were).
     pub lag_mean: f64,
+    /// Largest policy lag of a batch, in weight versions.
     pub lag_max: u64,
+    /// Mean episode reward of the current metrics window (of the last written window while the current
+    /// one is empty).
     pub recent_reward: f64,
     /// Increases with every status message.
     pub beat: u64,
     /// 1 = training is finished and the final checkpoint is written.
     pub done: u32,
+    /// Padding to a multiple of 8 bytes (always 0).
     pub _pad: u32,
 }

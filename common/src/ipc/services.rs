@@ -12,11 +12,19 @@ use super::domain::IpcNode;
 use super::messages::{ControlV1, MAX_ACTORS, StatusV1, TransitionBatchV1, WeightsV1};
 use super::{IpcContext, IpcError};
 
+/// The `transitions` service: `[f32]` payload of `records × record_len` floats, row-major, with a
+/// [`TransitionBatchV1`] header.
 pub type TransitionService = publish_subscribe::PortFactory<ipc::Service, [f32], TransitionBatchV1>;
+/// The `weights` service: `[f32]` payload of every acting network's parameters, with a [`WeightsV1`]
+/// header.
 pub type WeightsService = publish_subscribe::PortFactory<ipc::Service, [f32], WeightsV1>;
+/// The `control` service: one [`ControlV1`] per sample.
 pub type ControlService = publish_subscribe::PortFactory<ipc::Service, ControlV1, ()>;
+/// The `status` service: one [`StatusV1`] per sample.
 pub type StatusService = publish_subscribe::PortFactory<ipc::Service, StatusV1, ()>;
+/// An event service (`actor-events` or `learner-events`): event ids of [`super::messages::event`].
 pub type EventService = event_factory::PortFactory<ipc::Service>;
+/// The listener port of an event service, as the processes hold it.
 pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
 
 fn name(s: &str) -> Result<ServiceName, IpcError> {

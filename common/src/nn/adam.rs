@@ -19,9 +19,13 @@ use super::Real;
 /// Adam's hyperparameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AdamConfig {
+    /// Learning rate (default 1e-2, spec §2.1).
     pub lr: f64,
+    /// Decay of the first moment (default 0.9).
     pub beta1: f64,
+    /// Decay of the second moment (default 0.999).
     pub beta2: f64,
+    /// ε added to `√v` in the denominator (default 1e-8).
     pub epsilon: f64,
 }
 
@@ -49,6 +53,7 @@ pub struct Adam<T: Real = f32> {
 }
 
 impl<T: Real> Adam<T> {
+    /// A fresh state for `n_params` parameters: zero moments, no steps taken.
     pub fn new(config: AdamConfig, n_params: usize) -> Self {
         Self {
             config,

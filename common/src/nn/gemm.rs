@@ -12,7 +12,9 @@ use super::kernel::Product;
 
 /// The float types the networks run in: `f32` for training, `f64` for gradient checks.
 pub trait Real: nalgebra::RealField + Copy + Default + Send + Sync + 'static {
+    /// `x` rounded to this type.
     fn of(x: f64) -> Self;
+    /// The value as `f64` (exact for both types).
     fn as_f64(self) -> f64;
     /// `max(x, 0)`, branch-free (ReLU signs are random, so a branch mispredicts half the time).
     fn relu(self) -> Self;

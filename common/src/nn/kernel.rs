@@ -94,19 +94,31 @@ impl Isa {
 /// One product `C ← A·B + β·C` on raw strided matrices: A is `m×k`, B `k×n`, C `m×n`.
 #[derive(Debug, Clone, Copy)]
 pub struct Product {
+    /// Rows of A and C.
     pub m: usize,
+    /// Columns of A, rows of B: the length of each fused-multiply-add chain.
     pub k: usize,
+    /// Columns of B and C.
     pub n: usize,
+    /// Element (0, 0) of A.
     pub a: *const f32,
+    /// Row stride of A, in floats.
     pub rsa: isize,
+    /// Column stride of A, in floats.
     pub csa: isize,
+    /// Element (0, 0) of B.
     pub b: *const f32,
+    /// Row stride of B, in floats.
     pub rsb: isize,
+    /// Column stride of B, in floats.
     pub csb: isize,
     /// β = 1 (add into C) when true, β = 0 (C is overwritten, not read) when false.
     pub accumulate: bool,
+    /// Element (0, 0) of C, written.
     pub c: *mut f32,
+    /// Row stride of C, in floats.
     pub rsc: isize,
+    /// Column stride of C, in floats.
     pub csc: isize,
 }
 
@@ -340,6 +352,7 @@ impl Pool {
         }
     }
 
+    /// Threads a product is split over: the workers and the calling thread.
     pub fn threads(&self) -> usize {
         self.workers.len() + 1
     }

@@ -35,17 +35,25 @@ use crate::rng::uniform_f64;
 /// Widths of an `in → H → H → out` network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct MlpShape {
+    /// Input width (the observation length for an actor; observations and actions of all agents for a
+    /// critic).
     pub input: usize,
+    /// Width H of both hidden layers (spec §2.1: 64).
     pub hidden: usize,
+    /// Output width (5 action logits for an actor, 1 Q-value for a critic).
     pub output: usize,
 }
 
 /// Where one layer's weight matrix and bias live in the flat parameter slice.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct LayerLayout {
+    /// Rows of the weight matrix: the layer's output width.
     pub rows: usize,
+    /// Columns of the weight matrix: the layer's input width.
     pub cols: usize,
+    /// The weight matrix `rows × cols`, column-major, as a range of the flat parameter slice.
     pub weight: Range<usize>,
+    /// The bias (`rows` entries), as a range of the flat parameter slice, right after the weights.
     pub bias: Range<usize>,
 }
 
@@ -81,6 +89,7 @@ impl MlpShape {
         [l1.weight, l1.bias, l2.weight, l2.bias, l3.weight, l3.bias]
     }
 
+    /// Length of the flat parameter slice: `H·in + H + H·H + H + out·H + out`.
     pub fn n_params(&self) -> usize {
         self.layers()[2].bias.end
     }
@@ -94,12 +103,16 @@ impl MlpShape {
 /// The post-ReLU hidden layers and the output of one forward pass over a batch.
 #[derive(Debug, Clone)]
 pub struct Activations<T: Real> {
+    /// First hidden layer after the ReLU, `H × B`.
     pub h1: DMatrix<T>,
+    /// Second hidden layer after the ReLU, `H × B`.
     pub h2: DMatrix<T>,
+    /// The output (logits or Q-values), `out × B`, no activation.
     pub out: DMatrix<T>,
 }
 
 impl<T: Real> Activations<T> {
+    /// Zeroed buffers for a batch of `batch` samples through a network of `shape`.
     pub fn new(shape: MlpShape, batch: usize) -> Self {
         Self {
             h1: DMatrix::zeros(shape.hidden, batch),
@@ -108,6 +121,7 @@ impl<T: Real> Activations<T> {
         }
     }
 
+    /// The batch size B (columns of every buffer).
     pub fn batch(&self) -> usize {
         self.out.ncols()
     }
@@ -121,6 +135,7 @@ pub struct BackwardScratch<T: Real> {
 }
 
 impl<T: Real> BackwardScratch<T> {
+    /// Zeroed buffers for a batch of `batch` samples through a network of `shape`.
     pub fn new(shape: MlpShape, batch: usize) -> Self {
         Self {
             d_z2: DMatrix::zeros(shape.hidden, batch),
@@ -133,7 +148,9 @@ impl<T: Real> BackwardScratch<T> {
 /// (`rows.len() × B`). The critic needs only its action rows for the actor loss.
 #[derive(Debug)]
 pub struct InputGrad<'a, T: Real> {
+    /// The rows of ∂L/∂x to compute (within `0..input`).
     pub rows: Range<usize>,
+    /// Where they go, `rows.len() × B`, overwritten.
     pub out: &'a mut DMatrix<T>,
 }
 
@@ -195,14 +212,17 @@ impl<T: Real> Mlp<T> {
         Self { shape, params }
     }
 
+    /// The network's widths.
     pub fn shape(&self) -> MlpShape {
         self.shape
     }
 
+    /// The flat parameters, in the layout of the module docs.
     pub fn params(&self) -> &[T] {
         &self.params
     }
 
+    /// The flat parameters, mutable (the optimizer and the soft target update write here).
     pub fn params_mut(&mut self) -> &mut [T] {
         &mut self.params
     }
