@@ -10,6 +10,7 @@ use crate::rollout::{EpisodeStats, Rollout};
 /// One actor: a rollout, the policy snapshot it acts with, and its counters.
 #[derive(Debug)]
 pub struct ActorCore {
+    /// Which actor this is (0-based; the `actor_id` of its batch headers).
     pub actor_id: u32,
     rollout: Rollout,
     policy: Policy,
@@ -18,6 +19,8 @@ pub struct ActorCore {
 }
 
 impl ActorCore {
+    /// Actor `actor_id` acting with `actors` (every acting network, in trainer order) on `rollout`;
+    /// weights version 0 until [`Self::set_weights`].
     pub fn new(actor_id: u32, rollout: Rollout, actors: Vec<Mlp>) -> Self {
         Self {
             actor_id,
@@ -33,10 +36,13 @@ impl ActorCore {
         self.steps
     }
 
+    /// The weights version it acts with (the [`WeightsV1::version`](common::ipc::WeightsV1) of the newest
+    /// weights taken).
     pub fn weights_version(&self) -> u64 {
         self.weights_version
     }
 
+    /// Floats per transition record.
     pub fn record_len(&self) -> usize {
         self.rollout.layout().len()
     }

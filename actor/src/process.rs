@@ -28,6 +28,7 @@ use crate::rollout::Rollout;
 /// Which actor to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ActorArgs {
+    /// The actor's id (`--actor-id`, 0-based, below [`ipc::MAX_ACTORS`] and `deploy.actors`).
     pub actor_id: u32,
     /// How many times this actor slot has been started before (0 = first): a respawned actor draws
     /// from a fresh stream.
@@ -36,12 +37,16 @@ pub struct ActorArgs {
     pub resume: bool,
 }
 
+/// Why an actor process failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ActorError {
+    /// The run's config or checkpoint could not be read.
     #[error(transparent)]
     Common(#[from] CommonError),
+    /// An iceoryx2 operation failed (a service, a port, a loan, a send).
     #[error(transparent)]
     Ipc(#[from] IpcError),
+    /// The learner is gone (dead, never came, or of another build): the run cannot go on from here.
     #[error("the learner is gone ({0})")]
     LearnerGone(LearnerGone),
 }
@@ -55,6 +60,8 @@ pub enum ActorExit {
     Interrupted,
 }
 
+/// Runs actor `args.actor_id` of the run in `run_dir` until the learner says stop, a signal arrives
+/// (SIGINT/SIGTERM: [`ActorExit::Interrupted`]) or the learner is gone.
 pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
     let run_dir = RunDir::new(run_dir);
     let file = ConfigFile::load(&run_dir.config())?;

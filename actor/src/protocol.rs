@@ -42,18 +42,26 @@ pub const CREDIT_WAIT: Duration = Duration::from_millis(200);
 /// Why an actor gave up on the learner.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum LearnerGone {
+    /// Still no weights [`STARTUP_TIMEOUT`] after start-up, though the learner's node lives.
     #[error("no weights within 60 s of start-up")]
     NoWeights,
+    /// While waiting for the first weights, the learner's node is not alive.
     #[error("no live learner node")]
     NoNode,
+    /// During the handshake the learner's node is gone: it ended (or died) before connecting this actor.
     #[error("it ended before this actor was connected")]
     EndedBeforeConnected,
+    /// Weights arrived but no ACK within [`STARTUP_TIMEOUT`] of start-up.
     #[error("no handshake within 60 s")]
     NoHandshake,
+    /// While streaming, nothing was heard for [`LIVENESS_CHECK`] and the learner's node is dead.
     #[error("its node is dead")]
     NodeDead,
+    /// A batch could not be delivered (the bounded backpressure gave up, or the connection broke) and
+    /// the learner's node is dead (set by `process.rs`, not by the protocol).
     #[error("a batch could not be delivered and its node is dead")]
     Undeliverable,
+    /// The weights do not have the shape this run's config gives (set by `process.rs`).
     #[error("weights of another shape: is this the actor of another build or run?")]
     OtherShape,
 }
@@ -61,9 +69,13 @@ pub enum LearnerGone {
 /// Where the actor is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {
+    /// No weights yet: waiting for the learner's first ones.
     AwaitingWeights,
+    /// Weights held; saying HELLO until an ACK shows the learner connected this actor's publisher.
     Handshake,
+    /// Connected: producing batches within the credit.
     Streaming,
+    /// Stopped or failed, for good.
     Ended,
 }
 
@@ -74,8 +86,13 @@ pub enum Event {
     Weights,
     /// A control message.
     Control(ControlV1),
-    /// A wait ended: `ack` if an ACK was among the events, `woken` if there was any event.
-    Waited { ack: bool, woken: bool },
+    /// A wait ended.
+    Waited {
+        /// An ACK was among the events.
+        ack: bool,
+        /// There was any event at all.
+        woken: bool,
+    },
     /// The answer to [`Action::CheckLearner`].
     LearnerAlive(bool),
 }
@@ -88,11 +105,17 @@ pub enum Action {
     /// Discard the events pending on the learner-events listener.
     ForgetEvents,
     /// Notify HELLO, then wait for events up to `wait` and report [`Event::Waited`].
-    SayHello { wait: Duration },
+    SayHello {
+        /// How long to wait for events after the HELLO.
+        wait: Duration,
+    },
     /// Ask whether the learner's node lives and report [`Event::LearnerAlive`].
     CheckLearner,
     /// Take the newest weights, produce this many steps and send them as one batch.
-    Produce { steps: u64 },
+    Produce {
+        /// Steps to produce: `min(credit − sent, max_batch)`, at least 1.
+        steps: u64,
+    },
     /// The learner said stop.
     Stop,
     /// The learner is gone.

@@ -48,6 +48,7 @@ pub struct Rollout {
     sums: EpisodeSums,
     rule: SeatingRule,
     seating: Seating,
+    /// The rollout's random streams, current (what a batch header and a checkpoint carry).
     pub rngs: RolloutRngs,
 }
 
@@ -121,6 +122,7 @@ impl Rollout {
         &self.seating
     }
 
+    /// The layout of the records it writes.
     pub fn layout(&self) -> TransitionLayout {
         self.layout
     }

@@ -54,12 +54,16 @@ pub struct Consumed {
 /// Policy lag: how many weight versions behind the acting policy was, per batch.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LagStats {
+    /// Batches counted (since this process started).
     pub batches: u64,
+    /// Sum over those batches of the lag, in weight versions.
     pub sum: u64,
+    /// Largest lag of a batch, in weight versions.
     pub max: u64,
 }
 
 impl LagStats {
+    /// Mean lag per batch, in weight versions (0 before the first batch).
     pub fn mean(&self) -> f64 {
         self.sum as f64 / self.batches.max(1) as f64
     }
@@ -221,22 +225,27 @@ impl LearnerCore {
         }
     }
 
+    /// The learner: networks, optimisers, replay and counters.
     pub fn learner(&self) -> &Learner {
         &self.learner
     }
 
+    /// The run's configuration.
     pub fn config(&self) -> &RunConfig {
         self.learner.config()
     }
 
+    /// Training episodes consumed (ended by a stored record), up to `train.episodes`.
     pub fn episodes(&self) -> u64 {
         self.episodes
     }
 
+    /// The policy lag of the batches consumed since this process started.
     pub fn lag(&self) -> LagStats {
         self.lag
     }
 
+    /// Whether the episode budget is spent (the final checkpoint is then written).
     pub fn is_finished(&self) -> bool {
         self.finished
     }

@@ -122,10 +122,12 @@ impl Learner {
         }
     }
 
+    /// The run's configuration.
     pub fn config(&self) -> &RunConfig {
         &self.config
     }
 
+    /// Every trainer's state, in the learner's order (`common::seating::n_trainers`).
     pub fn agents(&self) -> &[AgentState] {
         &self.agents
     }
@@ -138,14 +140,17 @@ impl Learner {
             .map(|a| &a.actor)
     }
 
+    /// Environment steps stored: the global step counter t of spec §2.5.
     pub fn steps(&self) -> u64 {
         self.steps
     }
 
+    /// Update rounds run (a round updates every trainer once, spec §2.5).
     pub fn update_rounds(&self) -> u64 {
         self.update_rounds
     }
 
+    /// Transitions in the replay buffer (at most `maddpg.replay_capacity`).
     pub fn replay_len(&self) -> usize {
         self.replay.len()
     }
@@ -296,6 +301,7 @@ impl Learner {
         }
     }
 
+    /// The replay buffer.
     pub fn replay(&self) -> &Replay {
         &self.replay
     }

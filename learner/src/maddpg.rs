@@ -30,19 +30,25 @@ use crate::replay::Replay;
 /// Losses of one trainer's update.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct UpdateStats {
+    /// The critic loss L_Q = mean_b (Q − y)² before the critic's step (spec §2.6).
     pub critic_loss: f64,
+    /// The actor loss L_π = −mean_b Q(o, â) + 1e-3 · mean of the squared logits, with the updated critic.
     pub actor_loss: f64,
+    /// Mean over the batch of Q_k(o, a) before the critic's step.
     pub mean_q: f64,
 }
 
 /// The shapes of the networks of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct NetShapes {
+    /// The actor: observation (`obs_dim`) → 5 action logits.
     pub actor: MlpShape,
+    /// The critic: every slot's observation and action (`n · (obs_dim + 5)`) → one Q-value.
     pub critic: MlpShape,
 }
 
 impl NetShapes {
+    /// The networks of `env` with `hidden` units per hidden layer.
     pub fn new(env: &EnvConfig, hidden: usize) -> Self {
         Self {
             actor: MlpShape {
@@ -98,10 +104,14 @@ pub enum SlotData {
     /// Slot j holds what trainer `buffer_of[j]`'s own replay buffer holds at that index in the
     /// reference: the record slot s where that trainer acted (`record.trainer[s] = buffer_of[j]`).
     /// This is how one joint ring reproduces the shuffle's per-trainer buffers (spec §2.4, §3.2).
-    TrainerBuffers { buffer_of: Vec<usize> },
+    TrainerBuffers {
+        /// For each slot j, the trainer whose buffer fills it (`n_agents` entries).
+        buffer_of: Vec<usize>,
+    },
 }
 
 impl UpdateRoles {
+    /// Vanilla MADDPG's update of trainer k of `n_agents` (spec §2.6): every role is the identity.
     pub fn vanilla(k: usize, n_agents: usize) -> Self {
         Self {
             own_slot: k,
@@ -157,6 +167,7 @@ pub struct UpdateWorkspace {
 }
 
 impl UpdateWorkspace {
+    /// Buffers for updates of networks of `shapes` on batches of `batch` records of `env`.
     pub fn new(env: &EnvConfig, shapes: NetShapes, batch: usize) -> Self {
         Self {
             obs_dim: env.obs_dim(),
@@ -265,7 +276,9 @@ impl UpdateWorkspace {
 /// The two random streams an update draws from: replay indices and Gumbel noise.
 #[derive(Debug)]
 pub struct UpdateRngs<'a, R: Rng> {
+    /// Draws the replay indices of the minibatch.
     pub replay: &'a mut R,
+    /// Draws the Gumbel noise of the target actions and of the actor loss's â.
     pub noise: &'a mut R,
 }
 

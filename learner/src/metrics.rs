@@ -15,6 +15,7 @@ use common::ipc::EpisodeSums;
 
 use crate::learner::RoundStats;
 
+/// The first line of metrics.csv: the columns of the module docs, in order.
 pub const HEADER: &str = "episodes,steps,update_rounds,mean_agent_reward,all_covered,collisions_per_episode,mean_min_dist,critic_loss,actor_loss,steps_per_round,lag_mean,lag_max,wall_seconds";
 
 /// Sums over the current window.
@@ -27,6 +28,7 @@ pub struct Window {
 }
 
 impl Window {
+    /// Adds the episodes a batch ended.
     pub fn add_episode_sums(&mut self, s: &EpisodeSums) {
         self.sums.episodes += s.episodes;
         self.sums.reward += s.reward;
@@ -35,6 +37,7 @@ impl Window {
         self.sums.min_dist += s.min_dist;
     }
 
+    /// Adds the losses of one update round (one update per trainer).
     pub fn add_round(&mut self, r: &RoundStats) {
         for t in &r.trainers {
             self.updates += 1;
@@ -43,6 +46,7 @@ impl Window {
         }
     }
 
+    /// Training episodes in the window so far.
     pub fn episodes(&self) -> u64 {
         self.sums.episodes
     }
@@ -56,11 +60,17 @@ impl Window {
 /// The counters a row is stamped with.
 #[derive(Debug, Clone, Copy)]
 pub struct RowStamp {
+    /// Training episodes consumed when the row is written.
     pub episodes: u64,
+    /// Environment steps stored.
     pub steps: u64,
+    /// Update rounds run.
     pub update_rounds: u64,
+    /// Mean policy lag per batch since the learner process started, in weight versions.
     pub lag_mean: f64,
+    /// Largest policy lag of a batch, in weight versions.
     pub lag_max: u64,
+    /// Seconds since the learner process started.
     pub wall_seconds: f64,
 }
 
@@ -98,6 +108,8 @@ impl MetricsWriter {
         })
     }
 
+    /// Appends the row of window `w` stamped with `stamp` and flushes: episode statistics are means over
+    /// the window's episodes, losses means over its updates (empty cells when it had none).
     pub fn write(&mut self, stamp: RowStamp, w: &Window) -> Result<(), CommonError> {
         let e = w.sums.episodes.max(1) as f64;
         let u = w.updates.max(1) as f64;

@@ -28,12 +28,17 @@ use crate::core::{CoreOptions, LearnerCore};
 pub use crate::protocol::LearnerExit;
 use crate::protocol::{Action, CreditRule, Event, LearnerProgress, LearnerProtocol};
 
+/// Why the learner process failed.
 #[derive(Debug, thiserror::Error)]
 pub enum LearnerError {
+    /// The run's config, a checkpoint, the replay buffer or a CSV could not be read or written.
     #[error(transparent)]
     Common(#[from] CommonError),
+    /// An iceoryx2 operation failed (a service, a port, a loan, a send).
     #[error(transparent)]
     Ipc(#[from] IpcError),
+    /// An actor sent a batch that does not fit this run (an actor id out of range, records of another
+    /// length).
     #[error("{0}")]
     Protocol(String),
 }

@@ -59,9 +59,15 @@ pub fn steps_to_boundary(steps: u64, update_every: u64) -> u64 {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CreditRule {
     /// Each actor may run `max_ahead` steps ahead of what the learner consumed from it.
-    Window { max_ahead: u64 },
+    Window {
+        /// Steps an actor may run ahead (`DeployConfig::max_ahead_steps`).
+        max_ahead: u64,
+    },
     /// All actors together up to the next update boundary, one actor at a time in turn.
-    Lockstep { update_every: u64 },
+    Lockstep {
+        /// Steps between update rounds (`maddpg.update_every`, spec §2.5).
+        update_every: u64,
+    },
 }
 
 /// The credit book: who is connected, what was consumed from each, what each may have sent.
@@ -151,19 +157,29 @@ pub struct LearnerProgress {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Event {
     /// Actor `actor` said HELLO: its publisher exists.
-    Hello { actor: usize },
+    Hello {
+        /// The actor's id (the event id minus [`event::HELLO`](common::ipc::event::HELLO)).
+        actor: usize,
+    },
     /// A batch of `actor` was consumed; `actor_steps` is the actor's running count, `progress` the
     /// learner's after the batch, `finished` whether it spent the episode budget.
     Consumed {
+        /// The actor that sent the batch.
         actor: usize,
+        /// Steps the actor has sent in total, this batch included (its header's `actor_steps`).
         actor_steps: u64,
+        /// The learner's counters after the batch.
         progress: LearnerProgress,
+        /// The batch spent the episode budget.
         finished: bool,
     },
     /// Every batch received so far is consumed.
     Drained,
     /// Time passed.
-    Tick { now: Instant },
+    Tick {
+        /// The current time.
+        now: Instant,
+    },
     /// SIGINT or SIGTERM (the final checkpoint is written).
     Interrupted,
 }
@@ -180,7 +196,12 @@ pub enum Action {
     /// Notify ACK: the HELLOs so far are connected.
     Ack,
     /// Send the status with this heartbeat and notify STATUS.
-    SendStatus { beat: u64, done: bool },
+    SendStatus {
+        /// The heartbeat, one more than the last status's.
+        beat: u64,
+        /// Training is finished and the final checkpoint is written.
+        done: bool,
+    },
     /// Let late subscribers of weights and control receive the newest values.
     RefreshConnections,
 }

@@ -59,6 +59,8 @@ pub struct Replay {
 }
 
 impl Replay {
+    /// An empty ring of at most `capacity` (> 0) records of `layout` (spec §2.4: 10⁶); memory grows as
+    /// it fills.
     pub fn new(layout: TransitionLayout, capacity: usize) -> Self {
         assert!(capacity > 0);
         Self {
@@ -70,14 +72,17 @@ impl Replay {
         }
     }
 
+    /// The layout of its records.
     pub fn layout(&self) -> TransitionLayout {
         self.layout
     }
 
+    /// Records held, at most the capacity.
     pub fn len(&self) -> usize {
         self.len
     }
 
+    /// Whether no record is held.
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
