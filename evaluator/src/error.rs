@@ -38,6 +38,7 @@ pub enum EvalError {
         #[source]
         source: std::io::Error,
     },
+    /// A checkpoint, config or run-directory file could not be read or written.
     #[error(transparent)]
     Common(#[from] common::error::CommonError),
 }

@@ -23,21 +23,32 @@ use serde::Serialize;
 /// The paper's evaluation metrics. Field names are the keys of `intentions evaluate --json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EvalReport {
+    /// Episodes evaluated (E).
     pub episodes: u64,
+    /// Fraction of the episodes with every landmark covered at the final step (spec §3.6).
     pub all_covered: f64,
+    /// Agent–agent collisions per episode, self-collisions removed and each pair counted once.
     pub collisions_per_episode: f64,
+    /// Mean over episodes and steps of the mean distance from a landmark to its closest agent (world
+    /// units).
     pub mean_min_dist: f64,
     /// Rows: agents; columns: landmarks; fractions of the `exactly_one_episodes` episodes.
     pub exactly_one: Vec<Vec<f64>>,
+    /// Episodes in which every agent covers exactly one landmark and all are covered (the denominator of
+    /// `exactly_one`).
     pub exactly_one_episodes: u64,
 }
 
 /// What to evaluate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EvalConfig {
+    /// The environment (its agent and landmark counts, the self-collision quirk).
     pub env: EnvConfig,
+    /// Episodes to run (4000 in the paper's evaluations).
     pub episodes: u64,
+    /// Steps per episode (25).
     pub episode_len: usize,
+    /// Seed of the evaluation's streams (resets, ensemble members), independent of training's.
     pub seed: u64,
     /// Who acts in each slot.
     pub seating: SeatingRule,

@@ -19,14 +19,19 @@ use crate::error::EvalError;
 use crate::session::{Request, Source};
 use crate::training::TrainingRecorder;
 
+/// Why the evaluator process failed.
 #[derive(Debug, thiserror::Error)]
 pub enum EvaluatorError {
+    /// The run's config or a checkpoint could not be read, or a file not written.
     #[error(transparent)]
     Common(#[from] CommonError),
+    /// An iceoryx2 operation failed (a service, a port, a receive).
     #[error(transparent)]
     Ipc(#[from] IpcError),
+    /// The learner's node is dead before the run finished, or it stopped without a checkpoint.
     #[error("the learner is gone ({0})")]
     LearnerGone(String),
+    /// An evaluation, probe recording, readout or figure failed.
     #[error(transparent)]
     Eval(#[from] EvalError),
 }
@@ -66,6 +71,9 @@ impl EvaluatorTimes {
     }
 }
 
+/// Follows the run in `run_dir` until the learner says stop (or its final checkpoint is on disk), then
+/// evaluates the final checkpoint; [`EvaluatorExit::Interrupted`] on SIGINT/SIGTERM or when training
+/// did not finish.
 pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
     let run_dir = RunDir::new(run_dir);
     let file = ConfigFile::load(&run_dir.config())?;

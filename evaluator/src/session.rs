@@ -34,13 +34,17 @@ pub enum Source {
 /// What to do.
 #[derive(Debug)]
 pub struct Request {
+    /// Where the actors (or the recorded probes) come from.
     pub source: Source,
     /// Episodes of the evaluation, of every Sheldon configuration and of the probes.
     pub episodes: u64,
     /// Seed of the evaluation resets and of the readout streams.
     pub seed: u64,
+    /// Run the Sheldon grid (spec §3.5): each trained agent with Sheldon partners, every target pairing.
     pub sheldon: bool,
+    /// Record probes.npz (hidden activations and targets, spec §3.7); needs a checkpoint.
     pub probe: bool,
+    /// Fit the linear readouts (spec §3.8) on the probes, recorded now or read from `out/probes.npz`.
     pub readout: bool,
     /// Folder for the files.
     pub out: PathBuf,
@@ -49,9 +53,13 @@ pub struct Request {
 /// The readout's files and timing.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReadoutSummary {
+    /// readout.npz, the readout's accuracies.
     pub path: PathBuf,
+    /// readout.png, its figure.
     pub figure: PathBuf,
+    /// Wall-clock seconds of the fits.
     pub seconds: f64,
+    /// The readout tables for a person (stdout; not serialised).
     #[serde(skip)]
     pub text: String,
 }
@@ -60,14 +68,19 @@ pub struct ReadoutSummary {
 /// trained agent), `sheldon_figure`, `probes` and `readout` when they were produced.
 #[derive(Debug, Clone, Serialize)]
 pub struct Outcome {
+    /// The deterministic evaluation (none when the source is a probe file).
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub report: Option<EvalReport>,
+    /// The Sheldon grid, serialised as its rows of fractions covered.
     #[serde(skip_serializing_if = "Option::is_none", serialize_with = "rows")]
     pub sheldon: Option<SheldonTable>,
+    /// sheldon.png, when the grid ran.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sheldon_figure: Option<PathBuf>,
+    /// probes.npz, when probes were recorded.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub probes: Option<PathBuf>,
+    /// The readout's files, when it ran.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub readout: Option<ReadoutSummary>,
 }

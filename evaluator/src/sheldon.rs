@@ -29,7 +29,9 @@ use crate::error::EvalError;
 /// One Sheldon of a configuration: the env agent it drives and the landmark it heads for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SheldonSeat {
+    /// The env agent the Sheldon drives.
     pub agent: usize,
+    /// The landmark it heads for.
     pub target: usize,
 }
 
@@ -40,6 +42,7 @@ pub struct SheldonConfiguration {
     pub trained: usize,
     /// The landmark no Sheldon targets.
     pub free_landmark: usize,
+    /// The other n − 1 agents, each driven by a Sheldon heading for one of the other landmarks.
     pub sheldons: Vec<SheldonSeat>,
 }
 
@@ -67,10 +70,13 @@ pub fn configurations(n: usize) -> Vec<SheldonConfiguration> {
 /// What to run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SheldonConfig {
+    /// The environment (as many landmarks as agents, at least 2).
     pub env: EnvConfig,
     /// Episodes per configuration (4000 in the paper).
     pub episodes: u64,
+    /// Steps per episode (25).
     pub episode_len: usize,
+    /// Seed of the resets and member draws.
     pub seed: u64,
     /// Who the trained agent is (its trainer; the ensemble still draws a member per episode, §3.5).
     pub seating: SeatingRule,

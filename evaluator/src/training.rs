@@ -81,8 +81,9 @@ pub struct TrainingRecorder {
     probes: MarkSchedule,
     /// The newest checkpoint looked at (each is looked at once).
     seen: u64,
-    /// Wall seconds spent on evaluations and on probes + readouts.
+    /// Wall seconds spent on the periodic evaluations (eval.csv).
     pub eval_seconds: f64,
+    /// Wall seconds spent on the probes and readouts during training (readout.csv).
     pub probe_seconds: f64,
 }
 

@@ -203,6 +203,8 @@ fn bench_gemm(threads: usize) -> GemmBench {
     }
 }
 
+/// Runs the benchmarks `args` asks for and prints their figures (JSON with `--json`); an error for a
+/// `--learner-threads` out of range.
 pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     if args.learner_threads == 0 || args.learner_threads > MAX_LEARNER_THREADS {
         anyhow::bail!("--learner-threads: must be between 1 and {MAX_LEARNER_THREADS}");

@@ -6,6 +6,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use common::config::{AnalysisConfig, DeployConfig, SchemeOptions, TrainConfig};
 use common::env::EnvConfig;
 
+/// The parsed command line of `intentions`.
 #[derive(Debug, Parser)]
 #[command(
     name = "intentions",
@@ -13,10 +14,12 @@ use common::env::EnvConfig;
     about = "MADDPG on paper-era simple_spread, and whether agents model each other's intentions"
 )]
 pub struct Cli {
+    /// The subcommand to run.
     #[command(subcommand)]
     pub command: Command,
 }
 
+/// The subcommands of `intentions`.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Replay a fixture scenario through the environment and print the trajectory as JSON.
@@ -35,6 +38,7 @@ pub enum Command {
     Reproduce(ReproduceArgs),
 }
 
+/// `--transport`: how the processes of a run are connected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Transport {
     /// Actor, learner and evaluator processes over iceoryx2 shared memory.
@@ -59,7 +63,9 @@ pub enum SchemeArg {
 /// When a shuffle permutation or ensemble members are redrawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum EveryArg {
+    /// After every episode reset (the paper's runs).
     Episode,
+    /// Before every step (the reference's `timestep` variants).
     Step,
 }
 
@@ -81,6 +87,7 @@ pub enum SharedUpdatesArg {
     All,
 }
 
+/// The flags of `intentions train`; defaults come from the config types of `common::config`.
 #[derive(Debug, Args)]
 pub struct TrainArgs {
     /// Continue the run in this directory from its newest checkpoint (its config.toml is used; the
@@ -168,6 +175,7 @@ pub struct TrainArgs {
     /// A metrics.csv row every this many episodes.
     #[arg(long, default_value_t = TrainConfig::default().metrics_every)]
     pub metrics_every: u64,
+    /// Network and batch sizes (`--hidden`, `--batch-size`, `--min-replay`).
     #[command(flatten)]
     pub sizes: SizeArgs,
     /// Environment option: every agent receives the sum of all rewards (post-2018 MPE; off in the paper).
@@ -190,6 +198,7 @@ pub struct TrainArgs {
     pub quiet: bool,
 }
 
+/// The flags of `intentions evaluate`.
 #[derive(Debug, Args)]
 pub struct EvaluateArgs {
     /// A checkpoint file, a run directory (its newest checkpoint is used), or a probes.npz (--readout only).
@@ -223,6 +232,7 @@ pub struct EvaluateArgs {
     pub core: Option<usize>,
 }
 
+/// The flags of `intentions reproduce`.
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
     /// Output folder: runs/SCHEME-SEED/ for every run, report.md, summary.csv, figures/.
@@ -309,6 +319,7 @@ impl SizeArgs {
     }
 }
 
+/// `intentions bench TARGET`: what to measure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum BenchTarget {
     /// Environment steps per second, policy excluded.
@@ -321,6 +332,7 @@ pub enum BenchTarget {
     All,
 }
 
+/// The flags of `intentions bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
     /// What to measure.

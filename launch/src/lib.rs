@@ -20,6 +20,7 @@ use evaluator::session::{self, Request, Source};
 
 use crate::cli::{Cli, Command, EvaluateArgs};
 
+/// Runs the subcommand of `cli`; the exit code is 0, or 128 + the signal that stopped a run.
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Replay { scenario } => replay(&scenario),

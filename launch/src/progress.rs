@@ -16,7 +16,9 @@ pub struct Signals {
 /// Which signal stopped the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StopSignal {
+    /// SIGINT (Ctrl-C at the terminal).
     Interrupt,
+    /// SIGTERM.
     Terminate,
 }
 
@@ -31,6 +33,7 @@ impl StopSignal {
 }
 
 impl Signals {
+    /// Registers the SIGINT and SIGTERM flags (the process then no longer dies of them).
     pub fn install() -> std::io::Result<Self> {
         let signals = Self {
             int: Arc::default(),
@@ -41,6 +44,7 @@ impl Signals {
         Ok(signals)
     }
 
+    /// The stop signal received so far, if any (SIGINT when both arrived).
     pub fn received(&self) -> Option<StopSignal> {
         if self.int.load(Ordering::Relaxed) {
             Some(StopSignal::Interrupt)
@@ -62,6 +66,7 @@ pub struct Progress {
 }
 
 impl Progress {
+    /// A bar for a run of `episodes` episodes; hidden (messages go to stderr) when not `visible`.
     pub fn new(episodes: u64, visible: bool) -> Self {
         let bar = if visible {
             ProgressBar::new(episodes)
@@ -111,6 +116,7 @@ impl Progress {
         }
     }
 
+    /// Clears the bar from the terminal.
     pub fn finish(&self) {
         self.bar.finish_and_clear();
     }

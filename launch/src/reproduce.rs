@@ -55,6 +55,8 @@ fn scheme_name(s: SchemeArg) -> String {
         .unwrap_or_default()
 }
 
+/// Runs (or continues) the whole grid of `args` and writes its report; exits 128 + signal when
+/// interrupted (the same command continues it).
 pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
     if args.seeds == 0 || args.jobs == 0 || args.episodes == 0 || args.eval_episodes == 0 {
         bail!("--seeds, --jobs, --episodes and --eval-episodes must be positive");

@@ -38,8 +38,11 @@ const INTERRUPTED: i32 = 130;
 /// Which child process of the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Role {
+    /// The learner process.
     Learner,
+    /// The evaluator process.
     Evaluator,
+    /// Actor process `i` (0-based).
     Actor(usize),
 }
 
@@ -49,9 +52,19 @@ pub enum Event {
     /// Launch received SIGINT or SIGTERM.
     StopRequested,
     /// The learner's status: its heartbeat `beat`, and whether training is `done`.
-    Status { beat: u64, done: bool },
+    Status {
+        /// The heartbeat, increasing with every status.
+        beat: u64,
+        /// Training is finished and the final checkpoint is written.
+        done: bool,
+    },
     /// A child exited.
-    Exited { child: Role, status: ExitStatus },
+    Exited {
+        /// Which child.
+        child: Role,
+        /// How it exited.
+        status: ExitStatus,
+    },
 }
 
 /// What launch should do.
@@ -61,8 +74,12 @@ pub enum Action {
     TerminateLearner,
     /// Start actor `actor` again as `generation` (it exited with `status`).
     Respawn {
+        /// The actor slot (0-based).
         actor: usize,
+        /// How many times the slot has been started before (1 for the first respawn): the actor's
+        /// `--generation`, so it draws a fresh random stream.
         generation: u64,
+        /// How its predecessor exited.
         status: ExitStatus,
     },
 }
@@ -77,7 +94,10 @@ pub enum Failure {
     /// The evaluator failed.
     EvaluatorExited(ExitStatus),
     /// An actor slot died [`MAX_RESPAWNS`] times after its first start.
-    ActorDiedTooOften { actor: usize },
+    ActorDiedTooOften {
+        /// The actor slot (0-based).
+        actor: usize,
+    },
     /// Children were still running [`STOP_GRACE`] after the learner ended.
     DidNotStop,
 }
@@ -87,6 +107,7 @@ pub enum Failure {
 pub enum Outcome {
     /// Every child exited, none in failure.
     Done,
+    /// The run failed for this reason.
     Failed(Failure),
 }
 

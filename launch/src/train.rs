@@ -121,6 +121,8 @@ fn new_run_id() -> String {
     format!("{}-{:x}", std::process::id(), nanos & 0xffff_ffff_ffff)
 }
 
+/// Trains the run `args` describe (or resumes `--resume RUN_DIR`) to the end or to SIGINT/SIGTERM
+/// (exit code 130/143, after a final checkpoint).
 pub fn train(args: TrainArgs) -> Result<ExitCode> {
     let signals = Signals::install().context("cannot install the signal handlers")?;
     // `lock` claims the run directory until this function returns; the children inherit it, so

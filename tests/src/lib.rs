@@ -33,10 +33,12 @@ pub fn fixture_dir() -> PathBuf {
 /// A fresh, empty temporary directory, removed when dropped.
 #[derive(Debug)]
 pub struct TempDir {
+    /// The directory, `$TMPDIR/intentions-test-TAG-PID`.
     pub path: PathBuf,
 }
 
 impl TempDir {
+    /// Creates the directory for `tag` (unique per test process), emptied if a previous run left it.
     pub fn new(tag: &str) -> Self {
         let path =
             std::env::temp_dir().join(format!("intentions-test-{tag}-{}", std::process::id()));
