@@ -32,12 +32,17 @@ use crate::kernel::{BatchPass, MAX_OUTPUTS};
 pub struct ClassifierConfig {
     /// L2 penalty α.
     pub alpha: f64,
+    /// Adam's step size (sklearn `learning_rate_init`) [default: 1e-3].
     pub learning_rate: f64,
+    /// Adam's first-moment decay [default: 0.9].
     pub beta1: f64,
+    /// Adam's second-moment decay [default: 0.999].
     pub beta2: f64,
+    /// Adam's ε [default: 1e-8].
     pub epsilon: f64,
     /// Mini-batch size (the batch is min(this, n_train)).
     pub batch_size: usize,
+    /// Most epochs (sklearn `max_iter`) [default: 200].
     pub max_epochs: usize,
     /// Minimum improvement of the epoch loss over the best one.
     pub tol: f64,
@@ -71,6 +76,7 @@ pub struct StoppingRule {
 }
 
 impl StoppingRule {
+    /// A fresh rule: no epoch seen, best loss +∞.
     pub fn new(tol: f64, patience: usize) -> Self {
         Self {
             tol,
@@ -97,16 +103,21 @@ impl StoppingRule {
 /// A dense data set: `x` holds n samples of d features, sample after sample (column-major d × n).
 #[derive(Debug, Clone, Copy)]
 pub struct Samples<'a> {
+    /// `n × dim` features, sample after sample.
     pub x: &'a [f64],
+    /// Each sample's class label (n entries).
     pub labels: &'a [usize],
+    /// Features per sample d.
     pub dim: usize,
 }
 
 impl Samples<'_> {
+    /// Samples n.
     pub fn len(&self) -> usize {
         self.labels.len()
     }
 
+    /// Whether there is no sample.
     pub fn is_empty(&self) -> bool {
         self.labels.is_empty()
     }
@@ -145,6 +156,7 @@ pub struct Classifier {
 }
 
 impl Classifier {
+    /// A trainer with `config`; its buffers grow on the first fit.
     pub fn new(config: ClassifierConfig) -> Self {
         Self {
             config,

@@ -226,14 +226,18 @@ fn draw_sheldon(table: &SheldonTable, path: &Path) -> Result<(), String> {
 /// One bar of [`bar_chart`]: a mean and the half-length of its error bar (a standard deviation).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bar {
+    /// The bar's height.
     pub mean: f64,
+    /// Half the error bar's length (a standard deviation, same units as `mean`).
     pub std: f64,
 }
 
 /// One group of bars of [`bar_chart`]: a label (drawn under the axis) and one bar per series.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BarGroup {
+    /// The group's label, drawn under the axis.
     pub label: String,
+    /// One bar per series, in the legend's order.
     pub bars: Vec<Bar>,
 }
 
@@ -349,7 +353,9 @@ fn draw_bars(title: &str, series: &[&str], groups: &[BarGroup], path: &Path) -> 
 /// One line of [`line_chart`]: a name and its (x, y) points.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Line {
+    /// The legend entry.
     pub name: String,
+    /// The points, in drawing order.
     pub points: Vec<(f64, f64)>,
 }
 
@@ -437,8 +443,11 @@ fn draw_lines(
 /// One point of the readout over training: mean test accuracy for others' targets.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrainingReadoutPoint {
+    /// Training episodes of the checkpoint the readout was fitted on.
     pub episodes: u64,
+    /// The feature set read out.
     pub feature: Feature,
+    /// The step t within the episode.
     pub t: usize,
     /// Mean test accuracy over reader ≠ target pairs.
     pub accuracy: f64,

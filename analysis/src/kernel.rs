@@ -22,16 +22,19 @@ const CLIP: f64 = 1e-10;
 pub struct BatchPass<'a> {
     /// Training matrix, sample after sample (`dim` values each).
     pub x: &'a [f64],
+    /// Features per sample d.
     pub dim: usize,
     /// Class index (0..K) of every training sample.
     pub class: &'a [usize],
     /// The samples of this batch.
     pub rows: &'a [usize],
-    /// W, d × K' column-major, and b.
+    /// W, d × K' column-major.
     pub w: &'a [f64],
+    /// b, K' values.
     pub b: &'a [f64],
-    /// Written: Σ_s Δ_s x_sᵀ (d × K') and Σ_s Δ_s.
+    /// Written: Σ_s Δ_s x_sᵀ (d × K', column-major).
     pub grad_w: &'a mut [f64],
+    /// Written: Σ_s Δ_s (K' values).
     pub grad_b: &'a mut [f64],
 }
 

@@ -16,22 +16,41 @@ use zip::{CompressionMethod, ZipArchive, ZipWriter};
 /// Why reading or writing an archive failed; every variant names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum NpzError {
+    /// The file could not be opened, created, read, written or renamed.
     #[error("{path}: {source}")]
     Io {
+        /// The archive.
         path: PathBuf,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
+    /// The file is not a zip archive (or a torn one).
     #[error("{path}: not an .npz archive ({problem})")]
-    NotNpz { path: PathBuf, problem: String },
+    NotNpz {
+        /// The file.
+        path: PathBuf,
+        /// The zip reader's complaint.
+        problem: String,
+    },
+    /// An array the reader needs is not in the archive.
     #[error(
         "{path}: no array `{name}`: not an archive written by intentions (or by another version)"
     )]
-    Missing { path: PathBuf, name: String },
+    Missing {
+        /// The archive.
+        path: PathBuf,
+        /// The array's name.
+        name: String,
+    },
+    /// An array is there but unusable: a bad `.npy` header, another dtype, another shape.
     #[error("{path}: array `{name}`: {problem}")]
     BadArray {
+        /// The archive.
         path: PathBuf,
+        /// The array's name.
         name: String,
+        /// What is wrong with it.
         problem: String,
     },
 }
@@ -39,9 +58,13 @@ pub enum NpzError {
 /// The elements of one array to write.
 #[derive(Debug, Clone, Copy)]
 pub enum ArrayData<'a> {
+    /// `float32` (`<f4`).
     F32(&'a [f32]),
+    /// `float64` (`<f8`).
     F64(&'a [f64]),
+    /// `uint8` (`|u1`).
     U8(&'a [u8]),
+    /// `int64` (`<i8`).
     I64(&'a [i64]),
 }
 
@@ -59,15 +82,20 @@ impl ArrayData<'_> {
 /// One array of an archive: its name (the key of `numpy.load(...)`), C-order shape and elements.
 #[derive(Debug, Clone)]
 pub struct NamedArray<'a> {
+    /// The array's name (the key of `numpy.load(...)`, without `.npy`).
     pub name: &'a str,
+    /// Its shape, C order (row-major); the product of the dimensions is the element count.
     pub shape: Vec<u64>,
+    /// Its elements in C order.
     pub data: ArrayData<'a>,
 }
 
 /// An array read back: C-order shape and elements.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Array<T> {
+    /// The shape, C order.
     pub shape: Vec<u64>,
+    /// The elements in C order (row-major): as many as the product of `shape`.
     pub data: Vec<T>,
 }
 
@@ -160,6 +188,7 @@ pub struct NpzFile {
 }
 
 impl NpzFile {
+    /// Opens the archive at `path`: an error when it cannot be read or is not a zip.
     pub fn open(path: &Path) -> Result<Self, NpzError> {
         let file = File::open(path).map_err(io_err(path))?;
         let archive = ZipArchive::new(BufReader::with_capacity(1 << 20, file)).map_err(|e| {
@@ -174,6 +203,7 @@ impl NpzFile {
         })
     }
 
+    /// The archive's path (named in every error).
     pub fn path(&self) -> &Path {
         &self.path
     }

@@ -24,15 +24,21 @@ use crate::npz::{ArrayData, NamedArray, NpzFile, write_npz};
 /// The feature sets a readout can use, in the order of readout.npz's `feature` axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Feature {
+    /// The agent's observation before acting, `obs_dim` wide.
     Obs,
+    /// The first hidden layer of its actor after the ReLU, `hidden` wide.
     H1,
+    /// The second hidden layer after the ReLU, `hidden` wide.
     H2,
+    /// The action taken, softmax of the logits, 5 wide.
     Act,
 }
 
 impl Feature {
+    /// Every feature set, in the order of the `feature` axis.
     pub const ALL: [Feature; 4] = [Feature::Obs, Feature::H1, Feature::H2, Feature::Act];
 
+    /// The key of the feature's array in probes.npz and its label in tables: `obs`, `h1`, `h2`, `act`.
     pub fn name(&self) -> &'static str {
         match self {
             Feature::Obs => "obs",
@@ -46,22 +52,34 @@ impl Feature {
 /// Sizes of a probe set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ProbeDims {
+    /// Agents n.
     pub agents: usize,
+    /// Episodes E.
     pub episodes: usize,
+    /// Steps per episode T (25).
     pub steps: usize,
+    /// Observation length.
     pub obs_dim: usize,
+    /// Hidden units per layer.
     pub hidden: usize,
+    /// Landmarks L.
     pub landmarks: usize,
 }
 
 /// A recorded probe set (layouts in the module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Probes {
+    /// The sizes of every array below.
     pub dims: ProbeDims,
+    /// `[n, E, T, obs_dim]`, C order: observations before acting.
     pub obs: Vec<f32>,
+    /// `[n, E, T, hidden]`, C order: first hidden layer, post-ReLU.
     pub h1: Vec<f32>,
+    /// `[n, E, T, hidden]`, C order: second hidden layer, post-ReLU.
     pub h2: Vec<f32>,
+    /// `[n, E, T, 5]`, C order: the actions taken.
     pub act: Vec<f32>,
+    /// `[E, n, L]`, C order: 1 when agent j's centre is within 0.1 of landmark l at the final state.
     pub final_cover: Vec<u8>,
     /// `member[e · n + i]` (ensemble runs only).
     pub member: Option<Vec<u8>>,
@@ -70,7 +88,9 @@ pub struct Probes {
 /// One agent's feature `f`: `data[(e · steps + t) · dim + k]`.
 #[derive(Debug, Clone, Copy)]
 pub struct FeatureView<'a> {
+    /// The agent's part of the feature array: `episodes × steps × dim` floats, C order.
     pub data: &'a [f32],
+    /// The feature's width.
     pub dim: usize,
 }
 

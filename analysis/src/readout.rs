@@ -30,9 +30,11 @@ use crate::probes::{Feature, Probes};
 /// What to fit.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReadoutConfig {
+    /// Seed of every fit's stream (`stream(seed, Readout, fit_index)`) [default: 1].
     pub seed: u64,
     /// Share of the selected episodes held out (rounded up), 0.25 in the paper.
     pub test_fraction: f64,
+    /// The classifier's settings [default: sklearn 0.19.1's `MLPClassifier(solver='adam')`].
     pub classifier: ClassifierConfig,
     /// Fit only the steps t with t mod k = 0 and the last step (k = this; 1 = every step, the paper's
     /// grid). Cells of the other steps stay NaN: the readouts during training use k = 12.
@@ -60,18 +62,27 @@ impl ReadoutConfig {
 /// Train or test accuracy, the last axis of `accuracy`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Split {
+    /// Accuracy on the training episodes.
     Train = 0,
+    /// Accuracy on the held-out episodes.
     Test = 1,
 }
 
 /// All readout results (layouts in the module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Readout {
+    /// Agents n (readers and targets).
     pub agents: usize,
+    /// Steps T per episode.
     pub steps: usize,
+    /// `[n, n, T, 4, 2]`, C order: `[reader i, target j, step t, feature f, split]`; NaN for a fit
+    /// without data or a step not fitted.
     pub accuracy: Vec<f64>,
+    /// `[n, n, T, 4]`, C order: the epochs each fit ran.
     pub epochs: Vec<i64>,
+    /// `[n]`: |S_j|, the episodes in which target j covers exactly one landmark.
     pub selected_episodes: Vec<i64>,
+    /// `[n]`: share of the most frequent label in S_j (the accuracy of always guessing it).
     pub chance: Vec<f64>,
     /// Wall-clock seconds of the fits (not saved).
     pub seconds: f64,
@@ -80,7 +91,9 @@ pub struct Readout {
 /// Per-feature standardisation with the training statistics (sklearn `StandardScaler`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Standardiser {
+    /// Mean of each feature column over the training rows.
     pub mean: Vec<f64>,
+    /// Population std of each column (1 where it is 0): `x ← (x − mean) / scale`.
     pub scale: Vec<f64>,
 }
 

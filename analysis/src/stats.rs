@@ -24,12 +24,15 @@ pub const LEVEL: f64 = 0.95;
 /// Mean, sample std and the 95 % t-interval of a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Estimate {
+    /// Finite values in the sample.
     pub n: usize,
+    /// Their mean (NaN for n = 0).
     pub mean: f64,
     /// Sample standard deviation (n − 1); NaN for n < 2.
     pub std: f64,
-    /// The 95 % interval of the mean; NaN for n < 2.
+    /// Lower end of the 95 % t-interval of the mean; NaN for n < 2.
     pub low: f64,
+    /// Upper end of that interval; NaN for n < 2.
     pub high: f64,
 }
 
@@ -97,9 +100,11 @@ fn t_quantile(df: usize) -> f64 {
 /// A published value: mean ± sample std over `n` runs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Published {
+    /// The mean over the runs.
     pub mean: f64,
     /// Sample standard deviation (n − 1).
     pub std: f64,
+    /// Runs the mean is over.
     pub n: usize,
 }
 
@@ -139,10 +144,13 @@ impl From<&Estimate> for Published {
 pub struct Welch {
     /// x̄₁ − x̄₂.
     pub difference: f64,
-    /// The 95 % Welch interval of the difference.
+    /// Lower end of the 95 % Welch interval of the difference.
     pub low: f64,
+    /// Upper end of that interval.
     pub high: f64,
+    /// The t statistic, difference / its standard error.
     pub t: f64,
+    /// Welch–Satterthwaite degrees of freedom.
     pub df: f64,
     /// Two-sided p-value.
     pub p: f64,

@@ -26,10 +26,15 @@ use paper::{PAPER_SHELDON, paper_bars};
 /// The evaluation numbers of one run (the keys of `intentions evaluate --json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunEvaluation {
+    /// Fraction of the final evaluation's episodes with every landmark covered at the final step.
     pub all_covered: f64,
+    /// Agent–agent collisions per episode (self-collisions removed, each pair once).
     pub collisions_per_episode: f64,
+    /// Mean distance from a landmark to its closest agent, over episodes and steps (world units).
     pub mean_min_dist: f64,
+    /// Rows: agents; columns: landmarks; fractions of the `exactly_one_episodes` episodes (Table 1).
     pub exactly_one: Vec<Vec<f64>>,
+    /// Episodes in which every agent covers exactly one landmark and all are covered.
     pub exactly_one_episodes: u64,
     /// Rows: trained agent; columns: free landmark; fraction of episodes fully covered (empty when the
     /// grid did not run).
@@ -44,16 +49,20 @@ pub struct ReadoutDigest {
     pub own: [f64; 4],
     /// Reader ≠ target, mean over pairs and timesteps.
     pub others: [f64; 4],
-    /// The same at t = 0 and at the last step.
+    /// Reader = target at t = 0.
     pub own_first: [f64; 4],
+    /// Reader = target at the last step.
     pub own_last: [f64; 4],
+    /// Reader ≠ target at t = 0.
     pub others_first: [f64; 4],
+    /// Reader ≠ target at the last step.
     pub others_last: [f64; 4],
     /// Mean chance level (share of the most frequent label) over targets.
     pub chance: f64,
 }
 
 impl ReadoutDigest {
+    /// The digest of `readout`'s test accuracies (NaN cells left out; NaN where none is finite).
     pub fn of(readout: &Readout) -> Self {
         let n = readout.agents;
         let last = readout.steps - 1;
@@ -93,9 +102,13 @@ impl ReadoutDigest {
 /// Everything the report needs of one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSummary {
+    /// The training scheme's name (`vanilla`, `shuffle`, `shared`, `ensemble`).
     pub scheme: String,
+    /// The run's training seed.
     pub seed: u64,
+    /// Training episodes of the run.
     pub episodes: u64,
+    /// Training wall seconds, the last `wall_seconds` of its metrics.csv (since its last start).
     pub train_seconds: f64,
     /// The final evaluation, Sheldon grid, probes and readout.
     pub eval_seconds: f64,
@@ -106,7 +119,9 @@ pub struct RunSummary {
     /// How the run was trained: "iceoryx2" (the processes) or "inproc".
     #[serde(default = "inproc_name")]
     pub transport: String,
+    /// The final evaluation's metrics and Sheldon grid.
     pub evaluation: RunEvaluation,
+    /// The digest of the final readout.
     pub readout: ReadoutDigest,
     /// The run directory (for the learning curves and figures).
     pub run_dir: PathBuf,
@@ -119,7 +134,9 @@ fn inproc_name() -> String {
 /// What the report says about how it was made.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReportMeta {
+    /// The command line that made the report.
     pub command: String,
+    /// Wall seconds of the whole reproduction, over every resumed invocation.
     pub wall_seconds: f64,
     /// Episodes of each evaluation, Sheldon configuration and probe set.
     pub eval_episodes: u64,

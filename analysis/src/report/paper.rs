@@ -5,13 +5,19 @@
 /// episode, mean min distance (means only).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PaperBars {
+    /// The scheme's name (`vanilla`, `shuffle`, `shared`, `ensemble`).
     pub scheme: &'static str,
+    /// Fraction of episodes fully covered by the trained agents: (mean, population std) over 5 runs.
     pub trained: (f64, f64),
+    /// Fraction fully covered with two Sheldons: (mean, population std) over 45 rows.
     pub sheldon: (f64, f64),
+    /// Collisions per episode, mean over the runs.
     pub collisions: f64,
+    /// Mean distance from a landmark to its closest agent, mean over the runs (world units).
     pub min_dist: f64,
 }
 
+/// The paper's numbers of the four schemes (spec §4.3).
 pub const PAPER_BARS: [PaperBars; 4] = [
     PaperBars {
         scheme: "vanilla",
@@ -87,8 +93,9 @@ pub const PAPER_SHELDON: [(&str, [&str; 5]); 4] = [
     ),
 ];
 
-/// The paper's runs per scheme (the trained bars) and Sheldon rows per scheme (9 per run).
+/// The paper's runs per scheme: the n of its trained bars.
 pub const PAPER_RUNS: usize = 5;
+/// Sheldon rows per scheme in the paper: 9 configurations × [`PAPER_RUNS`].
 pub const PAPER_SHELDON_ROWS: usize = 45;
 
 /// The paper's coverage numbers of `scheme`.

@@ -24,8 +24,11 @@ pub const RULE: &str = "**How the findings are decided.** Every number is a mean
 /// The verdict on one claim.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Verdict {
+    /// The interval lies on the claimed side (or inside the tolerance).
     Holds,
+    /// The interval lies on the other side (or outside the tolerance).
     DoesNotHold,
+    /// The interval contains the bound, or there is no interval (one run).
     Undecided,
 }
 
