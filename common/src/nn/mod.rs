@@ -38,7 +38,7 @@ pub struct MlpShape {
     /// Input width (the observation length for an actor; observations and actions of all agents for a
     /// critic).
     pub input: usize,
-    /// Width H of both hidden layers (spec §2.1: 64).
+    /// Width H of both hidden layers (128 in the paper, spec §2.2).
     pub hidden: usize,
     /// Output width (5 action logits for an actor, 1 Q-value for a critic).
     pub output: usize,
