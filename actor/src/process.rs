@@ -18,6 +18,7 @@ use common::ipc::{self, IpcContext, IpcError, WeightsV1, event};
 use common::nn::Mlp;
 use common::run_dir::RunDir;
 use common::seating::SeatingRule;
+use iceoryx2::port::SendError;
 use iceoryx2::prelude::*;
 
 use crate::core::ActorCore;
@@ -27,6 +28,7 @@ use crate::rollout::Rollout;
 /// Which actor to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ActorArgs {
+    /// The actor's id (`--actor-id`, 0-based, below [`ipc::MAX_ACTORS`] and `deploy.actors`).
     pub actor_id: u32,
     /// How many times this actor slot has been started before (0 = first): a respawned actor draws
     /// from a fresh stream.
@@ -35,12 +37,16 @@ pub struct ActorArgs {
     pub resume: bool,
 }
 
+/// Why an actor process failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ActorError {
+    /// The run's config or checkpoint could not be read.
     #[error(transparent)]
     Common(#[from] CommonError),
+    /// An iceoryx2 operation failed (a service, a port, a loan, a send).
     #[error(transparent)]
     Ipc(#[from] IpcError),
+    /// The learner is gone (dead, never came, or of another build): the run cannot go on from here.
     #[error("the learner is gone ({0})")]
     LearnerGone(LearnerGone),
 }
@@ -54,6 +60,8 @@ pub enum ActorExit {
     Interrupted,
 }
 
+/// Runs actor `args.actor_id` of the run in `run_dir` until the learner says stop, a signal arrives
+/// (SIGINT/SIGTERM: [`ActorExit::Interrupted`]) or the learner is gone.
 pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
     let run_dir = RunDir::new(run_dir);
     let file = ConfigFile::load(&run_dir.config())?;
@@ -151,15 +159,19 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
                 let header = core.produce(sample.payload_mut());
                 let t2 = Instant::now();
                 *sample.user_header_mut() = header;
-                if let Err(e) = sample.send() {
-                    if !ipc::node_alive(&deploy.run_id, "learner") {
-                        return Err(ActorError::LearnerGone(LearnerGone::Undeliverable));
-                    }
-                    return Err(ActorError::Ipc(IpcError {
-                        what: "send transitions".into(),
-                        detail: format!("{e:?}"),
-                    }));
+                let sent = sample.send();
+                // A batch the bounded backpressure gave up on, or a broken connection, is the
+                // learner's death when its node is gone; any other send error is this actor's own.
+                if let Err(
+                    SendError::UnableToDeliver
+                    | SendError::ConnectionCorrupted
+                    | SendError::ConnectionError(_),
+                ) = sent
+                    && !ipc::node_alive(&deploy.run_id, "learner")
+                {
+                    return Err(ActorError::LearnerGone(LearnerGone::Undeliverable));
                 }
+                sent.ipc("send transitions")?;
                 notifier
                     .notify_with_custom_event_id(EventId::new(event::DATA))
                     .ipc("notify data")?;

@@ -8,6 +8,7 @@ use common::env::EnvConfig;
 use evaluator::session::InterveneRequest;
 use evaluator::view::ViewOptions;
 
+/// The parsed command line of `intentions`.
 #[derive(Debug, Parser)]
 #[command(
     name = "intentions",
@@ -15,10 +16,12 @@ use evaluator::view::ViewOptions;
     about = "MADDPG on paper-era simple_spread, and whether agents model each other's intentions"
 )]
 pub struct Cli {
+    /// The subcommand to run.
     #[command(subcommand)]
     pub command: Command,
 }
 
+/// The subcommands of `intentions`.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Replay a fixture scenario through the environment and print the trajectory as JSON.
@@ -40,6 +43,7 @@ pub enum Command {
     View(ViewArgs),
 }
 
+/// `--transport`: how the processes of a run are connected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Transport {
     /// Actor, learner and evaluator processes over iceoryx2 shared memory.
@@ -64,7 +68,9 @@ pub enum SchemeArg {
 /// When a shuffle permutation or ensemble members are redrawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum EveryArg {
+    /// After every episode reset (the paper's runs).
     Episode,
+    /// Before every step (the reference's `timestep` variants).
     Step,
 }
 
@@ -86,6 +92,7 @@ pub enum SharedUpdatesArg {
     All,
 }
 
+/// The flags of `intentions train`; defaults come from the config types of `common::config`.
 #[derive(Debug, Args)]
 pub struct TrainArgs {
     /// Continue the run in this directory from its newest checkpoint (its config.toml is used; the
@@ -173,6 +180,7 @@ pub struct TrainArgs {
     /// A metrics.csv row every this many episodes.
     #[arg(long, default_value_t = TrainConfig::default().metrics_every)]
     pub metrics_every: u64,
+    /// Network and batch sizes (`--hidden`, `--batch-size`, `--min-replay`).
     #[command(flatten)]
     pub sizes: SizeArgs,
     /// Environment option: every agent receives the sum of all rewards (post-2018 MPE; off in the paper).
@@ -195,6 +203,7 @@ pub struct TrainArgs {
     pub quiet: bool,
 }
 
+/// The flags of `intentions evaluate`.
 #[derive(Debug, Args)]
 pub struct EvaluateArgs {
     /// A checkpoint file, a run directory (its newest checkpoint is used), or a probes.npz (--readout only).
@@ -247,6 +256,7 @@ pub struct EvaluateArgs {
     pub core: Option<usize>,
 }
 
+/// The flags of `intentions reproduce`.
 #[derive(Debug, Args)]
 pub struct ViewArgs {
     /// A run directory (its newest checkpoint is used) or a checkpoint file.
@@ -358,6 +368,7 @@ impl SizeArgs {
     }
 }
 
+/// `intentions bench TARGET`: what to measure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum BenchTarget {
     /// Environment steps per second, policy excluded.
@@ -370,6 +381,7 @@ pub enum BenchTarget {
     All,
 }
 
+/// The flags of `intentions bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
     /// What to measure.

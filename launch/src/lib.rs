@@ -21,6 +21,7 @@ use evaluator::session::{self, InterveneRequest, Request, Source};
 
 use crate::cli::{Cli, Command, EvaluateArgs};
 
+/// Runs the subcommand of `cli`; the exit code is 0, or 128 + the signal that stopped a run.
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Replay { scenario } => replay(&scenario),
