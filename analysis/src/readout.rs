@@ -167,18 +167,26 @@ struct Workspace {
 /// One readout cell: reader `reader`'s feature at step `t` → target `target`'s final landmark.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Cell {
+    /// The agent whose features are read.
     pub reader: usize,
+    /// The agent whose final landmark is predicted.
     pub target: usize,
+    /// The step of the episode (0..T).
     pub t: usize,
+    /// obs, h1, h2 or act.
     pub feature: Feature,
 }
 
 /// One fitted cell: the training standardisation, the classifier, and its accuracies.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellFit {
+    /// μ and σ of the training rows (`StandardScaler`).
     pub scaler: Standardiser,
+    /// The softmax (or logistic) regression: W, b, classes.
     pub model: Fitted,
+    /// Accuracy on the training episodes.
     pub train: f64,
+    /// Accuracy on the held-out episodes (the readout's number).
     pub test: f64,
 }
 

@@ -90,6 +90,7 @@ pub struct Cell {
     pub h1_norm: f64,
     /// i ends nearest another landmark than L_i: with the edit, with the control.
     pub switched_edit: Estimate,
+    /// The same with the equal-norm random control.
     pub switched_control: Estimate,
     /// Paired difference edit − control of `switched`.
     pub switched_effect: Estimate,
@@ -97,9 +98,11 @@ pub struct Cell {
     pub took_targets_landmark_edit: Estimate,
     /// all covered, edit − baseline and control − baseline.
     pub covered_change_edit: Estimate,
+    /// all covered, control − baseline.
     pub covered_change_control: Estimate,
     /// collisions per episode, edit − baseline and control − baseline.
     pub collisions_change_edit: Estimate,
+    /// collisions per episode, control − baseline.
     pub collisions_change_control: Estimate,
 }
 
@@ -112,10 +115,13 @@ pub struct OnsetSummary {
     pub episodes: usize,
     /// Switched with the edit, with the control, and the paired effect, over the pooled episodes.
     pub switched_edit: Estimate,
+    /// Switched with the control.
     pub switched_control: Estimate,
+    /// Paired difference edit − control.
     pub switched_effect: Estimate,
     /// all covered, edit − baseline and control − baseline.
     pub covered_change_edit: Estimate,
+    /// all covered, control − baseline.
     pub covered_change_control: Estimate,
 }
 
@@ -124,9 +130,13 @@ pub struct OnsetSummary {
 pub struct InterventionReport {
     /// Fit and test episodes, seed, onsets and scale α as configured.
     pub fit_episodes: usize,
+    /// Test episodes per cell before the L_i ≠ L_j selection.
     pub test_episodes: usize,
+    /// Seed of the fits and of the test streams.
     pub seed: u64,
+    /// First edited steps t₀.
     pub onsets: Vec<usize>,
+    /// α, the edit's scale.
     pub scale: f64,
     /// Per reader, target and onset.
     pub cells: Vec<Cell>,

@@ -84,6 +84,7 @@ pub struct InterventionSummary {
     pub path: PathBuf,
     /// figures/intervene.png.
     pub figure: PathBuf,
+    /// The printed table.
     #[serde(skip)]
     pub text: String,
 }
@@ -121,6 +122,7 @@ pub struct Outcome {
     /// The readout's files, when it ran.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub readout: Option<ReadoutSummary>,
+    /// The intervention's files, when `--intervene` ran.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub intervention: Option<InterventionSummary>,
 }

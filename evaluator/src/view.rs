@@ -59,8 +59,11 @@ impl Default for ViewOptions {
 /// What to record.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ViewConfig {
+    /// The environment.
     pub env: EnvConfig,
+    /// Episodes to record.
     pub episodes: usize,
+    /// Steps per episode.
     pub episode_len: usize,
     /// Seed of the resets (stream `Evaluation`, index [`VIEW_RESETS`]) and member draws.
     pub seed: u64,
@@ -177,6 +180,7 @@ pub fn seat_labels(partners: &[PartnerSpec], scheme: Scheme) -> Vec<SeatInfo> {
 /// What to view.
 #[derive(Debug)]
 pub struct ViewRequest {
+    /// The run's checkpoint (its actors and config).
     pub checkpoint: Box<Checkpoint>,
     /// The checkpoint's file name, for the page.
     pub checkpoint_name: String,
@@ -186,18 +190,24 @@ pub struct ViewRequest {
     pub run_probes: Option<PathBuf>,
     /// One spec per slot, checked against the run (`partners::check_for_run`).
     pub partners: Vec<PartnerSpec>,
+    /// Episodes on the page (`--episodes`).
     pub episodes: usize,
+    /// Seed of the viewed episodes' resets (`--seed`).
     pub seed: u64,
+    /// Probe episodes to fit the readout on when the run has no probes.npz (`--readout-episodes`).
     pub readout_episodes: usize,
 }
 
 /// The page and how it was made.
 #[derive(Debug, Clone)]
 pub struct ViewOutcome {
+    /// The self-contained page.
     pub html: String,
     /// Where the readout's training probes came from.
     pub readout_source: String,
+    /// Episodes of those probes.
     pub readout_episodes: usize,
+    /// Seconds of the readout fits.
     pub readout_seconds: f64,
     /// Seconds to record the readout's probes (0 when the run's probes.npz was read).
     pub probe_seconds: f64,

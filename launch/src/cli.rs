@@ -256,7 +256,7 @@ pub struct EvaluateArgs {
     pub core: Option<usize>,
 }
 
-/// The flags of `intentions reproduce`.
+/// The flags of `intentions view`.
 #[derive(Debug, Args)]
 pub struct ViewArgs {
     /// A run directory (its newest checkpoint is used) or a checkpoint file.
@@ -282,6 +282,7 @@ pub struct ViewArgs {
     pub out: PathBuf,
 }
 
+/// The flags of `intentions reproduce`.
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
     /// Output folder: runs/SCHEME-SEED/ for every run, report.md, summary.csv, figures/.

@@ -10,6 +10,7 @@ use evaluator::view::{ViewRequest, view};
 use crate::cli::ViewArgs;
 use crate::{checkpoint_file, run_dir_of};
 
+/// `intentions view`: checks the flags, loads the run, writes the page atomically.
 pub fn run(args: &ViewArgs) -> Result<ExitCode> {
     if args.episodes == 0 {
         bail!("--episodes must be positive");

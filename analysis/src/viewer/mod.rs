@@ -55,8 +55,11 @@ pub struct Trajectory {
 /// (the hidden layers of a scripted slot are zeros and never read).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ViewedEpisodes {
+    /// Who sits in each slot.
     pub seats: Vec<SeatInfo>,
+    /// One trajectory per viewed episode.
     pub trajectories: Vec<Trajectory>,
+    /// Every slot's obs, h1, h2, act and final coverage, laid out as a probe set.
     pub features: Probes,
 }
 
@@ -66,11 +69,17 @@ pub struct ViewedEpisodes {
 /// (a non-reader, or a target without enough selected episodes).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ViewReadout {
+    /// n, the agents (readers and targets).
     pub agents: usize,
+    /// T, the steps per episode.
     pub steps: usize,
+    /// L, the landmarks.
     pub landmarks: usize,
+    /// E, the viewed episodes.
     pub episodes: usize,
+    /// P(target j ends on landmark l | reader i's feature f at step t), layout above.
     pub probabilities: Vec<f64>,
+    /// Held-out accuracy of each fitted cell, layout above.
     pub test_accuracy: Vec<f64>,
     /// Wall-clock seconds of the fits.
     pub seconds: f64,

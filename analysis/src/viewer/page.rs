@@ -25,6 +25,7 @@ pub struct ViewMeta {
     pub run: String,
     /// The checkpoint file's name.
     pub checkpoint: String,
+    /// The run's training scheme (vanilla, shuffle, shared, ensemble).
     pub scheme: String,
     /// Training episodes of the checkpoint.
     pub trained_episodes: u64,
@@ -109,6 +110,7 @@ fn round4(p: f64) -> f64 {
 }
 
 impl<'a> PageData<'a> {
+    /// The page's data from the run's description, the viewed episodes and the readout on them.
     pub fn new(meta: &'a ViewMeta, viewed: &'a ViewedEpisodes, readout: &ViewReadout) -> Self {
         let dims = viewed.features.dims;
         let (n, steps, m) = (dims.agents, dims.steps, dims.landmarks);
