@@ -12,6 +12,7 @@ pub mod fsutil;
 pub mod ipc;
 pub mod mutate;
 pub mod nn;
+pub mod partner;
 pub mod policy;
 pub mod rng;
 pub mod run_dir;

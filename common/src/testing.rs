@@ -36,3 +36,56 @@ pub fn actor_shape(hidden: usize) -> MlpShape {
 pub fn glorot_actors(count: usize, shape: MlpShape, rng: &mut impl Rng) -> Vec<Mlp> {
     (0..count).map(|_| Mlp::glorot(shape, rng)).collect()
 }
+
+/// A consistent checkpoint of `config` with `hidden` units: every trainer of its scheme, Glorot
+/// networks drawn from `stream(seed, Init, 0)`, fresh Adam states and streams.
+pub fn small_checkpoint(
+    mut config: crate::config::RunConfig,
+    hidden: usize,
+    seed: u64,
+) -> crate::checkpoint::Checkpoint {
+    use crate::checkpoint::{AgentState, Checkpoint, Progress, RolloutRngs, TrainRngs};
+    use crate::nn::adam::{Adam, AdamConfig};
+    use crate::rng::{Stream, stream};
+    use crate::seating::{SeatingRule, n_trainers};
+    config.maddpg.hidden = hidden;
+    let env = config.env;
+    let actor = MlpShape {
+        input: env.obs_dim(),
+        hidden,
+        output: ACTION_DIM,
+    };
+    let critic = MlpShape {
+        input: env.critic_input_dim(),
+        hidden,
+        output: 1,
+    };
+    let mut rng = stream(seed, Stream::Init, 0);
+    let agents = (0..n_trainers(&config))
+        .map(|_| {
+            let (a, c) = (Mlp::glorot(actor, &mut rng), Mlp::glorot(critic, &mut rng));
+            AgentState {
+                actor_opt: Adam::new(AdamConfig::default(), actor.n_params()),
+                critic_opt: Adam::new(AdamConfig::default(), critic.n_params()),
+                target_actor: a.clone(),
+                target_critic: c.clone(),
+                actor: a,
+                critic: c,
+            }
+        })
+        .collect();
+    let seating = SeatingRule::training(&config).fixed();
+    Checkpoint {
+        config,
+        progress: Progress::default(),
+        agents,
+        rngs: TrainRngs {
+            replay: stream(seed, Stream::Replay, 0),
+            update_noise: stream(seed, Stream::UpdateNoise, 0),
+            target_members: stream(seed, Stream::TargetMembers, 0),
+            rollouts: vec![RolloutRngs::derive(seed, 0, 0)],
+            seatings: vec![seating],
+            episode_starts: vec![true],
+        },
+    }
+}
