@@ -14,7 +14,7 @@
 //!                          landmarks are covered
 //! ```
 
-use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
+use common::env::{ACTION_DIM, EnvConfig, SimpleSpread, StepOutcome};
 use common::policy::{ActionMode, Policy};
 use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
@@ -52,7 +52,6 @@ pub fn member_stream(seed: u64) -> common::rng::ProjectRng {
 pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
     let env_config = config.env;
     let n = env_config.n_agents;
-    let m = env_config.n_landmarks;
     let dim = env_config.obs_dim();
     let mut env = SimpleSpread::new(env_config);
     let mut reset_rng = stream(config.seed, Stream::Evaluation, 0);
@@ -61,17 +60,7 @@ pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
     let mut members = member_stream(config.seed);
     let mut obs = vec![0.0f32; n * dim];
     let mut actions = vec![0.0f32; n * ACTION_DIM];
-    let mut cover = vec![false; n * m];
-    let mut covered_episodes = 0u64;
-    let mut collisions = 0.0f64;
-    let mut min_dist = 0.0f64;
-    let mut perfect = 0u64;
-    let mut preference = vec![vec![0u64; m]; n];
-    let self_hits = if env_config.self_collision {
-        n as f64
-    } else {
-        0.0
-    };
+    let mut tally = Tally::new(&env_config);
     for _ in 0..config.episodes {
         env.reset(&mut reset_rng);
         env.observe_all(&mut obs);
@@ -88,16 +77,64 @@ pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
             }
             env.step(&actions);
             env.observe_all(&mut obs);
-            let out = env.outcome();
-            collisions +=
-                (out.collisions.iter().map(|&c| f64::from(c)).sum::<f64>() - self_hits) / 2.0;
-            min_dist += out.min_dists / m as f64;
+            tally.step(env.outcome());
         }
-        if env.outcome().occupied as usize == m {
-            covered_episodes += 1;
+        tally.end_episode(&env);
+    }
+    tally.report(config.episode_len)
+}
+
+/// The metrics' running sums over the episodes played so far, in the order they were played.
+#[derive(Debug, Clone)]
+pub struct Tally {
+    n: usize,
+    m: usize,
+    /// The self-collisions in every step's count (n with the quirk, else 0).
+    self_hits: f64,
+    episodes: u64,
+    covered_episodes: u64,
+    collisions: f64,
+    min_dist: f64,
+    perfect: u64,
+    preference: Vec<Vec<u64>>,
+    cover: Vec<bool>,
+}
+
+impl Tally {
+    pub fn new(env: &EnvConfig) -> Self {
+        let (n, m) = (env.n_agents, env.n_landmarks);
+        Self {
+            n,
+            m,
+            self_hits: if env.self_collision { n as f64 } else { 0.0 },
+            episodes: 0,
+            covered_episodes: 0,
+            collisions: 0.0,
+            min_dist: 0.0,
+            perfect: 0,
+            preference: vec![vec![0; m]; n],
+            cover: vec![false; n * m],
         }
-        env.cover(&mut cover);
-        let ones: Vec<Option<usize>> = cover
+    }
+
+    /// Adds the step that `outcome` describes.
+    pub fn step(&mut self, outcome: &StepOutcome) {
+        let hits: f64 = outcome.collisions.iter().map(|&c| f64::from(c)).sum();
+        self.collisions += (hits - self.self_hits) / 2.0;
+        self.min_dist += outcome.min_dists / self.m as f64;
+    }
+
+    /// Adds the end of an episode, read off its final state `env`.
+    pub fn end_episode(&mut self, env: &SimpleSpread) {
+        let m = self.m;
+        self.episodes += 1;
+        let all = env.outcome().occupied as usize == m;
+        if all {
+            self.covered_episodes += 1;
+        }
+        env.cover(&mut self.cover);
+        let ones: Vec<Option<usize>> = self
+            .cover
             .chunks_exact(m)
             .map(|row| {
                 if row.iter().filter(|&&c| c).count() == 1 {
@@ -107,34 +144,55 @@ pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
                 }
             })
             .collect();
-        if env.outcome().occupied as usize == m && ones.iter().all(Option::is_some) {
-            perfect += 1;
+        if all && ones.iter().all(Option::is_some) {
+            self.perfect += 1;
             for (j, l) in ones.iter().enumerate() {
-                preference[j][l.expect("checked above")] += 1;
+                self.preference[j][l.expect("checked above")] += 1;
             }
         }
     }
-    let e = config.episodes.max(1) as f64;
-    EvalReport {
-        episodes: config.episodes,
-        all_covered: covered_episodes as f64 / e,
-        collisions_per_episode: collisions / e,
-        mean_min_dist: min_dist / (e * config.episode_len as f64),
-        exactly_one: preference
-            .iter()
-            .map(|row| {
-                row.iter()
-                    .map(|&c| {
-                        if perfect > 0 {
-                            c as f64 / perfect as f64
-                        } else {
-                            0.0
-                        }
-                    })
-                    .collect()
-            })
-            .collect(),
-        exactly_one_episodes: perfect,
+
+    /// Adds another tally's episodes after this one's (sums in that order).
+    pub fn merge(&mut self, other: &Tally) {
+        assert_eq!((self.n, self.m), (other.n, other.m), "tallies of one shape");
+        self.episodes += other.episodes;
+        self.covered_episodes += other.covered_episodes;
+        self.collisions += other.collisions;
+        self.min_dist += other.min_dist;
+        self.perfect += other.perfect;
+        for (row, other_row) in self.preference.iter_mut().zip(&other.preference) {
+            for (c, o) in row.iter_mut().zip(other_row) {
+                *c += o;
+            }
+        }
+    }
+
+    /// The metrics of the episodes added, each `episode_len` steps long.
+    pub fn report(&self, episode_len: usize) -> EvalReport {
+        let e = self.episodes.max(1) as f64;
+        let perfect = self.perfect;
+        EvalReport {
+            episodes: self.episodes,
+            all_covered: self.covered_episodes as f64 / e,
+            collisions_per_episode: self.collisions / e,
+            mean_min_dist: self.min_dist / (e * episode_len as f64),
+            exactly_one: self
+                .preference
+                .iter()
+                .map(|row| {
+                    row.iter()
+                        .map(|&c| {
+                            if perfect > 0 {
+                                c as f64 / perfect as f64
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect()
+                })
+                .collect(),
+            exactly_one_episodes: perfect,
+        }
     }
 }
 
