@@ -2,8 +2,10 @@
 //! grid, probe recording, and the evaluator process. What runs on the recorded data (readout,
 //! figures, report) is the `analysis` crate.
 
+pub mod batched;
 pub mod error;
 pub mod evaluate;
+pub mod partners;
 pub mod probes;
 pub mod process;
 pub mod session;

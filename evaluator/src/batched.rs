@@ -1,0 +1,237 @@
+//! A lineup of trained and scripted partners played over many episodes at once: the episodes of a
+//! batch step in lockstep, and each network acts for all its (slot, episode) pairs in one batched
+//! forward pass, one GEMM per layer through the project's kernel (`common::nn::kernel`).
+//!
+//! The episodes, streams and metrics are those of [`crate::partners::evaluate_lineup`]: episode e
+//! starts from the e-th reset of stream `Evaluation` 0 and each run draws its members for episode e
+//! as the e-th draw of its member stream. Only the arithmetic differs: the kernel sums a layer as
+//! `b + fma-chain` where batch-1 acting sums `b + w·x` step by step, so logits differ in their last
+//! bits and an episode may, rarely, end otherwise. The kernel computes each column of a product
+//! independently of the others, and a network with a single column is padded to two (a single
+//! column would take `Mlp::forward`'s matrix–vector path), so the result does not depend on the
+//! batch size nor on which runs share a batch; per-episode sums are added in episode order.
+
+use common::env::{ACTION_DIM, SimpleSpread};
+use common::nn::gumbel::softmax_in_place;
+use common::nn::{Activations, Mlp};
+use common::partner::{Lineup, Partner, nearest};
+use common::rng::{Stream, stream};
+use common::seating::Seating;
+use common::sheldon::Sheldon;
+use nalgebra::DMatrix;
+
+use crate::evaluate::{EvalReport, Tally, member_stream};
+
+/// The (slot, lane) pairs one network acts for during a batch, and its buffers.
+#[derive(Debug)]
+struct Group {
+    run: usize,
+    trainer: usize,
+    /// `(slot, lane)` of each input column.
+    columns: Vec<(usize, usize)>,
+    input: DMatrix<f32>,
+    act: Activations<f32>,
+}
+
+/// `episodes` episodes of `lineup` (trained, Sheldon and nearest partners only: noisy and random
+/// ones draw per slot, in episode order, which a batch does not keep), `lanes` at a time.
+pub fn evaluate_batched(lineup: &Lineup, episodes: u64, seed: u64, lanes: usize) -> EvalReport {
+    assert!(lanes > 0);
+    assert!(
+        lineup
+            .seats
+            .iter()
+            .all(|p| !matches!(p, Partner::Noisy { .. } | Partner::Random)),
+        "batched lineups are deterministic"
+    );
+    let env_config = lineup.env;
+    let episode_len = lineup.episode_len;
+    let n = env_config.n_agents;
+    let dim = env_config.obs_dim();
+    let mut reset_rng = stream(seed, Stream::Evaluation, 0);
+    let mut members: Vec<_> = lineup.runs.iter().map(|_| member_stream(seed)).collect();
+    let mut envs: Vec<SimpleSpread> = (0..lanes).map(|_| SimpleSpread::new(env_config)).collect();
+    let mut obs = vec![0.0f32; lanes * n * dim];
+    let mut actions = vec![0.0f32; lanes * n * ACTION_DIM];
+    let mut total = Tally::new(&env_config);
+    let mut tallies: Vec<Tally> = (0..lanes).map(|_| Tally::new(&env_config)).collect();
+    let mut done = 0u64;
+    while done < episodes {
+        let batch = (episodes - done).min(lanes as u64) as usize;
+        let mut seatings: Vec<Vec<Seating>> = Vec::with_capacity(batch);
+        for lane in 0..batch {
+            envs[lane].reset(&mut reset_rng);
+            envs[lane].observe_all(&mut obs[lane * n * dim..(lane + 1) * n * dim]);
+            seatings.push(
+                lineup
+                    .runs
+                    .iter()
+                    .zip(&mut members)
+                    .map(|(run, rng)| run.rule.episode(rng))
+                    .collect(),
+            );
+            tallies[lane] = Tally::new(&env_config);
+        }
+        let mut groups = groups(lineup, &seatings);
+        for _ in 0..episode_len {
+            for group in &mut groups {
+                let net: &Mlp = &lineup.runs[group.run].actors[group.trainer];
+                for (c, &(slot, lane)) in group.columns.iter().enumerate() {
+                    let o = (lane * n + slot) * dim;
+                    group.input.as_mut_slice()[c * dim..(c + 1) * dim]
+                        .copy_from_slice(&obs[o..o + dim]);
+                }
+                net.forward(&group.input, &mut group.act);
+                for (c, &(slot, lane)) in group.columns.iter().enumerate() {
+                    let a = (lane * n + slot) * ACTION_DIM;
+                    let action = &mut actions[a..a + ACTION_DIM];
+                    action.copy_from_slice(
+                        &group.act.out.as_slice()[c * ACTION_DIM..(c + 1) * ACTION_DIM],
+                    );
+                    softmax_in_place(action);
+                }
+            }
+            for lane in 0..batch {
+                let o = &obs[lane * n * dim..(lane + 1) * n * dim];
+                let a = &mut actions[lane * n * ACTION_DIM..(lane + 1) * n * ACTION_DIM];
+                for (slot, partner) in lineup.seats.iter().enumerate() {
+                    let (o, a) = (
+                        &o[slot * dim..(slot + 1) * dim],
+                        &mut a[slot * ACTION_DIM..(slot + 1) * ACTION_DIM],
+                    );
+                    match *partner {
+                        Partner::Sheldon(s) => s.act(o, a),
+                        Partner::Nearest { landmarks } => {
+                            Sheldon::new(nearest(o, landmarks)).act(o, a)
+                        }
+                        _ => {}
+                    }
+                }
+                envs[lane].step(a);
+                envs[lane].observe_all(&mut obs[lane * n * dim..(lane + 1) * n * dim]);
+                tallies[lane].step(envs[lane].outcome());
+            }
+        }
+        for lane in 0..batch {
+            tallies[lane].end_episode(&envs[lane]);
+            total.merge(&tallies[lane]);
+        }
+        done += batch as u64;
+    }
+    total.report(episode_len)
+}
+
+/// The networks that act in this batch, each with its (slot, lane) columns in slot-then-lane order.
+fn groups(lineup: &Lineup, seatings: &[Vec<Seating>]) -> Vec<Group> {
+    let mut groups: Vec<Group> = Vec::new();
+    for (slot, partner) in lineup.seats.iter().enumerate() {
+        let Partner::Trained(seat) = *partner else {
+            continue;
+        };
+        for (lane, lane_seatings) in seatings.iter().enumerate() {
+            let trainer = lineup.trainer(seat, &lane_seatings[seat.run]);
+            let group = match groups
+                .iter_mut()
+                .position(|g| g.run == seat.run && g.trainer == trainer)
+            {
+                Some(i) => &mut groups[i],
+                None => {
+                    groups.push(Group {
+                        run: seat.run,
+                        trainer,
+                        columns: Vec::new(),
+                        input: DMatrix::zeros(0, 0),
+                        act: Activations::new(lineup.runs[seat.run].actors[0].shape(), 0),
+                    });
+                    groups.last_mut().expect("just pushed")
+                }
+            };
+            group.columns.push((slot, lane));
+        }
+    }
+    for g in &mut groups {
+        let shape = lineup.runs[g.run].actors[g.trainer].shape();
+        // At least two columns: one would take the matrix–vector path and round otherwise.
+        let width = g.columns.len().max(2);
+        g.input = DMatrix::zeros(shape.input, width);
+        g.act = Activations::new(shape, width);
+    }
+    groups
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::config::{RunConfig, Scheme};
+    use common::partner::{SeatedRun, TrainedSeat};
+    use common::testing::small_checkpoint;
+
+    use crate::partners::evaluate_lineup;
+
+    fn run(scheme: Scheme, seed: u64) -> SeatedRun {
+        let mut config = RunConfig::default();
+        config.train.scheme = scheme;
+        SeatedRun::from_checkpoint(scheme.name(), &small_checkpoint(config, 16, seed))
+    }
+
+    /// Agent `row_slot` of `a` with the other agents of `b`.
+    fn cross(a: SeatedRun, b: SeatedRun, row_slot: usize) -> Lineup {
+        let mut lineup = Lineup::own(b);
+        lineup.runs.push(a);
+        lineup.seats[row_slot] = Partner::Trained(TrainedSeat {
+            run: 1,
+            agent: row_slot,
+            member: None,
+        });
+        lineup
+    }
+
+    #[test]
+    fn the_result_does_not_depend_on_the_batch_size() {
+        let lineups = [
+            Lineup::own(run(Scheme::Vanilla, 1)),
+            Lineup::own(run(Scheme::Ensemble, 2)),
+            cross(run(Scheme::Shared, 3), run(Scheme::Ensemble, 4), 1),
+            {
+                let mut l = cross(run(Scheme::Vanilla, 5), run(Scheme::Shared, 6), 0);
+                l.seats[2] = Partner::Nearest { landmarks: 3 };
+                l
+            },
+        ];
+        for lineup in &lineups {
+            let one = evaluate_batched(lineup, 37, 9, 1);
+            for lanes in [2, 5, 16, 64] {
+                let other = evaluate_batched(lineup, 37, 9, lanes);
+                assert_eq!(other, one, "{lanes} lanes");
+                assert_eq!(other.mean_min_dist.to_bits(), one.mean_min_dist.to_bits());
+            }
+        }
+    }
+
+    #[test]
+    fn the_batch_plays_the_episodes_of_the_sequential_evaluation_up_to_rounding() {
+        // Same resets and seats; only the summation order of the layers differs, so the metrics
+        // agree up to the rare episode whose end those last bits change.
+        for lineup in [
+            Lineup::own(run(Scheme::Vanilla, 7)),
+            Lineup::own(run(Scheme::Ensemble, 8)),
+            cross(run(Scheme::Vanilla, 9), run(Scheme::Shared, 10), 2),
+        ] {
+            let batched = evaluate_batched(&lineup, 200, 4, 64);
+            let sequential = evaluate_lineup(lineup, 200, 4);
+            assert_eq!(batched.episodes, 200);
+            assert!(
+                (batched.all_covered - sequential.all_covered).abs() <= 0.01,
+                "{batched:?} vs {sequential:?}"
+            );
+            assert!(
+                (batched.mean_min_dist - sequential.mean_min_dist).abs()
+                    <= 1e-3 * sequential.mean_min_dist,
+                "{batched:?} vs {sequential:?}"
+            );
+            assert!(
+                (batched.collisions_per_episode - sequential.collisions_per_episode).abs() <= 0.05
+            );
+        }
+    }
+}
