@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use plotters::prelude::*;
-use plotters::style::{FontStyle, register_font};
+use plotters::style::{FontStyle, FontTransform, register_font};
 
 use crate::error::AnalysisError;
 use crate::probes::Feature;
@@ -215,6 +215,129 @@ fn draw_sheldon(table: &SheldonTable, path: &Path) -> Result<(), String> {
                 label,
                 (x + cell / 2 - 24, y + cell / 2 - 14),
                 style,
+            ))
+            .map_err(draw_err)?;
+        }
+    }
+    root.present().map_err(draw_err)
+}
+
+/// Draws a cross-play matrix as a heatmap into `path`: `matrix[a][b]` (a fraction) for row run `a`
+/// and column run `b`, labelled by `labels`; lines separate consecutive runs of different `groups`
+/// (their schemes). The picture is drawn into a temporary file beside `path` and renamed over it.
+pub fn crossplay_figure(
+    labels: &[String],
+    groups: &[&str],
+    matrix: &[Vec<f64>],
+    episodes: u64,
+    path: &Path,
+) -> Result<(), AnalysisError> {
+    ensure_font().map_err(figure_error(path))?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".tmp-{}-{name}", std::process::id()));
+    let drawn = draw_crossplay(labels, groups, matrix, episodes, &tmp).map_err(figure_error(path));
+    let renamed = drawn.and_then(|()| {
+        std::fs::rename(&tmp, path).map_err(|source| AnalysisError::Io {
+            path: path.to_owned(),
+            source,
+        })
+    });
+    if renamed.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    renamed
+}
+
+fn draw_crossplay(
+    labels: &[String],
+    groups: &[&str],
+    matrix: &[Vec<f64>],
+    episodes: u64,
+    path: &Path,
+) -> Result<(), String> {
+    let n = matrix.len();
+    let cell = if n <= 6 { 90i32 } else { 44 };
+    let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as i32;
+    let margin = 20 + 8 * longest.min(40);
+    let (left, top) = (margin, 70 + margin);
+    let size = (
+        (left + cell * n as i32 + 30) as u32,
+        (top + cell * n as i32 + 30) as u32,
+    );
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let title = format!(
+        "Cross-play: % of {episodes} episodes fully covered (row agent with the column's partners)"
+    );
+    root.draw(&Text::new(title, (15, 12), ("sans-serif", 18)))
+        .map_err(draw_err)?;
+    root.draw(&Text::new(
+        "rows: the run of the one agent (mean over its slots); columns: the run of the two others; diagonal: self-play",
+        (15, 38),
+        ("sans-serif", 13),
+    ))
+    .map_err(draw_err)?;
+    let label_font = ("sans-serif", 13).into_font();
+    let value_size = if cell >= 80 { 22 } else { 13 };
+    for (a, row) in matrix.iter().enumerate() {
+        let y = top + cell * a as i32;
+        root.draw(&Text::new(
+            labels[a].clone(),
+            (10, y + cell / 2 - 7),
+            label_font.clone(),
+        ))
+        .map_err(draw_err)?;
+        root.draw(&Text::new(
+            labels[a].clone(),
+            (left + cell * a as i32 + cell / 2 - 7, top - 8),
+            label_font.clone().transform(FontTransform::Rotate270),
+        ))
+        .map_err(draw_err)?;
+        for (b, &v) in row.iter().enumerate() {
+            let x = left + cell * b as i32;
+            let shade = |white: f64, full: f64| (white + (full - white) * v.clamp(0.0, 1.0)) as u8;
+            let fill = RGBColor(shade(255.0, 8.0), shade(255.0, 48.0), shade(255.0, 107.0));
+            root.draw(&Rectangle::new(
+                [(x, y), (x + cell - 1, y + cell - 1)],
+                fill.filled(),
+            ))
+            .map_err(draw_err)?;
+            if a == b {
+                root.draw(&Rectangle::new(
+                    [(x, y), (x + cell - 1, y + cell - 1)],
+                    RGBColor(214, 39, 40).stroke_width(2),
+                ))
+                .map_err(draw_err)?;
+            }
+            let text_color = if v > 0.5 { WHITE } else { BLACK };
+            let style = TextStyle::from(("sans-serif", value_size).into_font()).color(&text_color);
+            let label = format!("{:.0}", 100.0 * v);
+            let width = value_size * label.len() as i32 / 2;
+            root.draw(&Text::new(
+                label,
+                (x + cell / 2 - width / 2, y + cell / 2 - value_size / 2),
+                style,
+            ))
+            .map_err(draw_err)?;
+        }
+    }
+    // Scheme boundaries: a line before every run whose group differs from the previous one.
+    let end = cell * n as i32;
+    for k in 1..n {
+        if groups.get(k) != groups.get(k - 1) {
+            let at = cell * k as i32;
+            let line = BLACK.stroke_width(3);
+            root.draw(&PathElement::new(
+                vec![(left + at, top), (left + at, top + end)],
+                line,
+            ))
+            .map_err(draw_err)?;
+            root.draw(&PathElement::new(
+                vec![(left, top + at), (left + end, top + at)],
+                line,
             ))
             .map_err(draw_err)?;
         }
@@ -509,6 +632,35 @@ pub fn figure_path(dir: &Path, name: &str) -> Result<PathBuf, AnalysisError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_crossplay_heatmap_is_written_in_place_of_a_temporary_file() {
+        if ensure_font().is_err() {
+            eprintln!("skipped: no DejaVu font");
+            return;
+        }
+        let dir = std::env::temp_dir().join(format!("intentions-crossplay-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("crossplay.png");
+        let labels: Vec<String> = ["vanilla-1", "vanilla-2", "shared-1"]
+            .map(String::from)
+            .to_vec();
+        let matrix = vec![
+            vec![0.6, 0.1, 0.2],
+            vec![0.05, 0.7, 0.3],
+            vec![0.2, 0.3, 0.25],
+        ];
+        let groups = ["vanilla", "vanilla", "shared"];
+        crossplay_figure(&labels, &groups, &matrix, 4000, &path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, vec![std::ffi::OsString::from("crossplay.png")]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn both_figures_are_written_as_png_files() {

@@ -40,4 +40,13 @@ pub enum EvalError {
     },
     #[error(transparent)]
     Common(#[from] common::error::CommonError),
+    /// Partners that cannot be seated.
+    #[error(transparent)]
+    Partners(#[from] common::partner::ResolveError),
+    /// A request whose parts do not go together.
+    #[error("{0}")]
+    Request(String),
+    /// A cross-play matrix that cannot be computed or written.
+    #[error("crossplay: {0}")]
+    Crossplay(String),
 }

@@ -3,6 +3,7 @@
 //! figures, report) is the `analysis` crate.
 
 pub mod batched;
+pub mod crossplay;
 pub mod error;
 pub mod evaluate;
 pub mod partners;
