@@ -164,6 +164,7 @@ fn final_analysis(
         sheldon: analysis.final_sheldon,
         probe: analysis.final_probes,
         readout: analysis.final_probes,
+        partners: None,
         out: run_dir.root.clone(),
     };
     let outcome = crate::session::run(&request)?;

@@ -1,6 +1,8 @@
 //! What `intentions evaluate` does, as a library call: the deterministic evaluation, and on request
 //! the Sheldon grid, probe recording and the readout, with their files and figures.
 //!
+//! With `partners`, only the evaluation runs, of that lineup (`crate::partners`).
+//!
 //! Inputs are a checkpoint (trained actors + run config) or an existing `probes.npz` (readout only).
 //! Files go to the output folder: `probes.npz` (when probes are recorded), `readout.npz`,
 //! `figures/readout.png`, `figures/sheldon.png`. The readout reuses `OUT/probes.npz` when it exists and
@@ -13,12 +15,14 @@ use analysis::probes::Probes;
 use analysis::readout::{ReadoutConfig, readout};
 use common::checkpoint::Checkpoint;
 use common::nn::Mlp;
+use common::partner::{OwnRun, PartnerSpec, resolve};
 use common::policy::Policy;
 use common::seating::SeatingRule;
 use serde::Serialize;
 
 use crate::error::EvalError;
 use crate::evaluate::{EvalConfig, EvalReport, evaluate};
+use crate::partners::evaluate_lineup;
 use crate::probes::{ProbeConfig, record};
 use crate::sheldon::{SheldonConfig, SheldonTable, sheldon_grid};
 
@@ -42,6 +46,9 @@ pub struct Request {
     pub sheldon: bool,
     pub probe: bool,
     pub readout: bool,
+    /// Evaluate this lineup instead of the run's own agents (one partner per slot; `self` is the
+    /// checkpoint's run). Not with `sheldon`, `probe` or `readout`, which study the run's own agents.
+    pub partners: Option<Vec<PartnerSpec>>,
     /// Folder for the files.
     pub out: PathBuf,
 }
@@ -60,6 +67,9 @@ pub struct ReadoutSummary {
 /// trained agent), `sheldon_figure`, `probes` and `readout` when they were produced.
 #[derive(Debug, Clone, Serialize)]
 pub struct Outcome {
+    /// The lineup evaluated, one partner per slot (`--partners`), in canonical form.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub partners: Option<Vec<String>>,
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub report: Option<EvalReport>,
     #[serde(skip_serializing_if = "Option::is_none", serialize_with = "rows")]
@@ -93,12 +103,18 @@ pub fn acting_actors(checkpoint: &Checkpoint) -> Vec<Mlp> {
 /// Runs `request`.
 pub fn run(request: &Request) -> Result<Outcome, EvalError> {
     let mut outcome = Outcome {
+        partners: None,
         report: None,
         sheldon: None,
         sheldon_figure: None,
         probes: None,
         readout: None,
     };
+    if request.partners.is_some() && (request.sheldon || request.probe || request.readout) {
+        return Err(EvalError::Request(
+            "--partners evaluates a lineup; --sheldon, --probe and --readout study the run's own agents: run them separately".into(),
+        ));
+    }
     let needs_out = request.probe || request.readout || request.sheldon;
     if needs_out {
         std::fs::create_dir_all(&request.out).map_err(|source| EvalError::Io {
@@ -123,6 +139,16 @@ pub fn run(request: &Request) -> Result<Outcome, EvalError> {
             let episode_len = checkpoint.config.train.episode_len;
             let actors = acting_actors(checkpoint);
             let seating = SeatingRule::evaluation(&checkpoint.config);
+            if let Some(specs) = &request.partners {
+                let own = OwnRun {
+                    label: "self",
+                    checkpoint,
+                };
+                let lineup = resolve(specs, Some(own))?;
+                outcome.partners = Some(specs.iter().map(ToString::to_string).collect());
+                outcome.report = Some(evaluate_lineup(lineup, request.episodes, request.seed));
+                return Ok(outcome);
+            }
             let mut policy = Policy::new(actors.clone());
             let config = EvalConfig {
                 env,
@@ -193,6 +219,12 @@ impl Outcome {
     /// Tables for a person (stdout); the files written are listed by [`Self::files`].
     pub fn to_text(&self) -> String {
         let mut s = String::new();
+        if let Some(partners) = &self.partners {
+            s.push_str(&format!(
+                "partners                {}\n",
+                partners.join(", ")
+            ));
+        }
         if let Some(report) = &self.report {
             s.push_str(&report.to_text());
         }

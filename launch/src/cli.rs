@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use common::config::{AnalysisConfig, DeployConfig, SchemeOptions, TrainConfig};
 use common::env::EnvConfig;
+use common::partner::PartnerSpec;
+use evaluator::crossplay::CrossplayConfig;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -28,6 +30,9 @@ pub enum Command {
     Train(TrainArgs),
     /// Evaluate a checkpoint, or the newest checkpoint of a run directory, with deterministic actions.
     Evaluate(EvaluateArgs),
+    /// The cross-play matrix: agent i of run A with the other agents of run B, for every ordered pair
+    /// of runs and every slot i; crossplay.csv, crossplay.json and figures/crossplay.png in --out.
+    Crossplay(CrossplayArgs),
     /// Benchmarks: environment steps per second and update rounds, on one core.
     Bench(BenchArgs),
     /// The paper's whole grid: train every scheme × seed, evaluate, Sheldon grid, probes, readouts,
@@ -221,6 +226,59 @@ pub struct EvaluateArgs {
     /// Pin the evaluation to this CPU core.
     #[arg(long)]
     pub core: Option<usize>,
+    /// Evaluate a lineup instead of the run's own agents: one partner per slot, comma-separated, each
+    /// `self` (the run's own agent), `RUN[:AGENT[.MEMBER]]` (a run directory or checkpoint; AGENT
+    /// default: the slot), `noisy:RUN:AGENT:TAU` (Gumbel-softmax at temperature TAU), `sheldon:L`,
+    /// `nearest` or `random`. Indices from 0; RUN may be `self`. See docs/partners.md. Not with
+    /// --sheldon, --probe or --readout [default: self,self,…].
+    #[arg(
+        long,
+        value_name = "SPEC",
+        value_parser = parse_partners,
+        conflicts_with_all = ["sheldon", "probe", "readout"]
+    )]
+    pub partners: Option<PartnerList>,
+}
+
+/// The partners of `--partners`, one per slot (a newtype: clap reads a bare `Vec` as repeated values).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PartnerList(pub Vec<PartnerSpec>);
+
+fn parse_partners(text: &str) -> Result<PartnerList, common::partner::SpecError> {
+    common::partner::parse_list(text).map(PartnerList)
+}
+
+#[derive(Debug, Args)]
+pub struct CrossplayArgs {
+    /// Run directories (their newest checkpoint) or checkpoint files, in the order of the rows and
+    /// columns.
+    #[arg(required = true, value_name = "RUN")]
+    pub runs: Vec<PathBuf>,
+    /// Episodes of every cell.
+    #[arg(long, default_value_t = CrossplayConfig::default().episodes)]
+    pub episodes: u64,
+    /// Seed of every cell's resets and ensemble member draws (every cell plays the same episodes).
+    #[arg(long, default_value_t = CrossplayConfig::default().seed)]
+    pub seed: u64,
+    /// Threads sharing the cells (the matrix does not depend on it).
+    #[arg(long, default_value_t = CrossplayConfig::default().threads)]
+    pub threads: usize,
+    /// Episodes of a cell stepped at once: the width of the batched forward passes (the matrix does
+    /// not depend on it).
+    #[arg(long, default_value_t = CrossplayConfig::default().lanes)]
+    pub lanes: usize,
+    /// Output folder for crossplay.csv, crossplay.json and figures/crossplay.png (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace the matrix files of an --out that already holds them.
+    #[arg(long)]
+    pub force: bool,
+    /// Print the summary per scheme as one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Args)]

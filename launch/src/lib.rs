@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod crossplay;
 pub mod distributed;
 pub mod inproc;
 pub mod progress;
@@ -27,6 +28,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Evaluate(args) => evaluate_command(args),
         Command::Bench(args) => bench::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
+        Command::Crossplay(args) => crossplay::run(&args),
     }
 }
 
@@ -39,6 +41,11 @@ fn replay(path: &Path) -> Result<ExitCode> {
 
 /// The checkpoint a path names: the file itself, or the newest in a run directory.
 pub fn resolve_checkpoint(path: &Path) -> Result<Checkpoint> {
+    Ok(Checkpoint::load(&checkpoint_file(path)?)?)
+}
+
+/// The checkpoint file a path names: the file itself, or the newest in a run directory.
+pub fn checkpoint_file(path: &Path) -> Result<PathBuf> {
     let file = if path.is_dir() {
         match Checkpoint::latest_in(path)? {
             Some(p) => p,
@@ -56,7 +63,7 @@ pub fn resolve_checkpoint(path: &Path) -> Result<Checkpoint> {
             path.display()
         );
     };
-    Ok(Checkpoint::load(&file)?)
+    Ok(file)
 }
 
 /// The folder a run's files go to: the run directory itself, or the one holding `checkpoints/FILE`.
@@ -102,6 +109,7 @@ fn evaluate_command(args: EvaluateArgs) -> Result<ExitCode> {
         sheldon: args.sheldon,
         probe: args.probe,
         readout: args.readout,
+        partners: args.partners.clone().map(|p| p.0),
         out: args.out.clone().unwrap_or_else(|| run_dir_of(&args.path)),
     };
     let outcome = session::run(&request)?;
