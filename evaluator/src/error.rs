@@ -41,4 +41,13 @@ pub enum EvalError {
     /// A checkpoint, config or run-directory file could not be read or written.
     #[error(transparent)]
     Common(#[from] common::error::CommonError),
+    /// Partners that cannot be seated.
+    #[error(transparent)]
+    Partners(#[from] common::partner::ResolveError),
+    /// A request whose parts do not go together.
+    #[error("{0}")]
+    Request(String),
+    /// A cross-play matrix that cannot be computed or written.
+    #[error("crossplay: {0}")]
+    Crossplay(String),
 }

@@ -2,9 +2,12 @@
 //! grid, probe recording, the episodes of the viewer, and the evaluator process. What runs on the recorded data (readout,
 //! figures, report) is the `analysis` crate.
 
+pub mod batched;
+pub mod crossplay;
 pub mod error;
 pub mod evaluate;
 pub mod intervene;
+pub mod lineup;
 pub mod partners;
 pub mod probes;
 pub mod process;

@@ -178,6 +178,7 @@ fn final_analysis(
         probe: analysis.final_probes,
         readout: analysis.final_probes,
         intervene: None,
+        partners: None,
         out: run_dir.root.clone(),
     };
     let outcome = crate::session::run(&request)?;

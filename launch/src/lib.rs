@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod crossplay;
 pub mod distributed;
 pub mod inproc;
 pub mod progress;
@@ -30,6 +31,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Bench(args) => bench::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
         Command::View(args) => view::run(&args),
+        Command::Crossplay(args) => crossplay::run(&args),
     }
 }
 
@@ -136,6 +138,7 @@ fn evaluate_command(args: EvaluateArgs) -> Result<ExitCode> {
             onsets: args.intervene_onsets.clone(),
             scale: args.intervene_scale,
         }),
+        partners: args.partners.clone().map(|p| p.0),
         out: args.out.clone().unwrap_or_else(|| run_dir_of(&args.path)),
     };
     let outcome = session::run(&request)?;
