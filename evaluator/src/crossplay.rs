@@ -65,16 +65,25 @@ impl Default for CrossplayConfig {
 /// A run of the matrix, as the files name it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunEntry {
+    /// The run's [`SeatedRun::label`] (`intentions crossplay`: the run directory's name, or the
+    /// paths as given when two names clash).
     pub label: String,
+    /// The scheme it was trained with (`Scheme::name`: `vanilla`, `shuffle`, `shared`, `ensemble`).
     pub scheme: &'static str,
 }
 
 /// One cell: agent `slot` of run `row` with the other agents of run `col`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Cell {
+    /// Index into [`Crossplay::runs`] of run A, whose agent `slot` plays in slot `slot`.
     pub row: usize,
+    /// Index into [`Crossplay::runs`] of run B, whose agents fill the other slots (equal to `row`
+    /// on the diagonal: the run alone).
     pub col: usize,
+    /// The slot, 0-based, and the agent of `row` seated in it.
     pub slot: usize,
+    /// The evaluation of the cell's lineup over [`Crossplay::episodes`] episodes; its fields sit
+    /// beside `row`, `col` and `slot` in the JSON.
     #[serde(flatten)]
     pub report: EvalReport,
 }
@@ -82,25 +91,33 @@ pub struct Cell {
 /// A scheme's self-play and cross-play over its runs.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SchemeSummary {
+    /// The scheme's name (`Scheme::name`).
     pub scheme: &'static str,
+    /// How many of the matrix's runs have this scheme.
     pub runs: usize,
+    /// self(A) = M[A][A] (all-covered fraction), over the scheme's runs A.
     pub self_play: Estimate,
-    /// With the other runs of the same scheme.
+    /// cross(A), with the other runs of the same scheme, over the scheme's runs A; a scheme with a
+    /// single run has no cross(A), so n = 0 and the mean is NaN.
     pub cross_play: Estimate,
-    /// With every other run.
+    /// cross_any(A), with every other run, over the scheme's runs A.
     pub cross_play_any: Estimate,
 }
 
 /// The whole matrix. Serialised as `crossplay.json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Crossplay {
+    /// Episodes of every cell.
     pub episodes: u64,
+    /// Seed of every cell's resets and member draws ([`CrossplayConfig::seed`]).
     pub seed: u64,
+    /// The runs in the order of the rows and of the columns.
     pub runs: Vec<RunEntry>,
     /// Row run, column run, slot; row-major.
     pub cells: Vec<Cell>,
     /// `all_covered[A][B]` = M[A][B], the mean over slots.
     pub all_covered: Vec<Vec<f64>>,
+    /// One summary per scheme present, in the order vanilla, shuffle, shared, ensemble.
     pub schemes: Vec<SchemeSummary>,
 }
 

@@ -112,6 +112,8 @@ pub struct Tally {
 }
 
 impl Tally {
+    /// An empty tally (no episodes) for `env`'s agent and landmark counts; with the self-collision
+    /// quirk, each step's count has its n self-collisions taken off.
     pub fn new(env: &EnvConfig) -> Self {
         let (n, m) = (env.n_agents, env.n_landmarks);
         Self {

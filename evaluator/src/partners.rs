@@ -22,20 +22,45 @@ pub enum PartnerSpec {
     /// The run's own trained agent of that slot.
     Trained,
     /// A scripted agent that always heads for one landmark (0-based here, 1-based in the text).
-    Sheldon { landmark: usize },
+    Sheldon {
+        /// The target landmark, 0-based (`sheldon:1` is landmark 0).
+        landmark: usize,
+    },
 }
 
 /// Why a `--partners` list was refused.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum PartnerError {
+    /// A spec that is neither `self` nor `sheldon:L` with L a non-negative decimal integer (an
+    /// empty spec, another kind, a missing or non-numeric L).
     #[error("unknown partner {spec:?} (expected `self` or `sheldon:L` with L a landmark from 1)")]
-    Unknown { spec: String },
+    Unknown {
+        /// The spec's text, trimmed.
+        spec: String,
+    },
+    /// `sheldon:0`: landmarks in the text count from 1.
     #[error("{spec:?}: landmarks count from 1")]
-    LandmarkZero { spec: String },
+    LandmarkZero {
+        /// The spec's text, trimmed.
+        spec: String,
+    },
+    /// A non-empty list whose length is not the run's agent count.
     #[error("{given} partner specs for a run of {agents} agents: give one per agent")]
-    Count { given: usize, agents: usize },
+    Count {
+        /// Specs in the list.
+        given: usize,
+        /// The run's `n_agents`.
+        agents: usize,
+    },
+    /// A Sheldon's landmark is not one of the run's.
     #[error("{spec}: this run has {landmarks} landmarks")]
-    NoSuchLandmark { spec: PartnerSpec, landmarks: usize },
+    NoSuchLandmark {
+        /// The Sheldon at fault (displayed 1-based, as written).
+        spec: PartnerSpec,
+        /// The run's `n_landmarks`.
+        landmarks: usize,
+    },
+    /// Every slot is a Sheldon: the view would have no trained agent to read out.
     #[error("no trained agent left: at least one slot must be `self`")]
     NoTrained,
 }

@@ -281,6 +281,7 @@ fn parse_partners(text: &str) -> Result<PartnerList, common::partner::SpecError>
     common::partner::parse_list(text).map(PartnerList)
 }
 
+/// The flags of `intentions crossplay`.
 #[derive(Debug, Args)]
 pub struct CrossplayArgs {
     /// Run directories (their newest checkpoint) or checkpoint files, in the order of the rows and

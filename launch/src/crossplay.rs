@@ -14,6 +14,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use crate::checkpoint_file;
 use crate::cli::CrossplayArgs;
 
+/// `intentions crossplay`: checks the flags and `--out` before loading anything, computes every
+/// cell, writes the files and prints the summary (JSON with `--json`); an error for a zero
+/// `--episodes`, `--threads` or `--lanes`, an occupied `--out` without `--force`, a run named
+/// twice, or runs of different agent or landmark counts or observations.
 pub fn run(args: &CrossplayArgs) -> Result<ExitCode> {
     for (flag, value) in [
         ("--episodes", args.episodes),

@@ -53,7 +53,10 @@ pub struct SeatedRun {
     pub actors: Vec<Mlp>,
     /// Who acts in each slot in evaluation.
     pub rule: SeatingRule,
+    /// The environment it was trained in (agent and landmark counts, observation layout); a lineup
+    /// seats it only in the same counts and observation.
     pub env: EnvConfig,
+    /// Steps per episode of its training config (`train.episode_len`).
     pub episode_len: usize,
 }
 
@@ -62,6 +65,8 @@ pub struct SeatedRun {
 pub struct TrainedSeat {
     /// Index into [`Lineup::runs`].
     pub run: usize,
+    /// Agent i of that run (0-based), the network that acts in its slot i under the run's
+    /// evaluation seating; it may sit in any slot of the lineup.
     pub agent: usize,
     /// A fixed ensemble member, or `None` for the member drawn every episode.
     pub member: Option<usize>,
@@ -70,26 +75,39 @@ pub struct TrainedSeat {
 /// Who acts in one slot.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Partner {
+    /// A trained agent acting deterministically: softmax of its logits, as in the evaluation.
     Trained(TrainedSeat),
+    /// A trained agent acting with `softmax((logits + g) / tau)`, g ~ Gumbel(0, 1) drawn from the
+    /// slot's noise stream.
     Noisy {
+        /// The trained agent whose logits are perturbed.
         seat: TrainedSeat,
+        /// The Gumbel-softmax temperature τ (> 0; 1 is the training's exploration).
         tau: f32,
     },
+    /// A scripted agent heading for its fixed target landmark.
     Sheldon(Sheldon),
     /// Heads for the nearest of `landmarks` landmarks.
     Nearest {
+        /// How many landmarks it chooses among (the environment's `n_landmarks`), indices 0-based.
         landmarks: usize,
     },
+    /// A uniform random point of the action simplex every step, from the slot's noise stream.
     Random,
 }
 
 /// One partner per slot and the runs they come from.
 #[derive(Debug, Clone)]
 pub struct Lineup {
+    /// The runs the trained partners come from, each once ([`TrainedSeat::run`] indexes it); with
+    /// an evaluated run, it is run 0.
     pub runs: Vec<SeatedRun>,
-    /// `seats[i]` acts in slot i.
+    /// `seats[i]` acts in slot i (0-based); one per agent of `env`.
     pub seats: Vec<Partner>,
+    /// The environment the lineup plays: that of run 0, or, without runs, the default with one agent
+    /// and one landmark per slot.
     pub env: EnvConfig,
+    /// Steps per episode: run 0's, or `common::env::EPISODE_LEN` without runs.
     pub episode_len: usize,
 }
 
@@ -143,6 +161,12 @@ pub struct Table {
 }
 
 impl Table {
+    /// A table for `lineup`, every run seated by its fixed seating (`SeatingRule::fixed`: no draw,
+    /// ensemble member 0) until the first [`Table::begin_episode`]. Every run starts from its own
+    /// copy of `streams.members`.
+    ///
+    /// Panics unless the lineup has one partner per agent of its environment and `streams.noise`
+    /// one stream per slot.
     pub fn new(lineup: Lineup, streams: TableStreams) -> Self {
         let n = lineup.seats.len();
         assert_eq!(n, lineup.env.n_agents, "one partner per slot");
@@ -162,6 +186,7 @@ impl Table {
         }
     }
 
+    /// The lineup this table plays.
     pub fn lineup(&self) -> &Lineup {
         &self.lineup
     }

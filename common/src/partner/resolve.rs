@@ -15,63 +15,113 @@ use crate::sheldon::Sheldon;
 /// The run being evaluated, which `self` names.
 #[derive(Debug, Clone, Copy)]
 pub struct OwnRun<'a> {
+    /// The label its [`SeatedRun`] gets (`self` in `intentions evaluate`).
     pub label: &'a str,
+    /// Its checkpoint, already loaded: the lineup's run 0.
     pub checkpoint: &'a Checkpoint,
 }
 
 /// Why parsed partners cannot be seated. Every variant names the partner (or run) text at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum ResolveError {
+    /// The list does not have one partner per agent of the lineup's environment (checked after the
+    /// runs are loaded, since the environment is run 0's).
     #[error("{got} partners for {expected} slots: give one partner per agent of the run")]
-    SlotCount { expected: usize, got: usize },
+    SlotCount {
+        /// Slots of the lineup: `n_agents` of its environment.
+        expected: usize,
+        /// Partners given.
+        got: usize,
+    },
+    /// A partner is `self` or has RUN `self`, and [`resolve`] was given no [`OwnRun`].
     #[error("partner `{spec}`: `self` names the evaluated run, and there is none here")]
-    NoOwnRun { spec: String },
+    NoOwnRun {
+        /// The partner in canonical text (its `Display`).
+        spec: String,
+    },
+    /// A RUN path is neither a directory nor a file.
     #[error("partner `{spec}`: {path}: no such run directory or checkpoint file{hint}")]
     NoSuchRun {
+        /// The partner in canonical text (its `Display`).
         spec: String,
+        /// The path as given.
         path: PathBuf,
+        /// For a bare name (no `/`, perhaps a misspelt keyword), the list of partner forms after a
+        /// space; otherwise empty.
         hint: &'static str,
     },
+    /// A run directory with no finished checkpoint in its `checkpoints/` folder.
     #[error("partner `{spec}`: {path}: no checkpoint in {path}/checkpoints")]
-    NoCheckpoint { spec: String, path: PathBuf },
+    NoCheckpoint {
+        /// The partner in canonical text (its `Display`).
+        spec: String,
+        /// The run directory.
+        path: PathBuf,
+    },
+    /// Listing a run directory's checkpoints, or loading the checkpoint, failed.
     #[error("partner `{spec}`: {source}")]
     BadCheckpoint {
+        /// The partner in canonical text (its `Display`).
         spec: String,
+        /// The I/O or format error of `common::checkpoint`.
         #[source]
         source: CommonError,
     },
+    /// The AGENT index is not below the run's agent count.
     #[error("partner `{spec}`: agent {agent} is out of range (the run has agents 0..{agents})")]
     AgentOutOfRange {
+        /// The partner in canonical text (its `Display`).
         spec: String,
+        /// The agent given (0-based).
         agent: usize,
+        /// The run's `n_agents`.
         agents: usize,
     },
+    /// The MEMBER index is not below the ensemble's size K.
     #[error(
         "partner `{spec}`: member {member} is out of range (the ensemble has members 0..{members})"
     )]
     MemberOutOfRange {
+        /// The partner in canonical text (its `Display`).
         spec: String,
+        /// The member given (0-based).
         member: usize,
+        /// The run's ensemble size K.
         members: usize,
     },
+    /// A MEMBER is given for a run that is not an ensemble.
     #[error(
         "partner `{spec}`: a member (.{member}) names an ensemble member, and this run is {scheme}"
     )]
     NotEnsemble {
+        /// The partner in canonical text (its `Display`).
         spec: String,
+        /// The member given.
         member: usize,
+        /// The run's scheme (`Scheme::name`: `vanilla`, `shuffle` or `shared`).
         scheme: &'static str,
     },
+    /// A `sheldon:L` landmark is not below the lineup's landmark count.
     #[error(
         "partner `{spec}`: landmark {landmark} is out of range (the run has landmarks 0..{landmarks})"
     )]
     LandmarkOutOfRange {
+        /// The partner in canonical text (its `Display`).
         spec: String,
+        /// The landmark given (0-based).
         landmark: usize,
+        /// The lineup's `n_landmarks`.
         landmarks: usize,
     },
+    /// A trained partner's run plays other agent or landmark counts, or another observation
+    /// layout, than the lineup (run 0).
     #[error("partner `{spec}`: {problem}")]
-    OtherEnvironment { spec: String, problem: String },
+    OtherEnvironment {
+        /// The partner in canonical text (its `Display`).
+        spec: String,
+        /// Which of them differs, with both values.
+        problem: String,
+    },
 }
 
 impl SeatedRun {

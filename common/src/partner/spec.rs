@@ -33,6 +33,7 @@ pub enum RunRef {
 /// An agent of a run: its index and, for the ensemble, optionally one fixed member.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct AgentRef {
+    /// Agent i of the run (0-based): the network that acts in slot i in the run's evaluation.
     pub agent: usize,
     /// `Some(k)`: always member k; `None`: a member drawn every episode, as the evaluation does.
     pub member: Option<usize>,
@@ -43,18 +44,25 @@ pub struct AgentRef {
 pub enum PartnerSpec {
     /// A trained agent acting deterministically (softmax of its logits), as in the evaluation.
     Trained {
+        /// The run the agent comes from.
         run: RunRef,
         /// `None`: the agent of the slot the partner sits in.
         agent: Option<AgentRef>,
     },
     /// A trained agent acting with `softmax((logits + g) / tau)`, g ~ Gumbel.
     Noisy {
+        /// The run the agent comes from.
         run: RunRef,
+        /// The agent (always written out: `noisy:RUN:AGENT:TAU`).
         agent: AgentRef,
+        /// The temperature τ, positive and finite (1: the training's exploration noise).
         tau: f32,
     },
     /// A Sheldon with a fixed target landmark.
-    Sheldon { landmark: usize },
+    Sheldon {
+        /// The target landmark, 0-based.
+        landmark: usize,
+    },
     /// Heads for the landmark nearest to it, re-chosen every step.
     Nearest,
     /// A uniform random point of the action simplex every step.
@@ -65,22 +73,63 @@ pub enum PartnerSpec {
 /// wrong.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum SpecError {
+    /// A partner is blank: an empty or whitespace-only text, or nothing between two commas (or
+    /// before the first, after the last) of a list.
     #[error("partner {index} of `{list}` is empty")]
-    Empty { list: String, index: usize },
+    Empty {
+        /// The whole list as given (for a single partner, its trimmed text).
+        list: String,
+        /// The blank partner's position in the list, 0-based (0 for a single partner).
+        index: usize,
+    },
+    /// The RUN before an agent's `:` is empty, as in `:1` or `noisy::0:1`.
     #[error("partner `{spec}`: the run is missing")]
-    MissingRun { spec: String },
+    MissingRun {
+        /// The partner's text, trimmed.
+        spec: String,
+    },
+    /// The AGENT after the RUN's last `:` is not `INDEX` or `INDEX.MEMBER` in decimal digits (a
+    /// sign, a letter, an empty part or a second `.` all land here).
     #[error("partner `{spec}`: agent `{part}` is not an index (0, 1, …) or index.member (0.2)")]
-    BadAgent { spec: String, part: String },
+    BadAgent {
+        /// The partner's text, trimmed.
+        spec: String,
+        /// The agent part as written.
+        part: String,
+    },
+    /// The L of `sheldon:L` is not a landmark index in decimal digits.
     #[error("partner `{spec}`: landmark `{part}` is not an index (0, 1, …)")]
-    BadLandmark { spec: String, part: String },
+    BadLandmark {
+        /// The partner's text, trimmed.
+        spec: String,
+        /// The landmark part as written.
+        part: String,
+    },
+    /// The TAU of `noisy:RUN:AGENT:TAU` does not parse as an `f32`, or is zero, negative, infinite
+    /// or NaN.
     #[error("partner `{spec}`: tau `{part}` is not a positive finite number")]
-    BadTau { spec: String, part: String },
+    BadTau {
+        /// The partner's text, trimmed.
+        spec: String,
+        /// The tau part as written.
+        part: String,
+    },
+    /// A `noisy:` partner with fewer than three `:`-separated parts after the keyword.
     #[error(
         "partner `{spec}`: a noisy partner is noisy:RUN:AGENT:TAU, e.g. noisy:runs/vanilla-1:0:0.5"
     )]
-    NoisyShape { spec: String },
+    NoisyShape {
+        /// The partner's text, trimmed.
+        spec: String,
+    },
+    /// `random:…` or `nearest:…`: a keyword that takes no argument was given one.
     #[error("partner `{spec}`: `{part}` takes no argument")]
-    NoArgument { spec: String, part: String },
+    NoArgument {
+        /// The partner's text, trimmed.
+        spec: String,
+        /// The keyword (`random` or `nearest`).
+        part: String,
+    },
 }
 
 impl PartnerSpec {
