@@ -81,6 +81,30 @@ pub fn train_tiny(run: &Path, extra: &[&str]) -> Output {
     intentions(&args)
 }
 
+/// The budget of the small runs the evaluate, view and CLI tests train: 40 episodes, a checkpoint and
+/// a metrics row every 20.
+pub const SMALL_RUN: &[&str] = &[
+    "--episodes",
+    "40",
+    "--save-every",
+    "20",
+    "--metrics-every",
+    "20",
+];
+
+/// [`train_tiny`] with the [`SMALL_RUN`] budget and `extra`.
+pub fn small_run(run: &Path, extra: &[&str]) -> Output {
+    let mut args = SMALL_RUN.to_vec();
+    args.extend_from_slice(extra);
+    train_tiny(run, &args)
+}
+
+/// [`small_run`], asserting that it trained.
+pub fn small_run_ok(run: &Path, extra: &[&str]) {
+    let out = small_run(run, extra);
+    assert!(out.status.success(), "{}", stderr(&out));
+}
+
 /// Standard error as text.
 pub fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()

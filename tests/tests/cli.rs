@@ -1,7 +1,9 @@
 //! End-to-end: the `intentions` binary on fixtures, bad input, and tiny training runs.
 
 use serde_json::Value;
-use tests::{TempDir, assert_clean_failure, fixture_dir, intentions, stderr, stdout, train_tiny};
+use tests::{
+    TempDir, assert_clean_failure, fixture_dir, intentions, small_run, stderr, stdout, train_tiny,
+};
 
 fn max_abs_diff(a: &Value, b: &Value) -> f64 {
     match (a, b) {
@@ -66,18 +68,9 @@ fn a_malformed_scenario_is_refused_naming_the_file_and_field() {
 
 /// A tiny inproc run: 40 episodes, updates from 400 transitions on, batch 64.
 fn tiny_run(dir: &std::path::Path, extra: &[&str]) -> std::process::Output {
-    let mut args = vec![
-        "--transport",
-        "inproc",
-        "--episodes",
-        "40",
-        "--save-every",
-        "20",
-        "--metrics-every",
-        "20",
-    ];
+    let mut args = vec!["--transport", "inproc"];
     args.extend_from_slice(extra);
-    train_tiny(dir, &args)
+    small_run(dir, &args)
 }
 
 #[test]

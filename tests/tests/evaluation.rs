@@ -3,22 +3,11 @@
 use std::path::Path;
 
 use serde_json::Value;
-use tests::{TempDir, assert_clean_failure, intentions, stderr, stdout, train_tiny};
+use tests::{TempDir, assert_clean_failure, intentions, small_run_ok, stderr, stdout};
 
 /// A tiny run: 40 episodes, 16 hidden units.
 fn tiny_run(dir: &Path) {
-    let out = train_tiny(
-        dir,
-        &[
-            "--episodes",
-            "40",
-            "--save-every",
-            "20",
-            "--metrics-every",
-            "20",
-        ],
-    );
-    assert!(out.status.success(), "{}", stderr(&out));
+    small_run_ok(dir, &[]);
 }
 
 #[test]

@@ -20,6 +20,8 @@ const EPISODES: u64 = 2000;
 const SAVE_EVERY: u64 = 200;
 /// The first update round runs once `--min-replay 400` transitions are stored: after 16 episodes.
 const FIRST_UPDATE_EPISODE: u64 = 400 / 25;
+// The first periodic checkpoint already comes after the first update round.
+const _: () = assert!(SAVE_EVERY > FIRST_UPDATE_EPISODE);
 const SEED: &str = "21";
 
 fn flags() -> Vec<String> {
@@ -120,7 +122,7 @@ fn stop_after_first_checkpoint(run: &Path, child: Child, pid: u32, signal: &str,
     assert_eq!(out.status.code(), Some(code), "{}", stderr(&out));
     let stopped = newest(run);
     assert!(
-        stopped > FIRST_UPDATE_EPISODE && stopped >= SAVE_EVERY && stopped < EPISODES,
+        stopped >= SAVE_EVERY && stopped < EPISODES,
         "the stop was not mid-training: newest checkpoint after {stopped} episodes"
     );
     let checkpoint =
