@@ -29,11 +29,11 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    if let Some(core) = args.core {
-        if let Err(e) = common::fsutil::pin_to_core(core) {
-            eprintln!("actor {}: error: {e}", args.actor_id);
-            return ExitCode::FAILURE;
-        }
+    if let Some(core) = args.core
+        && let Err(e) = common::fsutil::pin_to_core(core)
+    {
+        eprintln!("actor {}: error: {e}", args.actor_id);
+        return ExitCode::FAILURE;
     }
     let which = ActorArgs {
         actor_id: args.actor_id,

@@ -80,6 +80,9 @@ pub enum Phase {
 }
 
 /// What arrived.
+// One event at a time passes through the loop (none is stored), so the size of the control
+// message in one variant costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Event {
     /// Weights (the first ones end the wait for weights).

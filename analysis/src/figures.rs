@@ -398,7 +398,7 @@ pub fn bar_chart_with(
 /// The fill and outline of series `k` (see [`bar_chart`]).
 fn bar_style(k: usize) -> (ShapeStyle, RGBColor) {
     let color = FEATURE_COLORS[(k / 2 + 1) % FEATURE_COLORS.len()];
-    if k % 2 == 0 {
+    if k.is_multiple_of(2) {
         (color.filled(), color)
     } else {
         // a solid light shade (not transparency, so the grid does not show through)

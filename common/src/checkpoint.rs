@@ -260,7 +260,7 @@ impl Checkpoint {
         bytes.extend_from_slice(CHECKPOINT_MAGIC);
         bytes.extend_from_slice(&CHECKPOINT_FORMAT.to_le_bytes());
         bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-        bytes.extend_from_slice(&fnv1a64(&payload).to_le_bytes());
+        bytes.extend_from_slice(&fnv1a64(payload).to_le_bytes());
         bytes.extend_from_slice(payload);
         bytes
     }

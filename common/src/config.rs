@@ -454,7 +454,7 @@ impl RunConfig {
         if !(0.0..=1.0).contains(&m.tau) {
             return invalid("maddpg.tau", "must be in [0, 1]");
         }
-        if !(m.grad_clip > 0.0) {
+        if m.grad_clip.is_nan() || m.grad_clip <= 0.0 {
             return invalid("maddpg.grad_clip", "must be positive");
         }
         let t = &self.train;

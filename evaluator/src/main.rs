@@ -21,11 +21,11 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    if let Some(core) = args.core {
-        if let Err(e) = common::fsutil::pin_to_core(core) {
-            eprintln!("evaluator: error: {e}");
-            return ExitCode::FAILURE;
-        }
+    if let Some(core) = args.core
+        && let Err(e) = common::fsutil::pin_to_core(core)
+    {
+        eprintln!("evaluator: error: {e}");
+        return ExitCode::FAILURE;
     }
     let result = run(&args.run_dir);
     // the last process of a run whose launch was killed cleans the shared memory up

@@ -54,11 +54,10 @@ impl MarkSchedule {
     pub fn after(every: u64, done: u64) -> Self {
         Self {
             every,
-            next: if every == 0 {
-                u64::MAX
-            } else {
-                (done / every + 1) * every
-            },
+            // every = 0: no marks
+            next: done
+                .checked_div(every)
+                .map_or(u64::MAX, |marks| (marks + 1) * every),
         }
     }
 

@@ -292,17 +292,16 @@ fn run_job(shared: &Shared<'_>, job: &Job, core: usize) -> Result<JobOutcome> {
     if let Some(summary) = std::fs::read(&summary_path)
         .ok()
         .and_then(|b| serde_json::from_slice::<RunSummary>(&b).ok())
+        && summary.episodes == args.episodes
     {
-        if summary.episodes == args.episodes {
-            // the run's folder as found now (the results may have been moved since it was written)
-            return Ok(JobOutcome {
-                summary: RunSummary {
-                    run_dir: job.dir.clone(),
-                    ..summary
-                },
-                resumed: false,
-            });
-        }
+        // the run's folder as found now (the results may have been moved since it was written)
+        return Ok(JobOutcome {
+            summary: RunSummary {
+                run_dir: job.dir.clone(),
+                ..summary
+            },
+            resumed: false,
+        });
     }
     let dir = job.dir.to_string_lossy().into_owned();
     let core_arg = core.to_string();

@@ -19,17 +19,19 @@ use crate::progress::{Progress, Signals};
 
 /// The run configuration the flags describe, validated.
 pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
-    let mut run = RunConfig::default();
-    run.env = EnvConfig {
-        n_agents: args.agents,
-        n_landmarks: args.landmarks.unwrap_or(args.agents),
-        shared_reward: args.shared_reward,
-        self_collision: !args.no_self_collision,
-        observation: if args.paper_observation {
-            ObservationLayout::Paper14
-        } else {
-            ObservationLayout::Code18
+    let mut run = RunConfig {
+        env: EnvConfig {
+            n_agents: args.agents,
+            n_landmarks: args.landmarks.unwrap_or(args.agents),
+            shared_reward: args.shared_reward,
+            self_collision: !args.no_self_collision,
+            observation: if args.paper_observation {
+                ObservationLayout::Paper14
+            } else {
+                ObservationLayout::Code18
+            },
         },
+        ..RunConfig::default()
     };
     run.train.scheme = match args.scheme {
         SchemeArg::Vanilla => Scheme::Vanilla,

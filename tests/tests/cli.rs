@@ -1,9 +1,7 @@
 //! End-to-end: the `intentions` binary on fixtures, bad input, and tiny training runs.
 
 use serde_json::Value;
-use tests::{
-    TempDir, assert_clean_failure, fixture_dir, intentions, small_run, stderr, stdout, train_tiny,
-};
+use tests::{TempDir, assert_clean_failure, fixture_dir, intentions, small_run, stderr, stdout};
 
 fn max_abs_diff(a: &Value, b: &Value) -> f64 {
     match (a, b) {

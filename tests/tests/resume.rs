@@ -122,7 +122,7 @@ fn stop_after_first_checkpoint(run: &Path, child: Child, pid: u32, signal: &str,
     assert_eq!(out.status.code(), Some(code), "{}", stderr(&out));
     let stopped = newest(run);
     assert!(
-        stopped >= SAVE_EVERY && stopped < EPISODES,
+        (SAVE_EVERY..EPISODES).contains(&stopped),
         "the stop was not mid-training: newest checkpoint after {stopped} episodes"
     );
     let checkpoint =

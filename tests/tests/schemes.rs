@@ -4,8 +4,6 @@
 use common::checkpoint::Checkpoint;
 use tests::{TempDir, intentions, stderr, train_tiny};
 
-/// Tiny networks and batches.
-
 fn fnv1a64(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
         (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)

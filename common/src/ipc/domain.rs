@@ -57,14 +57,13 @@ pub fn node_alive(run_id: &str, name: &str) -> bool {
     let mut alive = false;
     let _ = IpcNode::list(&config, |state| {
         match state {
-            NodeState::Alive(view) => {
+            NodeState::Alive(view)
                 if view
                     .details()
                     .as_ref()
-                    .is_some_and(|d| d.name().as_str() == name)
-                {
-                    alive = true;
-                }
+                    .is_some_and(|d| d.name().as_str() == name) =>
+            {
+                alive = true;
             }
             NodeState::Dead(view) => {
                 let _ = view.try_remove_stale_resources();

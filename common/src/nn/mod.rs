@@ -328,7 +328,7 @@ impl<T: Real> Mlp<T> {
             &mut scratch.d_z1,
         );
         relu_mask(&mut scratch.d_z1, &act.h1);
-        if let Some(g) = grads.as_deref_mut() {
+        if let Some(g) = grads {
             weight_grad(g, &l1, &scratch.d_z1, x);
         }
         if let Some(InputGrad { rows, out }) = input_grad {
