@@ -24,9 +24,7 @@
 //! equal-norm control. Every number is a mean over test episodes with its 95 % t-interval; the
 //! effect is the paired difference edit − control over the same episodes.
 
-use analysis::intervention::{ReadoutSubspace, norm, random_direction};
-use analysis::probes::Feature;
-use analysis::readout::{CellFit, ReadoutConfig, fit_readout};
+use analysis::readout::ReadoutConfig;
 use analysis::stats::Estimate;
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::Mlp;
@@ -35,6 +33,7 @@ use common::rng::{ProjectRng, Stream, stream};
 use common::seating::{Seating, SeatingRule};
 use serde::Serialize;
 
+use crate::edit::{Edit, H1Readouts, nearest_landmarks};
 use crate::probes::{ProbeConfig, record};
 
 /// What to intervene on.
@@ -144,12 +143,6 @@ pub struct InterventionReport {
     pub summary: Vec<OnsetSummary>,
 }
 
-/// The fitted readout of one (reader, target, step) with its subspace.
-struct StepReadout {
-    fit: CellFit,
-    subspace: ReadoutSubspace,
-}
-
 /// Per-episode outcomes of one cell, before estimation.
 #[derive(Default)]
 struct CellSamples {
@@ -202,17 +195,8 @@ fn play(
         let out = env.outcome();
         collisions += (out.collisions.iter().map(|&c| f64::from(c)).sum::<f64>() - self_hits) / 2.0;
     }
-    let landmarks = env.landmarks();
-    let nearest = env
-        .agents()
-        .iter()
-        .map(|a| {
-            let d = |l: &[f64; 2]| (a.pos[0] - l[0]).powi(2) + (a.pos[1] - l[1]).powi(2);
-            (0..m)
-                .min_by(|&x, &y| d(&landmarks[x]).total_cmp(&d(&landmarks[y])))
-                .expect("at least one landmark")
-        })
-        .collect();
+    let positions: Vec<[f64; 2]> = env.agents().iter().map(|a| a.pos).collect();
+    let nearest = nearest_landmarks(&positions, env.landmarks());
     EpisodeEnd {
         nearest,
         all_covered: env.outcome().occupied as usize == m,
@@ -239,18 +223,7 @@ pub fn intervene(actors: &[Mlp], config: &InterveneConfig) -> InterventionReport
         seed: config.seed,
         ..ReadoutConfig::default()
     };
-    let readouts: Vec<Option<StepReadout>> = (0..n * n * steps)
-        .map(|cell| {
-            let (i, j, s) = (cell / (n * steps), cell / steps % n, cell % steps);
-            if i == j {
-                return None;
-            }
-            let fit = fit_readout(&probes, Feature::H1, i, j, s, &readout_config)?;
-            let subspace = ReadoutSubspace::new(&fit, &probes, Feature::H1, i, j, s);
-            Some(StepReadout { fit, subspace })
-        })
-        .collect();
-    let readout_at = |i: usize, j: usize, s: usize| readouts[(i * n + j) * steps + s].as_ref();
+    let readouts = H1Readouts::fit(&probes, &readout_config, |_, _, _| true);
 
     // 2. the test episodes: baseline, edit and control from the same reset
     let mut policy = Policy::new(actors.to_vec());
@@ -262,7 +235,6 @@ pub fn intervene(actors: &[Mlp], config: &InterveneConfig) -> InterventionReport
     let mut samples: Vec<CellSamples> = (0..n * n * n_onsets)
         .map(|_| CellSamples::default())
         .collect();
-    let hidden = actors[0].shape().hidden;
     for _ in 0..config.episodes {
         let reset = resets.clone();
         let seating = config.seating.episode(&mut members);
@@ -282,14 +254,16 @@ pub fn intervene(actors: &[Mlp], config: &InterveneConfig) -> InterventionReport
                 }
                 for (k, &onset) in config.onsets.iter().enumerate() {
                     // every edited step needs a readout with a class mean for L_i
-                    let usable = (onset..steps).all(|s| {
-                        readout_at(i, j, s).is_some_and(|r| {
-                            r.subspace.class_means.get(li).is_some_and(Option::is_some)
-                        })
-                    });
-                    if !usable || onset >= steps {
+                    if !readouts.usable(i, j, onset, li) {
                         continue;
                     }
+                    let edit = Edit {
+                        reader: i,
+                        target: j,
+                        onset,
+                        landmark: li,
+                        scale: config.scale,
+                    };
                     let cell = &mut samples[(i * n + j) * n_onsets + k];
                     let mut reads = (0u64, 0u64);
                     let mut edit_norm = (0.0, 0u64);
@@ -301,21 +275,14 @@ pub fn intervene(actors: &[Mlp], config: &InterveneConfig) -> InterventionReport
                         &seating,
                         steps,
                         &mut |s, slot, h1| {
-                            if slot != i || s < onset {
-                                return;
+                            if let Some(applied) = edit.apply(&readouts, s, slot, h1) {
+                                h1_norm.0 += applied.h1_norm;
+                                h1_norm.1 += 1;
+                                edit_norm.0 += applied.norm;
+                                edit_norm.1 += 1;
+                                reads.1 += 1;
+                                reads.0 += u64::from(applied.reads_as_intended);
                             }
-                            let r = readout_at(i, j, s).expect("checked usable");
-                            let delta = r.subspace.toward(h1, li).expect("checked usable");
-                            h1_norm.0 +=
-                                norm(&h1.iter().map(|&x| f64::from(x)).collect::<Vec<_>>());
-                            h1_norm.1 += 1;
-                            edit_norm.0 += config.scale * norm(&delta);
-                            edit_norm.1 += 1;
-                            for (x, d) in h1.iter_mut().zip(&delta) {
-                                *x += (config.scale * d) as f32;
-                            }
-                            reads.1 += 1;
-                            reads.0 += u64::from(r.fit.predict_row(h1) == li);
                         },
                     );
                     let control = play(
@@ -325,16 +292,7 @@ pub fn intervene(actors: &[Mlp], config: &InterveneConfig) -> InterventionReport
                         &seating,
                         steps,
                         &mut |s, slot, h1| {
-                            if slot != i || s < onset {
-                                return;
-                            }
-                            let r = readout_at(i, j, s).expect("checked usable");
-                            let length = config.scale
-                                * norm(&r.subspace.toward(h1, li).expect("checked usable"));
-                            let delta = random_direction(hidden, length, &mut control_rng);
-                            for (x, d) in h1.iter_mut().zip(&delta) {
-                                *x += *d as f32;
-                            }
+                            edit.apply_control(&readouts, s, slot, h1, &mut control_rng);
                         },
                     );
                     let switched = |e: &EpisodeEnd| f64::from(u8::from(e.nearest[i] != li));
@@ -371,7 +329,7 @@ pub fn intervene(actors: &[Mlp], config: &InterveneConfig) -> InterventionReport
             for (k, &onset) in config.onsets.iter().enumerate() {
                 let c = &samples[(i * n + j) * n_onsets + k];
                 let accuracy: Vec<f64> = (onset.min(steps)..steps)
-                    .filter_map(|s| readout_at(i, j, s).map(|r| r.fit.test))
+                    .filter_map(|s| readouts.get(i, j, s).map(|r| r.fit.test))
                     .collect();
                 cells.push(Cell {
                     reader: i,
@@ -520,6 +478,9 @@ impl InterventionReport {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use analysis::intervention::ReadoutSubspace;
+    use analysis::probes::Feature;
+    use analysis::readout::fit_readout;
     use common::testing::{actor_shape, glorot_actors};
 
     fn config(seed: u64) -> InterveneConfig {

@@ -2,6 +2,7 @@
 //! grid, probe recording, the episodes of the viewer, and the evaluator process. What runs on the recorded data (readout,
 //! figures, report) is the `analysis` crate.
 
+pub mod edit;
 pub mod error;
 pub mod evaluate;
 pub mod intervene;
