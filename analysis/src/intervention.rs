@@ -152,6 +152,19 @@ pub fn random_direction(d: usize, length: f64, rng: &mut impl Rng) -> Vec<f64> {
     v
 }
 
+/// The landmark nearest to each agent (squared distance; the first on a tie).
+pub fn nearest_landmarks(agents: &[[f64; 2]], landmarks: &[[f64; 2]]) -> Vec<usize> {
+    agents
+        .iter()
+        .map(|a| {
+            let d = |l: &[f64; 2]| (a[0] - l[0]).powi(2) + (a[1] - l[1]).powi(2);
+            (0..landmarks.len())
+                .min_by(|&x, &y| d(&landmarks[x]).total_cmp(&d(&landmarks[y])))
+                .expect("at least one landmark")
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -194,5 +207,14 @@ mod tests {
         assert!((norm(&a) - 2.5).abs() < 1e-9);
         let c = random_direction(128, 2.5, &mut stream(3, Stream::Readout, 1));
         assert_ne!(a, c);
+    }
+
+    #[test]
+    fn the_nearest_landmark_is_by_distance() {
+        let landmarks = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
+        assert_eq!(
+            nearest_landmarks(&[[0.9, 0.2], [0.1, 0.8], [0.0, 0.0]], &landmarks),
+            [1, 2, 0]
+        );
     }
 }

@@ -12,6 +12,7 @@
 //! A step whose readout was not fitted or has no class mean for L is left unedited; the evaluation
 //! measures only the episodes where every edited step has one ([`H1Readouts::usable`]).
 
+pub use analysis::intervention::nearest_landmarks;
 use analysis::intervention::{ReadoutSubspace, norm, random_direction};
 use analysis::probes::{Feature, Probes};
 use analysis::readout::{CellFit, ReadoutConfig, fit_cells};
@@ -174,17 +175,149 @@ impl Edit {
     }
 }
 
-/// The landmark nearest to each agent (squared distance; the first on a tie).
-pub fn nearest_landmarks(agents: &[[f64; 2]], landmarks: &[[f64; 2]]) -> Vec<usize> {
-    agents
-        .iter()
-        .map(|a| {
-            let d = |l: &[f64; 2]| (a[0] - l[0]).powi(2) + (a[1] - l[1]).powi(2);
-            (0..landmarks.len())
-                .min_by(|&x, &y| d(&landmarks[x]).total_cmp(&d(&landmarks[y])))
-                .expect("at least one landmark")
+/// `intentions view --intervene READER:TARGET:ONSET[:SCALE]`: which edit to show (agents counted from
+/// 1 in the text, as the page shows them; 0-based here). The landmark is the one the reader ends
+/// nearest to in each original episode, as in the evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EditSpec {
+    /// Reader i, whose h1 is edited (0-based slot).
+    pub reader: usize,
+    /// Target j ≠ i, whose readout's subspace is moved.
+    pub target: usize,
+    /// First edited step t₀ (0..T).
+    pub onset: usize,
+    /// α > 0 (1 when not given).
+    pub scale: f64,
+    /// Show the equal-norm random control instead of the edit.
+    pub control: bool,
+}
+
+/// Why an `--intervene` spec was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EditSpecError {
+    /// Not `READER:TARGET:ONSET[:SCALE]` with whole numbers and a number.
+    #[error(
+        "{text:?}: expected READER:TARGET:ONSET[:SCALE], agents counted from 1, a step and a positive scale (e.g. 1:2:5 or 1:2:0:4)"
+    )]
+    Format {
+        /// The text given.
+        text: String,
+    },
+    /// An agent numbered 0.
+    #[error("{text:?}: agents count from 1")]
+    AgentZero {
+        /// The text given.
+        text: String,
+    },
+    /// The reader is its own target (the readout has no such cell).
+    #[error("reader and target are both agent {agent}: the reader's own landmark is not edited")]
+    SameAgent {
+        /// The agent (1-based).
+        agent: usize,
+    },
+    /// A scale that is not a positive finite number.
+    #[error("scale {scale}: must be positive")]
+    Scale {
+        /// The scale given.
+        scale: f64,
+    },
+    /// An agent the run does not have.
+    #[error("agent {agent}: this run has {agents} agents")]
+    NoSuchAgent {
+        /// The agent (1-based).
+        agent: usize,
+        /// Agents of the run.
+        agents: usize,
+    },
+    /// The reader's slot is a scripted partner, with no h1 to edit.
+    #[error(
+        "agent {agent} is a {partner} (--partners), which has no h1 to edit: the reader must be `self`"
+    )]
+    ScriptedReader {
+        /// The agent (1-based).
+        agent: usize,
+        /// Its partner spec.
+        partner: String,
+    },
+    /// An onset at or after the last step.
+    #[error("onset {onset}: the episodes have {steps} steps (0..{last})")]
+    Onset {
+        /// The onset given.
+        onset: usize,
+        /// Steps per episode.
+        steps: usize,
+        /// The last step.
+        last: usize,
+    },
+}
+
+impl EditSpec {
+    /// Parses `READER:TARGET:ONSET[:SCALE]` (the text alone; [`Self::check_for_run`] checks the run).
+    pub fn parse(text: &str) -> Result<Self, EditSpecError> {
+        let format = || EditSpecError::Format {
+            text: text.to_owned(),
+        };
+        let parts: Vec<&str> = text.trim().split(':').map(str::trim).collect();
+        if !(3..=4).contains(&parts.len()) {
+            return Err(format());
+        }
+        let whole = |p: &str| p.parse::<usize>().map_err(|_| format());
+        let (reader, target, onset) = (whole(parts[0])?, whole(parts[1])?, whole(parts[2])?);
+        let scale = match parts.get(3) {
+            Some(p) => p.parse::<f64>().map_err(|_| format())?,
+            None => 1.0,
+        };
+        if reader == 0 || target == 0 {
+            return Err(EditSpecError::AgentZero {
+                text: text.to_owned(),
+            });
+        }
+        if reader == target {
+            return Err(EditSpecError::SameAgent { agent: reader });
+        }
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(EditSpecError::Scale { scale });
+        }
+        Ok(Self {
+            reader: reader - 1,
+            target: target - 1,
+            onset,
+            scale,
+            control: false,
         })
-        .collect()
+    }
+
+    /// Checks the spec against a run of `partners.len()` agents and `steps` steps per episode: agents
+    /// that exist, a reader that is one of the run's own agents, an onset before the last step.
+    pub fn check_for_run(
+        &self,
+        partners: &[crate::partners::PartnerSpec],
+        steps: usize,
+    ) -> Result<(), EditSpecError> {
+        let agents = partners.len();
+        for agent in [self.reader, self.target] {
+            if agent >= agents {
+                return Err(EditSpecError::NoSuchAgent {
+                    agent: agent + 1,
+                    agents,
+                });
+            }
+        }
+        if !partners[self.reader].is_trained() {
+            return Err(EditSpecError::ScriptedReader {
+                agent: self.reader + 1,
+                partner: partners[self.reader].to_string(),
+            });
+        }
+        if self.onset >= steps {
+            return Err(EditSpecError::Onset {
+                onset: self.onset,
+                steps,
+                last: steps.saturating_sub(1),
+            });
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -261,11 +394,63 @@ mod tests {
     }
 
     #[test]
-    fn the_nearest_landmark_is_by_distance() {
-        let landmarks = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
+    fn an_intervene_spec_parses_with_agents_from_1_and_scale_1_by_default() {
+        let spec = EditSpec::parse("1:3:5").unwrap();
+        assert_eq!((spec.reader, spec.target, spec.onset), (0, 2, 5));
+        assert_eq!(spec.scale, 1.0);
+        assert_eq!(EditSpec::parse(" 2:1:0:4.5 ").unwrap().scale, 4.5);
+        for bad in [
+            "",
+            "1:2",
+            "1:2:3:4:5",
+            "a:2:3",
+            "1:2:-1",
+            "1:2:3:x",
+            "1,2,3",
+        ] {
+            assert!(
+                matches!(EditSpec::parse(bad), Err(EditSpecError::Format { .. })),
+                "{bad:?}"
+            );
+        }
+        assert!(matches!(
+            EditSpec::parse("0:2:3"),
+            Err(EditSpecError::AgentZero { .. })
+        ));
         assert_eq!(
-            nearest_landmarks(&[[0.9, 0.2], [0.1, 0.8], [0.0, 0.0]], &landmarks),
-            [1, 2, 0]
+            EditSpec::parse("2:2:3"),
+            Err(EditSpecError::SameAgent { agent: 2 })
+        );
+        for bad in ["1:2:3:0", "1:2:3:-1", "1:2:3:inf", "1:2:3:NaN"] {
+            assert!(
+                matches!(EditSpec::parse(bad), Err(EditSpecError::Scale { .. })),
+                "{bad:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn an_intervene_spec_must_fit_the_run() {
+        use crate::partners::PartnerSpec::{Sheldon, Trained};
+        let partners = [Trained, Sheldon { landmark: 0 }, Trained];
+        assert!(
+            EditSpec::parse("1:2:24")
+                .unwrap()
+                .check_for_run(&partners, 25)
+                .is_ok()
+        );
+        let err = |text: &str| {
+            EditSpec::parse(text)
+                .unwrap()
+                .check_for_run(&partners, 25)
+                .unwrap_err()
+                .to_string()
+        };
+        assert_eq!(err("1:4:0"), "agent 4: this run has 3 agents");
+        assert!(err("2:1:0").contains("sheldon:1"), "{}", err("2:1:0"));
+        assert_eq!(
+            err("1:3:25"),
+            "onset 25: the episodes have 25 steps (0..24)"
         );
     }
 }

@@ -17,16 +17,20 @@ use std::time::Instant;
 use analysis::probes::Probes;
 use analysis::readout::ReadoutConfig;
 use analysis::viewer::page::{PageData, ViewMeta, render};
-use analysis::viewer::{SeatInfo, Trajectory, ViewedEpisodes, read_out};
+use analysis::viewer::{
+    EpisodeEdit, IntervenedEpisodes, InterventionInfo, SeatInfo, Trajectory, ViewedEpisodes,
+    read_out_each,
+};
 use common::checkpoint::Checkpoint;
 use common::config::{AnalysisConfig, Scheme};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::Mlp;
 use common::policy::{ActionMode, Policy};
-use common::rng::{Stream, stream};
-use common::seating::SeatingRule;
+use common::rng::{ProjectRng, Stream, stream};
+use common::seating::{Seating, SeatingRule};
 use common::sheldon::Sheldon;
 
+use crate::edit::{Edit, EditSpec, H1Readouts, nearest_landmarks};
 use crate::error::EvalError;
 use crate::partners::PartnerSpec;
 use crate::probes::{
@@ -71,80 +75,205 @@ pub struct ViewConfig {
     pub seating: SeatingRule,
 }
 
+/// The intervention to record beside the original episodes: the spec and the h1 readouts it edits
+/// with ([`H1Readouts::fit`] on the readout's training probes).
+#[derive(Debug, Clone, Copy)]
+pub struct ViewIntervention<'a> {
+    /// Reader, target, onset, scale and whether to show the control.
+    pub spec: EditSpec,
+    /// The readouts of the (reader, target) pair from the onset on.
+    pub readouts: &'a H1Readouts,
+}
+
+/// The per-step record of one intervened episode, filled by the edit.
+fn empty_edit(steps: usize, landmark: usize, target_landmark: usize) -> EpisodeEdit {
+    EpisodeEdit {
+        landmark,
+        target_landmark,
+        norm: vec![None; steps],
+        h1_norm: vec![None; steps],
+        reads_as_intended: vec![None; steps],
+    }
+}
+
+/// The run's agents and the partners, and the buffers one episode plays with.
+struct Player<'a> {
+    policy: Policy,
+    env: SimpleSpread,
+    partners: &'a [PartnerSpec],
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    cover: Vec<bool>,
+}
+
+impl Player<'_> {
+    /// Plays episode `e` from `reset` with `seating`, writing its features into row `e` of
+    /// `features`; `edit(step, slot, h1)` may change a trained slot's h1 before the rest of its forward
+    /// pass (the features keep the edited h1).
+    fn play(
+        &mut self,
+        reset: &mut ProjectRng,
+        seating: &Seating,
+        features: &mut Probes,
+        e: usize,
+        edit: &mut dyn FnMut(usize, usize, &mut [f32]),
+    ) -> Trajectory {
+        let dims = features.dims;
+        let (n, d) = (dims.agents, dims.obs_dim);
+        let env_config = *self.env.config();
+        let self_hits = if env_config.self_collision { n } else { 0 };
+        // deterministic actions draw no noise
+        let mut no_noise = stream(0, Stream::Evaluation, 1);
+        let positions = |env: &SimpleSpread| env.agents().iter().map(|a| a.pos).collect::<Vec<_>>();
+        self.env.reset(reset);
+        self.env.observe_all(&mut self.obs);
+        write_members(features, e, seating);
+        let mut states = vec![positions(&self.env)];
+        let mut collisions = 0.0;
+        for t in 0..dims.steps {
+            for (i, partner) in self.partners.iter().enumerate() {
+                let row = probe_row(&dims, i, e, t);
+                let o = &self.obs[i * d..(i + 1) * d];
+                let a = &mut self.actions[i * ACTION_DIM..(i + 1) * ACTION_DIM];
+                match *partner {
+                    PartnerSpec::Trained => {
+                        let trainer = seating.trainer[i];
+                        self.policy.act_with_h1(
+                            trainer,
+                            o,
+                            ActionMode::Mode,
+                            &mut no_noise,
+                            a,
+                            |h1| edit(t, i, h1),
+                        );
+                        write_row(features, row, o, Some(self.policy.activations(trainer)), a);
+                    }
+                    PartnerSpec::Sheldon { landmark } => {
+                        Sheldon::new(landmark).act(o, a);
+                        write_row(features, row, o, None, a);
+                    }
+                }
+            }
+            self.env.step(&self.actions);
+            self.env.observe_all(&mut self.obs);
+            let hits: u32 = self.env.outcome().collisions.iter().sum();
+            collisions += f64::from(hits - self_hits as u32) / 2.0;
+            states.push(positions(&self.env));
+        }
+        write_final_cover(features, e, &self.env, &mut self.cover);
+        Trajectory {
+            landmarks: self.env.landmarks().to_vec(),
+            positions: states,
+            covered: self.env.outcome().occupied,
+            collisions,
+        }
+    }
+}
+
 /// Runs `config.episodes` deterministic episodes with the run's `actors` (all acting networks, in
-/// trainer order) in the slots `partners` marks `self`, and the scripted partners in the others.
+/// trainer order) in the slots `partners` marks `self`, and the scripted partners in the others. With
+/// an `intervention`, each episode is played a second time from the same reset with the same seating
+/// and partners, the reader's h1 edited as `evaluate --intervene` edits it ([`Edit::apply`]; the
+/// control draws its directions from stream `Intervention` 1 of the view's seed).
 pub fn record_view(
     actors: &[Mlp],
     partners: &[PartnerSpec],
     config: &ViewConfig,
     labels: Vec<SeatInfo>,
+    intervention: Option<ViewIntervention<'_>>,
 ) -> ViewedEpisodes {
     let env_config = config.env;
     let n = env_config.n_agents;
     assert_eq!(partners.len(), n, "one partner spec per slot");
     let ensemble = config.seating.scheme == Scheme::Ensemble;
-    let mut features = empty_probes(
-        &env_config,
-        config.episodes,
-        config.episode_len,
-        actors,
-        ensemble,
-    );
+    let empty = || {
+        empty_probes(
+            &env_config,
+            config.episodes,
+            config.episode_len,
+            actors,
+            ensemble,
+        )
+    };
+    let mut features = empty();
     let dims = features.dims;
-    let d = dims.obs_dim;
-    let mut trajectories = Vec::with_capacity(config.episodes);
-    let mut policy = Policy::new(actors.to_vec());
-    let mut env = SimpleSpread::new(env_config);
+    let mut player = Player {
+        policy: Policy::new(actors.to_vec()),
+        env: SimpleSpread::new(env_config),
+        partners,
+        obs: vec![0.0f32; n * dims.obs_dim],
+        actions: vec![0.0f32; n * ACTION_DIM],
+        cover: vec![false; n * dims.landmarks],
+    };
     let mut reset_rng = stream(config.seed, Stream::Evaluation, VIEW_RESETS);
-    let mut no_noise = stream(config.seed, Stream::Evaluation, 1);
     let mut members = crate::evaluate::member_stream(config.seed);
-    let mut obs = vec![0.0f32; n * d];
-    let mut actions = vec![0.0f32; n * ACTION_DIM];
-    let mut cover = vec![false; n * dims.landmarks];
-    let self_hits = if env_config.self_collision { n } else { 0 };
-    let positions = |env: &SimpleSpread| env.agents().iter().map(|a| a.pos).collect::<Vec<_>>();
+    let mut control_rng = stream(config.seed, Stream::Intervention, 1);
+    let mut trajectories = Vec::with_capacity(config.episodes);
+    let mut intervened = intervention.map(|iv| IntervenedEpisodes {
+        info: InterventionInfo {
+            reader: iv.spec.reader,
+            target: iv.spec.target,
+            onset: iv.spec.onset,
+            scale: iv.spec.scale,
+            control: iv.spec.control,
+        },
+        trajectories: Vec::with_capacity(config.episodes),
+        features: empty(),
+        edits: Vec::with_capacity(config.episodes),
+    });
     for e in 0..config.episodes {
-        env.reset(&mut reset_rng);
-        env.observe_all(&mut obs);
+        let mut same_reset = reset_rng.clone();
         let seating = config.seating.episode(&mut members);
-        write_members(&mut features, e, &seating);
-        let mut states = vec![positions(&env)];
-        let mut collisions = 0.0;
-        for t in 0..dims.steps {
-            for (i, partner) in partners.iter().enumerate() {
-                let row = probe_row(&dims, i, e, t);
-                let o = &obs[i * d..(i + 1) * d];
-                let a = &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM];
-                match *partner {
-                    PartnerSpec::Trained => {
-                        let trainer = seating.trainer[i];
-                        policy.act(trainer, o, ActionMode::Mode, &mut no_noise, a);
-                        write_row(&mut features, row, o, Some(policy.activations(trainer)), a);
+        let original = player.play(
+            &mut reset_rng,
+            &seating,
+            &mut features,
+            e,
+            &mut |_, _, _| {},
+        );
+        if let (Some(iv), Some(out)) = (intervention, intervened.as_mut()) {
+            let spec = iv.spec;
+            let nearest = nearest_landmarks(
+                original.positions.last().expect("states"),
+                &original.landmarks,
+            );
+            let edit = Edit {
+                reader: spec.reader,
+                target: spec.target,
+                onset: spec.onset,
+                landmark: nearest[spec.reader],
+                scale: spec.scale,
+            };
+            let mut record = empty_edit(dims.steps, edit.landmark, nearest[spec.target]);
+            let played = player.play(
+                &mut same_reset,
+                &seating,
+                &mut out.features,
+                e,
+                &mut |s, slot, h1| {
+                    if spec.control {
+                        if let Some(length) =
+                            edit.apply_control(iv.readouts, s, slot, h1, &mut control_rng)
+                        {
+                            record.norm[s] = Some(length);
+                        }
+                    } else if let Some(applied) = edit.apply(iv.readouts, s, slot, h1) {
+                        record.norm[s] = Some(applied.norm);
+                        record.h1_norm[s] = Some(applied.h1_norm);
+                        record.reads_as_intended[s] = Some(applied.reads_as_intended);
                     }
-                    PartnerSpec::Sheldon { landmark } => {
-                        Sheldon::new(landmark).act(o, a);
-                        write_row(&mut features, row, o, None, a);
-                    }
-                }
-            }
-            env.step(&actions);
-            env.observe_all(&mut obs);
-            let hits: u32 = env.outcome().collisions.iter().sum();
-            collisions += f64::from(hits - self_hits as u32) / 2.0;
-            states.push(positions(&env));
+                },
+            );
+            out.trajectories.push(played);
+            out.edits.push(record);
         }
-        write_final_cover(&mut features, e, &env, &mut cover);
-        trajectories.push(Trajectory {
-            landmarks: env.landmarks().to_vec(),
-            positions: states,
-            covered: env.outcome().occupied,
-            collisions,
-        });
+        trajectories.push(original);
     }
     ViewedEpisodes {
         seats: labels,
         trajectories,
         features,
+        intervened,
     }
 }
 
@@ -196,6 +325,9 @@ pub struct ViewRequest {
     pub seed: u64,
     /// Probe episodes to fit the readout on when the run has no probes.npz (`--readout-episodes`).
     pub readout_episodes: usize,
+    /// The edit to show beside every episode (`--intervene`), checked against the run
+    /// ([`EditSpec::check_for_run`]).
+    pub intervene: Option<EditSpec>,
 }
 
 /// The page and how it was made.
@@ -211,6 +343,8 @@ pub struct ViewOutcome {
     pub readout_seconds: f64,
     /// Seconds to record the readout's probes (0 when the run's probes.npz was read).
     pub probe_seconds: f64,
+    /// Episodes of the intervention whose edit was on at some step, and the episodes (`--intervene`).
+    pub edited_episodes: Option<(usize, usize)>,
 }
 
 /// Records, fits and renders (module docs).
@@ -226,10 +360,9 @@ pub fn view(request: &ViewRequest) -> Result<ViewOutcome, EvalError> {
         seed: request.seed,
         seating,
     };
-    let viewed = record_view(&actors, &request.partners, &config, labels);
     let (training, source, probe_seconds) = match &request.run_probes {
         Some(path) => (
-            load_matching(path, &viewed.features)?,
+            load_matching(path, &actors, &config)?,
             path.display().to_string(),
             0.0,
         ),
@@ -247,14 +380,28 @@ pub fn view(request: &ViewRequest) -> Result<ViewOutcome, EvalError> {
             (probes, "recorded now".to_owned(), seconds)
         }
     };
-    let readers: Vec<usize> = (0..run.env.n_agents)
-        .filter(|&i| request.partners[i].is_trained())
-        .collect();
     let readout_config = ReadoutConfig {
         seed: run.train.seed,
         ..ReadoutConfig::default()
     };
-    let readout = read_out(&training, &viewed.features, &readers, &readout_config);
+    // the edit's readouts: the same fits as the panel's h1 cells of the (reader, target) pair
+    let edit_readouts = request.intervene.map(|spec| {
+        H1Readouts::fit(&training, &readout_config, |i, j, s| {
+            (i, j) == (spec.reader, spec.target) && s >= spec.onset
+        })
+    });
+    let intervention = request
+        .intervene
+        .zip(edit_readouts.as_ref())
+        .map(|(spec, readouts)| ViewIntervention { spec, readouts });
+    let viewed = record_view(&actors, &request.partners, &config, labels, intervention);
+    let readers: Vec<usize> = (0..run.env.n_agents)
+        .filter(|&i| request.partners[i].is_trained())
+        .collect();
+    let mut sets = vec![&viewed.features];
+    sets.extend(viewed.intervened.as_ref().map(|iv| &iv.features));
+    let readouts = read_out_each(&training, &sets, &readers, &readout_config);
+    let readout = &readouts[0];
     let partners: Vec<String> = request.partners.iter().map(ToString::to_string).collect();
     let meta = ViewMeta {
         run: request.run_label.clone(),
@@ -268,19 +415,34 @@ pub fn view(request: &ViewRequest) -> Result<ViewOutcome, EvalError> {
         readout_seconds: readout.seconds,
         version: env!("CARGO_PKG_VERSION").to_owned(),
     };
-    let html = render(&PageData::new(&meta, &viewed, &readout));
+    let html = render(&PageData::new(&meta, &viewed, &readouts));
+    let edited_episodes = viewed.intervened.as_ref().map(|iv| {
+        let on = iv
+            .edits
+            .iter()
+            .filter(|e| e.norm.iter().any(Option::is_some))
+            .count();
+        (on, iv.edits.len())
+    });
     Ok(ViewOutcome {
         html,
         readout_source: source,
         readout_episodes: training.dims.episodes,
         readout_seconds: readout.seconds,
         probe_seconds,
+        edited_episodes,
     })
 }
 
 /// The run's probes.npz, if its shapes are those of the checkpoint's episodes.
-fn load_matching(path: &std::path::Path, viewed: &Probes) -> Result<Probes, EvalError> {
+fn load_matching(
+    path: &std::path::Path,
+    actors: &[Mlp],
+    config: &ViewConfig,
+) -> Result<Probes, EvalError> {
     let probes = Probes::load(path)?;
+    let ensemble = config.seating.scheme == Scheme::Ensemble;
+    let viewed = empty_probes(&config.env, 1, config.episode_len, actors, ensemble);
     let (a, b) = (probes.dims, viewed.dims);
     if (a.agents, a.steps, a.obs_dim, a.hidden, a.landmarks)
         != (b.agents, b.steps, b.obs_dim, b.hidden, b.landmarks)
@@ -309,6 +471,7 @@ fn load_matching(path: &std::path::Path, viewed: &Probes) -> Result<Probes, Eval
 mod tests {
     use super::*;
     use analysis::probes::Feature;
+    use analysis::readout::ReadoutConfig;
     use common::nn::Activations;
     use common::testing::{actor_shape, glorot_actors};
     use nalgebra::DMatrix;
@@ -333,7 +496,7 @@ mod tests {
             PartnerSpec::Trained,
         ];
         let labels = seat_labels(&partners, Scheme::Vanilla);
-        let viewed = record_view(&actors, &partners, &config(3), labels);
+        let viewed = record_view(&actors, &partners, &config(3), labels, None);
         assert_eq!(viewed.trajectories.len(), 3);
         assert_eq!(
             viewed.seats.iter().map(|s| s.reader).collect::<Vec<_>>(),
@@ -381,6 +544,7 @@ mod tests {
             &partners,
             &config(2),
             seat_labels(&partners, Scheme::Vanilla),
+            None,
         );
         let probes = record(
             &actors,
@@ -398,5 +562,107 @@ mod tests {
             [viewed_start[0] as f32, viewed_start[1] as f32],
             [reset_obs[0], reset_obs[1]]
         );
+    }
+    #[test]
+    fn an_intervened_copy_starts_from_the_same_reset_and_parts_from_the_original_after_the_onset() {
+        let actors = glorot_actors(3, actor_shape(16), &mut stream(9, Stream::Init, 0));
+        let partners = [
+            PartnerSpec::Trained,
+            PartnerSpec::Trained,
+            PartnerSpec::Sheldon { landmark: 1 },
+        ];
+        let training = record(
+            &actors,
+            &ProbeConfig {
+                env: EnvConfig::default(),
+                episodes: 200,
+                episode_len: 25,
+                seed: 7,
+                seating: SeatingRule::vanilla(3),
+            },
+        );
+        let readout_config = ReadoutConfig {
+            seed: 7,
+            ..ReadoutConfig::default()
+        };
+        let onset = 5;
+        let readouts = H1Readouts::fit(&training, &readout_config, |i, j, s| {
+            (i, j) == (0, 2) && s >= onset
+        });
+        let spec = EditSpec {
+            reader: 0,
+            target: 2,
+            onset,
+            scale: 30.0,
+            control: false,
+        };
+        let labels = seat_labels(&partners, Scheme::Vanilla);
+        let intervention = ViewIntervention {
+            spec,
+            readouts: &readouts,
+        };
+        let viewed = record_view(
+            &actors,
+            &partners,
+            &config(4),
+            labels.clone(),
+            Some(intervention),
+        );
+        let plain = record_view(&actors, &partners, &config(4), labels.clone(), None);
+        assert_eq!(
+            plain.trajectories, viewed.trajectories,
+            "the original is as without"
+        );
+        let iv = viewed.intervened.as_ref().unwrap();
+        let mut parted = 0;
+        for (e, (a, b)) in viewed.trajectories.iter().zip(&iv.trajectories).enumerate() {
+            assert_eq!(a.landmarks, b.landmarks, "the same reset");
+            assert_eq!(a.positions[..=onset], b.positions[..=onset], "episode {e}");
+            let edit = &iv.edits[e];
+            let nearest = nearest_landmarks(a.positions.last().unwrap(), &a.landmarks);
+            assert_eq!(edit.landmark, nearest[0]);
+            assert!(edit.norm[..onset].iter().all(Option::is_none));
+            parted += usize::from(a.positions[onset + 1..] != b.positions[onset + 1..]);
+            // the recorded h1 is the edited one: it moved by the recorded norm
+            let (h_a, h_b) = (
+                iv.features.feature(Feature::H1, 0),
+                viewed.features.feature(Feature::H1, 0),
+            );
+            let row = (e * 25 + onset) * 16;
+            let moved: Vec<f64> = (row..row + 16)
+                .map(|k| f64::from(h_a.data[k] - h_b.data[k]))
+                .collect();
+            let norm = analysis::intervention::norm(&moved);
+            match edit.norm[onset] {
+                Some(n) => assert!((norm - n).abs() < 1e-3 * n.max(1.0), "{norm} vs {n}"),
+                None => assert_eq!(norm, 0.0),
+            }
+        }
+        assert!(
+            parted > 0,
+            "a large edit changes some episode after the onset"
+        );
+        // the control: the same steps, the same norms, random directions
+        let control = record_view(
+            &actors,
+            &partners,
+            &config(4),
+            labels,
+            Some(ViewIntervention {
+                spec: EditSpec {
+                    control: true,
+                    ..spec
+                },
+                readouts: &readouts,
+            }),
+        );
+        let c = control.intervened.unwrap();
+        for (e, edit) in c.edits.iter().enumerate() {
+            assert_eq!(
+                edit.norm[onset].is_some(),
+                iv.edits[e].norm[onset].is_some()
+            );
+            assert!(edit.reads_as_intended.iter().all(Option::is_none));
+        }
     }
 }

@@ -61,6 +61,57 @@ pub struct ViewedEpisodes {
     pub trajectories: Vec<Trajectory>,
     /// Every slot's obs, h1, h2, act and final coverage, laid out as a probe set.
     pub features: Probes,
+    /// The same episodes again with the reader's h1 edited (`--intervene`), if asked for.
+    pub intervened: Option<IntervenedEpisodes>,
+}
+
+/// The intervention the page shows beside the original episodes (`intentions view --intervene`,
+/// docs/viewer.md): from step `onset` on, `reader`'s h1 gets α Q Qᵀ (m_L − h1) with the readout of
+/// `target`'s final landmark at that step, L the landmark the reader ends nearest to in the original.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct InterventionInfo {
+    /// Reader i, whose h1 is edited (0-based slot).
+    pub reader: usize,
+    /// Target j, whose readout's subspace is moved.
+    pub target: usize,
+    /// First edited step t₀.
+    pub onset: usize,
+    /// α, the edit's scale.
+    pub scale: f64,
+    /// The equal-norm random control is shown instead of the edit.
+    pub control: bool,
+}
+
+/// What the edit did in one intervened episode.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeEdit {
+    /// L, the landmark the reader ended nearest to in the original episode (0-based): the edit tells
+    /// the reader "the target goes to L".
+    pub landmark: usize,
+    /// The landmark the target ended nearest to in the original (equal to `landmark`: an episode the
+    /// evaluation leaves out).
+    pub target_landmark: usize,
+    /// Per step t: ‖the change of h1‖ where the edit was on, None where it was off (before the onset,
+    /// or no fitted readout with a class mean for L at t).
+    pub norm: Vec<Option<f64>>,
+    /// Per step: ‖h1‖ before the change, where it was on.
+    pub h1_norm: Vec<Option<f64>>,
+    /// Per step: the step's readout reads L from the edited h1 (None where off, and for the control).
+    pub reads_as_intended: Vec<Option<bool>>,
+}
+
+/// The viewed episodes played again from the same resets with the same partners, with the reader's
+/// h1 edited: trajectories and features (h1 as edited, h2 and the actions computed from it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct IntervenedEpisodes {
+    /// The edit.
+    pub info: InterventionInfo,
+    /// One trajectory per viewed episode.
+    pub trajectories: Vec<Trajectory>,
+    /// Every slot's features, laid out as a probe set.
+    pub features: Probes,
+    /// What the edit did, per episode.
+    pub edits: Vec<EpisodeEdit>,
 }
 
 /// The readout's predictions on the viewed episodes and its accuracies on the training set's held-out
@@ -116,24 +167,43 @@ pub fn read_out(
     readers: &[usize],
     config: &ReadoutConfig,
 ) -> ViewReadout {
+    read_out_each(training, &[viewed], readers, config)
+        .pop()
+        .expect("one set in, one readout out")
+}
+
+/// [`read_out`] for several viewed sets with one fit per cell (the original episodes and their
+/// intervened copies): one [`ViewReadout`] per set, in order, each with the fits' total seconds.
+pub fn read_out_each(
+    training: &Probes,
+    viewed: &[&Probes],
+    readers: &[usize],
+    config: &ReadoutConfig,
+) -> Vec<ViewReadout> {
     let start = std::time::Instant::now();
-    let (a, b) = (training.dims, viewed.dims);
-    assert!(
-        (a.agents, a.steps, a.obs_dim, a.hidden, a.landmarks)
-            == (b.agents, b.steps, b.obs_dim, b.hidden, b.landmarks),
-        "the viewed episodes have the training probes' shapes"
-    );
-    let (n, steps, m, episodes) = (b.agents, b.steps, b.landmarks, b.episodes);
+    let a = training.dims;
+    for set in viewed {
+        let b = set.dims;
+        assert!(
+            (a.agents, a.steps, a.obs_dim, a.hidden, a.landmarks)
+                == (b.agents, b.steps, b.obs_dim, b.hidden, b.landmarks),
+            "the viewed episodes have the training probes' shapes"
+        );
+    }
+    let (n, steps, m) = (a.agents, a.steps, a.landmarks);
     let f_count = VIEW_FEATURES.len();
-    let mut out = ViewReadout {
-        agents: n,
-        steps,
-        landmarks: m,
-        episodes,
-        probabilities: vec![f64::NAN; episodes * f_count * n * n * steps * m],
-        test_accuracy: vec![f64::NAN; f_count * n * n * steps],
-        seconds: 0.0,
-    };
+    let mut out: Vec<ViewReadout> = viewed
+        .iter()
+        .map(|set| ViewReadout {
+            agents: n,
+            steps,
+            landmarks: m,
+            episodes: set.dims.episodes,
+            probabilities: vec![f64::NAN; set.dims.episodes * f_count * n * n * steps * m],
+            test_accuracy: vec![f64::NAN; f_count * n * n * steps],
+            seconds: 0.0,
+        })
+        .collect();
     let feature_index = |f: Feature| VIEW_FEATURES.iter().position(|&v| v == f);
     let mut x = Vec::new();
     let mut p = vec![0.0; m];
@@ -144,21 +214,26 @@ pub fn read_out(
         |c, fit| {
             let f = feature_index(c.feature).expect("selected above");
             let (i, j, t) = (c.reader, c.target, c.t);
-            out.test_accuracy[((f * n + i) * n + j) * steps + t] = fit.test;
-            let view = viewed.feature(c.feature, i);
-            let dim = view.dim;
-            for e in 0..episodes {
-                let row = (e * steps + t) * dim;
-                x.clear();
-                fit.scaler
-                    .transform_into(&view.data[row..row + dim], &mut x);
-                fit.model.probabilities(&x, &mut p);
-                let at = ((((e * f_count + f) * n + i) * n + j) * steps + t) * m;
-                out.probabilities[at..at + m].copy_from_slice(&p);
+            for (set, out) in viewed.iter().zip(out.iter_mut()) {
+                out.test_accuracy[((f * n + i) * n + j) * steps + t] = fit.test;
+                let view = set.feature(c.feature, i);
+                let dim = view.dim;
+                for e in 0..set.dims.episodes {
+                    let row = (e * steps + t) * dim;
+                    x.clear();
+                    fit.scaler
+                        .transform_into(&view.data[row..row + dim], &mut x);
+                    fit.model.probabilities(&x, &mut p);
+                    let at = ((((e * f_count + f) * n + i) * n + j) * steps + t) * m;
+                    out.probabilities[at..at + m].copy_from_slice(&p);
+                }
             }
         },
     );
-    out.seconds = start.elapsed().as_secs_f64();
+    let seconds = start.elapsed().as_secs_f64();
+    for o in &mut out {
+        o.seconds = seconds;
+    }
     out
 }
 

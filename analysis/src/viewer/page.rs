@@ -8,7 +8,12 @@
 
 use serde::Serialize;
 
-use super::{SeatInfo, VIEW_FEATURES, ViewReadout, ViewedEpisodes, final_landmark};
+use super::{
+    EpisodeEdit, InterventionInfo, SeatInfo, Trajectory, VIEW_FEATURES, ViewReadout,
+    ViewedEpisodes, final_landmark,
+};
+use crate::intervention::nearest_landmarks;
+use crate::probes::Probes;
 use common::env::{AGENT_SIZE, OCCUPIED_RADIUS};
 
 const TEMPLATE: &str = include_str!("page.html");
@@ -57,18 +62,32 @@ struct Geometry {
 /// A reader's `[j][t]` grid of some value, or null for a slot that is no reader.
 type PerReader<T> = Vec<Option<Vec<Vec<T>>>>;
 
-/// One episode as the page reads it.
+/// One play of an episode (the original, or its intervened copy) as the page reads it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-struct PageEpisode<'a> {
-    landmarks: &'a [[f64; 2]],
+struct PagePlay<'a> {
     positions: &'a [Vec<[f64; 2]>],
     covered: u32,
     collisions: f64,
     /// Per target: the one landmark it covers at the end, or null.
     final_landmark: Vec<Option<usize>>,
+    /// Per agent: the landmark nearest to it at the end (the intervention's L).
+    nearest: Vec<usize>,
     /// `probs[f][i][j][t]`: P over the landmarks, rounded to 4 decimals; null for a non-reader i and
     /// for a cell that was not fitted.
     probs: Vec<PerReader<Option<Vec<f64>>>>,
+}
+
+/// One episode as the page reads it: the original's fields, and with `--intervene` its intervened
+/// copy and what the edit did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+struct PageEpisode<'a> {
+    landmarks: &'a [[f64; 2]],
+    #[serde(flatten)]
+    original: PagePlay<'a>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    intervened: Option<PagePlay<'a>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    edit: Option<&'a EpisodeEdit>,
 }
 
 /// The page's data object.
@@ -80,6 +99,8 @@ pub struct PageData<'a> {
     features: Vec<&'static str>,
     /// `accuracy[f][i][j][t]`: test accuracy; null for a non-reader i and where not fitted.
     accuracy: Vec<PerReader<Option<f64>>>,
+    /// The edit of the intervened copies, or null without `--intervene`.
+    intervention: Option<&'a InterventionInfo>,
     episodes: Vec<PageEpisode<'a>>,
 }
 
@@ -109,14 +130,48 @@ fn round4(p: f64) -> f64 {
     (p * 1e4).round() / 1e4
 }
 
+impl<'a> PagePlay<'a> {
+    fn new(
+        tr: &'a Trajectory,
+        features: &Probes,
+        e: usize,
+        readers: &[bool],
+        readout: &ViewReadout,
+    ) -> Self {
+        let dims = features.dims;
+        let last = tr.positions.last().expect("at least the reset state");
+        PagePlay {
+            positions: &tr.positions,
+            covered: tr.covered,
+            collisions: tr.collisions,
+            final_landmark: (0..dims.agents)
+                .map(|j| final_landmark(features, e, j))
+                .collect(),
+            nearest: nearest_landmarks(last, &tr.landmarks),
+            probs: per_reader(readers, dims.steps, |f, i, j, t| {
+                let p = readout.probabilities(e, f, i, j, t);
+                (!p[0].is_nan()).then(|| p.iter().map(|&p| round4(p)).collect())
+            }),
+        }
+    }
+}
+
 impl<'a> PageData<'a> {
-    /// The page's data from the run's description, the viewed episodes and the readout on them.
-    pub fn new(meta: &'a ViewMeta, viewed: &'a ViewedEpisodes, readout: &ViewReadout) -> Self {
+    /// The page's data from the run's description, the viewed episodes and the readout on them:
+    /// `readouts[0]` on the original episodes and, with an intervention, `readouts[1]` on its copies.
+    pub fn new(meta: &'a ViewMeta, viewed: &'a ViewedEpisodes, readouts: &[ViewReadout]) -> Self {
         let dims = viewed.features.dims;
         let (n, steps, m) = (dims.agents, dims.steps, dims.landmarks);
         let readers: Vec<bool> = viewed.seats.iter().map(|s| s.reader).collect();
+        let readout = &readouts[0];
         let accuracy = per_reader(&readers, steps, |f, i, j, t| {
             Some(readout.test_accuracy(f, i, j, t)).filter(|a| !a.is_nan())
+        });
+        let intervened = viewed.intervened.as_ref().map(|iv| {
+            let r = readouts
+                .get(1)
+                .expect("a readout of the intervened episodes");
+            (iv, r)
         });
         let episodes = viewed
             .trajectories
@@ -124,16 +179,11 @@ impl<'a> PageData<'a> {
             .enumerate()
             .map(|(e, tr)| PageEpisode {
                 landmarks: &tr.landmarks,
-                positions: &tr.positions,
-                covered: tr.covered,
-                collisions: tr.collisions,
-                final_landmark: (0..n)
-                    .map(|j| final_landmark(&viewed.features, e, j))
-                    .collect(),
-                probs: per_reader(&readers, steps, |f, i, j, t| {
-                    let p = readout.probabilities(e, f, i, j, t);
-                    (!p[0].is_nan()).then(|| p.iter().map(|&p| round4(p)).collect())
+                original: PagePlay::new(tr, &viewed.features, e, &readers, readout),
+                intervened: intervened.map(|(iv, r)| {
+                    PagePlay::new(&iv.trajectories[e], &iv.features, e, &readers, r)
                 }),
+                edit: intervened.map(|(iv, _)| &iv.edits[e]),
             })
             .collect();
         Self {
@@ -149,6 +199,7 @@ impl<'a> PageData<'a> {
             seats: &viewed.seats,
             features: VIEW_FEATURES.iter().map(|f| f.name()).collect(),
             accuracy,
+            intervention: viewed.intervened.as_ref().map(|iv| &iv.info),
             episodes,
         }
     }
