@@ -277,6 +277,15 @@ pub struct ViewArgs {
     /// (recorded now, with the run's seed).
     #[arg(long, default_value_t = ViewOptions::default().readout_episodes)]
     pub readout_episodes: usize,
+    /// Show every episode beside a copy from the same reset with the same partners in which READER's
+    /// h1 is told, from step ONSET on, that TARGET goes to the landmark READER ends at, as `evaluate
+    /// --intervene` edits it (agents counted from 1, ONSET a step 0..24, SCALE α > 0, default 1; e.g.
+    /// `1:2:5` or `1:2:0:4`; docs/viewer.md).
+    #[arg(long, value_name = "READER:TARGET:ONSET[:SCALE]")]
+    pub intervene: Option<String>,
+    /// With --intervene: show the equal-norm random control instead of the readout edit.
+    #[arg(long, requires = "intervene")]
+    pub intervene_control: bool,
     /// The HTML file to write (an existing file is replaced).
     #[arg(long)]
     pub out: PathBuf,

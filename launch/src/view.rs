@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
+use evaluator::edit::EditSpec;
 use evaluator::partners::{PartnerSpec, check_for_run};
 use evaluator::view::{ViewRequest, view};
 
@@ -20,12 +21,29 @@ pub fn run(args: &ViewArgs) -> Result<ExitCode> {
     }
     let partners = PartnerSpec::parse_list(&args.partners)
         .with_context(|| format!("--partners {:?}", args.partners))?;
+    let intervene_flag = |text: &str| format!("--intervene {text}");
+    let intervene = args
+        .intervene
+        .as_deref()
+        .map(|text| {
+            EditSpec::parse(text)
+                .map(|spec| EditSpec {
+                    control: args.intervene_control,
+                    ..spec
+                })
+                .with_context(|| intervene_flag(text))
+        })
+        .transpose()?;
     check_out(&args.out)?;
     let file = checkpoint_file(&args.run)?;
     let checkpoint = Checkpoint::load(&file)?;
     let env = checkpoint.config.env;
     let partners = check_for_run(&partners, env.n_agents, env.n_landmarks)
         .with_context(|| format!("--partners {:?}", args.partners))?;
+    if let (Some(spec), Some(text)) = (&intervene, &args.intervene) {
+        spec.check_for_run(&partners, checkpoint.config.train.episode_len)
+            .with_context(|| intervene_flag(text))?;
+    }
     let probes = run_dir_of(&args.run).join("probes.npz");
     let request = ViewRequest {
         seed: args.seed.unwrap_or(checkpoint.config.train.seed),
@@ -39,6 +57,7 @@ pub fn run(args: &ViewArgs) -> Result<ExitCode> {
         partners,
         episodes: args.episodes,
         readout_episodes: args.readout_episodes,
+        intervene,
     };
     let outcome = view(&request)?;
     common::fsutil::write_atomic(&args.out, outcome.html.as_bytes())
@@ -57,6 +76,16 @@ pub fn run(args: &ViewArgs) -> Result<ExitCode> {
         },
         outcome.readout_seconds,
     );
+    if let Some((on, episodes)) = outcome.edited_episodes {
+        eprintln!(
+            "  --intervene: each episode beside its {} copy; the edit was on in {on} of {episodes} episodes",
+            if args.intervene_control {
+                "control"
+            } else {
+                "intervened"
+            }
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 

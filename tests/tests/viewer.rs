@@ -239,6 +239,200 @@ fn the_page_loads_without_errors_draws_the_arena_and_steps_to_the_recorded_posit
     assert!(moved, "stepping moves the agents shown");
 }
 
+/// The data object embedded in a page.
+fn page_data(html: &str) -> Value {
+    serde_json::from_str(between(
+        html,
+        "<script id=\"data\" type=\"application/json\">",
+        "</script>",
+    ))
+    .expect("the embedded data is JSON")
+}
+
+/// The page's self-test report, after checking that it wrote nothing to the console.
+fn selftest(page: &Path, profile: &Path) -> Value {
+    let url = format!("file://{}#selftest", page.display());
+    let (dom, log) = dump_dom(&url, profile);
+    let console: Vec<&str> = log.lines().filter(|l| l.contains(":CONSOLE")).collect();
+    assert!(
+        console.is_empty(),
+        "the page wrote to the console:\n{}",
+        console.join("\n")
+    );
+    serde_json::from_str(&unescape_html(between(
+        &dom,
+        "<pre id=\"selftest\">",
+        "</pre>",
+    )))
+    .expect("the self-test wrote JSON")
+}
+
+fn states(play: &Value) -> Vec<Vec<[f64; 2]>> {
+    play["positions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_array().unwrap().iter().map(point).collect())
+        .collect()
+}
+
+fn close(a: &[[f64; 2]], b: &[[f64; 2]]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(p, q)| (p[0] - q[0]).abs() < 1e-6 && (p[1] - q[1]).abs() < 1e-6)
+}
+
+#[test]
+fn an_intervened_page_draws_both_plays_equal_until_the_onset_and_apart_where_they_part() {
+    let tmp = TempDir::new("viewer-intervene");
+    let run = tmp.path.join("run");
+    tiny_run(&run);
+    let page = tmp.path.join("view.html");
+    // (the tiny run's agents rarely end on one landmark: 3000 probe episodes give the readout of
+    // agent 2's landmark enough of them to fit, with class means)
+    let onset = 2;
+    let out = intentions(&[
+        "view",
+        run.to_str().unwrap(),
+        "--episodes",
+        "3",
+        "--readout-episodes",
+        "3000",
+        "--partners",
+        "self,self,sheldon:1",
+        "--intervene",
+        &format!("1:2:{onset}:20"),
+        "--out",
+        page.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("--intervene"), "{}", stderr(&out));
+    let data = page_data(&std::fs::read_to_string(&page).unwrap());
+    assert_eq!(
+        data["intervention"],
+        serde_json::json!({"reader": 0, "target": 1, "onset": onset, "scale": 20.0, "control": false})
+    );
+    let episodes = data["episodes"].as_array().unwrap();
+    let mut parted = 0;
+    let mut edited_steps = 0;
+    for ep in episodes {
+        let (a, b) = (states(ep), states(&ep["intervened"]));
+        assert_eq!(b.len(), 26, "T + 1 states");
+        for s in 0..=onset {
+            assert_eq!(
+                a[s], b[s],
+                "the same reset and steps until the onset (state {s})"
+            );
+        }
+        parted += usize::from(a[onset + 1..] != b[onset + 1..]);
+        let norm = ep["edit"]["norm"].as_array().unwrap();
+        assert_eq!(norm.len(), 25);
+        assert!(
+            norm[..onset].iter().all(Value::is_null),
+            "off before the onset"
+        );
+        edited_steps += norm.iter().filter(|n| !n.is_null()).count();
+        // the edit's L is where the reader ended in the original
+        assert_eq!(ep["edit"]["landmark"], ep["nearest"][0]);
+        assert!(
+            ep["intervened"]["probs"][1][0][1][onset].is_array()
+                || ep["probs"][1][0][1][onset].is_null()
+        );
+    }
+    assert!(edited_steps > 0, "the edit was on somewhere");
+    assert!(
+        parted > 0,
+        "a 20× edit changes some episode after the onset"
+    );
+
+    let report = selftest(&page, &tmp.path.join("profile"));
+    assert_eq!(report["errors"], serde_json::json!([]), "JavaScript errors");
+    let shots = report["snapshots"].as_array().unwrap();
+    let mut compared_apart = 0;
+    for shot in shots {
+        let (e, s) = (
+            shot["episode"].as_u64().unwrap() as usize,
+            shot["frame"].as_u64().unwrap() as usize,
+        );
+        let ep = &episodes[e];
+        let drawn = |v: &Value| -> Vec<[f64; 2]> {
+            v["positions"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(point)
+                .collect()
+        };
+        let (left, right) = (drawn(shot), drawn(&shot["intervened"]));
+        let (a, b) = (&states(ep)[s], &states(&ep["intervened"])[s]);
+        let label = &shot["label"];
+        assert!(
+            close(&left, a),
+            "{label}: left arena drew {left:?}, recorded {a:?}"
+        );
+        assert!(
+            close(&right, b),
+            "{label}: right arena drew {right:?}, recorded {b:?}"
+        );
+        if s <= onset {
+            assert!(
+                close(&left, &right),
+                "{label}: the arenas agree until the onset"
+            );
+        } else if !close(a, b) {
+            assert!(
+                !close(&left, &right),
+                "{label}: the arenas differ where the plays do"
+            );
+            compared_apart += 1;
+        }
+        for arena in [shot, &shot["intervened"]] {
+            let (nonblank, pixels) = (
+                arena["nonblank"].as_f64().unwrap(),
+                shot["pixels"].as_f64().unwrap(),
+            );
+            assert!(
+                nonblank > 0.02 * pixels,
+                "{label}: an arena is drawn: {nonblank} of {pixels}"
+            );
+        }
+        let on = ep["edit"]["norm"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|n| !n.is_null())
+            .count();
+        assert_eq!(
+            shot["intervened"]["strip_on"], on,
+            "{label}: the strip marks the edited steps"
+        );
+        let now = shot["intervened"]["strip_now"].as_i64().unwrap();
+        assert_eq!(
+            now,
+            if s < 25 { s as i64 } else { -1 },
+            "{label}: the strip's current step"
+        );
+        assert!(
+            shot["intervened"]["caption"]
+                .as_str()
+                .unwrap()
+                .contains("agent 1's h1 told"),
+            "{label}: {}",
+            shot["intervened"]["caption"]
+        );
+        assert_eq!(
+            shot["panel_rows"],
+            2 * (1 + 2 * 3),
+            "two readers × (header + 3 targets × original and intervened)"
+        );
+    }
+    assert!(
+        compared_apart > 0,
+        "some snapshot after the onset shows the plays apart"
+    );
+}
+
 #[test]
 fn bad_view_requests_fail_with_the_flag_or_file_named() {
     let tmp = TempDir::new("viewer-bad");
@@ -282,6 +476,39 @@ fn bad_view_requests_fail_with_the_flag_or_file_named() {
     assert_clean_failure(
         &intentions(&["view", r, "--out", tmp.path.to_str().unwrap()]),
         "is a directory",
+    );
+    for (flags, needle) in [
+        (vec!["--intervene", "1:2"], "expected READER:TARGET:ONSET"),
+        (vec!["--intervene", "1:2:x"], "expected READER:TARGET:ONSET"),
+        (vec!["--intervene", "0:2:3"], "agents count from 1"),
+        (
+            vec!["--intervene", "1:4:0"],
+            "agent 4: this run has 3 agents",
+        ),
+        (
+            vec!["--intervene", "2:2:0"],
+            "reader and target are both agent 2",
+        ),
+        (
+            vec!["--partners", "self,sheldon:1,self", "--intervene", "2:1:0"],
+            "agent 2 is a sheldon:1",
+        ),
+        (
+            vec!["--intervene", "1:2:25"],
+            "onset 25: the episodes have 25 steps",
+        ),
+        (vec!["--intervene", "1:2:3:0"], "scale 0: must be positive"),
+        (vec!["--intervene", "1:2:3:-2"], "must be positive"),
+    ] {
+        let mut args = vec!["view", r, "--out", o];
+        args.extend(flags);
+        let out = intentions(&args);
+        assert_clean_failure(&out, "--intervene");
+        assert_clean_failure(&out, needle);
+    }
+    assert_clean_failure(
+        &intentions(&["view", r, "--intervene-control", "--out", o]),
+        "--intervene",
     );
     assert!(!out_file.exists(), "no page from a refused request");
 }

@@ -9,6 +9,8 @@ const T = G.steps;
 const COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22"];
 const BACKGROUND = [255, 255, 255];
 const readers = DATA.seats.map((s, i) => (s.reader ? i : -1)).filter((i) => i >= 0);
+// With `intentions view --intervene`: the edit, and every episode's intervened copy beside it.
+const IV = DATA.intervention || null;
 
 const state = {
   episode: 0,
@@ -20,11 +22,18 @@ const state = {
 };
 
 const $ = (id) => document.getElementById(id);
-const canvas = $("arena");
-// The self-test reads the pixels back, which the browser wants to know in advance.
-const ctx = canvas.getContext("2d", { willReadFrequently: location.hash === "#selftest" });
-// What the last draw put where: agent centres in canvas pixels, and the world → pixel transform.
-const drawn = { centres: [], transform: null };
+// One arena per play: the original episode, and with an intervention its intervened copy. Each keeps
+// what its last draw put where (agent centres in canvas pixels, the world → pixel transform).
+const arenas = [$("arena")].concat(IV ? [$("arena1")] : []).map((c) => ({
+  canvas: c,
+  // The self-test reads the pixels back, which the browser wants to know in advance.
+  ctx: c.getContext("2d", { willReadFrequently: location.hash === "#selftest" }),
+  drawn: { centres: [], transform: null },
+}));
+// The drawing functions draw on the arena being drawn (set by draw()).
+let canvas = arenas[0].canvas;
+let ctx = arenas[0].ctx;
+let drawn = arenas[0].drawn;
 
 function color(i) { return COLORS[i % COLORS.length]; }
 function agentName(i) { return "agent " + (i + 1); }
@@ -34,22 +43,39 @@ function dist(a, b) { return Math.hypot(a[0] - b[0], a[1] - b[1]); }
 // ---- layout --------------------------------------------------------------------------------------
 
 function fitCanvas() {
-  const side = Math.max(360, Math.min(window.innerHeight - 130, window.innerWidth - 440, 860));
+  const k = arenas.length;
+  const side = k === 1
+    ? Math.max(360, Math.min(window.innerHeight - 130, window.innerWidth - 440, 860))
+    : Math.max(300, Math.min(window.innerHeight - 190, (window.innerWidth - 460) / 2, 700));
   const ratio = window.devicePixelRatio || 1;
-  canvas.style.width = side + "px";
-  canvas.style.height = side + "px";
-  canvas.width = Math.round(side * ratio);
-  canvas.height = Math.round(side * ratio);
+  for (const a of arenas) {
+    a.canvas.style.width = side + "px";
+    a.canvas.style.height = side + "px";
+    a.canvas.width = Math.round(side * ratio);
+    a.canvas.height = Math.round(side * ratio);
+    a.canvas.parentElement.style.width = side + "px";
+  }
 }
 
-// A square world window around the reset area and everything the episode visits.
+// The plays of an episode, one per arena: the original (the episode object itself, whose fields
+// are the original's) and the intervened copy with the episode's landmarks.
+function plays(ep) {
+  const out = [ep];
+  if (IV) out.push(Object.assign({ landmarks: ep.landmarks }, ep.intervened));
+  return out;
+}
+
+// A square world window around the reset area and everything the episode's plays visit (one
+// window for both arenas, so that they compare at a glance).
 function worldWindow(ep) {
   let lo = -1.1, hi = 1.1;
   const pad = G.agent_size + 0.05;
-  for (const frame of ep.positions) {
-    for (const p of frame) {
-      lo = Math.min(lo, p[0] - pad, p[1] - pad);
-      hi = Math.max(hi, p[0] + pad, p[1] + pad);
+  for (const play of plays(ep)) {
+    for (const frame of play.positions) {
+      for (const p of frame) {
+        lo = Math.min(lo, p[0] - pad, p[1] - pad);
+        hi = Math.max(hi, p[0] + pad, p[1] + pad);
+      }
     }
   }
   for (const p of ep.landmarks) {
@@ -85,6 +111,11 @@ function accuracy(reader, target, frame) {
   const r = DATA.accuracy[state.feature][reader];
   return r ? r[target][readStep(frame)] : null;
 }
+
+// ---- the edit ------------------------------------------------------------------------------------
+
+// The edit was on at step t of episode ep (the step's h1 of the reader was changed).
+function editOn(ep, t) { return Boolean(IV && ep.edit && t < T && ep.edit.norm[t] !== null); }
 
 // ---- drawing -------------------------------------------------------------------------------------
 
@@ -146,7 +177,7 @@ function drawLandmarkNames(tf, ep) {
   });
 }
 
-function drawTrails(tf, ep, frame) {
+function drawTrails(tf, ep, frame, edited) {
   const px = window.devicePixelRatio || 1;
   for (let i = 0; i < G.agents; i++) {
     ctx.strokeStyle = color(i);
@@ -164,6 +195,53 @@ function drawTrails(tf, ep, frame) {
       ctx.fillRect(tf.x(p[0]) - 1.5 * px, tf.y(p[1]) - 1.5 * px, 3 * px, 3 * px);
     }
     ctx.globalAlpha = 1;
+    if (edited && i === IV.reader) {
+      // the states from which an edited step acted, outlined
+      ctx.strokeStyle = "#111"; ctx.lineWidth = 1.2 * px;
+      for (let s = 0; s < frame; s++) {
+        if (!editOn(edited, s)) continue;
+        const p = ep.positions[s][i];
+        ctx.strokeRect(tf.x(p[0]) - 3 * px, tf.y(p[1]) - 3 * px, 6 * px, 6 * px);
+      }
+    }
+  }
+}
+
+// Where every agent ends in this play: a hollow dashed disc with a cross at its final position.
+function drawEnds(tf, ep) {
+  const px = window.devicePixelRatio || 1;
+  const last = ep.positions[T];
+  last.forEach((p, i) => {
+    const cx = tf.x(p[0]), cy = tf.y(p[1]), r = G.agent_size * tf.scale;
+    ctx.beginPath();
+    ctx.arc(cx, cy, r, 0, 2 * Math.PI);
+    ctx.setLineDash([2 * px, 3 * px]);
+    ctx.strokeStyle = color(i); ctx.lineWidth = 1.5 * px;
+    ctx.stroke();
+    ctx.setLineDash([]);
+    const c = 5 * px;
+    ctx.lineWidth = 2 * px;
+    ctx.beginPath(); ctx.moveTo(cx - c, cy - c); ctx.lineTo(cx + c, cy + c);
+    ctx.moveTo(cx - c, cy + c); ctx.lineTo(cx + c, cy - c); ctx.stroke();
+  });
+}
+
+// The edited agent, ringed: solid black while the edit is on at this step, dotted grey otherwise.
+function drawEditMark(tf, ep, edited, frame) {
+  const px = window.devicePixelRatio || 1;
+  const p = ep.positions[frame][IV.reader];
+  const on = editOn(edited, readStep(frame)) && frame < T;
+  ctx.beginPath();
+  ctx.arc(tf.x(p[0]), tf.y(p[1]), G.agent_size * tf.scale + 5 * px, 0, 2 * Math.PI);
+  ctx.strokeStyle = on ? "#111" : "#999";
+  ctx.lineWidth = (on ? 3 : 1.5) * px;
+  ctx.setLineDash(on ? [] : [2 * px, 3 * px]);
+  ctx.stroke();
+  ctx.setLineDash([]);
+  if (on) {
+    ctx.font = "bold " + 12 * px + "px sans-serif";
+    ctx.fillStyle = "#111";
+    ctx.fillText("h1 edited", tf.x(p[0]) + G.agent_size * tf.scale * 0.7, tf.y(p[1]) + G.agent_size * tf.scale + 16 * px);
   }
 }
 
@@ -251,16 +329,23 @@ function drawTruth(tf, ep, frame) {
 }
 
 function draw() {
-  const ep = DATA.episodes[state.episode];
-  const tf = makeTransform(ep);
-  drawn.transform = tf;
-  drawGrid(tf);
-  drawLandmarks(tf, ep, state.frame);
-  drawTrails(tf, ep, state.frame);
-  drawBeliefs(tf, ep, state.frame);
-  drawAgents(tf, ep, state.frame);
-  drawTruth(tf, ep, state.frame);
-  drawLandmarkNames(tf, ep);
+  const episode = DATA.episodes[state.episode];
+  plays(episode).forEach((ep, k) => {
+    ({ canvas, ctx, drawn } = arenas[k]);
+    const tf = makeTransform(episode);
+    drawn.transform = tf;
+    // in the intervened arena, the edit's marks (the edit record lives on the episode)
+    const edited = k === 1 ? episode : null;
+    drawGrid(tf);
+    drawLandmarks(tf, ep, state.frame);
+    if (IV) drawEnds(tf, ep);
+    drawTrails(tf, ep, state.frame, edited);
+    drawBeliefs(tf, ep, state.frame);
+    drawAgents(tf, ep, state.frame);
+    if (edited) drawEditMark(tf, ep, edited, state.frame);
+    drawTruth(tf, ep, state.frame);
+    drawLandmarkNames(tf, ep);
+  });
 }
 
 // ---- side panel ----------------------------------------------------------------------------------
@@ -310,6 +395,40 @@ function buildStatic() {
     seats.appendChild(row);
   });
   $("slider").max = T;
+  if (IV) {
+    $("box1").hidden = false;
+    $("edit-strip").hidden = false;
+    $("legend-intervene").hidden = false;
+    const strip = $("edit-strip");
+    strip.appendChild(el("span", { class: "name", title: "steps 0…" + (T - 1) + " at which the edit was on (dark)" }, "edit on at t ="));
+    for (let t = 0; t < T; t++) strip.appendChild(el("span", { class: "cell", title: "t = " + t }));
+  }
+}
+
+// What the edit tells the reader, in words.
+function editText(ep) {
+  const L = landmarkName(ep.edit.landmark);
+  const who = agentName(IV.reader) + "'s h1";
+  const what = IV.control
+    ? "moved in a random direction of the edit's norm (control)"
+    : "told \u201c" + agentName(IV.target) + " goes to " + L + "\u201d";
+  return who + " " + what + " from t = " + IV.onset + " (\u03B1 = " + IV.scale + ")";
+}
+
+function endsText(ep) {
+  return "ended nearest: " + ep.nearest.map((l, i) => (i + 1) + "\u2192" + landmarkName(l)).join(", ");
+}
+
+function renderCaptions() {
+  const episode = DATA.episodes[state.episode];
+  if (!IV) { $("caption0").textContent = ""; return; }
+  const [orig, iv] = plays(episode);
+  $("caption0").textContent = "Original. " + endsText(orig);
+  $("caption1").textContent = "Intervened: " + editText(episode) + ". " + endsText(iv);
+  const cells = document.querySelectorAll("#edit-strip .cell");
+  cells.forEach((c, t) => {
+    c.className = "cell" + (editOn(episode, t) ? " on" : "") + (t === readStep(state.frame) && state.frame < T ? " now" : "");
+  });
 }
 
 function metricsText(ep, frame) {
@@ -337,6 +456,27 @@ function renderPanel() {
     "Now, state " + frame + ": " + m.coveredNow + "/" + G.landmarks + " covered, " + m.pairs + " colliding pair" +
     (m.pairs === 1 ? "" : "s") + "; readout of the features at t = " + readStep(frame) +
     (ended ? "; rings and framed bars: where each agent really ended" : "")));
+  if (IV) {
+    const iv = plays(ep)[1];
+    const mi = metricsText(iv, frame);
+    const i = IV.reader, L = ep.edit.landmark;
+    const on = ep.edit.norm.filter((x) => x !== null).length;
+    const reads = ep.edit.reads_as_intended.filter((x) => x === true).length;
+    const t = readStep(frame);
+    const lines = [
+      "Intervened: " + iv.covered + "/" + G.landmarks + " covered at the end, " + iv.collisions +
+        " collisions; now " + mi.coveredNow + "/" + G.landmarks + " covered, " + mi.pairs + " colliding pair" + (mi.pairs === 1 ? "" : "s"),
+      agentName(i) + " ends nearest " + landmarkName(ep.nearest[i]) + " in the original, " +
+        landmarkName(iv.nearest[i]) + " intervened: " + (iv.nearest[i] === ep.nearest[i] ? "kept its landmark" : "switched") +
+        "; " + agentName(IV.target) + " ended nearest " + landmarkName(ep.edit.target_landmark) + " in the original" +
+        (ep.edit.target_landmark === L ? " (= L: the evaluation leaves such an episode out)" : ""),
+      "Edit on at " + on + " of " + T + " steps" +
+        (IV.control ? "" : ", the step's readout reads " + landmarkName(L) + " from the edited h1 at " + reads + " of them") +
+        (editOn(ep, t) && frame < T ? "; now (t = " + t + "): \u2016change\u2016 = " + ep.edit.norm[t].toFixed(2) +
+          (ep.edit.h1_norm[t] !== null ? " against \u2016h1\u2016 = " + ep.edit.h1_norm[t].toFixed(2) : "") : ""),
+    ];
+    lines.forEach((text) => metrics.appendChild(el("div", {}, text)));
+  }
   const box = $("readout");
   box.textContent = "";
   readers.forEach((i) => {
@@ -373,12 +513,39 @@ function renderPanel() {
       const acc = accuracy(i, j, frame);
       tr.appendChild(el("td", { class: "acc" }, acc === null ? "n/a" : acc.toFixed(2)));
       table.appendChild(tr);
+      if (IV) table.appendChild(intervenedRow(ep, i, j, frame, ended));
     }
     div.appendChild(table);
     box.appendChild(div);
   });
   if (!readers.length) box.appendChild(el("div", {}, "no trained agent to read out"));
   $("errors").textContent = window.viewErrors.length ? "errors: " + window.viewErrors.join("\n") : "";
+}
+
+// The intervened episode's probabilities of one reader and target (computed on the edited h1).
+function intervenedRow(ep, i, j, frame, ended) {
+  const iv = plays(ep)[1];
+  const tr = el("tr", { class: "intervened" });
+  const name = el("td", { title: "the intervened episode" }, "\u21B3 intervened");
+  name.style.color = color(j);
+  tr.appendChild(name);
+  const p = probs(iv, i, j, frame);
+  for (let l = 0; l < G.landmarks; l++) {
+    const td = el("td");
+    const bar = el("div", { class: "bar" + (ended && iv.final_landmark[j] === l ? " truth" : "") });
+    const fill = el("span");
+    const v = p ? p[l] : null;
+    fill.style.width = v === null ? "0" : (100 * v).toFixed(1) + "%";
+    fill.style.backgroundColor = color(j);
+    fill.style.opacity = "0.6";
+    bar.appendChild(fill);
+    bar.appendChild(el("i", {}, v === null ? "n/a" : v.toFixed(2)));
+    td.appendChild(bar);
+    tr.appendChild(td);
+  }
+  const mark = i === IV.reader && j === IV.target && editOn(ep, readStep(frame)) && frame < T;
+  tr.appendChild(el("td", { class: "acc" }, mark ? "edited" : ""));
+  return tr;
 }
 
 function render() {
@@ -391,6 +558,7 @@ function render() {
     input.checked = Number(input.value) === state.feature;
   });
   draw();
+  renderCaptions();
   renderPanel();
 }
 
@@ -472,8 +640,11 @@ function applyHash() {
 
 // ---- self-test -----------------------------------------------------------------------------------
 
-function nonBlankPixels() {
-  const img = ctx.getImageData(0, 0, canvas.width, canvas.height).data;
+// An arena's drawn centres taken back through its canvas transform into world coordinates.
+function worldCentres(a) { return a.drawn.centres.map((c) => a.drawn.transform.toWorld(c[0], c[1])); }
+
+function nonBlankPixels(a) {
+  const img = a.ctx.getImageData(0, 0, a.canvas.width, a.canvas.height).data;
   let count = 0;
   for (let k = 0; k < img.length; k += 4) {
     if (img[k] !== BACKGROUND[0] || img[k + 1] !== BACKGROUND[1] || img[k + 2] !== BACKGROUND[2]) count++;
@@ -489,10 +660,18 @@ function snapshot(label) {
     feature: DATA.features[state.feature],
     playing: state.playing,
     // the drawn centres taken back through the canvas transform into world coordinates
-    positions: drawn.centres.map((c) => drawn.transform.toWorld(c[0], c[1])),
-    nonblank: nonBlankPixels(),
-    pixels: canvas.width * canvas.height,
+    positions: worldCentres(arenas[0]),
+    nonblank: nonBlankPixels(arenas[0]),
+    pixels: arenas[0].canvas.width * arenas[0].canvas.height,
     panel_rows: document.querySelectorAll("#readout tr").length,
+    // with an intervention: the intervened arena, and the edit as the page shows it
+    intervened: IV ? {
+      positions: worldCentres(arenas[1]),
+      nonblank: nonBlankPixels(arenas[1]),
+      strip_on: document.querySelectorAll("#edit-strip .cell.on").length,
+      strip_now: Array.from(document.querySelectorAll("#edit-strip .cell")).findIndex((c) => c.classList.contains("now")),
+      caption: $("caption1").textContent,
+    } : null,
   };
 }
 
