@@ -239,9 +239,14 @@ function drawEditMark(tf, ep, edited, frame) {
   ctx.stroke();
   ctx.setLineDash([]);
   if (on) {
+    // below the disc, kept inside the canvas
     ctx.font = "bold " + 12 * px + "px sans-serif";
     ctx.fillStyle = "#111";
-    ctx.fillText("h1 edited", tf.x(p[0]) + G.agent_size * tf.scale * 0.7, tf.y(p[1]) + G.agent_size * tf.scale + 16 * px);
+    const text = "h1 edited", w = ctx.measureText(text).width;
+    const x = Math.max(2 * px, Math.min(canvas.width - w - 2 * px, tf.x(p[0]) - w / 2));
+    let y = tf.y(p[1]) + G.agent_size * tf.scale + 18 * px;
+    if (y > canvas.height - 4 * px) y = tf.y(p[1]) - G.agent_size * tf.scale - 10 * px;
+    ctx.fillText(text, x, y);
   }
 }
 
@@ -370,7 +375,8 @@ function buildStatic() {
   DATA.episodes.forEach((ep, e) => {
     pick.appendChild(el("option", { value: e },
       "episode " + (e + 1) + ": " + ep.covered + "/" + G.landmarks + " covered, " +
-      ep.collisions + " collisions"));
+      ep.collisions + " collisions" + (IV ? "; intervened " + ep.intervened.covered + "/" + G.landmarks +
+      (ep.intervened.nearest[IV.reader] === ep.nearest[IV.reader] ? "" : ", " + agentName(IV.reader) + " switched") : "")));
   });
   const features = $("features");
   DATA.features.forEach((name, f) => {
@@ -416,15 +422,15 @@ function editText(ep) {
 }
 
 function endsText(ep) {
-  return "ended nearest: " + ep.nearest.map((l, i) => (i + 1) + "\u2192" + landmarkName(l)).join(", ");
+  return "ends nearest: " + ep.nearest.map((l, i) => (i + 1) + "\u2192" + landmarkName(l)).join(", ");
 }
 
 function renderCaptions() {
   const episode = DATA.episodes[state.episode];
   if (!IV) { $("caption0").textContent = ""; return; }
   const [orig, iv] = plays(episode);
-  $("caption0").textContent = "Original. " + endsText(orig);
-  $("caption1").textContent = "Intervened: " + editText(episode) + ". " + endsText(iv);
+  $("caption0").textContent = "Original episode\n" + endsText(orig);
+  $("caption1").textContent = "Intervened: " + editText(episode) + "\n" + endsText(iv);
   const cells = document.querySelectorAll("#edit-strip .cell");
   cells.forEach((c, t) => {
     c.className = "cell" + (editOn(episode, t) ? " on" : "") + (t === readStep(state.frame) && state.frame < T ? " now" : "");
@@ -449,7 +455,7 @@ function renderPanel() {
   const metrics = $("metrics");
   metrics.textContent = "";
   metrics.appendChild(el("div", {},
-    "Episode " + (state.episode + 1) + " of " + DATA.episodes.length + ": " + ep.covered + "/" + G.landmarks +
+    "Episode " + (state.episode + 1) + " of " + DATA.episodes.length + (IV ? ", original" : "") + ": " + ep.covered + "/" + G.landmarks +
     " landmarks covered at the end" + (ep.covered === G.landmarks ? " (all)" : "") + ", " + ep.collisions +
     " collisions (colliding pairs summed over the steps)"));
   metrics.appendChild(el("div", {},
@@ -464,7 +470,7 @@ function renderPanel() {
     const reads = ep.edit.reads_as_intended.filter((x) => x === true).length;
     const t = readStep(frame);
     const lines = [
-      "Intervened: " + iv.covered + "/" + G.landmarks + " covered at the end, " + iv.collisions +
+      "Intervened copy: " + iv.covered + "/" + G.landmarks + " covered at the end, " + iv.collisions +
         " collisions; now " + mi.coveredNow + "/" + G.landmarks + " covered, " + mi.pairs + " colliding pair" + (mi.pairs === 1 ? "" : "s"),
       agentName(i) + " ends nearest " + landmarkName(ep.nearest[i]) + " in the original, " +
         landmarkName(iv.nearest[i]) + " intervened: " + (iv.nearest[i] === ep.nearest[i] ? "kept its landmark" : "switched") +
