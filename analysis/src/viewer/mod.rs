@@ -337,4 +337,22 @@ mod tests {
         assert_eq!(final_landmark(&p, 1, 0), None);
         assert_eq!(final_landmark(&p, 2, 0), None);
     }
+    #[test]
+    fn one_fit_per_cell_reads_out_several_viewed_sets_as_each_alone() {
+        let training = probes(400, 1);
+        let (a, b) = (probes(4, 2), probes(3, 5));
+        let config = ReadoutConfig::default();
+        let both = read_out_each(&training, &[&a, &b], &[0, 1], &config);
+        for (set, out) in [&a, &b].into_iter().zip(&both) {
+            let alone = read_out(&training, set, &[0, 1], &config);
+            let bits = |r: &ViewReadout| {
+                r.probabilities
+                    .iter()
+                    .map(|p| p.to_bits())
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(out), bits(&alone));
+            assert_eq!(out.episodes, set.dims.episodes);
+        }
+    }
 }
