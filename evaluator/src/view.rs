@@ -10,6 +10,10 @@
 //!   the run, usually 4000 episodes), otherwise a probe set of `readout_episodes` episodes recorded now
 //!   with the run's seed. Either way it is self-play, and the fits use the run's seed: with the run's own
 //!   probes they are exactly the fits behind its `readout.npz`.
+//! * **With `--intervene`** ([`EditSpec`]) every viewed episode is played again from the same reset
+//!   with the same seating and partners, the reader's h1 edited from the onset on by
+//!   `evaluate --intervene`'s edit ([`crate::edit`]), with the h1 readouts of the (reader, target) pair
+//!   fitted on the same training probes; the readout is applied to both plays.
 
 use std::path::PathBuf;
 use std::time::Instant;
