@@ -1,9 +1,11 @@
 //! The evaluator side of `intentions`: deterministic evaluation and the paper's metrics, the Sheldon
-//! grid, probe recording, the episodes of the viewer, and the evaluator process. What runs on the recorded data (readout,
-//! figures, report) is the `analysis` crate.
+//! grid, probe recording, evaluation with other partners and the cross-play matrix, the intervention
+//! on h1, the episodes of the viewer, and the evaluator process. What runs on the recorded data
+//! (readout, figures, report) is the `analysis` crate.
 
 pub mod batched;
 pub mod crossplay;
+pub mod edit;
 pub mod error;
 pub mod evaluate;
 pub mod intervene;
