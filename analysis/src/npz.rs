@@ -118,15 +118,7 @@ pub fn write_npz(path: &Path, arrays: &[NamedArray<'_>]) -> Result<(), NpzError>
             a.shape
         );
     }
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let tmp = common::fsutil::temp_beside(path);
     let result = write_archive(&tmp, arrays)
         .and_then(|()| std::fs::rename(&tmp, path).map_err(io_err(path)));
     if result.is_err() {

@@ -2,10 +2,24 @@
 
 use std::fs::File;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::error::{CommonError, io_error};
 use crate::fault::CheckpointFaults;
+
+/// The temporary file an atomic write of `path` goes through: `.NAME.tmp-PID` in the same folder, so
+/// the final rename stays on one file system.
+pub fn temp_beside(path: &Path) -> PathBuf {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    dir.join(format!(".{name}.tmp-{}", std::process::id()))
+}
 
 /// Writes `bytes` to `path` through a temporary file in the same folder, synced, then renamed over the
 /// target: a crash or a full disk leaves either the old file or the new one, never a torn one.
@@ -19,15 +33,7 @@ pub fn write_atomic_with(
     bytes: &[u8],
     faults: CheckpointFaults,
 ) -> Result<(), CommonError> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let tmp = temp_beside(path);
     let result = (|| {
         let mut file = File::create(&tmp)?;
         if faults.disk_full_now() {

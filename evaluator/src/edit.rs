@@ -323,25 +323,13 @@ impl EditSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::probes::{ProbeConfig, record};
     use analysis::readout::fit_readout;
-    use common::env::EnvConfig;
     use common::rng::{Stream, stream};
-    use common::seating::SeatingRule;
     use common::testing::{actor_shape, glorot_actors};
 
     fn probes() -> Probes {
         let actors = glorot_actors(3, actor_shape(16), &mut stream(5, Stream::Init, 0));
-        record(
-            &actors,
-            &ProbeConfig {
-                env: EnvConfig::default(),
-                episodes: 200,
-                episode_len: 25,
-                seed: 7,
-                seating: SeatingRule::vanilla(3),
-            },
-        )
+        crate::probes::vanilla_probes(&actors, 200, 7)
     }
 
     #[test]

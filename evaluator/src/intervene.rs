@@ -541,16 +541,7 @@ mod tests {
     #[test]
     fn the_single_fit_is_the_readout_grids_cell_and_its_edit_reads_as_the_other_landmark() {
         let actors = glorot_actors(3, actor_shape(16), &mut stream(5, Stream::Init, 0));
-        let probes = record(
-            &actors,
-            &ProbeConfig {
-                env: EnvConfig::default(),
-                episodes: 200,
-                episode_len: 25,
-                seed: 7,
-                seating: SeatingRule::vanilla(3),
-            },
-        );
+        let probes = crate::probes::vanilla_probes(&actors, 200, 7);
         let config = ReadoutConfig {
             seed: 7,
             step_stride: 24,

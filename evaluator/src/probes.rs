@@ -153,6 +153,22 @@ pub(crate) fn empty_probes(
     }
 }
 
+/// Probes of `episodes` episodes of the default environment with `actors` in the vanilla seating and
+/// the resets of `seed`: the fit data of the evaluator's unit tests.
+#[cfg(test)]
+pub(crate) fn vanilla_probes(actors: &[Mlp], episodes: usize, seed: u64) -> Probes {
+    record(
+        actors,
+        &ProbeConfig {
+            env: EnvConfig::default(),
+            episodes,
+            episode_len: 25,
+            seed,
+            seating: SeatingRule::vanilla(3),
+        },
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

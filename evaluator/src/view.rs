@@ -550,16 +550,7 @@ mod tests {
             seat_labels(&partners, Scheme::Vanilla),
             None,
         );
-        let probes = record(
-            &actors,
-            &ProbeConfig {
-                env: EnvConfig::default(),
-                episodes: 2,
-                episode_len: 25,
-                seed: 4,
-                seating: SeatingRule::vanilla(3),
-            },
-        );
+        let probes = crate::probes::vanilla_probes(&actors, 2, 4);
         let reset_obs = &probes.feature(Feature::Obs, 0).data[2..4];
         let viewed_start = viewed.trajectories[0].positions[0][0];
         assert_ne!(
@@ -575,16 +566,7 @@ mod tests {
             PartnerSpec::Trained,
             PartnerSpec::Sheldon { landmark: 1 },
         ];
-        let training = record(
-            &actors,
-            &ProbeConfig {
-                env: EnvConfig::default(),
-                episodes: 200,
-                episode_len: 25,
-                seed: 7,
-                seating: SeatingRule::vanilla(3),
-            },
-        );
+        let training = crate::probes::vanilla_probes(&actors, 200, 7);
         let readout_config = ReadoutConfig {
             seed: 7,
             ..ReadoutConfig::default()
