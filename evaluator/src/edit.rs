@@ -229,9 +229,9 @@ pub enum EditSpecError {
         /// Agents of the run.
         agents: usize,
     },
-    /// The reader's slot is a scripted partner, with no h1 to edit.
+    /// The reader's slot is a partner, not the run's own agent of the slot: no h1 of the run to edit.
     #[error(
-        "agent {agent} is a {partner} (--partners), which has no h1 to edit: the reader must be `self`"
+        "agent {agent} is `{partner}` (--partners), which is no reader: the reader's slot must be `self`"
     )]
     ScriptedReader {
         /// The agent (1-based).
@@ -287,14 +287,15 @@ impl EditSpec {
         })
     }
 
-    /// Checks the spec against a run of `partners.len()` agents and `steps` steps per episode: agents
-    /// that exist, a reader that is one of the run's own agents, an onset before the last step.
+    /// Checks the spec against a run whose slots are `seats` (`crate::view::seat_labels`) and `steps`
+    /// steps per episode: agents that exist, a reader that is one of the run's own agents in its own
+    /// slot (`SeatInfo::reader`), an onset before the last step.
     pub fn check_for_run(
         &self,
-        partners: &[crate::partners::PartnerSpec],
+        seats: &[analysis::viewer::SeatInfo],
         steps: usize,
     ) -> Result<(), EditSpecError> {
-        let agents = partners.len();
+        let agents = seats.len();
         for agent in [self.reader, self.target] {
             if agent >= agents {
                 return Err(EditSpecError::NoSuchAgent {
@@ -303,10 +304,10 @@ impl EditSpec {
                 });
             }
         }
-        if !partners[self.reader].is_trained() {
+        if !seats[self.reader].reader {
             return Err(EditSpecError::ScriptedReader {
                 agent: self.reader + 1,
-                partner: partners[self.reader].to_string(),
+                partner: seats[self.reader].spec.clone(),
             });
         }
         if self.onset >= steps {
@@ -419,8 +420,19 @@ mod tests {
 
     #[test]
     fn an_intervene_spec_must_fit_the_run() {
-        use crate::partners::PartnerSpec::{Sheldon, Trained};
-        let partners = [Trained, Sheldon { landmark: 0 }, Trained];
+        use analysis::viewer::SeatInfo;
+        let seat = |spec: &str, reader| SeatInfo {
+            kind: if reader { "self" } else { "sheldon" }.into(),
+            spec: spec.into(),
+            label: String::new(),
+            reader,
+            target: None,
+        };
+        let partners = [
+            seat("self", true),
+            seat("sheldon:0", false),
+            seat("self", true),
+        ];
         assert!(
             EditSpec::parse("1:2:24")
                 .unwrap()
@@ -435,7 +447,7 @@ mod tests {
                 .to_string()
         };
         assert_eq!(err("1:4:0"), "agent 4: this run has 3 agents");
-        assert!(err("2:1:0").contains("sheldon:1"), "{}", err("2:1:0"));
+        assert!(err("2:1:0").contains("`sheldon:0`"), "{}", err("2:1:0"));
         assert_eq!(
             err("1:3:25"),
             "onset 25: the episodes have 25 steps (0..24)"

@@ -10,7 +10,6 @@ pub mod error;
 pub mod evaluate;
 pub mod intervene;
 pub mod lineup;
-pub mod partners;
 pub mod probes;
 pub mod process;
 pub mod session;

@@ -1,17 +1,25 @@
 //! What `intentions view` does, as a library call: record a few deterministic episodes of a run's
-//! agents with the partners of `--partners`, fit the linear readout on the run's self-play probes, and
-//! assemble the viewer page (`analysis::viewer`).
+//! agents with the partners of `--partners` (the partner zoo's specs, `common::partner`, as
+//! `intentions evaluate --partners` takes them), fit the linear readout on the run's self-play probes,
+//! and assemble the viewer page (`analysis::viewer`).
 //!
 //! * **Viewed episodes** start from the resets of stream `Evaluation`, index 3 of the view's seed: a
 //!   stream of their own, so they are never episodes the readout was fitted on (probes use index 0).
-//!   The run's agents act as in the evaluation (softmax of the logits, the evaluation seating); their
-//!   h1 and h2 are the activations of the forward pass that chose the action, as in the probes.
+//! * **Readers and targets.** A slot whose partner is the viewed run's own agent of that slot (`self`,
+//!   or `self:i` in slot i; [`is_reader`]) is a reader: it acts as in the evaluation (softmax of the
+//!   logits, the evaluation seating), and its h1 and h2 are the activations of the forward pass that
+//!   chose the action, as in the probes. Every other partner (another run's agent, the own run's agent
+//!   of another slot or a fixed member, `noisy:…`, `sheldon:L`, `nearest`, `random`) acts through the
+//!   zoo's `Table` with the streams of `evaluate --partners` for the view's seed
+//!   (`crate::lineup::table_streams`: member draws `Evaluation` 2, slot i's noise `Evaluation` 100 + i)
+//!   and is only a target of the readout.
 //! * **The readout's training set** is the run's `probes.npz` when it has one (the final probes of
 //!   the run, usually 4000 episodes), otherwise a probe set of `readout_episodes` episodes recorded now
 //!   with the run's seed. Either way it is self-play, and the fits use the run's seed: with the run's own
 //!   probes they are exactly the fits behind its `readout.npz`.
 //! * **With `--intervene`** ([`EditSpec`]) every viewed episode is played again from the same reset
-//!   with the same seating and partners, the reader's h1 edited from the onset on by
+//!   with the same seating and partners (the partners' noise streams replayed from the same state),
+//!   the reader's h1 edited from the onset on by
 //!   `evaluate --intervene`'s edit ([`crate::edit`]), with the h1 readouts of the (reader, target) pair
 //!   fitted on the same training probes; the readout is applied to both plays.
 
@@ -29,14 +37,14 @@ use common::checkpoint::Checkpoint;
 use common::config::{AnalysisConfig, Scheme};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::Mlp;
+use common::partner::{Lineup, Partner, PartnerSpec, Table, TrainedSeat};
 use common::policy::{ActionMode, Policy};
 use common::rng::{ProjectRng, Stream, stream};
 use common::seating::{Seating, SeatingRule};
-use common::sheldon::Sheldon;
 
 use crate::edit::{Edit, EditSpec, H1Readouts, nearest_landmarks};
 use crate::error::EvalError;
-use crate::partners::PartnerSpec;
+use crate::lineup::table_streams;
 use crate::probes::{
     ProbeConfig, empty_probes, probe_row, record, write_final_cover, write_members, write_row,
 };
@@ -100,22 +108,32 @@ fn empty_edit(steps: usize, landmark: usize, target_landmark: usize) -> EpisodeE
     }
 }
 
-/// The run's agents and the partners, and the buffers one episode plays with.
-struct Player<'a> {
+/// Whether slot `slot` of `lineup` is a reader: the viewed run's (run 0's) own agent of that slot,
+/// seated as the evaluation seats it (`self`, or `self:i` in slot i; not a fixed ensemble member).
+pub fn is_reader(lineup: &Lineup, slot: usize) -> bool {
+    matches!(
+        lineup.seats[slot],
+        Partner::Trained(TrainedSeat { run: 0, agent, member: None }) if agent == slot
+    )
+}
+
+/// The run's agents (for the readers) and the buffers one episode plays with.
+struct Player {
     policy: Policy,
+    readers: Vec<bool>,
     env: SimpleSpread,
-    partners: &'a [PartnerSpec],
     obs: Vec<f32>,
     actions: Vec<f32>,
     cover: Vec<bool>,
 }
 
-impl Player<'_> {
-    /// Plays episode `e` from `reset` with `seating`, writing its features into row `e` of
-    /// `features`; `edit(step, slot, h1)` may change a trained slot's h1 before the rest of its forward
-    /// pass (the features keep the edited h1).
+impl Player {
+    /// Plays episode `e` from `reset` with `seating` for the readers and `table` for the other slots,
+    /// writing its features into row `e` of `features`; `edit(step, slot, h1)` may change a reader's h1
+    /// before the rest of its forward pass (the features keep the edited h1).
     fn play(
         &mut self,
+        table: &mut Table,
         reset: &mut ProjectRng,
         seating: &Seating,
         features: &mut Probes,
@@ -135,27 +153,22 @@ impl Player<'_> {
         let mut states = vec![positions(&self.env)];
         let mut collisions = 0.0;
         for t in 0..dims.steps {
-            for (i, partner) in self.partners.iter().enumerate() {
+            // every slot's action from the zoo; the readers' are replaced by their own (edited)
+            // forward pass, which the table's run 0 would have computed unedited
+            table.act(&self.obs, &mut self.actions);
+            for i in 0..n {
                 let row = probe_row(&dims, i, e, t);
                 let o = &self.obs[i * d..(i + 1) * d];
                 let a = &mut self.actions[i * ACTION_DIM..(i + 1) * ACTION_DIM];
-                match *partner {
-                    PartnerSpec::Trained => {
-                        let trainer = seating.trainer[i];
-                        self.policy.act_with_h1(
-                            trainer,
-                            o,
-                            ActionMode::Mode,
-                            &mut no_noise,
-                            a,
-                            |h1| edit(t, i, h1),
-                        );
-                        write_row(features, row, o, Some(self.policy.activations(trainer)), a);
-                    }
-                    PartnerSpec::Sheldon { landmark } => {
-                        Sheldon::new(landmark).act(o, a);
-                        write_row(features, row, o, None, a);
-                    }
+                if self.readers[i] {
+                    let trainer = seating.trainer[i];
+                    self.policy
+                        .act_with_h1(trainer, o, ActionMode::Mode, &mut no_noise, a, |h1| {
+                            edit(t, i, h1)
+                        });
+                    write_row(features, row, o, Some(self.policy.activations(trainer)), a);
+                } else {
+                    write_row(features, row, o, None, a);
                 }
             }
             self.env.step(&self.actions);
@@ -174,21 +187,27 @@ impl Player<'_> {
     }
 }
 
-/// Runs `config.episodes` deterministic episodes with the run's `actors` (all acting networks, in
-/// trainer order) in the slots `partners` marks `self`, and the scripted partners in the others. With
-/// an `intervention`, each episode is played a second time from the same reset with the same seating
-/// and partners, the reader's h1 edited as `evaluate --intervene` edits it ([`Edit::apply`]; the
+/// Runs `config.episodes` episodes of `lineup`, whose run 0 is the viewed run: its acting networks
+/// (`lineup.runs[0].actors`) act deterministically in the reader slots ([`is_reader`]), and the zoo's
+/// [`Table`] acts in the others, with the streams of `evaluate --partners` for `config.seed`. With an
+/// `intervention`, each episode is played a second time from the same reset with the same seating and
+/// partner streams, the reader's h1 edited as `evaluate --intervene` edits it ([`Edit::apply`]; the
 /// control draws its directions from stream `Intervention` 1 of the view's seed).
+///
+/// Panics unless the lineup plays `config.env` and has runs.
 pub fn record_view(
-    actors: &[Mlp],
-    partners: &[PartnerSpec],
+    lineup: &Lineup,
     config: &ViewConfig,
     labels: Vec<SeatInfo>,
     intervention: Option<ViewIntervention<'_>>,
 ) -> ViewedEpisodes {
     let env_config = config.env;
     let n = env_config.n_agents;
-    assert_eq!(partners.len(), n, "one partner spec per slot");
+    assert_eq!(
+        lineup.env, env_config,
+        "the lineup plays the viewed environment"
+    );
+    let actors = &lineup.runs.first().expect("run 0 is the viewed run").actors;
     let ensemble = config.seating.scheme == Scheme::Ensemble;
     let empty = || {
         empty_probes(
@@ -203,14 +222,16 @@ pub fn record_view(
     let dims = features.dims;
     let mut player = Player {
         policy: Policy::new(actors.to_vec()),
+        readers: (0..n).map(|i| is_reader(lineup, i)).collect(),
         env: SimpleSpread::new(env_config),
-        partners,
         obs: vec![0.0f32; n * dims.obs_dim],
         actions: vec![0.0f32; n * ACTION_DIM],
         cover: vec![false; n * dims.landmarks],
     };
     let mut reset_rng = stream(config.seed, Stream::Evaluation, VIEW_RESETS);
     let mut members = crate::evaluate::member_stream(config.seed);
+    // the same member stream as `members`: run 0's draws in the table are the readers' seating
+    let mut table = Table::new(lineup.clone(), table_streams(config.seed, n));
     let mut control_rng = stream(config.seed, Stream::Intervention, 1);
     let mut trajectories = Vec::with_capacity(config.episodes);
     let mut intervened = intervention.map(|iv| IntervenedEpisodes {
@@ -228,14 +249,19 @@ pub fn record_view(
     for e in 0..config.episodes {
         let mut same_reset = reset_rng.clone();
         let seating = config.seating.episode(&mut members);
+        table.begin_episode();
+        let mut same_table = intervention.is_some().then(|| table.clone());
         let original = player.play(
+            &mut table,
             &mut reset_rng,
             &seating,
             &mut features,
             e,
             &mut |_, _, _| {},
         );
-        if let (Some(iv), Some(out)) = (intervention, intervened.as_mut()) {
+        if let (Some(iv), Some(out), Some(same_table)) =
+            (intervention, intervened.as_mut(), same_table.as_mut())
+        {
             let spec = iv.spec;
             let nearest = nearest_landmarks(
                 original.positions.last().expect("states"),
@@ -250,6 +276,7 @@ pub fn record_view(
             };
             let mut record = empty_edit(dims.steps, edit.landmark, nearest[spec.target]);
             let played = player.play(
+                same_table,
                 &mut same_reset,
                 &seating,
                 &mut out.features,
@@ -281,30 +308,75 @@ pub fn record_view(
     }
 }
 
-/// How each slot is shown.
-pub fn seat_labels(partners: &[PartnerSpec], scheme: Scheme) -> Vec<SeatInfo> {
-    partners
+/// How each slot of `lineup` is shown; `specs` are the partners it was resolved from (one per slot,
+/// for their text). A reader is `self`; every other partner keeps its zoo kind (`trained` for a
+/// trained agent that is no reader, `noisy`, `sheldon`, `nearest`, `random`).
+pub fn seat_labels(lineup: &Lineup, specs: &[PartnerSpec]) -> Vec<SeatInfo> {
+    assert_eq!(specs.len(), lineup.seats.len(), "one spec per slot");
+    let scheme = lineup.runs.first().map(|r| r.scheme);
+    let agent_of = |seat: &TrainedSeat| {
+        let member = seat
+            .member
+            .map(|k| format!(", member {k}"))
+            .unwrap_or_default();
+        format!(
+            "agent {} of {}{member}",
+            seat.agent, lineup.runs[seat.run].label
+        )
+    };
+    lineup
+        .seats
         .iter()
+        .zip(specs)
         .enumerate()
-        .map(|(i, p)| {
-            let label = match p {
-                PartnerSpec::Trained => match scheme {
-                    Scheme::Vanilla | Scheme::Shuffle => format!("trained (trainer {})", i + 1),
-                    Scheme::Shared => "trained (the shared actor)".to_owned(),
-                    Scheme::Ensemble => "trained (an ensemble member drawn per episode)".to_owned(),
-                },
-                PartnerSpec::Sheldon { landmark } => {
-                    format!("Sheldon, always to L{}", landmark + 1)
+        .map(|(i, (partner, spec))| {
+            let reader = is_reader(lineup, i);
+            let (kind, label, target) = match partner {
+                Partner::Trained(_) if reader => {
+                    let label = match scheme {
+                        Some(Scheme::Shared) => "trained (the shared actor)".to_owned(),
+                        Some(Scheme::Ensemble) => {
+                            "trained (an ensemble member drawn per episode)".to_owned()
+                        }
+                        _ => format!("trained (trainer {})", i + 1),
+                    };
+                    ("self", label, None)
                 }
+                Partner::Trained(seat) => (
+                    "trained",
+                    format!("trained partner: {}", agent_of(seat)),
+                    None,
+                ),
+                Partner::Noisy { seat, tau } => (
+                    "noisy",
+                    format!(
+                        "noisy partner: {}, Gumbel-softmax at τ = {tau}",
+                        agent_of(seat)
+                    ),
+                    None,
+                ),
+                Partner::Sheldon(sheldon) => (
+                    "sheldon",
+                    format!("Sheldon, always to L{}", sheldon.target + 1),
+                    Some(sheldon.target),
+                ),
+                Partner::Nearest { .. } => (
+                    "nearest",
+                    "scripted, to its nearest landmark (re-chosen every step)".to_owned(),
+                    None,
+                ),
+                Partner::Random => (
+                    "random",
+                    "random actions (uniform on the simplex)".to_owned(),
+                    None,
+                ),
             };
             SeatInfo {
-                kind: p.kind().to_owned(),
+                kind: kind.to_owned(),
+                spec: spec.to_string(),
                 label,
-                reader: p.is_trained(),
-                target: match p {
-                    PartnerSpec::Sheldon { landmark } => Some(*landmark),
-                    PartnerSpec::Trained => None,
-                },
+                reader,
+                target,
             }
         })
         .collect()
@@ -321,15 +393,18 @@ pub struct ViewRequest {
     pub run_label: String,
     /// The run's probes.npz, if it has one.
     pub run_probes: Option<PathBuf>,
-    /// One spec per slot, checked against the run (`partners::check_for_run`).
-    pub partners: Vec<PartnerSpec>,
+    /// Who sits in each slot: `--partners` resolved with the checkpoint as run 0
+    /// (`common::partner::resolve`).
+    pub lineup: Lineup,
+    /// The specs the lineup was resolved from, one per slot (for the page's labels).
+    pub specs: Vec<PartnerSpec>,
     /// Episodes on the page (`--episodes`).
     pub episodes: usize,
     /// Seed of the viewed episodes' resets (`--seed`).
     pub seed: u64,
     /// Probe episodes to fit the readout on when the run has no probes.npz (`--readout-episodes`).
     pub readout_episodes: usize,
-    /// The edit to show beside every episode (`--intervene`), checked against the run
+    /// The edit to show beside every episode (`--intervene`), checked against the run and the seats
     /// ([`EditSpec::check_for_run`]).
     pub intervene: Option<EditSpec>,
 }
@@ -356,7 +431,7 @@ pub fn view(request: &ViewRequest) -> Result<ViewOutcome, EvalError> {
     let run = &request.checkpoint.config;
     let actors = acting_actors(&request.checkpoint);
     let seating = SeatingRule::evaluation(run);
-    let labels = seat_labels(&request.partners, run.train.scheme);
+    let labels = seat_labels(&request.lineup, &request.specs);
     let config = ViewConfig {
         env: run.env,
         episodes: request.episodes,
@@ -398,15 +473,15 @@ pub fn view(request: &ViewRequest) -> Result<ViewOutcome, EvalError> {
         .intervene
         .zip(edit_readouts.as_ref())
         .map(|(spec, readouts)| ViewIntervention { spec, readouts });
-    let viewed = record_view(&actors, &request.partners, &config, labels, intervention);
+    let viewed = record_view(&request.lineup, &config, labels, intervention);
     let readers: Vec<usize> = (0..run.env.n_agents)
-        .filter(|&i| request.partners[i].is_trained())
+        .filter(|&i| viewed.seats[i].reader)
         .collect();
     let mut sets = vec![&viewed.features];
     sets.extend(viewed.intervened.as_ref().map(|iv| &iv.features));
     let readouts = read_out_each(&training, &sets, &readers, &readout_config);
     let readout = &readouts[0];
-    let partners: Vec<String> = request.partners.iter().map(ToString::to_string).collect();
+    let partners: Vec<String> = request.specs.iter().map(ToString::to_string).collect();
     let meta = ViewMeta {
         run: request.run_label.clone(),
         checkpoint: request.checkpoint_name.clone(),
@@ -480,6 +555,44 @@ mod tests {
     use common::testing::{actor_shape, glorot_actors};
     use nalgebra::DMatrix;
 
+    /// A vanilla run of `actors` with `seats` (parsed as `--partners`), resolved as the viewer does.
+    fn lineup(actors: &[Mlp], seats: &str) -> (Lineup, Vec<PartnerSpec>) {
+        let own = common::partner::SeatedRun {
+            label: "self".into(),
+            scheme: Scheme::Vanilla,
+            actors: actors.to_vec(),
+            rule: SeatingRule::vanilla(3),
+            env: EnvConfig::default(),
+            episode_len: 25,
+        };
+        let specs = common::partner::parse_list(seats).unwrap();
+        let mut lineup = Lineup::own(own);
+        for (slot, spec) in specs.iter().enumerate() {
+            lineup.seats[slot] = match spec {
+                PartnerSpec::Trained { agent: None, .. } => lineup.seats[slot],
+                PartnerSpec::Trained { agent: Some(a), .. } => Partner::Trained(TrainedSeat {
+                    run: 0,
+                    agent: a.agent,
+                    member: a.member,
+                }),
+                PartnerSpec::Sheldon { landmark } => {
+                    Partner::Sheldon(common::sheldon::Sheldon::new(*landmark))
+                }
+                PartnerSpec::Nearest => Partner::Nearest { landmarks: 3 },
+                PartnerSpec::Random => Partner::Random,
+                PartnerSpec::Noisy { agent, tau, .. } => Partner::Noisy {
+                    seat: TrainedSeat {
+                        run: 0,
+                        agent: agent.agent,
+                        member: None,
+                    },
+                    tau: *tau,
+                },
+            };
+        }
+        (lineup, specs)
+    }
+
     fn config(episodes: usize) -> ViewConfig {
         ViewConfig {
             env: EnvConfig::default(),
@@ -494,18 +607,16 @@ mod tests {
     fn a_viewed_episode_replays_in_the_environment_and_its_readers_features_are_their_forward_pass()
     {
         let actors = glorot_actors(3, actor_shape(16), &mut stream(9, Stream::Init, 0));
-        let partners = [
-            PartnerSpec::Trained,
-            PartnerSpec::Sheldon { landmark: 2 },
-            PartnerSpec::Trained,
-        ];
-        let labels = seat_labels(&partners, Scheme::Vanilla);
-        let viewed = record_view(&actors, &partners, &config(3), labels, None);
+        let (lineup, specs) = lineup(&actors, "self,sheldon:2,self");
+        let labels = seat_labels(&lineup, &specs);
+        let viewed = record_view(&lineup, &config(3), labels, None);
         assert_eq!(viewed.trajectories.len(), 3);
         assert_eq!(
             viewed.seats.iter().map(|s| s.reader).collect::<Vec<_>>(),
             [true, false, true]
         );
+        assert_eq!(viewed.seats[1].spec, "sheldon:2");
+        assert_eq!(viewed.seats[1].target, Some(2));
         let p = &viewed.features;
         // replay episode 1 from its reset with the recorded actions
         let tr = &viewed.trajectories[1];
@@ -542,14 +653,8 @@ mod tests {
     #[test]
     fn viewed_episodes_do_not_start_from_the_evaluation_resets() {
         let actors = glorot_actors(3, actor_shape(8), &mut stream(9, Stream::Init, 0));
-        let partners = [PartnerSpec::Trained; 3];
-        let viewed = record_view(
-            &actors,
-            &partners,
-            &config(2),
-            seat_labels(&partners, Scheme::Vanilla),
-            None,
-        );
+        let (lineup, specs) = lineup(&actors, "self,self,self");
+        let viewed = record_view(&lineup, &config(2), seat_labels(&lineup, &specs), None);
         let probes = crate::probes::vanilla_probes(&actors, 2, 4);
         let reset_obs = &probes.feature(Feature::Obs, 0).data[2..4];
         let viewed_start = viewed.trajectories[0].positions[0][0];
@@ -561,11 +666,7 @@ mod tests {
     #[test]
     fn an_intervened_copy_starts_from_the_same_reset_and_parts_from_the_original_after_the_onset() {
         let actors = glorot_actors(3, actor_shape(16), &mut stream(9, Stream::Init, 0));
-        let partners = [
-            PartnerSpec::Trained,
-            PartnerSpec::Trained,
-            PartnerSpec::Sheldon { landmark: 1 },
-        ];
+        let (lineup, specs) = lineup(&actors, "self,self,sheldon:1");
         let training = crate::probes::vanilla_probes(&actors, 200, 7);
         let readout_config = ReadoutConfig {
             seed: 7,
@@ -582,19 +683,13 @@ mod tests {
             scale: 30.0,
             control: false,
         };
-        let labels = seat_labels(&partners, Scheme::Vanilla);
+        let labels = seat_labels(&lineup, &specs);
         let intervention = ViewIntervention {
             spec,
             readouts: &readouts,
         };
-        let viewed = record_view(
-            &actors,
-            &partners,
-            &config(4),
-            labels.clone(),
-            Some(intervention),
-        );
-        let plain = record_view(&actors, &partners, &config(4), labels.clone(), None);
+        let viewed = record_view(&lineup, &config(4), labels.clone(), Some(intervention));
+        let plain = record_view(&lineup, &config(4), labels.clone(), None);
         assert_eq!(
             plain.trajectories, viewed.trajectories,
             "the original is as without"
@@ -630,8 +725,7 @@ mod tests {
         );
         // the control: the same steps, the same norms, random directions
         let control = record_view(
-            &actors,
-            &partners,
+            &lineup,
             &config(4),
             labels,
             Some(ViewIntervention {
@@ -650,5 +744,62 @@ mod tests {
             );
             assert!(edit.reads_as_intended.iter().all(Option::is_none));
         }
+    }
+
+    #[test]
+    fn every_other_partner_acts_through_the_zoo_table_and_is_only_a_target() {
+        let actors = glorot_actors(3, actor_shape(8), &mut stream(9, Stream::Init, 0));
+        let (lineup, specs) = lineup(&actors, "self,nearest,random");
+        let seats = seat_labels(&lineup, &specs);
+        let kinds: Vec<&str> = seats.iter().map(|s| s.kind.as_str()).collect();
+        assert_eq!(kinds, ["self", "nearest", "random"]);
+        assert_eq!(seats[2].spec, "random");
+        let viewed = record_view(&lineup, &config(2), seats.clone(), None);
+        let p = &viewed.features;
+        // the zoo's table, with the streams of `evaluate --partners` for the view's seed, acts for
+        // every slot; the reader's actions are the same deterministic forward pass
+        let mut table = Table::new(lineup.clone(), table_streams(4, 3));
+        let mut env = SimpleSpread::new(EnvConfig::default());
+        let mut actions = vec![0.0f32; 15];
+        for (e, tr) in viewed.trajectories.iter().enumerate() {
+            table.begin_episode();
+            env.set_state(
+                &[tr.positions[0][0], tr.positions[0][1], tr.positions[0][2]],
+                &tr.landmarks,
+            );
+            for t in 0..25 {
+                let row = e * 25 + t;
+                let mut obs = Vec::new();
+                for i in 0..3 {
+                    obs.extend_from_slice(
+                        &p.feature(Feature::Obs, i).data[row * 18..(row + 1) * 18],
+                    );
+                }
+                table.act(&obs, &mut actions);
+                for i in 0..3 {
+                    assert_eq!(
+                        &actions[i * 5..(i + 1) * 5],
+                        &p.feature(Feature::Act, i).data[row * 5..(row + 1) * 5],
+                        "episode {e} step {t} slot {i}"
+                    );
+                }
+                env.step(&actions);
+            }
+            assert_eq!(env.agents()[2].pos, tr.positions[25][2]);
+        }
+        for i in [1, 2] {
+            assert!(p.feature(Feature::H1, i).data.iter().all(|&x| x == 0.0));
+        }
+        // the own run's agent of another slot is a target, not a reader
+        let (lineup, specs) = lineup(&actors, "self,self:0,noisy:self:2:0.5");
+        let seats = seat_labels(&lineup, &specs);
+        assert_eq!(
+            seats
+                .iter()
+                .map(|s| (s.kind.as_str(), s.reader))
+                .collect::<Vec<_>>(),
+            [("self", true), ("trained", false), ("noisy", false)]
+        );
+        assert_eq!(seats[2].spec, "noisy:self:2:0.5");
     }
 }

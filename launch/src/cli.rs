@@ -323,11 +323,14 @@ pub struct ViewArgs {
     /// Episodes in the page.
     #[arg(long, default_value_t = ViewOptions::default().episodes)]
     pub episodes: usize,
-    /// Who sits in each slot, one spec per agent, comma-separated: `self` (the run's own agent) or
-    /// `sheldon:L` (a Sheldon always heading for landmark L, counted from 1), e.g.
-    /// `self,sheldon:1,sheldon:3` [default: self in every slot].
-    #[arg(long, default_value = "", hide_default_value = true)]
-    pub partners: String,
+    /// Who sits in each slot, one partner per agent, comma-separated, as `evaluate --partners` takes
+    /// them: `self` (the run's own agent of the slot, a reader), `RUN[:AGENT[.MEMBER]]`,
+    /// `noisy:RUN:AGENT:TAU`, `sheldon:L`, `nearest` or `random`. Indices from 0 (agents, members,
+    /// landmarks: `sheldon:0` heads for the page's L1); RUN may be `self`. Only `self` slots are read
+    /// out; every other partner is a target. E.g. `self,sheldon:0,nearest`; docs/partners.md
+    /// [default: self in every slot].
+    #[arg(long, value_name = "SPEC", value_parser = parse_partners)]
+    pub partners: Option<PartnerList>,
     /// Seed of the viewed episodes' resets (a stream apart from the evaluation's, so the readout was
     /// never fitted on them) [default: the run's seed].
     #[arg(long)]
@@ -338,8 +341,9 @@ pub struct ViewArgs {
     pub readout_episodes: usize,
     /// Show every episode beside a copy from the same reset with the same partners in which READER's
     /// h1 is told, from step ONSET on, that TARGET goes to the landmark READER ends at, as `evaluate
-    /// --intervene` edits it (agents counted from 1, ONSET a step 0..24, SCALE α > 0, default 1; e.g.
-    /// `1:2:5` or `1:2:0:4`; docs/viewer.md).
+    /// --intervene` edits it (READER and TARGET are agents counted from 1, as the page labels them,
+    /// unlike the 0-based indices of --partners; READER's slot must be `self`; ONSET a step 0..24,
+    /// SCALE α > 0, default 1; e.g. `1:2:5` or `1:2:0:4`; docs/viewer.md).
     #[arg(long, value_name = "READER:TARGET:ONSET[:SCALE]")]
     pub intervene: Option<String>,
     /// With --intervene: show the equal-norm random control instead of the readout edit.

@@ -4,9 +4,9 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
+use common::partner::{OwnRun, PartnerSpec, RunRef, resolve};
 use evaluator::edit::EditSpec;
-use evaluator::partners::{PartnerSpec, check_for_run};
-use evaluator::view::{ViewRequest, view};
+use evaluator::view::{ViewRequest, seat_labels, view};
 
 use crate::cli::ViewArgs;
 use crate::{checkpoint_file, run_dir_of};
@@ -19,8 +19,6 @@ pub fn run(args: &ViewArgs) -> Result<ExitCode> {
     if args.readout_episodes < 2 {
         bail!("--readout-episodes must be at least 2 (the readout holds a quarter out)");
     }
-    let partners = PartnerSpec::parse_list(&args.partners)
-        .with_context(|| format!("--partners {:?}", args.partners))?;
     let intervene_flag = |text: &str| format!("--intervene {text}");
     let intervene = args
         .intervene
@@ -37,11 +35,35 @@ pub fn run(args: &ViewArgs) -> Result<ExitCode> {
     check_out(&args.out)?;
     let file = checkpoint_file(&args.run)?;
     let checkpoint = Checkpoint::load(&file)?;
-    let env = checkpoint.config.env;
-    let partners = check_for_run(&partners, env.n_agents, env.n_landmarks)
-        .with_context(|| format!("--partners {:?}", args.partners))?;
+    // the partners were parsed by clap (common::partner::parse_list); absent: `self` in every slot
+    let specs = match &args.partners {
+        Some(list) => list.0.clone(),
+        None => {
+            let own = PartnerSpec::Trained {
+                run: RunRef::Own,
+                agent: None,
+            };
+            vec![own; checkpoint.config.env.n_agents]
+        }
+    };
+    let flag = || {
+        let text: Vec<String> = specs.iter().map(ToString::to_string).collect();
+        format!("--partners {}", text.join(","))
+    };
+    let own = OwnRun {
+        label: "self",
+        checkpoint: &checkpoint,
+    };
+    let lineup = resolve(&specs, Some(own)).with_context(flag)?;
+    let seats = seat_labels(&lineup, &specs);
+    if !seats.iter().any(|s| s.reader) {
+        bail!(
+            "{}: no reader: at least one slot must be `self` (the run's own agent of that slot), whose hidden layers the page reads out",
+            flag()
+        );
+    }
     if let (Some(spec), Some(text)) = (&intervene, &args.intervene) {
-        spec.check_for_run(&partners, checkpoint.config.train.episode_len)
+        spec.check_for_run(&seats, checkpoint.config.train.episode_len)
             .with_context(|| intervene_flag(text))?;
     }
     let probes = run_dir_of(&args.run).join("probes.npz");
@@ -54,7 +76,8 @@ pub fn run(args: &ViewArgs) -> Result<ExitCode> {
         checkpoint: Box::new(checkpoint),
         run_label: args.run.display().to_string(),
         run_probes: probes.is_file().then_some(probes),
-        partners,
+        lineup,
+        specs,
         episodes: args.episodes,
         readout_episodes: args.readout_episodes,
         intervene,

@@ -28,11 +28,17 @@ pub const VIEW_FEATURES: [Feature; 3] = [Feature::Obs, Feature::H1, Feature::H2]
 /// Who sits in a slot, as the page shows it.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct SeatInfo {
-    /// `self` for the run's own agent; the partner's kind otherwise (`sheldon`, …).
+    /// `self` for a reader (the run's own agent of the slot); otherwise the partner's kind in the zoo
+    /// (`common::partner`): `trained` (another run's agent, or the own run's agent of another slot or
+    /// a fixed member), `noisy`, `sheldon`, `nearest` or `random`. The page draws each kind its own way.
     pub kind: String,
-    /// What the page prints, e.g. "trained (shared actor)", "Sheldon → L2".
+    /// The partner as `--partners` wrote it (canonical text of the zoo's spec, indices from 0), e.g.
+    /// `self`, `sheldon:0`, `runs/vanilla-2:1`.
+    pub spec: String,
+    /// What the page prints, e.g. "trained (shared actor)", "Sheldon, always to L1" (landmarks and
+    /// agents from 1 on the page).
     pub label: String,
-    /// The slot's features can be read out (it is one of the run's agents).
+    /// The slot's features can be read out (it is one of the run's agents, in its own slot).
     pub reader: bool,
     /// The landmark a scripted partner heads for (0-based), if it has one.
     pub target: Option<usize>,
