@@ -556,7 +556,7 @@ mod tests {
     use nalgebra::DMatrix;
 
     /// A vanilla run of `actors` with `seats` (parsed as `--partners`), resolved as the viewer does.
-    fn lineup(actors: &[Mlp], seats: &str) -> (Lineup, Vec<PartnerSpec>) {
+    fn resolved(actors: &[Mlp], seats: &str) -> (Lineup, Vec<PartnerSpec>) {
         let own = common::partner::SeatedRun {
             label: "self".into(),
             scheme: Scheme::Vanilla,
@@ -607,7 +607,7 @@ mod tests {
     fn a_viewed_episode_replays_in_the_environment_and_its_readers_features_are_their_forward_pass()
     {
         let actors = glorot_actors(3, actor_shape(16), &mut stream(9, Stream::Init, 0));
-        let (lineup, specs) = lineup(&actors, "self,sheldon:2,self");
+        let (lineup, specs) = resolved(&actors, "self,sheldon:2,self");
         let labels = seat_labels(&lineup, &specs);
         let viewed = record_view(&lineup, &config(3), labels, None);
         assert_eq!(viewed.trajectories.len(), 3);
@@ -653,7 +653,7 @@ mod tests {
     #[test]
     fn viewed_episodes_do_not_start_from_the_evaluation_resets() {
         let actors = glorot_actors(3, actor_shape(8), &mut stream(9, Stream::Init, 0));
-        let (lineup, specs) = lineup(&actors, "self,self,self");
+        let (lineup, specs) = resolved(&actors, "self,self,self");
         let viewed = record_view(&lineup, &config(2), seat_labels(&lineup, &specs), None);
         let probes = crate::probes::vanilla_probes(&actors, 2, 4);
         let reset_obs = &probes.feature(Feature::Obs, 0).data[2..4];
@@ -666,7 +666,7 @@ mod tests {
     #[test]
     fn an_intervened_copy_starts_from_the_same_reset_and_parts_from_the_original_after_the_onset() {
         let actors = glorot_actors(3, actor_shape(16), &mut stream(9, Stream::Init, 0));
-        let (lineup, specs) = lineup(&actors, "self,self,sheldon:1");
+        let (lineup, specs) = resolved(&actors, "self,self,sheldon:1");
         let training = crate::probes::vanilla_probes(&actors, 200, 7);
         let readout_config = ReadoutConfig {
             seed: 7,
@@ -749,7 +749,7 @@ mod tests {
     #[test]
     fn every_other_partner_acts_through_the_zoo_table_and_is_only_a_target() {
         let actors = glorot_actors(3, actor_shape(8), &mut stream(9, Stream::Init, 0));
-        let (lineup, specs) = lineup(&actors, "self,nearest,random");
+        let (lineup, specs) = resolved(&actors, "self,nearest,random");
         let seats = seat_labels(&lineup, &specs);
         let kinds: Vec<&str> = seats.iter().map(|s| s.kind.as_str()).collect();
         assert_eq!(kinds, ["self", "nearest", "random"]);
@@ -791,7 +791,7 @@ mod tests {
             assert!(p.feature(Feature::H1, i).data.iter().all(|&x| x == 0.0));
         }
         // the own run's agent of another slot is a target, not a reader
-        let (lineup, specs) = lineup(&actors, "self,self:0,noisy:self:2:0.5");
+        let (lineup, specs) = resolved(&actors, "self,self:0,noisy:self:2:0.5");
         let seats = seat_labels(&lineup, &specs);
         assert_eq!(
             seats
