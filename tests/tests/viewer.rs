@@ -119,7 +119,7 @@ fn the_page_loads_without_errors_draws_the_arena_and_steps_to_the_recorded_posit
         "--readout-episodes",
         "400",
         "--partners",
-        "self,sheldon:2,self",
+        "self,sheldon:1,nearest",
         "--out",
         page.to_str().unwrap(),
     ]);
@@ -138,8 +138,16 @@ fn the_page_loads_without_errors_draws_the_arena_and_steps_to_the_recorded_posit
     .expect("the embedded data is JSON");
     let seats = data["seats"].as_array().unwrap();
     let readers: Vec<bool> = seats.iter().map(|s| s["reader"] == true).collect();
-    assert_eq!(readers, [true, false, true], "a Sheldon is not read out");
+    assert_eq!(
+        readers,
+        [true, false, false],
+        "a Sheldon and a nearest partner are not read out"
+    );
     assert_eq!(seats[1]["kind"], "sheldon");
+    assert_eq!(seats[1]["spec"], "sheldon:1", "the zoo's 0-based text");
+    assert_eq!(seats[1]["target"], 1);
+    assert_eq!(seats[2]["kind"], "nearest");
+    assert_eq!(seats[2]["spec"], "nearest");
     assert_eq!(data["features"], serde_json::json!(["obs", "h1", "h2"]));
     let episodes = data["episodes"].as_array().unwrap();
     assert_eq!(episodes.len(), 3);
@@ -152,7 +160,11 @@ fn the_page_loads_without_errors_draws_the_arena_and_steps_to_the_recorded_posit
         );
         for f in 0..3 {
             assert!(ep["probs"][f][1].is_null(), "the Sheldon is no reader");
-            for reader in [0, 2] {
+            assert!(
+                ep["probs"][f][2].is_null(),
+                "the nearest partner is no reader"
+            );
+            for reader in [0] {
                 for target in 0..3 {
                     for t in 0..25 {
                         // null where the target ended on one landmark in too few probe episodes
@@ -167,7 +179,7 @@ fn the_page_loads_without_errors_draws_the_arena_and_steps_to_the_recorded_posit
         }
     }
     assert!(
-        fitted >= 3 * 3 * 2 * 25,
+        fitted >= 3 * 3 * 25,
         "at least one fitted target per reader and feature"
     );
 
@@ -186,6 +198,12 @@ fn the_page_loads_without_errors_draws_the_arena_and_steps_to_the_recorded_posit
     )))
     .expect("the self-test wrote JSON");
     assert_eq!(report["errors"], serde_json::json!([]), "JavaScript errors");
+    for spec in ["self", "sheldon:1", "nearest"] {
+        assert!(
+            dom.contains(&format!("<code class=\"spec\">{spec}</code>")),
+            "the seats list shows the spec {spec}"
+        );
+    }
     assert_eq!(report["played"], true, "space started playback");
     let shots = report["snapshots"].as_array().unwrap();
     let visited: Vec<(u64, u64)> = shots
@@ -223,11 +241,7 @@ fn the_page_loads_without_errors_draws_the_arena_and_steps_to_the_recorded_posit
             nonblank > 0.02 * pixels,
             "the arena is drawn: {nonblank} of {pixels} pixels"
         );
-        assert_eq!(
-            shot["panel_rows"],
-            2 * 4,
-            "two readers × (header + 3 targets)"
-        );
+        assert_eq!(shot["panel_rows"], 4, "one reader × (header + 3 targets)");
     }
     let moved = (0..3).any(|i| {
         let (a, b) = (
@@ -300,7 +314,7 @@ fn an_intervened_page_draws_both_plays_equal_until_the_onset_and_apart_where_the
         "--readout-episodes",
         "3000",
         "--partners",
-        "self,self,sheldon:1",
+        "self,self,sheldon:0",
         "--intervene",
         &format!("1:2:{onset}:20"),
         "--out",
@@ -452,18 +466,24 @@ fn bad_view_requests_fail_with_the_flag_or_file_named() {
         &intentions(&["view", empty.to_str().unwrap(), "--out", o]),
         "no checkpoint",
     );
-    assert_clean_failure(
-        &intentions(&["view", r, "--partners", "self,sheldon:x,self", "--out", o]),
-        "--partners",
-    );
-    assert_clean_failure(
-        &intentions(&["view", r, "--partners", "self,sheldon:1", "--out", o]),
-        "2 partner specs for a run of 3 agents",
-    );
-    assert_clean_failure(
-        &intentions(&["view", r, "--partners", "self,self,sheldon:4", "--out", o]),
-        "3 landmarks",
-    );
+    // the zoo's parser and resolver name the bad part
+    for (partners, message) in [
+        ("self,sheldon:x,self", "landmark `x` is not an index"),
+        ("self,,self", "partner 1 of `self,,self` is empty"),
+        ("self,nearest:2,self", "`nearest` takes no argument"),
+        ("self,sheldon:0", "2 partners for 3 slots"),
+        ("self,self,sheldon:3", "landmark 3 is out of range"),
+        ("self,self:3,nearest", "agent 3 is out of range"),
+        ("sheldon:0,nearest,random", "no reader"),
+    ] {
+        let out = intentions(&["view", r, "--partners", partners, "--out", o]);
+        assert_clean_failure(&out, "--partners");
+        assert!(
+            stderr(&out).contains(message),
+            "{partners}: {}",
+            stderr(&out)
+        );
+    }
     assert_clean_failure(
         &intentions(&["view", r, "--episodes", "0", "--out", o]),
         "--episodes",
@@ -490,8 +510,12 @@ fn bad_view_requests_fail_with_the_flag_or_file_named() {
             "reader and target are both agent 2",
         ),
         (
-            vec!["--partners", "self,sheldon:1,self", "--intervene", "2:1:0"],
-            "agent 2 is a sheldon:1",
+            vec!["--partners", "self,sheldon:0,self", "--intervene", "2:1:0"],
+            "agent 2 is `sheldon:0`",
+        ),
+        (
+            vec!["--partners", "self,self:0,nearest", "--intervene", "2:1:0"],
+            "agent 2 is `self:0`",
         ),
         (
             vec!["--intervene", "1:2:25"],

@@ -37,6 +37,35 @@ let drawn = arenas[0].drawn;
 
 function color(i) { return COLORS[i % COLORS.length]; }
 function agentName(i) { return "agent " + (i + 1); }
+// The letter a partner that is no reader carries on the arena: S Sheldon, N nearest, R random,
+// P another trained agent, P~ a noisy one.
+function kindTag(kind) {
+  return { sheldon: "S", nearest: "N", random: "R", trained: "P", noisy: "P~" }[kind] || "?";
+}
+// The fill of a disc that is no reader, one per kind: Sheldon diagonal hatch, nearest cross-hatch,
+// random dots, trained partner horizontal bars, noisy partner horizontal bars and dots.
+function drawPattern(kind, cx, cy, r, col, px) {
+  ctx.save();
+  ctx.beginPath();
+  ctx.arc(cx, cy, r, 0, 2 * Math.PI);
+  ctx.clip();
+  ctx.strokeStyle = col; ctx.fillStyle = col; ctx.globalAlpha = 0.5; ctx.lineWidth = px;
+  const line = (x0, y0, x1, y1) => { ctx.beginPath(); ctx.moveTo(x0, y0); ctx.lineTo(x1, y1); ctx.stroke(); };
+  const dots = () => {
+    for (let x = -r; x <= r; x += 6 * px) for (let y = -r; y <= r; y += 6 * px) {
+      ctx.beginPath(); ctx.arc(cx + x, cy + y, 1.2 * px, 0, 2 * Math.PI); ctx.fill();
+    }
+  };
+  for (let d = -2 * r; d <= 2 * r; d += 6 * px) {
+    if (kind === "sheldon" || kind === "nearest") line(cx + d - r, cy + r, cx + d + r, cy - r);
+    if (kind === "nearest") line(cx + d - r, cy - r, cx + d + r, cy + r);
+  }
+  if (kind === "trained" || kind === "noisy") {
+    for (let y = -r; y <= r; y += 6 * px) line(cx - r, cy + y, cx + r, cy + y);
+  }
+  if (kind === "random" || kind === "noisy") dots();
+  ctx.restore();
+}
 function landmarkName(l) { return "L" + (l + 1); }
 function dist(a, b) { return Math.hypot(a[0] - b[0], a[1] - b[1]); }
 
@@ -295,26 +324,14 @@ function drawAgents(tf, ep, frame) {
     if (!seat.reader) ctx.setLineDash([5 * px, 3 * px]);
     ctx.stroke();
     ctx.setLineDash([]);
-    if (!seat.reader) {
-      // a scripted partner: hatched
-      ctx.save();
-      ctx.beginPath();
-      ctx.arc(cx, cy, G.agent_size * tf.scale, 0, 2 * Math.PI);
-      ctx.clip();
-      ctx.strokeStyle = color(i); ctx.globalAlpha = 0.5; ctx.lineWidth = px;
-      const r = G.agent_size * tf.scale;
-      for (let d = -2 * r; d <= 2 * r; d += 6 * px) {
-        ctx.beginPath(); ctx.moveTo(cx + d - r, cy + r); ctx.lineTo(cx + d + r, cy - r); ctx.stroke();
-      }
-      ctx.restore();
-    }
+    if (!seat.reader) drawPattern(seat.kind, cx, cy, G.agent_size * tf.scale, color(i), px);
     ctx.beginPath();
     ctx.arc(cx, cy, 2.5 * px, 0, 2 * Math.PI);
     ctx.fillStyle = "#111";
     ctx.fill();
     ctx.font = "bold " + 13 * px + "px sans-serif";
     ctx.fillStyle = "#111";
-    const tag = seat.reader ? String(i + 1) : (i + 1) + " S";
+    const tag = seat.reader ? String(i + 1) : (i + 1) + " " + kindTag(seat.kind);
     ctx.fillText(tag, cx - G.agent_size * tf.scale * 0.9, cy - G.agent_size * tf.scale * 0.55);
   }
 }
@@ -394,10 +411,12 @@ function buildStatic() {
   const seats = $("seats");
   DATA.seats.forEach((s, i) => {
     const row = el("div", { class: "seat" });
-    const sw = el("span", { class: "swatch" + (s.reader ? "" : " scripted") });
-    sw.style.background = color(i);
+    const sw = el("span", { class: "swatch" + (s.reader ? "" : " partner " + s.kind) });
+    sw.style.backgroundColor = color(i);
     row.appendChild(sw);
-    row.appendChild(el("span", {}, agentName(i) + ": " + s.label));
+    const tag = s.reader ? "" : " [" + kindTag(s.kind) + "]";
+    row.appendChild(el("span", {}, agentName(i) + tag + ": " + s.label + " \u2014 "));
+    row.appendChild(el("code", { class: "spec" }, s.spec));
     seats.appendChild(row);
   });
   $("slider").max = T;
@@ -499,7 +518,7 @@ function renderPanel() {
     table.appendChild(head);
     for (let j = 0; j < G.agents; j++) {
       const tr = el("tr");
-      const name = el("td", {}, agentName(j) + (j === i ? " (own)" : "") + (DATA.seats[j].reader ? "" : " S"));
+      const name = el("td", {}, agentName(j) + (j === i ? " (own)" : "") + (DATA.seats[j].reader ? "" : " " + kindTag(DATA.seats[j].kind)));
       name.style.color = color(j);
       tr.appendChild(name);
       const p = probs(ep, i, j, frame);
