@@ -89,7 +89,9 @@ impl_real!(f32, sgemm);
 impl_real!(f64, matrixmultiply::dgemm);
 
 /// `C ← α·A·B + β·C` in f32: [`kernel`](super::kernel) for α = 1, β ∈ {0, 1} (every product of the
-/// networks), matrixmultiply otherwise. Both give the same bits.
+/// networks), matrixmultiply otherwise. The kernel gives matrixmultiply's AVX-512 bits on every CPU;
+/// matrixmultiply itself gives those bits only where it runs its AVX-512 kernel (its AVX2 kernel
+/// differs in a few elements), so no product of the networks may take the second branch.
 ///
 /// # Safety
 /// As [`Real::raw_gemm`].

@@ -20,7 +20,8 @@
 //! j·cs`). The lanes need contiguous columns of A: when A's row stride is not 1 the product is either
 //! computed transposed (`Cᵀ = Bᵀ Aᵀ`, when Bᵀ has contiguous columns) or A is first copied into a
 //! column-major buffer. B is read in place, one broadcast per element, so the batch (the n = 1024
-//! columns) is never packed. A register tile is up to 32 rows × [`NR`] columns (24 accumulators).
+//! columns) is never packed. A register tile is two vectors of rows × up to 12 columns with AVX-512
+//! (24 zmm accumulators) or 6 with AVX2 (12 of the 16 ymm registers).
 //!
 //! **Threads.** [`Pool`] splits the output columns into contiguous, equal ranges, one per thread; a
 //! range's elements are computed exactly as by one thread, so the result does not depend on the
@@ -34,7 +35,8 @@ use std::thread::JoinHandle;
 
 /// Length of the k blocks whose partial sums are added into C one at a time (matrixmultiply's `S_KC`).
 pub const KC: usize = 256;
-/// Columns of C per register tile.
+/// Columns of C per AVX-512 register tile, and the unit of the threads' column ranges (a multiple of
+/// every path's tile width, so each range is whole tiles on every path).
 pub const NR: usize = 12;
 
 /// The instruction set a product runs on. All give the same bits; they differ only in speed.
@@ -73,6 +75,17 @@ impl Isa {
     /// Rows of a register tile, and of a panel of packed A: two vectors.
     fn panel(self) -> usize {
         2 * self.lanes()
+    }
+
+    /// Columns of a register tile: its `2 × cols` accumulators, A's two vectors and one broadcast must
+    /// fit the vector registers (32 zmm with AVX-512: 24 + 3; 16 ymm with AVX2: 12 + 3; a 12-column
+    /// AVX2 tile would spill its accumulators to the stack on every step of k, at a quarter of
+    /// the speed). The width changes only which elements share a tile, never an element's bits.
+    fn tile_cols(self) -> usize {
+        match self {
+            Isa::Avx512 | Isa::Scalar => NR,
+            Isa::Avx2 => NR / 2,
+        }
     }
 
     /// Whether this CPU can run the path.
@@ -475,13 +488,14 @@ unsafe fn write_empty_sum(p: Product) {
 }
 
 /// The register tiles of the whole product: k blocks of [`KC`] outermost (the order of the partial
-/// sums into C), then row panels (so a block of a panel stays in L1), then column blocks of [`NR`].
+/// sums into C), then row panels (so a block of a panel stays in L1), then column blocks of
+/// `isa.tile_cols()`.
 /// `a` is A packed by [`pack_a`] in panels of `isa.panel()` rows.
 ///
 /// # Safety
 /// As [`Product::run`], with `a` the packed A.
 unsafe fn run_tiles(isa: Isa, p: Product, a: *const f32) {
-    let (lanes, panel) = (isa.lanes(), isa.panel());
+    let (lanes, panel, width) = (isa.lanes(), isa.panel(), isa.tile_cols());
     let mut k0 = 0;
     while k0 < p.k {
         let depth = KC.min(p.k - k0);
@@ -490,7 +504,7 @@ unsafe fn run_tiles(isa: Isa, p: Product, a: *const f32) {
             let rows = panel.min(p.m - i0);
             let mut j0 = 0;
             while j0 < p.n {
-                let cols = NR.min(p.n - j0);
+                let cols = width.min(p.n - j0);
                 let tile = Tile {
                     k: depth,
                     a: a.wrapping_add(i0 * p.k + k0 * panel),
@@ -517,7 +531,7 @@ unsafe fn run_tiles(isa: Isa, p: Product, a: *const f32) {
     }
 }
 
-/// One register tile: `rows` rows (at most two vectors) × `cols` columns (at most [`NR`]) of C, over
+/// One register tile: `rows` rows (at most two vectors) × `cols` columns (at most `isa.tile_cols()`) of C, over
 /// one block of k (at most [`KC`]): `C ← s` (`overwrite`) or `C ← C + s`, s the fma chain over the block.
 #[derive(Debug)]
 struct Tile {
@@ -544,7 +558,7 @@ struct Tile {
 /// As [`run_tiles`]; `two_vectors` must say whether `rows` exceeds one vector.
 unsafe fn run_tile(isa: Isa, t: &Tile, two_vectors: bool, cols: usize) {
     macro_rules! dispatch {
-        ($f:ident, $mv:literal) => {
+        ($f:ident, $mv:literal, 12) => {
             match cols {
                 1 => $f::<$mv, 1>(t),
                 2 => $f::<$mv, 2>(t),
@@ -557,7 +571,17 @@ unsafe fn run_tile(isa: Isa, t: &Tile, two_vectors: bool, cols: usize) {
                 9 => $f::<$mv, 9>(t),
                 10 => $f::<$mv, 10>(t),
                 11 => $f::<$mv, 11>(t),
-                _ => $f::<$mv, NR>(t),
+                _ => $f::<$mv, 12>(t),
+            }
+        };
+        ($f:ident, $mv:literal, 6) => {
+            match cols {
+                1 => $f::<$mv, 1>(t),
+                2 => $f::<$mv, 2>(t),
+                3 => $f::<$mv, 3>(t),
+                4 => $f::<$mv, 4>(t),
+                5 => $f::<$mv, 5>(t),
+                _ => $f::<$mv, 6>(t),
             }
         };
     }
@@ -565,13 +589,13 @@ unsafe fn run_tile(isa: Isa, t: &Tile, two_vectors: bool, cols: usize) {
     unsafe {
         match (isa, two_vectors) {
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, false) => dispatch!(tile_avx512, 1),
+            (Isa::Avx512, false) => dispatch!(tile_avx512, 1, 12),
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, true) => dispatch!(tile_avx512, 2),
+            (Isa::Avx512, true) => dispatch!(tile_avx512, 2, 12),
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, false) => dispatch!(tile_avx2, 1),
+            (Isa::Avx2, false) => dispatch!(tile_avx2, 1, 6),
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, true) => dispatch!(tile_avx2, 2),
+            (Isa::Avx2, true) => dispatch!(tile_avx2, 2, 6),
             #[cfg(not(target_arch = "x86_64"))]
             (Isa::Avx512 | Isa::Avx2, _) => unreachable!("no such instruction set on this target"),
             (Isa::Scalar, _) => tile_scalar(t, cols),
@@ -919,6 +943,38 @@ mod tests {
             }
         }
 
+        /// The defining order of the module doc, element by element, written independently of the
+        /// kernel's packing and tiling: per block of [`KC`], `s = fma(a, b, s)` from 0 over ascending
+        /// p, then `c = s` (first block, β = 0) or `c = c + s`.
+        fn defining_order(&self) -> Vec<u32> {
+            let mut c = self.c0.clone();
+            let p = self.product(&mut c);
+            for i in 0..p.m {
+                for j in 0..p.n {
+                    let at = |ptr: *const f32, r: usize, q: usize, rs: isize, cs: isize| {
+                        // SAFETY: (r, q) lies inside the operand the case built.
+                        unsafe { *ptr.offset(r as isize * rs + q as isize * cs) }
+                    };
+                    // SAFETY: (i, j) lies inside C.
+                    let cij = unsafe { &mut *p.c.offset(i as isize * p.rsc + j as isize * p.csc) };
+                    let mut k0 = 0;
+                    while k0 < p.k {
+                        let mut sum = 0.0f32;
+                        for q in k0..(k0 + KC).min(p.k) {
+                            let a = at(p.a, i, q, p.rsa, p.csa);
+                            sum = a.mul_add(at(p.b, q, j, p.rsb, p.csb), sum);
+                        }
+                        *cij = if k0 == 0 && !p.accumulate { sum } else { *cij + sum };
+                        k0 += KC;
+                    }
+                    if p.k == 0 && !p.accumulate {
+                        *cij = 0.0;
+                    }
+                }
+            }
+            c.iter().map(|x| x.to_bits()).collect()
+        }
+
         fn matrixmultiply(&self) -> Vec<u32> {
             let mut c = self.c0.clone();
             let p = self.product(&mut c);
@@ -948,18 +1004,38 @@ mod tests {
             .collect()
     }
 
+    /// Whether matrixmultiply 0.3.11 runs its AVX-512 kernel here: the one whose bits the module
+    /// reproduces. On a CPU without AVX-512 it runs its AVX2/FMA kernel, whose bits differ in a few
+    /// elements (seen on an AMD EPYC of the Zen 3 family: 1 element of 131 072 at k = 5), so there
+    /// the kernel is compared with the defining order only.
+    fn matrixmultiply_runs_avx512() -> bool {
+        Isa::Avx512.supported()
+    }
+
     #[test]
-    fn every_instruction_set_gives_matrixmultiplys_bits_at_every_shape_of_the_round() {
+    fn every_instruction_set_gives_the_defining_orders_bits_at_every_shape_of_the_round() {
         let paths = supported_paths();
         eprintln!("paths tested on this CPU: {paths:?}");
         for (i, shape) in shapes().into_iter().enumerate() {
             let case = Case::new(shape, i as u64);
-            let expected = case.matrixmultiply();
+            let expected = case.defining_order();
             for &isa in &paths {
                 let got = case.ours(isa, None);
                 let differ = got.iter().zip(&expected).filter(|(g, e)| g != e).count();
                 assert_eq!(differ, 0, "{isa:?} at {shape:?}: {differ} elements differ");
             }
+        }
+    }
+
+    #[test]
+    fn the_defining_order_is_matrixmultiplys_avx512_kernel() {
+        if !matrixmultiply_runs_avx512() {
+            eprintln!("no AVX-512 on this CPU: matrixmultiply runs another kernel; nothing to compare");
+            return;
+        }
+        for (i, shape) in shapes().into_iter().enumerate() {
+            let case = Case::new(shape, i as u64);
+            assert_eq!(case.defining_order(), case.matrixmultiply(), "{shape:?}");
         }
     }
 
@@ -979,7 +1055,7 @@ mod tests {
     }
 
     #[test]
-    fn a_zero_sum_of_negative_zeros_keeps_its_sign_as_in_matrixmultiply() {
+    fn a_zero_sum_of_negative_zeros_keeps_its_sign_as_in_matrixmultiplys_avx512_kernel() {
         // Every product −1e−30 · 1e−30 rounds to −0, so each chain is −0 and −0 + (−0) = −0 in C.
         let shape = Shape {
             m: 21,
@@ -995,8 +1071,11 @@ mod tests {
         case.a.data.fill(-1e-30);
         case.b.data.fill(1e-30);
         case.c0.fill(-0.0);
-        let expected = case.matrixmultiply();
+        let expected = case.defining_order();
         assert!(expected.iter().all(|&x| x == (-0.0f32).to_bits()));
+        if matrixmultiply_runs_avx512() {
+            assert_eq!(case.matrixmultiply(), expected);
+        }
         for isa in supported_paths() {
             assert_eq!(case.ours(isa, None), expected, "{isa:?}");
         }
