@@ -73,14 +73,12 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
     }
     let runs = args.out.join("runs");
     std::fs::create_dir_all(&runs).with_context(|| format!("cannot create {}", runs.display()))?;
-    // what is meant to be committed: the report, figures, CSV/JSON; not checkpoints or probes
+    // what is meant to be committed: the report, figures, CSV/JSON and each run's final checkpoint
+    // (what evaluate, crossplay and view read); not the periodic checkpoints, replay buffers or probes
     let ignore = args.out.join(".gitignore");
     if !ignore.exists() {
-        std::fs::write(
-            &ignore,
-            "runs/*/checkpoints/\nruns/*/probes.npz\nruns/*/logs/\nruns/*/.lock\n",
-        )
-        .with_context(|| format!("cannot write {}", ignore.display()))?;
+        std::fs::write(&ignore, ignore_file(args.episodes))
+            .with_context(|| format!("cannot write {}", ignore.display()))?;
     }
     let mut schemes: Vec<String> = args.schemes.iter().map(|&s| scheme_name(s)).collect();
     schemes.dedup();
@@ -175,6 +173,15 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
 }
 
 /// The command as typed, for the report.
+/// The `.gitignore` that `reproduce` writes into its output folder: everything of a run directory is
+/// kept but its periodic checkpoints, its replay buffer, probes, logs and lock.
+fn ignore_file(episodes: u64) -> String {
+    format!(
+        "runs/*/checkpoints/*\n!runs/*/checkpoints/{}\nruns/*/probes.npz\nruns/*/logs/\nruns/*/.lock\n",
+        common::checkpoint::Checkpoint::file_name(episodes)
+    )
+}
+
 fn command_line() -> String {
     let mut words: Vec<String> = std::env::args().collect();
     if let Some(first) = words.first_mut() {
@@ -431,4 +438,43 @@ fn last_wall_seconds(dir: &Path) -> f64 {
                 .and_then(|v| v.parse().ok())
         })
         .unwrap_or(f64::NAN)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Asks git itself which files of a grid folder it would leave out.
+    #[test]
+    fn the_grids_gitignore_keeps_the_final_checkpoint_and_leaves_out_the_rest() {
+        let root = std::env::temp_dir().join(format!("intentions-ignore-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let ckpts = root.join("runs/vanilla-1/checkpoints");
+        std::fs::create_dir_all(&ckpts).unwrap();
+        std::fs::write(root.join(".gitignore"), ignore_file(100_000)).unwrap();
+        let files = [
+            ("runs/vanilla-1/checkpoints/ckpt-000100000.bin", false),
+            ("runs/vanilla-1/checkpoints/ckpt-000099000.bin", true),
+            ("runs/vanilla-1/checkpoints/replay.bin", true),
+            ("runs/vanilla-1/probes.npz", true),
+            ("runs/vanilla-1/metrics.csv", false),
+            ("runs/vanilla-1/readout.npz", false),
+        ];
+        for (file, _) in files {
+            std::fs::write(root.join(file), b"x").unwrap();
+        }
+        let git = |args: &[&str]| {
+            std::process::Command::new("git")
+                .args(args)
+                .current_dir(&root)
+                .output()
+                .expect("git runs")
+        };
+        assert!(git(&["init", "-q"]).status.success());
+        for (file, ignored) in files {
+            let out = git(&["check-ignore", "-q", file]);
+            assert_eq!(out.status.success(), ignored, "{file}");
+        }
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 }
