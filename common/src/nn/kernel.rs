@@ -558,30 +558,10 @@ struct Tile {
 /// As [`run_tiles`]; `two_vectors` must say whether `rows` exceeds one vector.
 unsafe fn run_tile(isa: Isa, t: &Tile, two_vectors: bool, cols: usize) {
     macro_rules! dispatch {
-        ($f:ident, $mv:literal, 12) => {
+        ($f:ident, $mv:literal, [$($c:literal),*], $widest:literal) => {
             match cols {
-                1 => $f::<$mv, 1>(t),
-                2 => $f::<$mv, 2>(t),
-                3 => $f::<$mv, 3>(t),
-                4 => $f::<$mv, 4>(t),
-                5 => $f::<$mv, 5>(t),
-                6 => $f::<$mv, 6>(t),
-                7 => $f::<$mv, 7>(t),
-                8 => $f::<$mv, 8>(t),
-                9 => $f::<$mv, 9>(t),
-                10 => $f::<$mv, 10>(t),
-                11 => $f::<$mv, 11>(t),
-                _ => $f::<$mv, 12>(t),
-            }
-        };
-        ($f:ident, $mv:literal, 6) => {
-            match cols {
-                1 => $f::<$mv, 1>(t),
-                2 => $f::<$mv, 2>(t),
-                3 => $f::<$mv, 3>(t),
-                4 => $f::<$mv, 4>(t),
-                5 => $f::<$mv, 5>(t),
-                _ => $f::<$mv, 6>(t),
+                $($c => $f::<$mv, $c>(t),)*
+                _ => $f::<$mv, $widest>(t),
             }
         };
     }
@@ -589,13 +569,17 @@ unsafe fn run_tile(isa: Isa, t: &Tile, two_vectors: bool, cols: usize) {
     unsafe {
         match (isa, two_vectors) {
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, false) => dispatch!(tile_avx512, 1, 12),
+            (Isa::Avx512, false) => {
+                dispatch!(tile_avx512, 1, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11], 12)
+            }
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, true) => dispatch!(tile_avx512, 2, 12),
+            (Isa::Avx512, true) => {
+                dispatch!(tile_avx512, 2, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11], 12)
+            }
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, false) => dispatch!(tile_avx2, 1, 6),
+            (Isa::Avx2, false) => dispatch!(tile_avx2, 1, [1, 2, 3, 4, 5], 6),
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, true) => dispatch!(tile_avx2, 2, 6),
+            (Isa::Avx2, true) => dispatch!(tile_avx2, 2, [1, 2, 3, 4, 5], 6),
             #[cfg(not(target_arch = "x86_64"))]
             (Isa::Avx512 | Isa::Avx2, _) => unreachable!("no such instruction set on this target"),
             (Isa::Scalar, _) => tile_scalar(t, cols),
@@ -964,7 +948,11 @@ mod tests {
                             let a = at(p.a, i, q, p.rsa, p.csa);
                             sum = a.mul_add(at(p.b, q, j, p.rsb, p.csb), sum);
                         }
-                        *cij = if k0 == 0 && !p.accumulate { sum } else { *cij + sum };
+                        *cij = if k0 == 0 && !p.accumulate {
+                            sum
+                        } else {
+                            *cij + sum
+                        };
                         k0 += KC;
                     }
                     if p.k == 0 && !p.accumulate {
@@ -1030,7 +1018,9 @@ mod tests {
     #[test]
     fn the_defining_order_is_matrixmultiplys_avx512_kernel() {
         if !matrixmultiply_runs_avx512() {
-            eprintln!("no AVX-512 on this CPU: matrixmultiply runs another kernel; nothing to compare");
+            eprintln!(
+                "no AVX-512 on this CPU: matrixmultiply runs another kernel; nothing to compare"
+            );
             return;
         }
         for (i, shape) in shapes().into_iter().enumerate() {
