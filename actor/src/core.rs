@@ -13,19 +13,25 @@ pub struct ActorCore {
     /// Which actor this is (0-based; the `actor_id` of its batch headers).
     pub actor_id: u32,
     rollout: Rollout,
+    /// The learning networks (the weights message's), then a population's frozen partners.
     policy: Policy,
+    /// Networks the weights message replaces: the first of the policy's.
+    learning: usize,
     weights_version: u64,
     steps: u64,
 }
 
 impl ActorCore {
-    /// Actor `actor_id` acting with `actors` (every acting network, in trainer order) on `rollout`;
-    /// weights version 0 until [`Self::set_weights`].
-    pub fn new(actor_id: u32, rollout: Rollout, actors: Vec<Mlp>) -> Self {
+    /// Actor `actor_id` acting with `actors` (every acting network, in trainer order) and the
+    /// population's frozen `partners` after them (none for the other schemes) on `rollout`; weights
+    /// version 0 until [`Self::set_weights`].
+    pub fn new(actor_id: u32, rollout: Rollout, actors: Vec<Mlp>, partners: Vec<Mlp>) -> Self {
+        let learning = actors.len();
         Self {
             actor_id,
             rollout,
-            policy: Policy::new(actors),
+            policy: Policy::new(actors.into_iter().chain(partners).collect()),
+            learning,
             weights_version: 0,
             steps: 0,
         }
@@ -50,7 +56,7 @@ impl ActorCore {
     /// Replaces the acting weights: `params` holds every acting network's parameters, in trainer order
     /// (docs/schemes.md, "Weights").
     pub fn set_weights(&mut self, params: &[f32], version: u64) {
-        let n = self.policy.n_agents();
+        let n = self.learning;
         let per = params.len() / n;
         assert_eq!(
             per * n,

@@ -68,7 +68,7 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
     let (run, deploy) = (&file.run, &file.deploy);
     let id = args.actor_id as usize;
     let node = ipc::node(&deploy.run_id, &format!("actor-{id}"))?;
-    let record_len = common::transition::TransitionLayout::new(&run.env).len();
+    let record_len = common::transition::TransitionLayout::for_run(run).len();
     let max_batch = deploy.max_ahead_steps(run);
     let publisher = ipc::open_transitions(&node)?
         .publisher_builder()
@@ -222,7 +222,9 @@ fn first_core(
             None,
         ),
     };
-    let mut core = ActorCore::new(args.actor_id, rollout, actors);
+    // a population's frozen partners: loaded once from their checkpoints, never sent
+    let partners = common::population::partner_actors(run)?;
+    let mut core = ActorCore::new(args.actor_id, rollout, actors, partners);
     core.set_weights(params, header.version);
     Ok(core)
 }

@@ -71,7 +71,10 @@ impl Rollout {
             env_config.n_agents,
             "a seating of another agent count"
         );
-        let layout = TransitionLayout::new(&env_config);
+        let layout = TransitionLayout {
+            partner_actions: rule.scheme == common::config::Scheme::Population,
+            ..TransitionLayout::new(&env_config)
+        };
         let mut obs = vec![0.0; layout.obs().len()];
         env.observe_all(&mut obs);
         Self {
@@ -132,16 +135,18 @@ impl Rollout {
         self.episode_step
     }
 
-    /// One joint step with Gumbel-softmax actions. Writes the transition into `record`
-    /// (`layout().len()` floats) and returns the episode's statistics when this step ended it.
+    /// One joint step with Gumbel-softmax actions (a population's frozen partners act with their
+    /// mode and draw no noise). Writes the transition into `record` (`layout().len()` floats) and
+    /// returns the episode's statistics when this step ended it.
     pub fn step(&mut self, policy: &mut Policy, record: &mut [f32]) -> Option<EpisodeStats> {
         let n = self.layout.n_agents;
         let dim = self.layout.obs_dim;
         for i in 0..n {
+            let network = self.seating.trainer[i];
             policy.act(
-                self.seating.trainer[i],
+                network,
                 &self.obs[i * dim..(i + 1) * dim],
-                ActionMode::Sample,
+                self.mode_of(network),
                 &mut self.rngs.exploration,
                 &mut self.actions[i * ACTION_DIM..(i + 1) * ACTION_DIM],
             );
@@ -156,6 +161,25 @@ impl Rollout {
         self.env.observe_all(&mut record[self.layout.next_obs()]);
         record[self.layout.done()].fill(0.0);
         self.obs.copy_from_slice(&record[self.layout.next_obs()]);
+        if self.layout.partner_actions {
+            // a'_j of every partner slot: the partner's mode at o'_j (the action it takes next,
+            // unless the episode ends here)
+            let next = self.layout.partner_next_actions();
+            let out = &mut record[next];
+            out.fill(0.0);
+            for i in 0..n {
+                let network = self.seating.trainer[i];
+                if self.rule.is_partner(network) {
+                    policy.act(
+                        network,
+                        &self.obs[i * dim..(i + 1) * dim],
+                        ActionMode::Mode,
+                        &mut self.rngs.exploration,
+                        &mut out[i * ACTION_DIM..(i + 1) * ACTION_DIM],
+                    );
+                }
+            }
+        }
         self.seating.write(&mut record[self.layout.seating()]);
         let terminal = self.episode_step + 1 >= self.episode_len;
         self.rule
@@ -186,6 +210,17 @@ impl Rollout {
         start_episode(&mut self.env, &mut self.rngs);
         self.env.observe_all(&mut self.obs);
         Some(stats)
+    }
+}
+
+impl Rollout {
+    /// How network `network` acts in training: sampled, or its mode for a frozen partner.
+    fn mode_of(&self, network: usize) -> ActionMode {
+        if self.rule.is_partner(network) {
+            ActionMode::Mode
+        } else {
+            ActionMode::Sample
+        }
     }
 }
 

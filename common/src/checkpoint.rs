@@ -21,8 +21,9 @@ pub const CHECKPOINT_MAGIC: &[u8; 8] = b"INTCKPT\0";
 /// Version of the checkpoint payload; bumped whenever a stored struct changes.
 /// 2: the training schemes (scheme options in the config, every trainer, the scheme streams).
 /// 3: exact resume (each rollout's environment stream at its episode start, and whether it stopped
-/// there). Format 2 files are still read (see [`format2`]).
-pub const CHECKPOINT_FORMAT: u32 = 3;
+/// there). 4: the population scheme's partners in the config. Formats 2 and 3 are still read (see
+/// [`format2`], [`format3`]).
+pub const CHECKPOINT_FORMAT: u32 = 4;
 const HEADER_LEN: usize = 8 + 4 + 8 + 8;
 
 /// One trainer: online and target networks and the two optimisers. A checkpoint holds every trainer
@@ -185,8 +186,8 @@ fn decode<T: serde::de::DeserializeOwned>(payload: &[u8], path: &Path) -> Result
 mod format2 {
     use serde::Deserialize;
 
+    use super::format3::RunConfig;
     use super::{AgentState, Progress};
-    use crate::config::RunConfig;
     use crate::rng::ProjectRng;
     use crate::seating::Seating;
 
@@ -230,7 +231,7 @@ mod format2 {
                 })
                 .collect();
             Self {
-                config: c.config,
+                config: c.config.into(),
                 progress: c.progress,
                 agents: c.agents,
                 rngs: super::TrainRngs {
@@ -241,6 +242,59 @@ mod format2 {
                     rollouts,
                     seatings: c.rngs.seatings,
                 },
+            }
+        }
+    }
+}
+
+/// The payload of format 3: the run configuration had no population yet.
+mod format3 {
+    use serde::Deserialize;
+
+    use super::{AgentState, Progress, TrainRngs};
+    use crate::config::{MaddpgConfig, SchemeOptions, TrainConfig};
+    use crate::env::EnvConfig;
+
+    pub const FORMAT: u32 = 3;
+
+    /// `config::RunConfig` before the population field.
+    #[derive(Debug, Deserialize)]
+    pub struct RunConfig {
+        format: u32,
+        env: EnvConfig,
+        maddpg: MaddpgConfig,
+        train: TrainConfig,
+        scheme_options: SchemeOptions,
+    }
+
+    impl From<RunConfig> for crate::config::RunConfig {
+        fn from(c: RunConfig) -> Self {
+            Self {
+                format: c.format,
+                env: c.env,
+                maddpg: c.maddpg,
+                train: c.train,
+                scheme_options: c.scheme_options,
+                population: None,
+            }
+        }
+    }
+
+    #[derive(Debug, Deserialize)]
+    pub struct Checkpoint {
+        config: RunConfig,
+        progress: Progress,
+        agents: Vec<AgentState>,
+        rngs: TrainRngs,
+    }
+
+    impl From<Checkpoint> for super::Checkpoint {
+        fn from(c: Checkpoint) -> Self {
+            Self {
+                config: c.config.into(),
+                progress: c.progress,
+                agents: c.agents,
+                rngs: c.rngs,
             }
         }
     }
@@ -279,11 +333,11 @@ impl Checkpoint {
             ));
         }
         let format = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
-        if format != CHECKPOINT_FORMAT && format != format2::FORMAT {
+        if ![format2::FORMAT, format3::FORMAT, CHECKPOINT_FORMAT].contains(&format) {
             return Err(bad(
                 path,
                 format!(
-                    "checkpoint format {format}, this build reads {} and {CHECKPOINT_FORMAT}",
+                    "checkpoint format {format}, this build reads {} to {CHECKPOINT_FORMAT}",
                     format2::FORMAT
                 ),
             ));
@@ -306,10 +360,10 @@ impl Checkpoint {
                 "corrupt: the payload does not match its checksum",
             ));
         }
-        let checkpoint: Checkpoint = if format == format2::FORMAT {
-            decode::<format2::Checkpoint>(payload, path)?.into()
-        } else {
-            decode(payload, path)?
+        let checkpoint: Checkpoint = match format {
+            format2::FORMAT => decode::<format2::Checkpoint>(payload, path)?.into(),
+            format3::FORMAT => decode::<format3::Checkpoint>(payload, path)?.into(),
+            _ => decode(payload, path)?,
         };
         checkpoint
             .config
@@ -371,10 +425,16 @@ impl Checkpoint {
             opt(&a.critic_opt, critic, "critic", i)?;
         }
         let members = crate::seating::SeatingRule::training(config).ensemble_size;
+        // the acting networks a seating may name: a population's partners follow its learners
+        let networks = trainers
+            + config
+                .population
+                .as_ref()
+                .map_or(0, |p| p.members.len() * env.n_agents);
         for (i, s) in self.rngs.seatings.iter().enumerate() {
             let fits = s.trainer.len() == env.n_agents
                 && s.member.len() == env.n_agents
-                && s.trainer.iter().all(|&t| t < trainers)
+                && s.trainer.iter().all(|&t| t < networks)
                 && s.member.iter().all(|&m| m < members);
             if !fits {
                 return Err(format!(
@@ -400,6 +460,23 @@ impl Checkpoint {
     pub fn load(path: &Path) -> Result<Self, CommonError> {
         let bytes = std::fs::read(path).map_err(|e| io_error(path, e))?;
         Self::from_bytes(&bytes, path)
+    }
+
+    /// The checksum in the header of the checkpoint at `path` (FNV-1a 64 of its payload), read
+    /// without the payload: what names a population member (`config::PopulationMember`).
+    pub fn fingerprint(path: &Path) -> Result<u64, CommonError> {
+        use std::io::Read;
+        let mut header = [0u8; HEADER_LEN];
+        std::fs::File::open(path)
+            .and_then(|mut f| f.read_exact(&mut header))
+            .map_err(|e| io_error(path, e))?;
+        if &header[..8] != CHECKPOINT_MAGIC {
+            return Err(bad(
+                path,
+                "not an intentions checkpoint (wrong magic bytes)",
+            ));
+        }
+        Ok(u64::from_le_bytes(header[20..28].try_into().unwrap()))
     }
 
     /// The file name of the checkpoint taken after `episodes` episodes: `ckpt-000060000.bin`.
@@ -515,12 +592,29 @@ mod tests {
         assert_eq!(RolloutRngs::from_bytes(&r.to_bytes()), Some(r));
     }
 
-    /// A format-2 file of [`sample`]: its payload without the fields format 3 added.
+    /// The configuration as formats 2 and 3 stored it: without the population (a struct encodes as
+    /// the tuple of its fields).
+    fn old_config_bytes(c: &RunConfig) -> Vec<u8> {
+        assert!(c.population.is_none());
+        let fields = (c.format, c.env, c.maddpg, c.train.clone(), c.scheme_options);
+        bincode::serde::encode_to_vec(fields, bincode::config::standard()).unwrap()
+    }
+
+    /// A file of format `format` around `payload`.
+    fn framed(format: u32, payload: &[u8]) -> Vec<u8> {
+        let mut bytes = CHECKPOINT_MAGIC.to_vec();
+        bytes.extend_from_slice(&format.to_le_bytes());
+        bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&fnv1a64(payload).to_le_bytes());
+        bytes.extend_from_slice(payload);
+        bytes
+    }
+
+    /// A format-2 file of [`sample`]: its payload without the fields formats 3 and 4 added.
     fn format2_bytes(c: &Checkpoint) -> Vec<u8> {
         let config = bincode::config::standard();
-        let mut payload = Vec::new();
+        let mut payload = old_config_bytes(&c.config);
         for part in [
-            bincode::serde::encode_to_vec(&c.config, config),
             bincode::serde::encode_to_vec(c.progress, config),
             bincode::serde::encode_to_vec(&c.agents, config),
             bincode::serde::encode_to_vec(&c.rngs.replay, config),
@@ -536,12 +630,19 @@ mod tests {
             }
         }
         payload.extend(bincode::serde::encode_to_vec(&c.rngs.seatings, config).unwrap());
-        let mut bytes = CHECKPOINT_MAGIC.to_vec();
-        bytes.extend_from_slice(&2u32.to_le_bytes());
-        bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-        bytes.extend_from_slice(&fnv1a64(&payload).to_le_bytes());
-        bytes.extend(payload);
-        bytes
+        framed(2, &payload)
+    }
+
+    #[test]
+    fn a_format_3_checkpoint_is_read_as_one_without_population() {
+        let c = sample();
+        let config = bincode::config::standard();
+        let mut payload = old_config_bytes(&c.config);
+        payload.extend(bincode::serde::encode_to_vec(c.progress, config).unwrap());
+        payload.extend(bincode::serde::encode_to_vec(&c.agents, config).unwrap());
+        payload.extend(bincode::serde::encode_to_vec(&c.rngs, config).unwrap());
+        let back = Checkpoint::from_bytes(&framed(3, &payload), Path::new("v3.bin")).unwrap();
+        assert_eq!(back, c);
     }
 
     #[test]

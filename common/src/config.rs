@@ -24,6 +24,9 @@ pub enum Scheme {
     Shared,
     /// K sub-policies per agent, one drawn to act per episode, one joint buffer (§3.4).
     Ensemble,
+    /// Fictitious Co-Play (Strouse et al. 2021): learning agents trained as a best response to a
+    /// frozen population of partners drawn per episode ([`PopulationConfig`], docs/partners.md).
+    Population,
 }
 
 impl Scheme {
@@ -34,6 +37,7 @@ impl Scheme {
             Scheme::Shuffle => "shuffle",
             Scheme::Shared => "shared",
             Scheme::Ensemble => "ensemble",
+            Scheme::Population => "population",
         }
     }
 }
@@ -100,8 +104,37 @@ impl Default for SchemeOptions {
     }
 }
 
+/// The frozen partners of the population scheme and how many agents learn (docs/partners.md).
+///
+/// Each entry is one checkpoint of another run (FCP's population: independently trained runs and
+/// their past checkpoints). Every episode one entry is drawn uniformly, the learning agents take
+/// uniformly drawn slots, and each other slot j is filled by the entry's agent j, the one that
+/// acted in slot j when that run was evaluated (acting deterministically, frozen).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PopulationConfig {
+    /// Agents that learn in every episode (1: one learner and n − 1 partners; at most n − 1).
+    pub learners: usize,
+    /// The partner checkpoints, in the order their entry ids count.
+    pub members: Vec<PopulationMember>,
+}
+
+/// One frozen checkpoint of the population.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PopulationMember {
+    /// The checkpoint file (absolute).
+    pub checkpoint: std::path::PathBuf,
+    /// The FNV-1a hash of its payload (the checkpoint header's checksum): a file replaced since the
+    /// run started is refused.
+    pub fingerprint: u64,
+}
+
 /// Most ensemble members per agent (member ids are stored as u8 in probes.npz).
 pub const MAX_ENSEMBLE_SIZE: usize = 16;
+
+/// Most partner checkpoints of a population.
+pub const MAX_POPULATION: usize = 256;
 
 /// Most agents a run can have (the one bound every fixed-size table of the code uses).
 pub const MAX_AGENTS: usize = 16;
@@ -394,6 +427,9 @@ pub struct RunConfig {
     /// Options of `train.scheme` (absent in configs written before the schemes: the defaults).
     #[serde(default)]
     pub scheme_options: SchemeOptions,
+    /// The population scheme's partners (absent for every other scheme).
+    #[serde(default)]
+    pub population: Option<PopulationConfig>,
 }
 
 impl Default for RunConfig {
@@ -404,6 +440,7 @@ impl Default for RunConfig {
             maddpg: MaddpgConfig::default(),
             train: TrainConfig::default(),
             scheme_options: SchemeOptions::default(),
+            population: None,
         }
     }
 }
@@ -473,6 +510,32 @@ impl RunConfig {
                 "scheme_options.ensemble_size",
                 &format!("must be between 1 and {MAX_ENSEMBLE_SIZE}"),
             );
+        }
+        match (&self.population, t.scheme) {
+            (None, Scheme::Population) => {
+                return invalid("population", "the population scheme needs its partners");
+            }
+            (Some(_), s) if s != Scheme::Population => {
+                return invalid("population", "partners are only for the population scheme");
+            }
+            (Some(p), _) => {
+                if p.members.is_empty() {
+                    return invalid("population.members", "at least one partner checkpoint");
+                }
+                if p.members.len() > MAX_POPULATION {
+                    return invalid(
+                        "population.members",
+                        &format!("at most {MAX_POPULATION} checkpoints"),
+                    );
+                }
+                if p.learners == 0 || p.learners >= self.env.n_agents {
+                    return invalid(
+                        "population.learners",
+                        &format!("must be between 1 and {}", self.env.n_agents - 1),
+                    );
+                }
+            }
+            (None, _) => {}
         }
         Ok(())
     }

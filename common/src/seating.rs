@@ -8,15 +8,20 @@
 //! shuffle   trainer[i] = σ(i), σ a permutation  (n trainers; σ = identity in the first episode)
 //! shared    trainer[i] = 0                      (1 acting network)
 //! ensemble  trainer[i] = i·K + k_i, k_i ~ U{0..K−1} independently per agent   (n·K trainers)
+//! population  σ a permutation, e ~ U{0..E−1} per episode, L learners:
+//!           trainer[σ(l)] = l for l < L (the learners);  trainer[j] = L + e·n + j otherwise
+//!           (entry e's frozen agent j, network L + e·n + j of the acting policy)   (L trainers)
 //! ```
 //!
 //! Draws come from the rollout's `Scheme` stream: Fisher–Yates of the identity for the shuffle, one
-//! [`below`]`(K)` per agent (in agent order) for the ensemble. Vanilla and shared never draw.
+//! [`below`]`(K)` per agent (in agent order) for the ensemble; for the population the entry e first,
+//! then Fisher–Yates of the identity for σ. Vanilla and shared never draw. A population's evaluation
+//! seats learner i mod L in slot i (its learners alone, as shared seats its one network), no draws.
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{RunConfig, Scheme, SharedUpdates, SwitchEvery};
+use crate::config::{MAX_AGENTS, RunConfig, Scheme, SharedUpdates, SwitchEvery};
 use crate::rng::{below, shuffle};
 
 /// The trainer and ensemble member of every slot.
@@ -65,6 +70,10 @@ pub struct SeatingRule {
     pub ensemble_size: usize,
     /// When shuffle permutations or ensemble members are redrawn.
     pub every: SwitchEvery,
+    /// Population: the learning agents L (1 otherwise).
+    pub learners: usize,
+    /// Population: the partner entries E drawn from in training (0 in evaluation: learners only).
+    pub partners: usize,
 }
 
 impl SeatingRule {
@@ -75,6 +84,8 @@ impl SeatingRule {
             n_agents,
             ensemble_size: 1,
             every: SwitchEvery::Episode,
+            learners: 1,
+            partners: 0,
         }
     }
 
@@ -92,13 +103,15 @@ impl SeatingRule {
         let every = match run.train.scheme {
             Scheme::Shuffle => o.shuffle_every,
             Scheme::Ensemble => o.ensemble_every,
-            Scheme::Vanilla | Scheme::Shared => SwitchEvery::Episode,
+            Scheme::Vanilla | Scheme::Shared | Scheme::Population => SwitchEvery::Episode,
         };
         Self {
             scheme: run.train.scheme,
             n_agents: run.env.n_agents,
             ensemble_size: ensemble_size(run),
             every,
+            learners: learners(run),
+            partners: run.population.as_ref().map_or(0, |p| p.members.len()),
         }
     }
 
@@ -115,7 +128,15 @@ impl SeatingRule {
             n_agents: run.env.n_agents,
             ensemble_size: ensemble_size(run),
             every: SwitchEvery::Episode,
+            learners: learners(run),
+            partners: 0,
         }
+    }
+
+    /// Whether network `network` of the acting policy is a frozen partner (it acts with its mode, and
+    /// its next action is recorded for the learners' targets).
+    pub fn is_partner(&self, network: usize) -> bool {
+        self.scheme == Scheme::Population && network >= self.learners
     }
 
     /// The seating of the very first step of a fresh rollout: identity for the episode shuffle (the
@@ -125,7 +146,9 @@ impl SeatingRule {
         let mut seating = self.fixed();
         match (self.scheme, self.every) {
             (Scheme::Shuffle, SwitchEvery::Episode) => {}
-            (Scheme::Shuffle | Scheme::Ensemble, _) => self.draw(rng, &mut seating),
+            (Scheme::Shuffle | Scheme::Ensemble | Scheme::Population, _) => {
+                self.draw(rng, &mut seating)
+            }
             (Scheme::Vanilla | Scheme::Shared, _) => {}
         }
         seating
@@ -138,6 +161,7 @@ impl SeatingRule {
             Scheme::Vanilla | Scheme::Shuffle => (0..n).collect(),
             Scheme::Shared => vec![0; n],
             Scheme::Ensemble => (0..n).map(|i| i * self.ensemble_size).collect(),
+            Scheme::Population => (0..n).map(|i| i % self.learners).collect(),
         };
         Seating {
             trainer,
@@ -168,9 +192,29 @@ impl SeatingRule {
                     seating.trainer[i] = i * self.ensemble_size + k;
                 }
             }
-            Scheme::Vanilla | Scheme::Shared => {}
+            Scheme::Population if self.partners > 0 => {
+                let n = self.n_agents;
+                let entry = below(rng, self.partners);
+                let mut order = [0usize; MAX_AGENTS];
+                let slots = &mut order[..n];
+                for (i, s) in slots.iter_mut().enumerate() {
+                    *s = i;
+                }
+                shuffle(rng, slots);
+                for (j, t) in seating.trainer.iter_mut().enumerate() {
+                    *t = self.learners + entry * n + j;
+                }
+                for (l, &slot) in slots.iter().take(self.learners).enumerate() {
+                    seating.trainer[slot] = l;
+                }
+            }
+            Scheme::Vanilla | Scheme::Shared | Scheme::Population => {}
         }
     }
+}
+
+fn learners(run: &RunConfig) -> usize {
+    run.population.as_ref().map_or(1, |p| p.learners)
 }
 
 fn ensemble_size(run: &RunConfig) -> usize {
@@ -192,11 +236,13 @@ pub fn n_trainers(run: &RunConfig) -> usize {
             SharedUpdates::All => n,
         },
         Scheme::Ensemble => n * run.scheme_options.ensemble_size,
+        Scheme::Population => learners(run),
     }
 }
 
-/// Actor networks that act (the weights message, the actors' and the evaluator's policies): one per
-/// trainer, except shared, which has one network whatever the number of Adam states.
+/// Actor networks that act and learn (the weights message, the actors' and the evaluator's policies):
+/// one per trainer, except shared, which has one network whatever the number of Adam states. The
+/// population's frozen partners come after them in the actors' policies (`common::population`).
 pub fn n_acting(run: &RunConfig) -> usize {
     match run.train.scheme {
         Scheme::Shared => 1,
@@ -282,6 +328,88 @@ mod tests {
         let mut s = eval.first(&mut rng);
         eval.after_step(true, &mut rng, &mut s);
         assert_eq!(s.trainer, vec![0, 1, 2]);
+    }
+
+    fn population(learners: usize, entries: usize) -> RunConfig {
+        let mut run = run(Scheme::Population);
+        run.population = Some(crate::config::PopulationConfig {
+            learners,
+            members: (0..entries)
+                .map(|e| crate::config::PopulationMember {
+                    checkpoint: format!("/p/{e}.bin").into(),
+                    fingerprint: e as u64,
+                })
+                .collect(),
+        });
+        run
+    }
+
+    #[test]
+    fn the_population_seats_its_learners_in_uniform_slots_and_one_entry_in_the_others() {
+        let n = 3;
+        for learners in [1, 2] {
+            let rule = SeatingRule::training(&population(learners, 4));
+            let mut rng = stream(4, Stream::Scheme, 0);
+            let mut seating = rule.first(&mut rng);
+            let mut learner_slot = [[0u32; 3]; 2];
+            let mut entries = [0u32; 4];
+            for _ in 0..4800 {
+                let mut entry = None;
+                for (j, &t) in seating.trainer.iter().enumerate() {
+                    if t < learners {
+                        learner_slot[t][j] += 1;
+                        assert!(!rule.is_partner(t));
+                    } else {
+                        assert!(rule.is_partner(t));
+                        // entry e's agent j sits in slot j, one entry per episode
+                        let (e, agent) = ((t - learners) / n, (t - learners) % n);
+                        assert_eq!(agent, j);
+                        assert!(entry.is_none_or(|x| x == e));
+                        entry = Some(e);
+                    }
+                }
+                let mut seated: Vec<usize> = seating
+                    .trainer
+                    .iter()
+                    .filter(|&&t| t < learners)
+                    .copied()
+                    .collect();
+                seated.sort();
+                assert_eq!(
+                    seated,
+                    (0..learners).collect::<Vec<_>>(),
+                    "every learner once"
+                );
+                entries[entry.unwrap()] += 1;
+                for _ in 0..24 {
+                    let before = seating.clone();
+                    rule.after_step(false, &mut rng, &mut seating);
+                    assert_eq!(seating, before, "constant through an episode");
+                }
+                rule.after_step(true, &mut rng, &mut seating);
+            }
+            // 1600 expected per slot, 1200 per entry; 5σ ≈ 165 and 150
+            for counts in &learner_slot[..learners] {
+                assert!(
+                    counts.iter().all(|&c| (1435..=1765).contains(&c)),
+                    "{counts:?}"
+                );
+            }
+            assert!(
+                entries.iter().all(|&c| (1050..=1350).contains(&c)),
+                "{entries:?}"
+            );
+            // evaluation: the learners alone, no draws
+            let eval = SeatingRule::evaluation(&population(learners, 4));
+            let before = rng.clone();
+            assert_eq!(
+                eval.first(&mut rng).trainer,
+                (0..n).map(|i| i % learners).collect::<Vec<_>>()
+            );
+            assert_eq!(rng, before);
+        }
+        assert_eq!(n_trainers(&population(2, 4)), 2);
+        assert_eq!(n_acting(&population(1, 4)), 1);
     }
 
     #[test]

@@ -14,9 +14,14 @@
 //! (shuffled) trainer list is when an update runs right after this step. For the episode shuffle the
 //! two differ only at the last step of an episode (the list is reshuffled after the reset, before the
 //! update). Vanilla records `trainer = next_trainer = 0..n`, `member = 0`.
+//!
+//! The population scheme's records end with one more block, `partner_next_action (n·5)`: for every
+//! slot a frozen partner held, the action that partner takes at `next_obs` (its deterministic mode,
+//! the a'_j of its slot in the learners' TD target, exactly); zeros in the learners' slots.
 
 use std::ops::Range;
 
+use crate::config::{RunConfig, Scheme};
 use crate::env::{ACTION_DIM, EnvConfig};
 use crate::seating::Seating;
 
@@ -27,20 +32,37 @@ pub struct TransitionLayout {
     pub n_agents: usize,
     /// Length of one agent's observation (spec §1.5: 18 with 3 agents and 3 landmarks).
     pub obs_dim: usize,
+    /// The records end with the partners' next actions (the population scheme).
+    pub partner_actions: bool,
 }
 
 impl TransitionLayout {
-    /// The layout of `env`'s records.
+    /// The layout of `env`'s records without the population block (every scheme but population).
     pub fn new(env: &EnvConfig) -> Self {
         Self {
             n_agents: env.n_agents,
             obs_dim: env.obs_dim(),
+            partner_actions: false,
+        }
+    }
+
+    /// The layout of the records of `run` (with the partners' next actions for the population scheme).
+    pub fn for_run(run: &RunConfig) -> Self {
+        Self {
+            partner_actions: run.train.scheme == Scheme::Population,
+            ..Self::new(&run.env)
         }
     }
 
     /// Floats in one record.
     pub fn len(&self) -> usize {
-        self.n_agents * (2 * self.obs_dim + ACTION_DIM + 2) + 2 * Seating::record_len(self.n_agents)
+        self.n_agents * (2 * self.obs_dim + ACTION_DIM + 2)
+            + 2 * Seating::record_len(self.n_agents)
+            + if self.partner_actions {
+                self.n_agents * ACTION_DIM
+            } else {
+                0
+            }
     }
 
     /// Whether a record has no floats (never, for a valid environment).
@@ -100,6 +122,12 @@ impl TransitionLayout {
         let start = self.seating().end;
         start..start + self.n_agents
     }
+
+    /// `partner_next_action (n·5)` (population records only; empty otherwise).
+    pub fn partner_next_actions(&self) -> Range<usize> {
+        let start = self.next_seating().end;
+        start..self.len()
+    }
 }
 
 #[cfg(test)]
@@ -114,5 +142,11 @@ mod tests {
         assert_eq!(l.next_seating().end, l.len());
         assert_eq!(l.trainer().end, l.seating().start + 3);
         assert_eq!(l.next_obs().len(), 54);
+        assert!(l.partner_next_actions().is_empty());
+        let mut run = RunConfig::default();
+        run.train.scheme = Scheme::Population;
+        let p = TransitionLayout::for_run(&run);
+        assert_eq!(p.len(), l.len() + 15);
+        assert_eq!(p.partner_next_actions(), l.len()..l.len() + 15);
     }
 }

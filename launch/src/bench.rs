@@ -223,6 +223,9 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         SchemeArg::Shuffle => Scheme::Shuffle,
         SchemeArg::Shared => Scheme::Shared,
         SchemeArg::Ensemble => Scheme::Ensemble,
+        SchemeArg::Population => {
+            anyhow::bail!("--scheme population: the update benchmark times the paper's schemes")
+        }
     };
     let update = want_update.then(|| bench_update(args.repeats, scheme, args.learner_threads));
     if let (Some(u), false) = (&update, args.json) {

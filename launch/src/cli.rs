@@ -68,6 +68,9 @@ pub enum SchemeArg {
     Shared,
     /// K sub-policies per agent, one joint buffer (reference `ensemble.py`).
     Ensemble,
+    /// Fictitious Co-Play: learners trained with frozen partners drawn from --population
+    /// (docs/partners.md).
+    Population,
 }
 
 /// When a shuffle permutation or ensemble members are redrawn.
@@ -166,6 +169,16 @@ pub struct TrainArgs {
     /// Ensemble: sub-policies per agent (K).
     #[arg(long, default_value_t = SchemeOptions::default().ensemble_size)]
     pub ensemble_size: usize,
+    /// Population: the frozen partners, comma-separated run directories (each stands for its
+    /// checkpoints nearest 1/3 and 2/3 of its training and its final one, as Fictitious Co-Play
+    /// uses) or checkpoint files. Every episode one of these checkpoints is drawn and its agents fill
+    /// the slots the learners do not take.
+    #[arg(long, value_delimiter = ',', value_name = "RUN")]
+    pub population: Option<Vec<PathBuf>>,
+    /// Population: agents that learn in every episode (1, or up to agents − 1: the others are
+    /// partners).
+    #[arg(long, default_value_t = 1)]
+    pub population_learners: usize,
     /// Seed of every random stream of the run.
     #[arg(long, default_value_t = TrainConfig::default().seed)]
     pub seed: u64,

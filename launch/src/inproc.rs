@@ -38,7 +38,13 @@ pub fn train(
             None,
         ),
     };
-    let mut actor = ActorCore::new(0, rollout, core.learner().actors().cloned().collect());
+    let partners = common::population::partner_actors(&config)?;
+    let mut actor = ActorCore::new(
+        0,
+        rollout,
+        core.learner().actors().cloned().collect(),
+        partners,
+    );
     let mut params = Vec::new();
     core.actor_params(&mut params);
     actor.set_weights(&params, core.weights_version());

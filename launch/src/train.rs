@@ -38,6 +38,20 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
         SchemeArg::Shuffle => Scheme::Shuffle,
         SchemeArg::Shared => Scheme::Shared,
         SchemeArg::Ensemble => Scheme::Ensemble,
+        SchemeArg::Population => Scheme::Population,
+    };
+    run.population = match (run.train.scheme, &args.population) {
+        (Scheme::Population, None) => {
+            bail!(
+                "--scheme population needs --population RUN,… (the frozen partners' runs or checkpoints)"
+            )
+        }
+        (Scheme::Population, Some(paths)) => Some(
+            common::population::population_of(paths, args.population_learners)
+                .context("--population")?,
+        ),
+        (_, Some(_)) => bail!("--population is only for --scheme population"),
+        (_, None) => None,
     };
     let every = |e: EveryArg| match e {
         EveryArg::Episode => SwitchEvery::Episode,
@@ -97,6 +111,8 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
             ..AnalysisConfig::default()
         },
     };
+    // the partners must be able to act beside the learners: checked before anything is written
+    common::population::partner_actors(&run).context("--population")?;
     let file = ConfigFile { run, deploy };
     file.validate()
         .context("the flags describe an invalid run")?;

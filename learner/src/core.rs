@@ -132,7 +132,7 @@ impl LearnerCore {
         let mut missing = Vec::new();
         let replay = match Replay::saved_episodes(&replay_path)? {
             Some(stamp) if stamp == episodes => {
-                let layout = TransitionLayout::new(&checkpoint.config.env);
+                let layout = TransitionLayout::for_run(&checkpoint.config);
                 Some(Replay::load(&replay_path, layout, episodes)?)
             }
             Some(stamp) => {

@@ -11,6 +11,8 @@
 //! shared all     for k in 0..n:  update the shared networks from slot k with T_k's Adam state
 //! ensemble       for i in 0..n, for m in 0..K:  m_j ~ U{0..K−1} for every j (target members),
 //!                update T_{i·K+m} with r_i, slot i, target actor of slot j = T_{j·K+m_j}
+//! population     for l in 0..L:  update learner l from its own view (`SlotData::Ego`): its slot
+//!                first, its reward; a' of a partner's slot = the partner's recorded next action
 //! ```
 //!
 //! Updates are sequential: a trainer already sees the soft-updated target actors of those before it.
@@ -106,7 +108,7 @@ impl Learner {
             "a trainer list of another scheme"
         );
         let shapes = NetShapes::new(&config.env, config.maddpg.hidden);
-        let layout = TransitionLayout::new(&config.env);
+        let layout = TransitionLayout::for_run(&config);
         Self {
             member_rng,
             order: (0..config.env.n_agents).collect(),
@@ -220,6 +222,21 @@ impl Learner {
                         };
                         trainers.push(self.update(i * size + m, &roles));
                     }
+                }
+            }
+            Scheme::Population => {
+                let learners = self.agents.len();
+                for l in 0..learners {
+                    let roles = UpdateRoles {
+                        own_slot: 0,
+                        reward_of: l,
+                        target_actor_of: vec![l; n],
+                        data: SlotData::Ego {
+                            learner: l,
+                            learners,
+                        },
+                    };
+                    trainers.push(self.update(l, &roles));
                 }
             }
         }

@@ -108,6 +108,17 @@ pub enum SlotData {
         /// For each slot j, the trainer whose buffer fills it (`n_agents` entries).
         buffer_of: Vec<usize>,
     },
+    /// The population scheme: slot 0 holds the record slot s where learner `learner` acted (it moves
+    /// from episode to episode), slots 1.. the other record slots in increasing order, the reward is
+    /// s's. a' of a slot a frozen partner held is the partner's recorded next action
+    /// (`TransitionLayout::partner_next_actions`); of a slot another learner held, that learner's
+    /// target actor. `target_actor_of` is unused but for slot 0.
+    Ego {
+        /// The learner whose update this is (its trainer id).
+        learner: usize,
+        /// Learners L: trainer ids below L are learners, the others frozen partners.
+        learners: usize,
+    },
 }
 
 impl UpdateRoles {
@@ -154,6 +165,8 @@ pub struct UpdateWorkspace {
     done: Vec<f32>,
     /// TD targets.
     y: Vec<f32>,
+    /// Ego gathers: the trainer id at critic slot j of sample b, at `j·B + b`.
+    next_source: Vec<usize>,
     actor_act: Activations<f32>,
     critic_act: Activations<f32>,
     actor_scratch: BackwardScratch<f32>,
@@ -179,6 +192,7 @@ impl UpdateWorkspace {
             reward: vec![0.0; batch],
             done: vec![0.0; batch],
             y: vec![0.0; batch],
+            next_source: vec![0; env.n_agents * batch],
             actor_act: Activations::new(shapes.actor, batch),
             critic_act: Activations::new(shapes.critic, batch),
             actor_scratch: BackwardScratch::new(shapes.actor, batch),
@@ -211,6 +225,46 @@ impl UpdateWorkspace {
             SlotData::TrainerBuffers { buffer_of } => {
                 self.gather_trainer_buffers(replay, buffer_of, roles.reward_of)
             }
+            SlotData::Ego { learner, .. } => self.gather_ego(replay, *learner),
+        }
+    }
+
+    /// Per sample b, record t: critic slot 0 ← the record slot s where `learner` acted, slots 1.. ←
+    /// the other record slots in increasing order; the partners' recorded next actions go straight
+    /// into the action rows of `x_next` (a learner's are overwritten by its target actor after), and
+    /// the trainer id of each slot into `next_source`.
+    fn gather_ego(&mut self, replay: &Replay, learner: usize) {
+        let layout = replay.layout();
+        let (n, d, batch) = (self.n_agents, self.obs_dim, self.batch);
+        let rows = self.x.nrows();
+        let x = self.x.as_mut_slice();
+        let x_next = self.x_next.as_mut_slice();
+        for (b, &i) in self.indices.iter().enumerate() {
+            let record = replay.record(i);
+            let trainer = &record[layout.trainer()];
+            let own = trainer
+                .iter()
+                .position(|&t| t as usize == learner)
+                .expect("every population record seats every learner");
+            let column = &mut x[b * rows..(b + 1) * rows];
+            let next = &mut x_next[b * rows..(b + 1) * rows];
+            let others = (0..n).filter(|&s| s != own);
+            for (j, s) in std::iter::once(own).chain(others).enumerate() {
+                let (o, a, o2, a2) = (
+                    layout.obs().start + s * d,
+                    layout.actions().start + s * ACTION_DIM,
+                    layout.next_obs().start + s * d,
+                    layout.partner_next_actions().start + s * ACTION_DIM,
+                );
+                let act = n * d + j * ACTION_DIM..n * d + (j + 1) * ACTION_DIM;
+                column[j * d..(j + 1) * d].copy_from_slice(&record[o..o + d]);
+                column[act.clone()].copy_from_slice(&record[a..a + ACTION_DIM]);
+                next[j * d..(j + 1) * d].copy_from_slice(&record[o2..o2 + d]);
+                next[act].copy_from_slice(&record[a2..a2 + ACTION_DIM]);
+                self.next_source[j * batch + b] = trainer[s] as usize;
+            }
+            self.reward[b] = record[layout.rewards().start + own];
+            self.done[b] = record[layout.done().start + own];
         }
     }
 
@@ -298,17 +352,21 @@ pub fn update_trainer(
     ws.gather(replay, roles);
 
     // Target actions a'_j = GumbelSoftmax(π'_j(o'_j)), sampled with fresh noise.
-    for j in 0..ws.n_agents {
-        let target_actor = &agents[roles.target_actor_of[j]].target_actor;
-        target_actor.forward(
-            &ws.x_next.rows(ws.obs_rows(j).start, ws.obs_dim),
-            &mut ws.actor_act,
-        );
-        gumbel_softmax(&ws.actor_act.out, rngs.noise, &mut ws.a_hat);
-        let rows = ws.action_rows(j);
-        ws.x_next
-            .rows_mut(rows.start, ACTION_DIM)
-            .copy_from(&ws.a_hat);
+    if let SlotData::Ego { learner, learners } = roles.data {
+        ego_target_actions(agents, learner, learners, ws, rngs.noise);
+    } else {
+        for j in 0..ws.n_agents {
+            let target_actor = &agents[roles.target_actor_of[j]].target_actor;
+            target_actor.forward(
+                &ws.x_next.rows(ws.obs_rows(j).start, ws.obs_dim),
+                &mut ws.actor_act,
+            );
+            gumbel_softmax(&ws.actor_act.out, rngs.noise, &mut ws.a_hat);
+            let rows = ws.action_rows(j);
+            ws.x_next
+                .rows_mut(rows.start, ACTION_DIM)
+                .copy_from(&ws.a_hat);
+        }
     }
 
     let agent = &mut agents[k];
@@ -422,6 +480,45 @@ pub fn update_trainer(
     }
 }
 
+/// The population's target actions (after [`UpdateWorkspace::gather_ego`]): slot 0 from `learner`'s
+/// target actor; in slots 1.., for every other learner ℓ in order, ℓ's target actor over the whole
+/// batch (so the noise drawn does not depend on the samples), kept in the samples where ℓ sat; the
+/// partners' recorded actions stay where partners sat.
+fn ego_target_actions(
+    agents: &[AgentState],
+    learner: usize,
+    learners: usize,
+    ws: &mut UpdateWorkspace,
+    noise: &mut impl Rng,
+) {
+    let batch = ws.batch;
+    agents[learner]
+        .target_actor
+        .forward(&ws.x_next.rows(0, ws.obs_dim), &mut ws.actor_act);
+    gumbel_softmax(&ws.actor_act.out, noise, &mut ws.a_hat);
+    let rows = ws.action_rows(0);
+    ws.x_next
+        .rows_mut(rows.start, ACTION_DIM)
+        .copy_from(&ws.a_hat);
+    for j in 1..ws.n_agents {
+        for other in (0..learners).filter(|&l| l != learner) {
+            agents[other].target_actor.forward(
+                &ws.x_next.rows(ws.obs_rows(j).start, ws.obs_dim),
+                &mut ws.actor_act,
+            );
+            gumbel_softmax(&ws.actor_act.out, noise, &mut ws.a_hat);
+            let rows = ws.action_rows(j);
+            for b in 0..batch {
+                if ws.next_source[j * batch + b] == other {
+                    ws.x_next
+                        .view_mut((rows.start, b), (ACTION_DIM, 1))
+                        .copy_from(&ws.a_hat.column(b));
+                }
+            }
+        }
+    }
+}
+
 /// Floating-point operations (2 per multiply–add) of the matrix products of one update round:
 /// every trainer does n target-actor passes, a target-critic pass, the critic's forward and backward,
 /// and the actor loss (actor forward, critic forward, critic backward to the action rows only, actor
@@ -437,4 +534,91 @@ pub fn round_flops(shapes: NetShapes, n_agents: usize, batch: usize) -> f64 {
         + hidden_back(c) + ACTION_DIM * c.hidden // critic backward to the action rows
         + fwd(a) + hidden_back(a); // actor weight and hidden gradients
     2.0 * (n_agents * per_sample * batch) as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::config::{RunConfig, Scheme};
+    use common::rng::{Stream, stream};
+    use common::seating::Seating;
+    use common::transition::TransitionLayout;
+
+    /// A population record whose every float names its block, slot and position: obs 1000·s + k,
+    /// action 2000·s + k, next obs 3000·s + k, partner action 4000·s + k, reward 10·s; learner 0 in
+    /// slot `own`, partners (network ids 1 + j) elsewhere.
+    fn record(layout: &TransitionLayout, own: usize) -> Vec<f32> {
+        let mut r = vec![0.0; layout.len()];
+        let (d, n) = (layout.obs_dim, layout.n_agents);
+        for s in 0..n {
+            for k in 0..d {
+                r[layout.obs().start + s * d + k] = (1000 * s + k) as f32;
+                r[layout.next_obs().start + s * d + k] = (3000 * s + k) as f32;
+            }
+            for k in 0..ACTION_DIM {
+                r[layout.actions().start + s * ACTION_DIM + k] = (2000 * s + k) as f32;
+                r[layout.partner_next_actions().start + s * ACTION_DIM + k] = (4000 * s + k) as f32;
+            }
+            r[layout.rewards().start + s] = (10 * s) as f32;
+        }
+        let seating = Seating {
+            trainer: (0..n).map(|s| if s == own { 0 } else { 1 + s }).collect(),
+            member: vec![0; n],
+        };
+        seating.write(&mut r[layout.seating()]);
+        seating.write(&mut r[layout.next_seating()]);
+        r
+    }
+
+    #[test]
+    fn the_ego_gather_puts_the_learner_first_and_keeps_the_partners_recorded_next_actions() {
+        let mut run = RunConfig::default();
+        run.train.scheme = Scheme::Population;
+        let layout = TransitionLayout::for_run(&run);
+        let mut replay = Replay::new(layout, 16);
+        for own in 0..3 {
+            replay.push(&record(&layout, own));
+        }
+        let shapes = NetShapes::new(&run.env, 8);
+        let mut ws = UpdateWorkspace::new(&run.env, shapes, 3);
+        ws.indices = vec![2, 0, 1];
+        ws.gather_ego(&replay, 0);
+        let d = layout.obs_dim;
+        for (b, own) in [2usize, 0, 1].into_iter().enumerate() {
+            let others: Vec<usize> = (0..3).filter(|&s| s != own).collect();
+            let order = [own, others[0], others[1]];
+            for (j, &s) in order.iter().enumerate() {
+                assert_eq!(ws.x[(j * d, b)], (1000 * s) as f32, "obs of slot {j}");
+                assert_eq!(ws.x_next[(j * d + 1, b)], (3000 * s + 1) as f32);
+                let a = ws.action_rows(j).start;
+                assert_eq!(ws.x[(a + 4, b)], (2000 * s + 4) as f32);
+                assert_eq!(ws.x_next[(a + 2, b)], (4000 * s + 2) as f32);
+                assert_eq!(ws.next_source[j * 3 + b], if j == 0 { 0 } else { 1 + s });
+            }
+            assert_eq!(ws.reward[b], (10 * own) as f32);
+        }
+        // the target actions: the learner's own slot from its target actor, partners' as recorded
+        let agents = vec![new_agent(shapes, AdamConfig::default(), 1, 0)];
+        let partner_rows = ws
+            .x_next
+            .rows(ws.action_rows(1).start, 2 * ACTION_DIM)
+            .into_owned();
+        ego_target_actions(
+            &agents,
+            0,
+            1,
+            &mut ws,
+            &mut stream(1, Stream::UpdateNoise, 0),
+        );
+        assert_eq!(
+            ws.x_next.rows(ws.action_rows(1).start, 2 * ACTION_DIM),
+            partner_rows
+        );
+        for b in 0..3 {
+            let own = ws
+                .x_next
+                .view((ws.action_rows(0).start, b), (ACTION_DIM, 1));
+            assert!((own.sum() - 1.0).abs() < 1e-5, "a distribution: {own}");
+        }
+    }
 }

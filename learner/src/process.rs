@@ -97,7 +97,7 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
             let header: TransitionBatchV1 = *sample.user_header();
             let actor = header.actor_id as usize;
             if actor >= MAX_ACTORS
-                || header.record_len as usize != TransitionLayout::new(&core.config().env).len()
+                || header.record_len as usize != TransitionLayout::for_run(core.config()).len()
             {
                 return Err(LearnerError::Protocol(format!(
                     "a batch from actor {actor} with records of {} floats does not match this run",

@@ -1,0 +1,234 @@
+//! End-to-end: the population scheme (Fictitious Co-Play, docs/partners.md). Tiny vanilla runs are its
+//! frozen partners; a population run trains inproc and in lockstep to the same checkpoints, records
+//! its population, leaves the partners untouched, evaluates and plays in the cross-play matrix, and
+//! every bad flag is refused with a message that names it.
+
+use std::path::Path;
+
+use common::checkpoint::Checkpoint;
+use common::config::Scheme;
+use tests::{TempDir, assert_clean_failure, intentions, stderr, train_tiny};
+
+/// A tiny vanilla run with checkpoints at 24 and 48 episodes (its population entries: the ones
+/// nearest a third and two thirds, 24, and the final one, 48).
+fn partner_run(dir: &Path, seed: &str) {
+    let out = train_tiny(
+        dir,
+        &[
+            "--transport",
+            "inproc",
+            "--episodes",
+            "48",
+            "--save-every",
+            "24",
+            "--seed",
+            seed,
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+}
+
+fn population_flags<'a>(population: &'a str, learners: &'a str) -> Vec<&'a str> {
+    vec![
+        "--scheme",
+        "population",
+        "--population",
+        population,
+        "--population-learners",
+        learners,
+        "--episodes",
+        "48",
+        "--save-every",
+        "24",
+        "--seed",
+        "5",
+    ]
+}
+
+#[test]
+fn a_population_run_trains_the_same_inproc_and_in_lockstep_and_records_its_partners() {
+    let tmp = TempDir::new("population");
+    let (p1, p2) = (tmp.path.join("vanilla-1"), tmp.path.join("vanilla-2"));
+    partner_run(&p1, "1");
+    partner_run(&p2, "2");
+    let population = format!("{},{}", p1.display(), p2.display());
+    let partner_before = std::fs::read(p1.join("checkpoints/ckpt-000000048.bin")).unwrap();
+    for learners in ["1", "2"] {
+        let (a, b) = (
+            tmp.path.join(format!("population-{learners}-inproc")),
+            tmp.path.join(format!("population-{learners}-lockstep")),
+        );
+        let flags = population_flags(&population, learners);
+        let out = train_tiny(&a, &[&["--transport", "inproc"][..], &flags].concat());
+        assert!(out.status.success(), "inproc: {}", stderr(&out));
+        let out = train_tiny(
+            &b,
+            &[
+                &[
+                    "--actors",
+                    "1",
+                    "--lockstep",
+                    "--eval-episodes",
+                    "10",
+                    "--final-eval-episodes",
+                    "20",
+                ][..],
+                &flags,
+            ]
+            .concat(),
+        );
+        assert!(out.status.success(), "lockstep: {}", stderr(&out));
+        for ckpt in ["ckpt-000000024.bin", "ckpt-000000048.bin"] {
+            let x = std::fs::read(a.join("checkpoints").join(ckpt)).unwrap();
+            let y = std::fs::read(b.join("checkpoints").join(ckpt)).unwrap();
+            assert!(
+                x == y,
+                "learners {learners}: {ckpt} differs between inproc and lockstep"
+            );
+        }
+        let c = Checkpoint::load(&a.join("checkpoints/ckpt-000000048.bin")).unwrap();
+        assert_eq!(c.config.train.scheme, Scheme::Population);
+        assert_eq!(c.agents.len(), learners.parse::<usize>().unwrap());
+        assert!(c.progress.update_rounds > 0, "no update ran");
+        let population = c.config.population.as_ref().unwrap();
+        // each run directory stands for its checkpoints at a third, two thirds (both 24) and the end
+        let names: Vec<String> = population
+            .members
+            .iter()
+            .map(|m| m.checkpoint.display().to_string())
+            .collect();
+        assert_eq!(names.len(), 4, "{names:?}");
+        assert!(names[0].ends_with("vanilla-1/checkpoints/ckpt-000000024.bin"));
+        assert!(names[3].ends_with("vanilla-2/checkpoints/ckpt-000000048.bin"));
+        assert!(
+            b.join("eval-final.json").is_file(),
+            "the evaluator evaluated the final checkpoint"
+        );
+    }
+    assert_eq!(
+        std::fs::read(p1.join("checkpoints/ckpt-000000048.bin")).unwrap(),
+        partner_before,
+        "the partners are frozen"
+    );
+
+    // the learner plays with the partners of the zoo and in the cross-play matrix
+    let run = tmp.path.join("population-1-inproc");
+    let out = intentions(&[
+        "evaluate",
+        run.to_str().unwrap(),
+        "--episodes",
+        "20",
+        "--sheldon",
+        "--json",
+    ]);
+    assert!(out.status.success(), "evaluate: {}", stderr(&out));
+    let lineup = format!("self,{}:1,nearest", p2.display());
+    let out = intentions(&[
+        "evaluate",
+        run.to_str().unwrap(),
+        "--episodes",
+        "20",
+        "--partners",
+        &lineup,
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "evaluate --partners: {}",
+        stderr(&out)
+    );
+    let matrix = tmp.path.join("crossplay");
+    let out = intentions(&[
+        "crossplay",
+        run.to_str().unwrap(),
+        p1.to_str().unwrap(),
+        p2.to_str().unwrap(),
+        "--episodes",
+        "20",
+        "--out",
+        matrix.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(out.status.success(), "crossplay: {}", stderr(&out));
+    assert!(matrix.join("crossplay.csv").is_file());
+
+    // a population run resumes from a checkpoint (its seatings name partner networks)
+    let final_ckpt = run.join("checkpoints/ckpt-000000048.bin");
+    std::fs::remove_file(&final_ckpt).unwrap();
+    let out = intentions(&["train", "--resume", run.to_str().unwrap(), "--quiet"]);
+    assert!(out.status.success(), "resume: {}", stderr(&out));
+    let c = Checkpoint::load(&final_ckpt).unwrap();
+    assert_eq!(c.progress.episodes, 48);
+}
+
+#[test]
+fn bad_population_flags_are_refused_naming_what_is_wrong() {
+    let tmp = TempDir::new("population-bad");
+    let partner = tmp.path.join("vanilla-1");
+    partner_run(&partner, "1");
+    let p = partner.to_str().unwrap();
+    let run = tmp.path.join("run");
+    let out = train_tiny(&run, &["--transport", "inproc", "--scheme", "population"]);
+    assert_clean_failure(&out, "--population");
+    let missing = tmp.path.join("nowhere");
+    let out = train_tiny(
+        &run,
+        &[
+            "--transport",
+            "inproc",
+            "--scheme",
+            "population",
+            "--population",
+            missing.to_str().unwrap(),
+        ],
+    );
+    assert_clean_failure(&out, "nowhere");
+    let out = train_tiny(&run, &["--transport", "inproc", "--population", p]);
+    assert_clean_failure(&out, "only for --scheme population");
+    let out = train_tiny(
+        &run,
+        &[
+            "--transport",
+            "inproc",
+            "--scheme",
+            "population",
+            "--population",
+            p,
+            "--population-learners",
+            "3",
+        ],
+    );
+    assert_clean_failure(&out, "population.learners");
+    // partners of another width cannot act beside the learners
+    let narrow = tmp.path.join("narrow");
+    let out = intentions(&[
+        "train",
+        "--run-dir",
+        narrow.to_str().unwrap(),
+        "--transport",
+        "inproc",
+        "--episodes",
+        "20",
+        "--min-replay",
+        "400",
+        "--batch-size",
+        "64",
+        "--hidden",
+        "8",
+        "--quiet",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = train_tiny(
+        &run,
+        &[
+            "--transport",
+            "inproc",
+            "--force",
+            "--scheme",
+            "population",
+            "--population",
+            narrow.to_str().unwrap(),
+        ],
+    );
+    assert_clean_failure(&out, "hidden units");
+}
