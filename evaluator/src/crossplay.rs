@@ -117,7 +117,7 @@ pub struct Crossplay {
     pub cells: Vec<Cell>,
     /// `all_covered[A][B]` = M[A][B], the mean over slots.
     pub all_covered: Vec<Vec<f64>>,
-    /// One summary per scheme present, in the order vanilla, shuffle, shared, ensemble.
+    /// One summary per scheme present, in the order vanilla, shuffle, shared, ensemble, population.
     pub schemes: Vec<SchemeSummary>,
 }
 
@@ -227,13 +227,14 @@ pub fn crossplay(
     })
 }
 
-/// The summary of every scheme present, in the order vanilla, shuffle, shared, ensemble.
+/// The summary of every scheme present, in the order vanilla, shuffle, shared, ensemble, population.
 pub fn summaries(runs: &[RunEntry], matrix: &[Vec<f64>]) -> Vec<SchemeSummary> {
     let order = [
         Scheme::Vanilla,
         Scheme::Shuffle,
         Scheme::Shared,
         Scheme::Ensemble,
+        Scheme::Population,
     ];
     let mut out = Vec::new();
     for scheme in order.map(|s| s.name()) {

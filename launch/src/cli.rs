@@ -417,6 +417,19 @@ pub struct ReproduceArgs {
     /// Episodes of each probe set recorded during training.
     #[arg(long, default_value_t = AnalysisConfig::default().probe_episodes)]
     pub probe_episodes: u64,
+    /// With `--schemes population`: the seeds of the vanilla runs (OUT/runs/vanilla-S, trained
+    /// first unless they exist) whose checkpoints at 1/3, 2/3 and the end are the frozen partners;
+    /// population runs take the seeds 1..=--seeds that are not among these.
+    #[arg(long, value_delimiter = ',', default_values_t = [6u64, 7, 8, 9, 10])]
+    pub population_seeds: Vec<u64>,
+    /// With `--schemes population`: agents that learn in every episode.
+    #[arg(long, default_value_t = 1)]
+    pub population_learners: usize,
+    /// With `--schemes population`: a finished grid of the four paper schemes (e.g. results/paper)
+    /// whose runs are the held-out partners of the report's cross-play and partner-zoo tables
+    /// (docs/partners.md).
+    #[arg(long, value_name = "DIR")]
+    pub held_out: Option<PathBuf>,
     /// Smaller networks, batches and warm-up for a quick trial of the whole pipeline (passed to every
     /// `train`) [default: the paper's 128 hidden units, batch 1024, 25 600 transitions].
     #[command(flatten)]

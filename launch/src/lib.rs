@@ -1,6 +1,7 @@
 //! The `intentions` command line: every subcommand as a function over the component libraries.
 
 pub mod bench;
+pub mod beyond;
 pub mod cli;
 pub mod crossplay;
 pub mod distributed;

@@ -35,6 +35,8 @@ struct Job {
     scheme: String,
     seed: u64,
     dir: PathBuf,
+    /// Flags of this run's `train` beyond the grid's (the population's partners).
+    extra: Vec<String>,
 }
 
 /// What the workers share.
@@ -77,20 +79,57 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
     // (what evaluate, crossplay and view read); not the periodic checkpoints, replay buffers or probes
     let ignore = args.out.join(".gitignore");
     if !ignore.exists() {
-        std::fs::write(&ignore, ignore_file(args.episodes))
+        let population = args.schemes.contains(&SchemeArg::Population);
+        let save_every = common::config::TrainConfig::default().save_every;
+        std::fs::write(&ignore, ignore_file(args.episodes, population, save_every))
             .with_context(|| format!("cannot write {}", ignore.display()))?;
     }
     let mut schemes: Vec<String> = args.schemes.iter().map(|&s| scheme_name(s)).collect();
     schemes.dedup();
+    let job = |scheme: &str, seed: u64, extra: Vec<String>| Job {
+        dir: runs.join(format!("{scheme}-{seed}")),
+        scheme: scheme.to_owned(),
+        seed,
+        extra,
+    };
     let mut jobs: Vec<Job> = schemes
         .iter()
+        .filter(|s| *s != "population")
         .flat_map(|s| (1..=args.seeds).map(move |seed| (s.clone(), seed)))
-        .map(|(scheme, seed)| Job {
-            dir: runs.join(format!("{scheme}-{seed}")),
-            scheme,
-            seed,
-        })
+        .map(|(scheme, seed)| job(&scheme, seed, Vec::new()))
         .collect();
+    // The population scheme trains in a second phase, against the vanilla runs of the first:
+    // OUT/runs/vanilla-S for every --population-seeds S (trained here unless they exist).
+    let mut population_jobs = Vec::new();
+    if schemes.iter().any(|s| s == "population") {
+        if args.population_seeds.is_empty() {
+            bail!("--schemes population needs --population-seeds (the vanilla runs it plays with)");
+        }
+        let mut members = Vec::new();
+        for &seed in &args.population_seeds {
+            if !jobs.iter().any(|j| j.scheme == "vanilla" && j.seed == seed) {
+                jobs.push(job("vanilla", seed, Vec::new()));
+            }
+            members.push(
+                runs.join(format!("vanilla-{seed}"))
+                    .to_string_lossy()
+                    .into_owned(),
+            );
+        }
+        let extra = vec![
+            "--population".to_owned(),
+            members.join(","),
+            "--population-learners".to_owned(),
+            args.population_learners.to_string(),
+        ];
+        population_jobs = (1..=args.seeds)
+            .filter(|seed| !args.population_seeds.contains(seed))
+            .map(|seed| job("population", seed, extra.clone()))
+            .collect();
+        if population_jobs.is_empty() {
+            bail!("--seeds: every population seed is also a --population-seeds seed");
+        }
+    }
     // Longest first, so that the two cores finish together: an ensemble round updates 3·K trainers,
     // shared-once one, the others three.
     let cost = |scheme: &str| match scheme {
@@ -99,11 +138,11 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
         _ => 1,
     };
     jobs.sort_by_key(|j| std::cmp::Reverse(cost(&j.scheme)));
-    let jobs: VecDeque<Job> = jobs.into();
+    let phases = [jobs, population_jobs];
     let shared = Shared {
         args,
-        total: jobs.len(),
-        queue: Mutex::new(jobs),
+        total: phases.iter().map(Vec::len).sum(),
+        queue: Mutex::default(),
         done: Mutex::default(),
         failures: Mutex::default(),
         children: Mutex::default(),
@@ -111,37 +150,32 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
         started: Instant::now(),
     };
     eprintln!(
-        "reproduce: {} runs ({} schemes × {} seeds), {} at a time",
+        "reproduce: {} runs ({} schemes × {} seeds{}), {} at a time",
         shared.total,
         schemes.len(),
         args.seeds,
+        if phases[1].is_empty() {
+            String::new()
+        } else {
+            format!(
+                ", then the population runs after their {} partner runs",
+                args.population_seeds.len()
+            )
+        },
         args.jobs
     );
-    std::thread::scope(|scope| {
-        for w in 0..args.jobs.min(shared.total) {
-            let shared = &shared;
-            let core = args.cores[w % args.cores.len()];
-            scope.spawn(move || worker(shared, core));
+    let mut through = 0;
+    for phase in phases {
+        if phase.is_empty() || !shared.failures.lock().unwrap().is_empty() {
+            continue;
         }
-        // Forward a stop to the children (they write a final checkpoint); queued runs are not
-        // started (`child` checks the signal under the same lock), so the workers end once the
-        // running children have saved and exited.
-        let mut forwarded = false;
-        while shared.done.lock().unwrap().len() + shared.failures.lock().unwrap().len()
-            < shared.total
-        {
-            if !forwarded && shared.signals.received().is_some() {
-                for &pid in shared.children.lock().unwrap().iter() {
-                    let _ = kill(Pid::from_raw(pid as i32), Signal::SIGTERM);
-                }
-                forwarded = true;
-            }
-            if forwarded && shared.children.lock().unwrap().is_empty() {
-                break;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(100));
+        through += phase.len();
+        *shared.queue.lock().unwrap() = phase.into();
+        run_phase(&shared, through);
+        if shared.signals.received().is_some() {
+            break;
         }
-    });
+    }
     if let Some(signal) = shared.signals.received() {
         // the time spent so far counts towards the grid's wall time when it is continued
         report_wall(&args.out, shared.started)?;
@@ -167,19 +201,83 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
         wall_seconds: report_wall(&args.out, shared.started)?,
         eval_episodes: args.eval_episodes,
     };
-    let report = write_report(&args.out, &summaries, &meta)?;
+    let population: Vec<RunSummary> = summaries
+        .iter()
+        .filter(|r| r.scheme == "population")
+        .cloned()
+        .collect();
+    let report = if population.is_empty() {
+        write_report(&args.out, &summaries, &meta)?
+    } else {
+        // the population's report: its agents and the held-out grid's with partners never met
+        let Some(held_out) = &args.held_out else {
+            bail!(
+                "the population runs are trained; --held-out DIR (a grid of the paper's schemes, e.g. results/paper) names the partners its report tests them with"
+            );
+        };
+        crate::beyond::write_beyond(&crate::beyond::BeyondInput {
+            out: &args.out,
+            population: &population,
+            held_out,
+            episodes: args.eval_episodes,
+            threads: args.jobs,
+            command: meta.command.clone(),
+        })?
+    };
     eprintln!("reproduce: {}", report.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// Runs the queued jobs on `--jobs` workers until `through` jobs of the grid are done or failed, or
+/// a stop was forwarded to the children and they have exited.
+fn run_phase(shared: &Shared<'_>, through: usize) {
+    let args = shared.args;
+    let queued = shared.queue.lock().unwrap().len();
+    std::thread::scope(|scope| {
+        for w in 0..args.jobs.min(queued) {
+            let core = args.cores[w % args.cores.len()];
+            scope.spawn(move || worker(shared, core));
+        }
+        // Forward a stop to the children (they write a final checkpoint); queued runs are not
+        // started (`child` checks the signal under the same lock), so the workers end once the
+        // running children have saved and exited.
+        let mut forwarded = false;
+        while shared.done.lock().unwrap().len() + shared.failures.lock().unwrap().len() < through {
+            if !forwarded && shared.signals.received().is_some() {
+                for &pid in shared.children.lock().unwrap().iter() {
+                    let _ = kill(Pid::from_raw(pid as i32), Signal::SIGTERM);
+                }
+                forwarded = true;
+            }
+            if forwarded && shared.children.lock().unwrap().is_empty() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+    });
 }
 
 /// The command as typed, for the report.
 /// The `.gitignore` that `reproduce` writes into its output folder: everything of a run directory is
 /// kept but its periodic checkpoints, its replay buffer, probes, logs and lock.
-fn ignore_file(episodes: u64) -> String {
-    format!(
-        "runs/*/checkpoints/*\n!runs/*/checkpoints/{}\nruns/*/probes.npz\nruns/*/logs/\nruns/*/.lock\n",
-        common::checkpoint::Checkpoint::file_name(episodes)
-    )
+/// With a population, the vanilla runs also keep the checkpoints nearest 1/3 and 2/3 of their
+/// training (saved every `save_every` episodes): the population's other partners.
+fn ignore_file(episodes: u64, population: bool, save_every: u64) -> String {
+    use common::checkpoint::Checkpoint;
+    let mut text = format!(
+        "runs/*/checkpoints/*\n!runs/*/checkpoints/{}\n",
+        Checkpoint::file_name(episodes)
+    );
+    if population {
+        for k in [1, 2] {
+            let nearest = (k * episodes + save_every * 3 / 2) / (3 * save_every) * save_every;
+            text += &format!(
+                "!runs/vanilla-*/checkpoints/{}\n",
+                Checkpoint::file_name(nearest)
+            );
+        }
+    }
+    text + "runs/*/probes.npz\nruns/*/logs/\nruns/*/.lock\n"
 }
 
 fn command_line() -> String {
@@ -346,6 +444,7 @@ fn run_job(shared: &Shared<'_>, job: &Job, core: usize) -> Result<JobOutcome> {
                 "--cores",
                 &core_arg,
             ]);
+            a.extend(job.extra.iter().cloned());
             a.extend(args.sizes.to_args());
             match args.transport {
                 Transport::Inproc => a.extend(strings(&["--transport", "inproc"])),
@@ -449,11 +548,18 @@ mod tests {
     fn the_grids_gitignore_keeps_the_final_checkpoint_and_leaves_out_the_rest() {
         let root = std::env::temp_dir().join(format!("intentions-ignore-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&root);
-        let ckpts = root.join("runs/vanilla-1/checkpoints");
-        std::fs::create_dir_all(&ckpts).unwrap();
-        std::fs::write(root.join(".gitignore"), ignore_file(100_000)).unwrap();
+        for run in ["vanilla-1", "population-1"] {
+            std::fs::create_dir_all(root.join("runs").join(run).join("checkpoints")).unwrap();
+        }
+        std::fs::write(root.join(".gitignore"), ignore_file(100_000, true, 1000)).unwrap();
         let files = [
             ("runs/vanilla-1/checkpoints/ckpt-000100000.bin", false),
+            // the population's partners: a vanilla run's checkpoints at 1/3 and 2/3
+            ("runs/vanilla-1/checkpoints/ckpt-000033000.bin", false),
+            ("runs/vanilla-1/checkpoints/ckpt-000067000.bin", false),
+            ("runs/vanilla-1/checkpoints/ckpt-000034000.bin", true),
+            ("runs/population-1/checkpoints/ckpt-000033000.bin", true),
+            ("runs/population-1/checkpoints/ckpt-000100000.bin", false),
             ("runs/vanilla-1/checkpoints/ckpt-000099000.bin", true),
             ("runs/vanilla-1/checkpoints/replay.bin", true),
             ("runs/vanilla-1/probes.npz", true),

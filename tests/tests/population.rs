@@ -232,3 +232,94 @@ fn bad_population_flags_are_refused_naming_what_is_wrong() {
     );
     assert_clean_failure(&out, "hidden units");
 }
+
+/// The flags of a tiny `reproduce`: small networks, 60 episodes, inproc, 60 evaluation episodes.
+const TINY_GRID: &[&str] = &[
+    "--episodes",
+    "60",
+    "--eval-episodes",
+    "60",
+    "--hidden",
+    "16",
+    "--batch-size",
+    "64",
+    "--min-replay",
+    "400",
+    "--transport",
+    "inproc",
+    "--jobs",
+    "2",
+];
+
+#[test]
+fn reproduce_trains_the_partners_then_the_population_and_reports_it_against_held_out_runs() {
+    let tmp = TempDir::new("population-reproduce");
+    let (paper, beyond) = (tmp.path.join("paper"), tmp.path.join("beyond"));
+    let (paper_s, beyond_s) = (paper.to_str().unwrap(), beyond.to_str().unwrap());
+    let grid = |args: &[&str]| intentions(&[&["reproduce"][..], args, TINY_GRID].concat());
+    let out = grid(&[
+        "--out",
+        paper_s,
+        "--schemes",
+        "vanilla,shared",
+        "--seeds",
+        "2",
+    ]);
+    assert!(out.status.success(), "held-out grid: {}", stderr(&out));
+    let population = [
+        "--out",
+        beyond_s,
+        "--schemes",
+        "population",
+        "--seeds",
+        "2",
+        "--population-seeds",
+        "3,4",
+    ];
+    // without held-out partners the runs train, and the report names the missing flag
+    let out = grid(&population);
+    assert_clean_failure(&out, "--held-out");
+    for run in ["vanilla-3", "vanilla-4", "population-1", "population-2"] {
+        assert!(
+            beyond.join("runs").join(run).join("summary.json").is_file(),
+            "{run} trained"
+        );
+    }
+    let c =
+        Checkpoint::load(&beyond.join("runs/population-1/checkpoints/ckpt-000000060.bin")).unwrap();
+    let members = &c.config.population.as_ref().unwrap().members;
+    // 60-episode partners have one checkpoint, their final one, which stands for all three
+    assert_eq!(members.len(), 2);
+    assert!(
+        members[0]
+            .checkpoint
+            .ends_with("vanilla-3/checkpoints/ckpt-000000060.bin")
+    );
+    // the same command with --held-out reuses every run and writes the report
+    let out = grid(&[&population[..], &["--held-out", paper_s]].concat());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let report = std::fs::read_to_string(beyond.join("report.md")).unwrap();
+    for needle in [
+        "| population | 2 |",
+        "| vanilla | 2 |",
+        "| shared | 2 |",
+        "held-out",
+    ] {
+        assert!(
+            report.contains(needle),
+            "report.md lacks {needle:?}:\n{report}"
+        );
+    }
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(beyond.join("beyond.json")).unwrap()).unwrap();
+    assert_eq!(json["runs"].as_array().unwrap().len(), 6);
+    for file in [
+        "crossplay/crossplay.csv",
+        "figures/beyond.png",
+        ".gitignore",
+    ] {
+        assert!(beyond.join(file).is_file(), "{file}");
+    }
+    let ignore = std::fs::read_to_string(beyond.join(".gitignore")).unwrap();
+    assert!(ignore.contains("!runs/vanilla-*/checkpoints/"), "{ignore}");
+}

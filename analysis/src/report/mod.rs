@@ -42,22 +42,43 @@ pub struct RunEvaluation {
     pub sheldon: Vec<Vec<f64>>,
 }
 
+/// JSON writes a NaN (a readout of too few episodes) as `null`; these read it back as NaN.
+mod nan_as_null {
+    use serde::{Deserialize, Deserializer};
+
+    pub fn four<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 4], D::Error> {
+        let v = <[Option<f64>; 4]>::deserialize(d)?;
+        Ok(v.map(|x| x.unwrap_or(f64::NAN)))
+    }
+
+    pub fn one<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
 /// Mean test accuracies of a run's readout, per feature (obs, h1, h2, act).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ReadoutDigest {
     /// Reader = target, mean over readers and timesteps.
+    #[serde(deserialize_with = "nan_as_null::four")]
     pub own: [f64; 4],
     /// Reader ≠ target, mean over pairs and timesteps.
+    #[serde(deserialize_with = "nan_as_null::four")]
     pub others: [f64; 4],
     /// Reader = target at t = 0.
+    #[serde(deserialize_with = "nan_as_null::four")]
     pub own_first: [f64; 4],
     /// Reader = target at the last step.
+    #[serde(deserialize_with = "nan_as_null::four")]
     pub own_last: [f64; 4],
     /// Reader ≠ target at t = 0.
+    #[serde(deserialize_with = "nan_as_null::four")]
     pub others_first: [f64; 4],
     /// Reader ≠ target at the last step.
+    #[serde(deserialize_with = "nan_as_null::four")]
     pub others_last: [f64; 4],
     /// Mean chance level (share of the most frequent label) over targets.
+    #[serde(deserialize_with = "nan_as_null::one")]
     pub chance: f64,
 }
 

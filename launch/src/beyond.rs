@@ -1,0 +1,480 @@
+//! The report of `intentions reproduce --schemes population` (results/beyond): does training against a
+//! population of partners close the generalisation gap, and does it change intention reading?
+//!
+//! Every agent is tested with partners it never trained with (docs/partners.md):
+//!
+//! ```text
+//! held-out  H = the vanilla runs of --held-out (results/paper), none of them in the population
+//! self(A)   = all covered of A's final evaluation (its own agents; a population run: its learner
+//!             in every slot)
+//! sheldon(A)= mean of A's Sheldon grid (each agent with two Sheldons, 9 configurations)
+//! cross(A)  = mean over B ∈ H, B ≠ A, and slots i of all covered(agent i of A, the others of B)
+//! zoo(A, P) = mean over slots i of all covered(agent i of A, partner P in the other slots),
+//!             P ∈ {nearest, random, noisy copy (τ = 1) of the agents of the first B ∈ H, B ≠ A}
+//! ```
+//!
+//! Each is summarised per scheme over its runs (mean, std, 95 % t-interval), and the population's
+//! cross(A) and zoo(A, P) are compared with each scheme's by Welch's test. Every number is computed
+//! from the runs' final checkpoints: the matrix with `evaluator::crossplay` (written to
+//! `OUT/crossplay/`), the zoo with `evaluator::lineup`, on the resets of seed 1 (the same episodes for
+//! every cell).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use analysis::figures::{Bar, BarGroup, bar_chart, figure_path};
+use analysis::report::RunSummary;
+use analysis::stats::{Estimate, Published, welch};
+use anyhow::{Context, Result};
+use common::checkpoint::Checkpoint;
+use common::partner::{Lineup, Partner, SeatedRun, TrainedSeat};
+use evaluator::crossplay::{CrossplayConfig, crossplay};
+use evaluator::lineup::evaluate_lineup;
+use serde::Serialize;
+
+/// The schemes of the report, in its order.
+const SCHEMES: [&str; 5] = ["vanilla", "shuffle", "shared", "ensemble", "population"];
+
+/// The partners of the zoo, in the report's order.
+const ZOO: [&str; 3] = ["nearest", "random", "noisy"];
+
+/// What the report is made from.
+#[derive(Debug)]
+pub struct BeyondInput<'a> {
+    /// The output folder (report.md, beyond.json, crossplay/, figures/).
+    pub out: &'a Path,
+    /// The population runs trained here.
+    pub population: &'a [RunSummary],
+    /// The grid of the four paper schemes whose runs are the held-out agents.
+    pub held_out: &'a Path,
+    /// Episodes of every cross-play cell and zoo lineup.
+    pub episodes: u64,
+    /// Threads sharing the cells.
+    pub threads: usize,
+    /// The command that made the report.
+    pub command: String,
+}
+
+/// One run of the report and what it scored.
+#[derive(Debug, Clone, Serialize)]
+pub struct BeyondRun {
+    /// `SCHEME-SEED`.
+    pub label: String,
+    /// The scheme's name.
+    pub scheme: String,
+    /// self(A).
+    pub self_play: f64,
+    /// sheldon(A) (NaN without a Sheldon grid).
+    pub sheldon: f64,
+    /// cross(A) with the held-out vanilla runs.
+    pub cross_held_out: f64,
+    /// zoo(A, P) for P in [`ZOO`] order.
+    pub zoo: Vec<f64>,
+    /// The h1 readout of the others' final landmarks, mean over pairs and steps (test accuracy).
+    pub readout_others_h1: f64,
+    /// The same at t = 0.
+    pub readout_others_h1_first: f64,
+}
+
+/// A scheme's estimates over its runs.
+#[derive(Debug, Clone, Serialize)]
+pub struct BeyondScheme {
+    /// The scheme's name.
+    pub scheme: String,
+    /// Runs with a checkpoint.
+    pub runs: usize,
+    /// self(A).
+    pub self_play: Estimate,
+    /// sheldon(A).
+    pub sheldon: Estimate,
+    /// cross(A) with the held-out vanilla runs.
+    pub cross_held_out: Estimate,
+    /// zoo(A, P), [`ZOO`] order.
+    pub zoo: Vec<Estimate>,
+    /// readout_others_h1.
+    pub readout_others_h1: Estimate,
+    /// Welch's p of the population against this scheme: cross_held_out, then each zoo partner.
+    pub population_vs: Vec<f64>,
+}
+
+/// `beyond.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Beyond {
+    /// Episodes per cell and lineup.
+    pub episodes: u64,
+    /// Every run, held-out and population.
+    pub runs: Vec<BeyondRun>,
+    /// Per scheme.
+    pub schemes: Vec<BeyondScheme>,
+    /// Held-out runs left out for want of a final checkpoint.
+    pub without_checkpoint: Vec<String>,
+}
+
+/// A run of the report: its summary and its seated agents.
+struct Entry {
+    summary: RunSummary,
+    seated: SeatedRun,
+}
+
+/// The runs of `runs_dir` (OUT/runs) with a summary.json and a final checkpoint; the names of those
+/// without a checkpoint.
+fn load_grid(runs_dir: &Path, schemes: &[&str]) -> Result<(Vec<Entry>, Vec<String>)> {
+    let mut entries = Vec::new();
+    let mut missing = Vec::new();
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(runs_dir)
+        .with_context(|| format!("cannot read {}", runs_dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("summary.json").is_file())
+        .collect();
+    dirs.sort();
+    for dir in dirs {
+        let path = dir.join("summary.json");
+        let summary: RunSummary = serde_json::from_slice(
+            &std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?,
+        )
+        .with_context(|| format!("{}: not a run summary", path.display()))?;
+        if !schemes.contains(&summary.scheme.as_str()) {
+            continue;
+        }
+        let label = format!("{}-{}", summary.scheme, summary.seed);
+        let final_ckpt = dir
+            .join("checkpoints")
+            .join(Checkpoint::file_name(summary.episodes));
+        if !final_ckpt.is_file() {
+            missing.push(label);
+            continue;
+        }
+        let checkpoint = Checkpoint::load(&final_ckpt)?;
+        entries.push(Entry {
+            seated: SeatedRun::from_checkpoint(label, &checkpoint),
+            summary: RunSummary {
+                run_dir: dir,
+                ..summary
+            },
+        });
+    }
+    Ok((entries, missing))
+}
+
+/// Agent `slot` of `run` with `partner` in every other slot (`noisy`: the first held-out vanilla run
+/// other than `run`, its agent of each slot at τ = 1).
+fn zoo_lineup(run: &SeatedRun, partner: &str, slot: usize, noisy: &SeatedRun) -> Lineup {
+    let mut lineup = Lineup::own(run.clone());
+    let n = run.env.n_agents;
+    if partner == "noisy" {
+        lineup.runs.push(noisy.clone());
+    }
+    for j in (0..n).filter(|&j| j != slot) {
+        lineup.seats[j] = match partner {
+            "nearest" => Partner::Nearest {
+                landmarks: run.env.n_landmarks,
+            },
+            "random" => Partner::Random,
+            _ => Partner::Noisy {
+                seat: TrainedSeat {
+                    run: 1,
+                    agent: j,
+                    member: None,
+                },
+                tau: 1.0,
+            },
+        };
+    }
+    lineup
+}
+
+/// Computes the report's numbers and writes `beyond.json`, `report.md`, `figures/beyond.png` and
+/// `crossplay/` into `input.out`; returns the report's path.
+pub fn write_beyond(input: &BeyondInput<'_>) -> Result<PathBuf> {
+    let (mut entries, without_checkpoint) = load_grid(&input.held_out.join("runs"), &SCHEMES[..4])?;
+    let held_out = entries.len();
+    entries.extend(load_grid(&input.out.join("runs"), &["population"])?.0);
+    let populations: Vec<&RunSummary> = input.population.iter().collect();
+    anyhow::ensure!(
+        !populations.is_empty() && entries.len() > held_out,
+        "no finished population run in {}",
+        input.out.display()
+    );
+    let vanilla: Vec<usize> = (0..held_out)
+        .filter(|&i| entries[i].summary.scheme == "vanilla")
+        .collect();
+    anyhow::ensure!(
+        vanilla.len() >= 2,
+        "{}: at least two vanilla runs with final checkpoints are needed as held-out partners",
+        input.held_out.display()
+    );
+    let seated: Vec<SeatedRun> = entries.iter().map(|e| e.seated.clone()).collect();
+    let config = CrossplayConfig {
+        episodes: input.episodes,
+        threads: input.threads,
+        ..CrossplayConfig::default()
+    };
+    eprintln!(
+        "reproduce: cross-play of {} runs × {} slots at {} episodes",
+        seated.len(),
+        seated[0].env.n_agents,
+        input.episodes
+    );
+    let matrix = crossplay(&seated, &config, &|_, _| {})?;
+    matrix.write(&input.out.join("crossplay"))?;
+
+    // the zoo: every run × partner × slot, shared by the threads
+    let n = seated[0].env.n_agents;
+    let noisy_of = |a: usize| *vanilla.iter().find(|&&b| b != a).expect("two vanilla runs");
+    let tasks: Vec<(usize, usize, usize)> = (0..seated.len())
+        .flat_map(|a| (0..ZOO.len()).flat_map(move |p| (0..n).map(move |slot| (a, p, slot))))
+        .collect();
+    let results = std::sync::Mutex::new(vec![0.0; tasks.len()]);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        for _ in 0..input.threads.max(1) {
+            scope.spawn(|| {
+                loop {
+                    let t = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&(a, p, slot)) = tasks.get(t) else {
+                        return;
+                    };
+                    let lineup = zoo_lineup(&seated[a], ZOO[p], slot, &seated[noisy_of(a)]);
+                    let report = evaluate_lineup(lineup, input.episodes, config.seed);
+                    results.lock().unwrap()[t] = report.all_covered;
+                }
+            });
+        }
+    });
+    let results = results.into_inner().unwrap();
+    let zoo_of = |a: usize, p: usize| {
+        let start = (a * ZOO.len() + p) * n;
+        results[start..start + n].iter().sum::<f64>() / n as f64
+    };
+
+    let runs: Vec<BeyondRun> = entries
+        .iter()
+        .enumerate()
+        .map(|(a, e)| {
+            let cross: Vec<f64> = vanilla
+                .iter()
+                .filter(|&&b| b != a)
+                .map(|&b| matrix.all_covered[a][b])
+                .collect();
+            let sheldon: Vec<f64> = e
+                .summary
+                .evaluation
+                .sheldon
+                .iter()
+                .flatten()
+                .copied()
+                .collect();
+            BeyondRun {
+                label: e.seated.label.clone(),
+                scheme: e.summary.scheme.clone(),
+                self_play: e.summary.evaluation.all_covered,
+                sheldon: Estimate::of(&sheldon).mean,
+                cross_held_out: cross.iter().sum::<f64>() / cross.len() as f64,
+                zoo: (0..ZOO.len()).map(|p| zoo_of(a, p)).collect(),
+                readout_others_h1: e.summary.readout.others[1],
+                readout_others_h1_first: e.summary.readout.others_first[1],
+            }
+        })
+        .collect();
+    let of = |scheme: &str, f: &dyn Fn(&BeyondRun) -> f64| {
+        Estimate::of(
+            &runs
+                .iter()
+                .filter(|r| r.scheme == scheme)
+                .map(f)
+                .collect::<Vec<_>>(),
+        )
+    };
+    let measures: Vec<Box<dyn Fn(&BeyondRun) -> f64>> =
+        std::iter::once(
+            Box::new(|r: &BeyondRun| r.cross_held_out) as Box<dyn Fn(&BeyondRun) -> f64>
+        )
+        .chain((0..ZOO.len()).map(|p| Box::new(move |r: &BeyondRun| r.zoo[p]) as Box<_>))
+        .collect();
+    let schemes: Vec<BeyondScheme> = SCHEMES
+        .iter()
+        .filter(|s| runs.iter().any(|r| r.scheme == **s))
+        .map(|&s| BeyondScheme {
+            scheme: s.to_owned(),
+            runs: runs.iter().filter(|r| r.scheme == s).count(),
+            self_play: of(s, &|r| r.self_play),
+            sheldon: of(s, &|r| r.sheldon),
+            cross_held_out: of(s, &|r| r.cross_held_out),
+            zoo: (0..ZOO.len()).map(|p| of(s, &|r| r.zoo[p])).collect(),
+            readout_others_h1: of(s, &|r| r.readout_others_h1),
+            population_vs: measures
+                .iter()
+                .map(|m| {
+                    let pop = of("population", m.as_ref());
+                    let other = of(s, m.as_ref());
+                    if s == "population" || other.n < 2 {
+                        f64::NAN
+                    } else {
+                        welch(&pop, &Published::from(&other)).p
+                    }
+                })
+                .collect(),
+        })
+        .collect();
+    let beyond = Beyond {
+        episodes: input.episodes,
+        runs,
+        schemes,
+        without_checkpoint,
+    };
+    let json = input.out.join("beyond.json");
+    common::fsutil::write_atomic(
+        &json,
+        serde_json::to_string_pretty(&beyond)
+            .expect("the report serialises")
+            .as_bytes(),
+    )?;
+    figure(input.out, &beyond)?;
+    let report = input.out.join("report.md");
+    common::fsutil::write_atomic(&report, markdown(input, &beyond).as_bytes())?;
+    Ok(report)
+}
+
+/// Figure 3 of the paper with the population and a third bar: self-play, two Sheldons, cross-play
+/// with held-out vanilla runs (mean ± std over runs).
+fn figure(out: &Path, beyond: &Beyond) -> Result<()> {
+    let bar = |e: &Estimate| Bar {
+        mean: e.mean,
+        std: if e.std.is_finite() { e.std } else { 0.0 },
+    };
+    let groups: Vec<BarGroup> = beyond
+        .schemes
+        .iter()
+        .map(|s| BarGroup {
+            label: s.scheme.clone(),
+            bars: vec![bar(&s.self_play), bar(&s.sheldon), bar(&s.cross_held_out)],
+        })
+        .collect();
+    let path = figure_path(out, "beyond.png")?;
+    bar_chart(
+        "Episodes fully covered with trained, scripted and held-out partners (mean ± std over runs)",
+        &[
+            "own partners (self-play)",
+            "two Sheldons",
+            "held-out vanilla partners (cross-play)",
+        ],
+        &groups,
+        &path,
+    )?;
+    Ok(())
+}
+
+/// `0.517 [0.373, 0.660]`.
+fn est(e: &Estimate) -> String {
+    if e.n >= 2 {
+        format!("{:.3} [{:.3}, {:.3}]", e.mean, e.low, e.high)
+    } else {
+        format!("{:.3}", e.mean)
+    }
+}
+
+fn p_value(p: f64) -> String {
+    if p.is_finite() {
+        format!("{p:.3}")
+    } else {
+        "–".into()
+    }
+}
+
+/// report.md.
+fn markdown(input: &BeyondInput<'_>, b: &Beyond) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# Beyond the paper: training against a population of partners\n\n\
+         Made by `{}`. Numbers computed from the final checkpoints, {} episodes per cell, the \
+         resets of seed 1 (the same episodes everywhere). Intervals: 95 % Student t over runs; \
+         p: Welch's two-sided test of the population scheme against the scheme of the row. \
+         The method and its caveats: docs/partners.md.\n",
+        input.command, b.episodes
+    );
+    let population = b.schemes.iter().find(|s| s.scheme == "population");
+    let _ = writeln!(
+        md,
+        "**Population.** {} learner run(s) (seeds {}), each trained with one learning agent and, \
+         every episode, one frozen checkpoint of the vanilla runs of --population-seeds in the \
+         other slots (their checkpoints at 1/3, 2/3 and the end, as Fictitious Co-Play uses). \
+         **Held-out partners**: the vanilla runs of `{}`, none of them in the population.\n",
+        population.map_or(0, |p| p.runs),
+        input
+            .population
+            .iter()
+            .map(|r| r.seed.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
+        input.held_out.display()
+    );
+    if !b.without_checkpoint.is_empty() {
+        let _ = writeln!(
+            md,
+            "Left out, no final checkpoint committed (retrain them with the grid's flags to add \
+             them; the runs are bit-identical): {}.\n",
+            b.without_checkpoint.join(", ")
+        );
+    }
+    let _ = writeln!(
+        md,
+        "## Coverage with partners never trained with\n\n\
+         | scheme | runs | own partners | two Sheldons | held-out vanilla (cross-play) | p | \
+         nearest | p | random | p | noisy held-out (τ = 1) | p |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    for s in &b.schemes {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            s.scheme,
+            s.runs,
+            est(&s.self_play),
+            est(&s.sheldon),
+            est(&s.cross_held_out),
+            p_value(s.population_vs[0]),
+            est(&s.zoo[0]),
+            p_value(s.population_vs[1]),
+            est(&s.zoo[1]),
+            p_value(s.population_vs[2]),
+            est(&s.zoo[2]),
+            p_value(s.population_vs[3]),
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n![coverage](figures/beyond.png)\n\nThe whole matrix: crossplay/crossplay.csv, \
+         crossplay/crossplay.json, crossplay/figures/crossplay.png.\n"
+    );
+    let _ = writeln!(
+        md,
+        "## Intention reading\n\n\
+         The linear readout of the other agents' final landmarks from each agent's h1 (test \
+         accuracy, mean over reader–target pairs; the run's own probes, self-play).\n\n\
+         | scheme | h1, all steps | \n|---|---|"
+    );
+    for s in &b.schemes {
+        let _ = writeln!(md, "| {} | {} |", s.scheme, est(&s.readout_others_h1));
+    }
+    let _ = writeln!(
+        md,
+        "\n## Runs\n\n| run | own | Sheldons | held-out cross-play | nearest | random | noisy | \
+         h1 readout |\n|---|---|---|---|---|---|---|---|"
+    );
+    for r in &b.runs {
+        let _ = writeln!(
+            md,
+            "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            r.label,
+            r.self_play,
+            r.sheldon,
+            r.cross_held_out,
+            r.zoo[0],
+            r.zoo[1],
+            r.zoo[2],
+            r.readout_others_h1
+        );
+    }
+    md
+}
