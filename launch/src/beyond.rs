@@ -13,6 +13,12 @@
 //!             P ∈ {nearest, random, noisy copy (τ = 1) of the agents of the first B ∈ H, B ≠ A}
 //! ```
 //!
+//!
+//! Intention reading with a held-out partner: agent 0 of A in slot 0, the first B ∈ H, B ≠ A, in
+//! the others; the readout (`analysis::readout::fit_cells`, the paper's classifier and split) of each
+//! partner's final landmark from agent 0's h1, and from its observation for comparison, at t = 0 and
+//! at the last step.
+//!
 //! Each is summarised per scheme over its runs (mean, std, 95 % t-interval), and the population's
 //! cross(A) and zoo(A, P) are compared with each scheme's by Welch's test. Every number is computed
 //! from the runs' final checkpoints: the matrix with `evaluator::crossplay` (written to
@@ -23,6 +29,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use analysis::figures::{Bar, BarGroup, bar_chart, figure_path};
+use analysis::probes::Feature;
+use analysis::readout::{ReadoutConfig, fit_cells};
 use analysis::report::RunSummary;
 use analysis::stats::{Estimate, Published, welch};
 use anyhow::{Context, Result};
@@ -30,6 +38,7 @@ use common::checkpoint::Checkpoint;
 use common::partner::{Lineup, Partner, SeatedRun, TrainedSeat};
 use evaluator::crossplay::{CrossplayConfig, crossplay};
 use evaluator::lineup::evaluate_lineup;
+use evaluator::view::{ViewConfig, record_view};
 use serde::Serialize;
 
 /// The schemes of the report, in its order.
@@ -74,6 +83,9 @@ pub struct BeyondRun {
     pub readout_others_h1: f64,
     /// The same at t = 0.
     pub readout_others_h1_first: f64,
+    /// Reading a held-out partner's final landmark ([`held_out_reading`]): h1 at t = 0, h1 at the
+    /// last step, obs at t = 0, obs at the last step (test accuracy, mean over the two partners).
+    pub held_out_reading: [f64; 4],
 }
 
 /// A scheme's estimates over its runs.
@@ -93,6 +105,8 @@ pub struct BeyondScheme {
     pub zoo: Vec<Estimate>,
     /// readout_others_h1.
     pub readout_others_h1: Estimate,
+    /// held_out_reading, the four entries.
+    pub held_out_reading: Vec<Estimate>,
     /// Welch's p of the population against this scheme: cross_held_out, then each zoo partner.
     pub population_vs: Vec<f64>,
 }
@@ -183,6 +197,47 @@ fn zoo_lineup(run: &SeatedRun, partner: &str, slot: usize, noisy: &SeatedRun) ->
     lineup
 }
 
+/// Reading a held-out partner's intention: `run`'s agent 0 in slot 0 with `partner`'s agents in the
+/// other slots, `episodes` episodes of seed 1's view resets; the readouts of each partner's final
+/// landmark from agent 0's h1 and observation at t = 0 and the last step (module docs).
+fn held_out_reading(run: &SeatedRun, partner: &SeatedRun, episodes: usize) -> [f64; 4] {
+    let n = run.env.n_agents;
+    let mut lineup = Lineup::own(run.clone());
+    lineup.runs.push(partner.clone());
+    for j in 1..n {
+        lineup.seats[j] = Partner::Trained(TrainedSeat {
+            run: 1,
+            agent: j,
+            member: None,
+        });
+    }
+    let config = ViewConfig {
+        env: run.env,
+        episodes,
+        episode_len: run.episode_len,
+        seed: 1,
+        seating: run.rule,
+    };
+    let viewed = record_view(&lineup, &config, Vec::new(), None);
+    let last = run.episode_len - 1;
+    let readout = ReadoutConfig {
+        step_stride: last.max(1),
+        ..ReadoutConfig::default()
+    };
+    let mut sums = [(0.0, 0usize); 4];
+    fit_cells(
+        &viewed.features,
+        &readout,
+        |c| c.reader == 0 && c.target != 0 && matches!(c.feature, Feature::H1 | Feature::Obs),
+        |c, fit| {
+            let k = usize::from(c.t == last) + if c.feature == Feature::Obs { 2 } else { 0 };
+            sums[k].0 += fit.test;
+            sums[k].1 += 1;
+        },
+    );
+    sums.map(|(s, k)| if k == 0 { f64::NAN } else { s / k as f64 })
+}
+
 /// Computes the report's numbers and writes `beyond.json`, `report.md`, `figures/beyond.png` and
 /// `crossplay/` into `input.out`; returns the report's path.
 pub fn write_beyond(input: &BeyondInput<'_>) -> Result<PathBuf> {
@@ -242,6 +297,10 @@ pub fn write_beyond(input: &BeyondInput<'_>) -> Result<PathBuf> {
         }
     });
     let results = results.into_inner().unwrap();
+    eprintln!("reproduce: reading held-out partners' intentions");
+    let reading: Vec<[f64; 4]> = (0..seated.len())
+        .map(|a| held_out_reading(&seated[a], &seated[noisy_of(a)], input.episodes as usize))
+        .collect();
     let zoo_of = |a: usize, p: usize| {
         let start = (a * ZOO.len() + p) * n;
         results[start..start + n].iter().sum::<f64>() / n as f64
@@ -273,6 +332,7 @@ pub fn write_beyond(input: &BeyondInput<'_>) -> Result<PathBuf> {
                 zoo: (0..ZOO.len()).map(|p| zoo_of(a, p)).collect(),
                 readout_others_h1: e.summary.readout.others[1],
                 readout_others_h1_first: e.summary.readout.others_first[1],
+                held_out_reading: reading[a],
             }
         })
         .collect();
@@ -302,6 +362,7 @@ pub fn write_beyond(input: &BeyondInput<'_>) -> Result<PathBuf> {
             cross_held_out: of(s, &|r| r.cross_held_out),
             zoo: (0..ZOO.len()).map(|p| of(s, &|r| r.zoo[p])).collect(),
             readout_others_h1: of(s, &|r| r.readout_others_h1),
+            held_out_reading: (0..4).map(|k| of(s, &|r| r.held_out_reading[k])).collect(),
             population_vs: measures
                 .iter()
                 .map(|m| {
@@ -459,13 +520,34 @@ fn markdown(input: &BeyondInput<'_>, b: &Beyond) -> String {
     }
     let _ = writeln!(
         md,
+        "\nReading a **held-out partner**: agent 0 of the run in slot 0, the agents of a held-out \
+         vanilla run (the first one other than the run) in slots 1 and 2, {} episodes; the readout \
+         of each partner's final landmark from agent 0's h1 and, for comparison, from its \
+         observation (test accuracy, mean over the two partners).\n\n\
+         | scheme | h1, t = 0 | h1, last step | obs, t = 0 | obs, last step |\n|---|---|---|---|---|",
+        b.episodes
+    );
+    for s in &b.schemes {
+        let r = &s.held_out_reading;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} |",
+            s.scheme,
+            est(&r[0]),
+            est(&r[1]),
+            est(&r[2]),
+            est(&r[3])
+        );
+    }
+    let _ = writeln!(
+        md,
         "\n## Runs\n\n| run | own | Sheldons | held-out cross-play | nearest | random | noisy | \
-         h1 readout |\n|---|---|---|---|---|---|---|---|"
+         h1 readout | held-out h1, t = 0 |\n|---|---|---|---|---|---|---|---|---|"
     );
     for r in &b.runs {
         let _ = writeln!(
             md,
-            "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
             r.label,
             r.self_play,
             r.sheldon,
@@ -473,7 +555,8 @@ fn markdown(input: &BeyondInput<'_>, b: &Beyond) -> String {
             r.zoo[0],
             r.zoo[1],
             r.zoo[2],
-            r.readout_others_h1
+            r.readout_others_h1,
+            r.held_out_reading[0]
         );
     }
     md
