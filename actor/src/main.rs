@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use actor::process::{ActorArgs, ActorExit, run};
 use clap::Parser;
+use common::process::{ProcessEnd, run_process};
 
 /// An actor process of an `intentions` run: rollouts with the newest weights, transitions to the learner.
 #[derive(Debug, Parser)]
@@ -29,26 +30,16 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    if let Some(core) = args.core
-        && let Err(e) = common::fsutil::pin_to_core(core)
-    {
-        eprintln!("actor {}: error: {e}", args.actor_id);
-        return ExitCode::FAILURE;
-    }
     let which = ActorArgs {
         actor_id: args.actor_id,
         generation: args.generation,
         resume: args.resume,
     };
-    let result = run(&args.run_dir, which);
-    // the last process of a run whose launch was killed cleans the shared memory up
-    common::ipc::remove_run_files_if_last(&args.run_dir);
-    match result {
-        Ok(ActorExit::Stopped) => ExitCode::SUCCESS,
-        Ok(ActorExit::Interrupted) => ExitCode::from(130),
-        Err(e) => {
-            eprintln!("actor {}: error: {e}", args.actor_id);
-            ExitCode::FAILURE
-        }
-    }
+    let name = format!("actor {}", args.actor_id);
+    run_process(&name, &args.run_dir, args.core, || {
+        run(&args.run_dir, which).map(|exit| match exit {
+            ActorExit::Stopped => ProcessEnd::Finished,
+            ActorExit::Interrupted => ProcessEnd::Interrupted,
+        })
+    })
 }

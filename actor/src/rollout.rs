@@ -135,6 +135,15 @@ impl Rollout {
         self.episode_step
     }
 
+    /// How network `network` acts in training: sampled, or its mode for a frozen partner.
+    fn mode_of(&self, network: usize) -> ActionMode {
+        if self.rule.is_partner(network) {
+            ActionMode::Mode
+        } else {
+            ActionMode::Sample
+        }
+    }
+
     /// One joint step with Gumbel-softmax actions (a population's frozen partners act with their
     /// mode and draw no noise). Writes the transition into `record` (`layout().len()` floats) and
     /// returns the episode's statistics when this step ended it.
@@ -210,17 +219,6 @@ impl Rollout {
         start_episode(&mut self.env, &mut self.rngs);
         self.env.observe_all(&mut self.obs);
         Some(stats)
-    }
-}
-
-impl Rollout {
-    /// How network `network` acts in training: sampled, or its mode for a frozen partner.
-    fn mode_of(&self, network: usize) -> ActionMode {
-        if self.rule.is_partner(network) {
-            ActionMode::Mode
-        } else {
-            ActionMode::Sample
-        }
     }
 }
 

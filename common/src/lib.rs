@@ -14,6 +14,7 @@ pub mod mutate;
 pub mod nn;
 pub mod partner;
 pub mod policy;
+pub mod process;
 pub mod population;
 pub mod rng;
 pub mod run_dir;

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
+use common::process::{ProcessEnd, run_process};
 use evaluator::process::{EvaluatorExit, run};
 
 /// The evaluator process of an `intentions` run: periodic and final deterministic evaluations.
@@ -21,21 +22,10 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    if let Some(core) = args.core
-        && let Err(e) = common::fsutil::pin_to_core(core)
-    {
-        eprintln!("evaluator: error: {e}");
-        return ExitCode::FAILURE;
-    }
-    let result = run(&args.run_dir);
-    // the last process of a run whose launch was killed cleans the shared memory up
-    common::ipc::remove_run_files_if_last(&args.run_dir);
-    match result {
-        Ok(EvaluatorExit::Finished) => ExitCode::SUCCESS,
-        Ok(EvaluatorExit::Interrupted) => ExitCode::from(130),
-        Err(e) => {
-            eprintln!("evaluator: error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    run_process("evaluator", &args.run_dir, args.core, || {
+        run(&args.run_dir).map(|exit| match exit {
+            EvaluatorExit::Finished => ProcessEnd::Finished,
+            EvaluatorExit::Interrupted => ProcessEnd::Interrupted,
+        })
+    })
 }

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
+use common::process::{ProcessEnd, run_process};
 use learner::process::{LearnerExit, run};
 
 /// The learner process of an `intentions` run: replay, MADDPG updates, weights broadcast.
@@ -23,19 +24,10 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let result = args
-        .core
-        .map_or(Ok(()), common::fsutil::pin_to_core)
-        .map_err(Into::into)
-        .and_then(|()| run(&args.run_dir, args.resume));
-    // the last process of a run whose launch was killed cleans the shared memory up
-    common::ipc::remove_run_files_if_last(&args.run_dir);
-    match result {
-        Ok(LearnerExit::Finished) => ExitCode::SUCCESS,
-        Ok(LearnerExit::Interrupted) => ExitCode::from(130),
-        Err(e) => {
-            eprintln!("learner: error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    run_process("learner", &args.run_dir, args.core, || {
+        run(&args.run_dir, args.resume).map(|exit| match exit {
+            LearnerExit::Finished => ProcessEnd::Finished,
+            LearnerExit::Interrupted => ProcessEnd::Interrupted,
+        })
+    })
 }

@@ -1,0 +1,40 @@
+//! What the `main` of every process of a run does around its work: pin to the core it was given,
+//! run, let the last process of the run remove the run's shared memory, and turn the outcome into
+//! the exit code (0 finished, 130 interrupted by SIGINT/SIGTERM, 1 an error printed as
+//! `NAME: error: …`, never a panic).
+
+use std::path::Path;
+use std::process::ExitCode;
+
+/// How a process's work ended, as its exit code says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProcessEnd {
+    /// The run finished (or the learner said stop): exit 0.
+    Finished,
+    /// SIGINT or SIGTERM: exit 130.
+    Interrupted,
+}
+
+/// Pins to `core` (if given), runs `work`, removes the run's iceoryx2 files if this is the run's last
+/// process, and returns the exit code; `name` prefixes the error message.
+pub fn run_process<E: std::fmt::Display>(
+    name: &str,
+    run_dir: &Path,
+    core: Option<usize>,
+    work: impl FnOnce() -> Result<ProcessEnd, E>,
+) -> ExitCode {
+    let result = match core.map(crate::fsutil::pin_to_core) {
+        Some(Err(e)) => Err(e.to_string()),
+        _ => work().map_err(|e| e.to_string()),
+    };
+    // the last process of a run whose launch was killed cleans the shared memory up
+    crate::ipc::remove_run_files_if_last(run_dir);
+    match result {
+        Ok(ProcessEnd::Finished) => ExitCode::SUCCESS,
+        Ok(ProcessEnd::Interrupted) => ExitCode::from(130),
+        Err(e) => {
+            eprintln!("{name}: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
