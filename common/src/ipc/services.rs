@@ -6,6 +6,10 @@ use std::time::Duration;
 use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::event::{EventCreateError, EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
 use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe};
 
 use super::domain::IpcNode;
@@ -27,24 +31,82 @@ pub type EventService = event_factory::PortFactory<ipc::Service>;
 /// The listener port of an event service, as the processes hold it.
 pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
 
+/// How long opening a service retries while another process creates or removes it.
+pub const OPEN_RETRY: Duration = Duration::from_secs(10);
+
+/// Runs `open` until it succeeds, fails for good, or [`OPEN_RETRY`] has passed: a service another
+/// process is still creating (its creation can outlast iceoryx2's timeout on a loaded machine, which
+/// reports `HangsInCreation`), or one it is removing (the learner's at the end of a run), is a
+/// transient state, not an error.
+fn open_retrying<T, E>(
+    mut open: impl FnMut() -> Result<T, E>,
+    transient: impl Fn(&E) -> bool,
+) -> Result<T, E> {
+    let start = std::time::Instant::now();
+    loop {
+        match open() {
+            Err(e) if transient(&e) && start.elapsed() < OPEN_RETRY => {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            result => return result,
+        }
+    }
+}
+
+fn pubsub_transient(e: &PublishSubscribeOpenOrCreateError) -> bool {
+    use PublishSubscribeOpenOrCreateError as E;
+    matches!(
+        e,
+        E::SystemInFlux
+            | E::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::HangsInCreation
+                    | PublishSubscribeOpenError::IsMarkedForDestruction
+            )
+            | E::PublishSubscribeCreateError(
+                PublishSubscribeCreateError::HangsInCreation
+                    | PublishSubscribeCreateError::IsBeingCreatedByAnotherInstance
+                    | PublishSubscribeCreateError::AlreadyExists
+            )
+    )
+}
+
+fn event_transient(e: &EventOpenOrCreateError) -> bool {
+    matches!(
+        e,
+        EventOpenOrCreateError::SystemInFlux
+            | EventOpenOrCreateError::EventOpenError(
+                EventOpenError::HangsInCreation | EventOpenError::IsMarkedForDestruction
+            )
+            | EventOpenOrCreateError::EventCreateError(
+                EventCreateError::IsBeingCreatedByAnotherInstance | EventCreateError::AlreadyExists
+            )
+    )
+}
+
 fn name(s: &str) -> Result<ServiceName, IpcError> {
     ServiceName::new(&format!("intentions/{s}")).ipc("service name")
 }
 
 /// Lossless transitions, actors → learner. `max_floats` sizes the first segment; it grows if needed.
 pub fn open_transitions(node: &IpcNode) -> Result<TransitionService, IpcError> {
-    node.service_builder(&name("transitions")?)
-        .publish_subscribe::<[f32]>()
-        .user_header::<TransitionBatchV1>()
-        .max_publishers(MAX_ACTORS)
-        .max_subscribers(2)
-        .max_nodes(2 * MAX_ACTORS + 8)
-        .subscriber_max_buffer_size(8)
-        .subscriber_max_borrowed_samples(2)
-        .history_size(0)
-        .enable_safe_overflow(false)
-        .open_or_create()
-        .ipc("open the transitions service")
+    let name = name("transitions")?;
+    open_retrying(
+        || {
+            node.service_builder(&name)
+                .publish_subscribe::<[f32]>()
+                .user_header::<TransitionBatchV1>()
+                .max_publishers(MAX_ACTORS)
+                .max_subscribers(2)
+                .max_nodes(2 * MAX_ACTORS + 8)
+                .subscriber_max_buffer_size(8)
+                .subscriber_max_borrowed_samples(2)
+                .history_size(0)
+                .enable_safe_overflow(false)
+                .open_or_create()
+        },
+        pubsub_transient,
+    )
+    .ipc("open the transitions service")
 }
 
 /// How long a send may wait for a full learner buffer before it gives up (a dead learner).
@@ -64,18 +126,24 @@ pub const TRANSITION_BACKPRESSURE: BackpressureStrategy = BackpressureStrategy::
 
 /// Newest actor weights, learner → actors and evaluator.
 pub fn open_weights(node: &IpcNode) -> Result<WeightsService, IpcError> {
-    node.service_builder(&name("weights")?)
-        .publish_subscribe::<[f32]>()
-        .user_header::<WeightsV1>()
-        .max_publishers(1)
-        .max_subscribers(2 * MAX_ACTORS + 4)
-        .max_nodes(2 * MAX_ACTORS + 8)
-        .history_size(1)
-        .subscriber_max_buffer_size(1)
-        .subscriber_max_borrowed_samples(1)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .ipc("open the weights service")
+    let name = name("weights")?;
+    open_retrying(
+        || {
+            node.service_builder(&name)
+                .publish_subscribe::<[f32]>()
+                .user_header::<WeightsV1>()
+                .max_publishers(1)
+                .max_subscribers(2 * MAX_ACTORS + 4)
+                .max_nodes(2 * MAX_ACTORS + 8)
+                .history_size(1)
+                .subscriber_max_buffer_size(1)
+                .subscriber_max_borrowed_samples(1)
+                .enable_safe_overflow(true)
+                .open_or_create()
+        },
+        pubsub_transient,
+    )
+    .ipc("open the weights service")
 }
 
 /// A fixed-size "newest value" service (history 1, the newest sample overwrites an unread one), one
@@ -85,17 +153,23 @@ fn open_newest_value<T: std::fmt::Debug + ZeroCopySend + 'static>(
     service: &str,
     max_subscribers: usize,
 ) -> Result<publish_subscribe::PortFactory<ipc::Service, T, ()>, IpcError> {
-    node.service_builder(&name(service)?)
-        .publish_subscribe::<T>()
-        .max_publishers(1)
-        .max_subscribers(max_subscribers)
-        .max_nodes(2 * MAX_ACTORS + 8)
-        .history_size(1)
-        .subscriber_max_buffer_size(1)
-        .subscriber_max_borrowed_samples(1)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .ipc(&format!("open the {service} service"))
+    let name = name(service)?;
+    open_retrying(
+        || {
+            node.service_builder(&name)
+                .publish_subscribe::<T>()
+                .max_publishers(1)
+                .max_subscribers(max_subscribers)
+                .max_nodes(2 * MAX_ACTORS + 8)
+                .history_size(1)
+                .subscriber_max_buffer_size(1)
+                .subscriber_max_borrowed_samples(1)
+                .enable_safe_overflow(true)
+                .open_or_create()
+        },
+        pubsub_transient,
+    )
+    .ipc(&format!("open the {service} service"))
 }
 
 /// Newest control values, learner → actors.
@@ -109,14 +183,20 @@ pub fn open_status(node: &IpcNode) -> Result<StatusService, IpcError> {
 }
 
 fn open_events(node: &IpcNode, service: &str) -> Result<EventService, IpcError> {
-    node.service_builder(&name(service)?)
-        .event()
-        .max_notifiers(2 * MAX_ACTORS + 4)
-        .max_listeners(2 * MAX_ACTORS + 4)
-        .max_nodes(2 * MAX_ACTORS + 8)
-        .event_id_max_value(255)
-        .open_or_create()
-        .ipc("open an event service")
+    let name = name(service)?;
+    open_retrying(
+        || {
+            node.service_builder(&name)
+                .event()
+                .max_notifiers(2 * MAX_ACTORS + 4)
+                .max_listeners(2 * MAX_ACTORS + 4)
+                .max_nodes(2 * MAX_ACTORS + 8)
+                .event_id_max_value(255)
+                .open_or_create()
+        },
+        event_transient,
+    )
+    .ipc("open an event service")
 }
 
 /// Actors → learner events.
