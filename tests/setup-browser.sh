@@ -1,7 +1,13 @@
 #!/usr/bin/env bash
 # Installs Debian's Chromium for the viewer's browser test (tests/tests/viewer.rs), if it is missing.
-# Idempotent: does nothing when /usr/bin/chromium exists. Uses sudo when not run as root.
+# Idempotent: does nothing when /usr/bin/chromium exists. Uses sudo when not run as root. Two calls
+# at once (the browser tests run in parallel) take turns: the second waits and finds it installed.
 set -euo pipefail
+if [ -x /usr/bin/chromium ]; then
+    exit 0
+fi
+exec 9>"${TMPDIR:-/tmp}/intentions-setup-browser.lock"
+flock -w 900 9
 if [ -x /usr/bin/chromium ]; then
     exit 0
 fi
@@ -14,6 +20,7 @@ else
     exit 1
 fi
 export DEBIAN_FRONTEND=noninteractive
-"${sudo[@]}" apt-get update -q
-"${sudo[@]}" apt-get install -y -q chromium
+# (and wait for an apt that something else runs)
+"${sudo[@]}" apt-get -o DPkg::Lock::Timeout=600 update -q
+"${sudo[@]}" apt-get -o DPkg::Lock::Timeout=600 install -y -q chromium
 test -x /usr/bin/chromium
