@@ -104,6 +104,9 @@ impl Default for SchemeOptions {
     }
 }
 
+/// Learning agents of a population run unless asked otherwise: one learner, n − 1 partners (FCP's).
+pub const DEFAULT_POPULATION_LEARNERS: usize = 1;
+
 /// The frozen partners of the population scheme and how many agents learn (docs/partners.md).
 ///
 /// Each entry is one checkpoint of another run (FCP's population: independently trained runs and

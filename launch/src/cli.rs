@@ -177,7 +177,7 @@ pub struct TrainArgs {
     pub population: Option<Vec<PathBuf>>,
     /// Population: agents that learn in every episode (1, or up to agents − 1: the others are
     /// partners).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = common::config::DEFAULT_POPULATION_LEARNERS)]
     pub population_learners: usize,
     /// Seed of every random stream of the run.
     #[arg(long, default_value_t = TrainConfig::default().seed)]
@@ -423,7 +423,7 @@ pub struct ReproduceArgs {
     #[arg(long, value_delimiter = ',', default_values_t = [6u64, 7, 8, 9, 10])]
     pub population_seeds: Vec<u64>,
     /// With `--schemes population`: agents that learn in every episode.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = common::config::DEFAULT_POPULATION_LEARNERS)]
     pub population_learners: usize,
     /// With `--schemes population`: a finished grid of the four paper schemes (e.g. results/paper)
     /// whose runs are the held-out partners of the report's cross-play and partner-zoo tables
