@@ -244,9 +244,8 @@ pub fn write_beyond(input: &BeyondInput<'_>) -> Result<PathBuf> {
     let (mut entries, without_checkpoint) = load_grid(&input.held_out.join("runs"), &SCHEMES[..4])?;
     let held_out = entries.len();
     entries.extend(load_grid(&input.out.join("runs"), &["population"])?.0);
-    let populations: Vec<&RunSummary> = input.population.iter().collect();
     anyhow::ensure!(
-        !populations.is_empty() && entries.len() > held_out,
+        !input.population.is_empty() && entries.len() > held_out,
         "no finished population run in {}",
         input.out.display()
     );
