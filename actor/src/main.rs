@@ -1,19 +1,17 @@
 //! `actor`: one actor process of a run. Started by `intentions train`; runnable alone for debugging.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
-use actor::process::{ActorArgs, ActorExit, run};
+use actor::process::{ActorArgs, run};
 use clap::Parser;
-use common::process::{ProcessEnd, run_process};
+use common::process::{ProcessArgs, run_process};
 
 /// An actor process of an `intentions` run: rollouts with the newest weights, transitions to the learner.
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
-    /// Run directory (its config.toml names the run id, through which the processes find each other).
-    #[arg(long)]
-    run_dir: PathBuf,
+    #[command(flatten)]
+    process: ProcessArgs,
     /// This actor's id (0-based).
     #[arg(long, default_value_t = 0)]
     actor_id: u32,
@@ -23,9 +21,6 @@ struct Args {
     /// Continue the rollout streams saved in the newest checkpoint.
     #[arg(long)]
     resume: bool,
-    /// Pin the process to this CPU core.
-    #[arg(long)]
-    core: Option<usize>,
 }
 
 fn main() -> ExitCode {
@@ -36,10 +31,5 @@ fn main() -> ExitCode {
         resume: args.resume,
     };
     let name = format!("actor {}", args.actor_id);
-    run_process(&name, &args.run_dir, args.core, || {
-        run(&args.run_dir, which).map(|exit| match exit {
-            ActorExit::Stopped => ProcessEnd::Finished,
-            ActorExit::Interrupted => ProcessEnd::Interrupted,
-        })
-    })
+    run_process(&name, &args.process, |run_dir| run(run_dir, which))
 }

@@ -60,6 +60,15 @@ pub enum ActorExit {
     Interrupted,
 }
 
+impl From<ActorExit> for common::process::ProcessEnd {
+    fn from(exit: ActorExit) -> Self {
+        match exit {
+            ActorExit::Stopped => Self::Finished,
+            ActorExit::Interrupted => Self::Interrupted,
+        }
+    }
+}
+
 /// Runs actor `args.actor_id` of the run in `run_dir` until the learner says stop, a signal arrives
 /// (SIGINT/SIGTERM: [`ActorExit::Interrupted`]) or the learner is gone.
 pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {

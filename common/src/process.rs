@@ -3,8 +3,19 @@
 //! the exit code (0 finished, 130 interrupted by SIGINT/SIGTERM, 1 an error printed as
 //! `NAME: error: …`, never a panic).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+/// The flags every process of a run takes (flattened into each process's own arguments).
+#[derive(Debug, Clone, clap::Args)]
+pub struct ProcessArgs {
+    /// Run directory (its config.toml names the run id, through which the processes find each other).
+    #[arg(long)]
+    pub run_dir: PathBuf,
+    /// Pin the process to this CPU core.
+    #[arg(long)]
+    pub core: Option<usize>,
+}
 
 /// How a process's work ended, as its exit code says.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -15,17 +26,17 @@ pub enum ProcessEnd {
     Interrupted,
 }
 
-/// Pins to `core` (if given), runs `work`, removes the run's iceoryx2 files if this is the run's last
-/// process, and returns the exit code; `name` prefixes the error message.
-pub fn run_process<E: std::fmt::Display>(
+/// Pins to `args.core` (if given), runs `work`, removes the run's iceoryx2 files if this is the run's
+/// last process, and returns the exit code; `name` prefixes the error message.
+pub fn run_process<X: Into<ProcessEnd>, E: std::fmt::Display>(
     name: &str,
-    run_dir: &Path,
-    core: Option<usize>,
-    work: impl FnOnce() -> Result<ProcessEnd, E>,
+    args: &ProcessArgs,
+    work: impl FnOnce(&Path) -> Result<X, E>,
 ) -> ExitCode {
-    let result = match core.map(crate::fsutil::pin_to_core) {
+    let run_dir = args.run_dir.as_path();
+    let result = match args.core.map(crate::fsutil::pin_to_core) {
         Some(Err(e)) => Err(e.to_string()),
-        _ => work().map_err(|e| e.to_string()),
+        _ => work(run_dir).map(Into::into).map_err(|e| e.to_string()),
     };
     // the last process of a run whose launch was killed cleans the shared memory up
     crate::ipc::remove_run_files_if_last(run_dir);

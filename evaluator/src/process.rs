@@ -45,6 +45,15 @@ pub enum EvaluatorExit {
     Interrupted,
 }
 
+impl From<EvaluatorExit> for common::process::ProcessEnd {
+    fn from(exit: EvaluatorExit) -> Self {
+        match exit {
+            EvaluatorExit::Finished => Self::Finished,
+            EvaluatorExit::Interrupted => Self::Interrupted,
+        }
+    }
+}
+
 /// What the evaluator spent its time on (`RUN/evaluator.json`): the cost of the evaluation work during
 /// training, reported apart from the learner's.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

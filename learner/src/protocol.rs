@@ -49,6 +49,15 @@ pub enum LearnerExit {
     Interrupted,
 }
 
+impl From<LearnerExit> for common::process::ProcessEnd {
+    fn from(exit: LearnerExit) -> Self {
+        match exit {
+            LearnerExit::Finished => Self::Finished,
+            LearnerExit::Interrupted => Self::Interrupted,
+        }
+    }
+}
+
 /// Steps from `steps` to the next update boundary (a multiple of `update_every`): `update_every`
 /// when `steps` is on one.
 pub fn steps_to_boundary(steps: u64, update_every: u64) -> u64 {
