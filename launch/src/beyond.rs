@@ -32,11 +32,12 @@ use analysis::figures::{Bar, BarGroup, bar_chart, figure_path};
 use analysis::probes::Feature;
 use analysis::readout::{ReadoutConfig, fit_cells};
 use analysis::report::RunSummary;
-use analysis::stats::{Estimate, Published, welch};
+use analysis::report::verdict::{RULE, Verdict};
+use analysis::stats::{Estimate, Published, Welch, welch};
 use anyhow::{Context, Result};
 use common::checkpoint::Checkpoint;
 use common::partner::{Lineup, Partner, SeatedRun, TrainedSeat};
-use evaluator::crossplay::{CrossplayConfig, crossplay};
+use evaluator::crossplay::{CrossplayConfig, SchemeSummary, crossplay};
 use evaluator::lineup::evaluate_lineup;
 use evaluator::view::{ViewConfig, record_view};
 use serde::Serialize;
@@ -122,6 +123,9 @@ pub struct Beyond {
     pub schemes: Vec<BeyondScheme>,
     /// Held-out runs left out for want of a final checkpoint.
     pub without_checkpoint: Vec<String>,
+    /// The cross-play matrix summarised per scheme (self-play, cross-play within the scheme and
+    /// with any other run), as in `crossplay/crossplay.json`.
+    pub matrix: Vec<SchemeSummary>,
 }
 
 /// A run of the report: its summary and its seated agents.
@@ -381,6 +385,7 @@ pub fn write_beyond(input: &BeyondInput<'_>) -> Result<PathBuf> {
         runs,
         schemes,
         without_checkpoint,
+        matrix: matrix.schemes.clone(),
     };
     let json = input.out.join("beyond.json");
     common::fsutil::write_atomic(
@@ -424,12 +429,171 @@ fn figure(out: &Path, beyond: &Beyond) -> Result<()> {
     Ok(())
 }
 
+/// One claim of [`findings`]: population − `scheme` on `measure`, by Welch's interval.
+struct Claim {
+    measure: &'static str,
+    scheme: String,
+    test: Welch,
+}
+
+impl Claim {
+    /// "population > scheme" by the report's rule (the interval of the difference above 0).
+    fn verdict(&self) -> Verdict {
+        Verdict::difference_above(&self.test, 0.0)
+    }
+}
+
+/// The words for a sentence on "population > scheme": higher than, lower than, not
+/// distinguishable from.
+fn comparative(test: &Welch) -> &'static str {
+    match Verdict::difference_above(test, 0.0) {
+        Verdict::Holds => "higher than",
+        Verdict::DoesNotHold => "lower than",
+        Verdict::Undecided => "not distinguishable from",
+    }
+}
+
+/// Welch's test of the population's `measure` against `other`'s (NaN without two runs a side).
+fn versus(pop: &Estimate, other: &Estimate) -> Welch {
+    welch(pop, &Published::from(other))
+}
+
+/// `+0.032 [−0.051, +0.115]`.
+fn difference(w: &Welch) -> String {
+    if w.low.is_finite() {
+        format!("{:+.3} [{:+.3}, {:+.3}]", w.difference, w.low, w.high)
+    } else {
+        format!("{:+.3}", w.difference)
+    }
+}
+
+/// The report's answer, decided by the rule of the paper's report ([`RULE`]): for every measure
+/// with partners never trained with, and for intention reading, the claim "population > scheme"
+/// with Welch's 95 % interval of the difference of the means over runs and its p-value; then the
+/// gap itself, g = self(vanilla) − cross(vanilla), and how much of it the population closes,
+/// (cross(population) − cross(vanilla)) / g, with the claim "cross(population) < self(vanilla)"
+/// (a gap remains).
+fn findings(b: &Beyond) -> String {
+    let mut md = String::new();
+    let Some(pop) = b.schemes.iter().find(|s| s.scheme == "population") else {
+        return md;
+    };
+    let others: Vec<&BeyondScheme> = b
+        .schemes
+        .iter()
+        .filter(|s| s.scheme != "population")
+        .collect();
+    type Measure = (&'static str, fn(&BeyondScheme) -> &Estimate);
+    let measures: [Measure; 6] = [
+        ("held-out vanilla partners (cross-play)", |s| {
+            &s.cross_held_out
+        }),
+        ("`nearest` partners", |s| &s.zoo[0]),
+        ("noisy held-out partners (τ = 1)", |s| &s.zoo[2]),
+        ("two Sheldons", |s| &s.sheldon),
+        (
+            "h1 readout of its own partners' landmarks (self-play probes)",
+            |s| &s.readout_others_h1,
+        ),
+        (
+            "h1 readout of a held-out partner's landmark at t = 0",
+            |s| &s.held_out_reading[0],
+        ),
+    ];
+    let claims: Vec<Claim> = measures
+        .iter()
+        .flat_map(|&(measure, f)| {
+            others.iter().map(move |s| Claim {
+                measure,
+                scheme: s.scheme.clone(),
+                test: versus(f(pop), f(s)),
+            })
+        })
+        .collect();
+    let _ = writeln!(
+        md,
+        "## What training against a population changes\n\n{RULE} Here each claim is \
+         \"population > scheme\" for a measure taken with partners the agent never trained with \
+         (or for a readout); the difference is population − scheme.\n"
+    );
+    if let Some(v) = others.iter().find(|s| s.scheme == "vanilla") {
+        let gap = versus(&v.self_play, &v.cross_held_out);
+        let narrowed = versus(&pop.cross_held_out, &v.cross_held_out);
+        let remains = versus(&pop.cross_held_out, &v.self_play);
+        let closed = narrowed.difference / gap.difference;
+        let _ = writeln!(
+            md,
+            "**The gap.** Vanilla agents cover all landmarks in {} of episodes with their own \
+             partners and in {} with held-out vanilla partners: a generalisation gap of {} \
+             (Welch). Population agents with the same held-out partners: {}, {} vanilla's \
+             cross-play (difference {}, p = {}); that is {:.0} % of the gap closed (point estimate). \
+             \"A gap remains\" (population cross-play below vanilla's own-partner coverage, \
+             difference {}): {}.\n",
+            est(&v.self_play),
+            est(&v.cross_held_out),
+            difference(&gap),
+            est(&pop.cross_held_out),
+            comparative(&narrowed),
+            difference(&narrowed),
+            p_value(narrowed.p),
+            100.0 * closed,
+            difference(&remains),
+            Verdict::below(remains.low, remains.high, 0.0).text(),
+        );
+    }
+    let _ = writeln!(
+        md,
+        "| measure | population vs | difference [95 % Welch] | p | \"population > scheme\" |\n\
+         |---|---|---|---|---|"
+    );
+    for c in &claims {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} |",
+            c.measure,
+            c.scheme,
+            difference(&c.test),
+            p_value(c.test.p),
+            c.verdict().text()
+        );
+    }
+    let sentence = |measure: &str| {
+        claims
+            .iter()
+            .filter(|c| c.measure == measure)
+            .map(|c| {
+                format!(
+                    "{} {} ({})",
+                    comparative(&c.test),
+                    c.scheme,
+                    difference(&c.test)
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let _ = writeln!(
+        md,
+        "\n**In short.** With held-out vanilla partners the population agent's coverage is {}. \
+         With `nearest` partners it is {}; with noisy held-out partners {}. Its own partners' \
+         final landmarks are read from h1 {}; a held-out partner's at t = 0 {}.\n",
+        sentence(measures[0].0),
+        sentence(measures[1].0),
+        sentence(measures[2].0),
+        sentence(measures[4].0),
+        sentence(measures[5].0),
+    );
+    md
+}
+
 /// `0.517 [0.373, 0.660]`.
 fn est(e: &Estimate) -> String {
     if e.n >= 2 {
         format!("{:.3} [{:.3}, {:.3}]", e.mean, e.low, e.high)
-    } else {
+    } else if e.mean.is_finite() {
         format!("{:.3}", e.mean)
+    } else {
+        "–".into()
     }
 }
 
@@ -477,6 +641,7 @@ fn markdown(input: &BeyondInput<'_>, b: &Beyond) -> String {
             b.without_checkpoint.join(", ")
         );
     }
+    md.push_str(&findings(b));
     let _ = writeln!(
         md,
         "## Coverage with partners never trained with\n\n\
@@ -504,8 +669,30 @@ fn markdown(input: &BeyondInput<'_>, b: &Beyond) -> String {
     }
     let _ = writeln!(
         md,
-        "\n![coverage](figures/beyond.png)\n\nThe whole matrix: crossplay/crossplay.csv, \
-         crossplay/crossplay.json, crossplay/figures/crossplay.png.\n"
+        "\n![coverage](figures/beyond.png)\n\n## The cross-play matrix\n\n\
+         Every ordered pair of runs (A, B) and every slot i: agent i of A with the other agents of \
+         B, {} episodes per cell; M[A][B] is the mean over slots. Per scheme, over its runs A: \
+         self-play M[A][A], cross-play with the other runs of the same scheme, and with every \
+         other run of the matrix (95 % t-intervals over runs).\n\n\
+         | scheme | runs | self-play | cross-play, same scheme | cross-play, any other run |\n\
+         |---|---|---|---|---|",
+        b.episodes
+    );
+    for s in &b.matrix {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} |",
+            s.scheme,
+            s.runs,
+            est(&s.self_play),
+            est(&s.cross_play),
+            est(&s.cross_play_any)
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nThe whole matrix: crossplay/crossplay.csv, crossplay/crossplay.json, \
+         crossplay/figures/crossplay.png.\n"
     );
     let _ = writeln!(
         md,
@@ -559,4 +746,94 @@ fn markdown(input: &BeyondInput<'_>, b: &Beyond) -> String {
         );
     }
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A scheme whose every measure over its runs is `values` (the same sample for each).
+    fn scheme(name: &str, self_play: &[f64], cross: &[f64]) -> BeyondScheme {
+        let e = Estimate::of(cross);
+        BeyondScheme {
+            scheme: name.into(),
+            runs: cross.len(),
+            self_play: Estimate::of(self_play),
+            sheldon: e,
+            cross_held_out: e,
+            zoo: vec![e; ZOO.len()],
+            readout_others_h1: e,
+            held_out_reading: vec![e; 4],
+            population_vs: vec![f64::NAN; 1 + ZOO.len()],
+        }
+    }
+
+    fn beyond(schemes: Vec<BeyondScheme>) -> Beyond {
+        Beyond {
+            episodes: 10,
+            runs: Vec::new(),
+            schemes,
+            without_checkpoint: Vec::new(),
+            matrix: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn findings_decide_each_claim_by_welchs_interval() {
+        let b = beyond(vec![
+            scheme("vanilla", &[0.5, 0.55, 0.6], &[0.20, 0.22, 0.24]),
+            scheme("shuffle", &[0.3, 0.4, 0.35], &[0.29, 0.31, 0.30]),
+            scheme("shared", &[0.3, 0.4, 0.35], &[0.10, 0.30, 0.50]),
+            scheme("population", &[0.1, 0.1, 0.1], &[0.34, 0.35, 0.36]),
+        ]);
+        let md = findings(&b);
+        // every measure × the three other schemes
+        let rows = md
+            .lines()
+            .filter(|l| l.starts_with("| ") && !l.starts_with("| measure"));
+        assert_eq!(rows.count(), 6 * 3);
+        let row = |measure: &str, scheme: &str| {
+            md.lines()
+                .find(|l| l.starts_with(&format!("| {measure} | {scheme} |")))
+                .unwrap_or_else(|| panic!("no row {measure} / {scheme} in\n{md}"))
+                .to_owned()
+        };
+        let cross = "held-out vanilla partners (cross-play)";
+        assert!(row(cross, "vanilla").ends_with("| **holds** |"));
+        assert!(row(cross, "vanilla").contains("+0.130"));
+        assert!(row(cross, "shuffle").ends_with("| **holds** |"));
+        assert!(row(cross, "shared").ends_with("| **undecided** |"));
+        // the gap: 0.55 − 0.22 = 0.33, closed by (0.35 − 0.22) / 0.33 = 39 %; a gap remains
+        assert!(md.contains("a generalisation gap of +0.330"), "{md}");
+        assert!(md.contains("39 % of the gap closed"), "{md}");
+        assert!(md.contains("difference -0.200"), "{md}");
+        assert!(md.contains("): **holds**."), "{md}");
+        assert!(
+            md.contains("coverage is higher than vanilla (+0.130"),
+            "{md}"
+        );
+        assert!(md.contains("not distinguishable from shared"), "{md}");
+
+        let worse = beyond(vec![
+            scheme("vanilla", &[0.5, 0.55, 0.6], &[0.20, 0.22, 0.24]),
+            scheme("population", &[0.1, 0.1, 0.1], &[0.09, 0.10, 0.11]),
+        ]);
+        let md = findings(&worse);
+        assert!(
+            row_ends(&md, cross, "vanilla", "| **does not hold** |"),
+            "{md}"
+        );
+        assert!(md.contains("lower than vanilla"), "{md}");
+    }
+
+    fn row_ends(md: &str, measure: &str, scheme: &str, end: &str) -> bool {
+        md.lines()
+            .any(|l| l.starts_with(&format!("| {measure} | {scheme} |")) && l.ends_with(end))
+    }
+
+    #[test]
+    fn findings_need_a_population() {
+        let b = beyond(vec![scheme("vanilla", &[0.5, 0.6], &[0.2, 0.3])]);
+        assert!(findings(&b).is_empty());
+    }
 }
