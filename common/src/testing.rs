@@ -89,3 +89,11 @@ pub fn small_checkpoint(
         },
     }
 }
+
+/// The seated agents of a [`small_checkpoint`] of `scheme` (the default config otherwise, 16 hidden
+/// units), labelled with the scheme's name.
+pub fn small_seated_run(scheme: crate::config::Scheme, seed: u64) -> crate::partner::SeatedRun {
+    let mut config = crate::config::RunConfig::default();
+    config.train.scheme = scheme;
+    crate::partner::SeatedRun::from_checkpoint(scheme.name(), &small_checkpoint(config, 16, seed))
+}

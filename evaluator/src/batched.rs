@@ -162,16 +162,14 @@ fn groups(lineup: &Lineup, seatings: &[Vec<Seating>]) -> Vec<Group> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::config::{RunConfig, Scheme};
+    use common::config::Scheme;
     use common::partner::{SeatedRun, TrainedSeat};
-    use common::testing::small_checkpoint;
+    use common::testing::small_seated_run;
 
     use crate::lineup::evaluate_lineup;
 
     fn run(scheme: Scheme, seed: u64) -> SeatedRun {
-        let mut config = RunConfig::default();
-        config.train.scheme = scheme;
-        SeatedRun::from_checkpoint(scheme.name(), &small_checkpoint(config, 16, seed))
+        small_seated_run(scheme, seed)
     }
 
     /// Agent `row_slot` of `a` with the other agents of `b`.

@@ -56,18 +56,16 @@ pub fn evaluate_lineup(lineup: Lineup, episodes: u64, seed: u64) -> EvalReport {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::config::{RunConfig, Scheme};
+    use common::config::Scheme;
     use common::partner::{Partner, SeatedRun, TrainedSeat};
     use common::policy::Policy;
     use common::sheldon::Sheldon;
-    use common::testing::small_checkpoint;
+    use common::testing::small_seated_run;
 
     use crate::evaluate::{EvalConfig, evaluate};
 
     fn run(scheme: Scheme, seed: u64) -> SeatedRun {
-        let mut config = RunConfig::default();
-        config.train.scheme = scheme;
-        SeatedRun::from_checkpoint(scheme.name(), &small_checkpoint(config, 16, seed))
+        small_seated_run(scheme, seed)
     }
 
     #[test]
