@@ -304,6 +304,11 @@ fn reproduce_trains_the_partners_then_the_population_and_reports_it_against_held
         "| vanilla | 2 |",
         "| shared | 2 |",
         "held-out",
+        "## What training against a population changes",
+        "**The gap.** Vanilla agents cover all landmarks in",
+        "| held-out vanilla partners (cross-play) | vanilla |",
+        "**In short.**",
+        "## The cross-play matrix",
     ] {
         assert!(
             report.contains(needle),
@@ -313,6 +318,7 @@ fn reproduce_trains_the_partners_then_the_population_and_reports_it_against_held
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(beyond.join("beyond.json")).unwrap()).unwrap();
     assert_eq!(json["runs"].as_array().unwrap().len(), 6);
+    assert_eq!(json["matrix"].as_array().unwrap().len(), 3, "{json}");
     for file in [
         "crossplay/crossplay.csv",
         "figures/beyond.png",
