@@ -453,9 +453,9 @@ fn comparative(test: &Welch) -> &'static str {
     }
 }
 
-/// Welch's test of the population's `measure` against `other`'s (NaN without two runs a side).
-fn versus(pop: &Estimate, other: &Estimate) -> Welch {
-    welch(pop, &Published::from(other))
+/// Welch's test of the difference a − b of two means over runs (NaN without two runs a side).
+fn versus(a: &Estimate, b: &Estimate) -> Welch {
+    welch(a, &Published::from(b))
 }
 
 /// `+0.032 [−0.051, +0.115]`.
