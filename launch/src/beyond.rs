@@ -557,26 +557,37 @@ fn findings(b: &Beyond) -> String {
             c.verdict().text()
         );
     }
+    // the schemes of one measure grouped by verdict: "higher than vanilla and ensemble, lower than …"
     let sentence = |measure: &str| {
-        claims
+        [Verdict::Holds, Verdict::DoesNotHold, Verdict::Undecided]
             .iter()
-            .filter(|c| c.measure == measure)
-            .map(|c| {
-                format!(
-                    "{} {} ({})",
-                    comparative(&c.test),
-                    c.scheme,
-                    difference(&c.test)
-                )
+            .filter_map(|&v| {
+                let schemes: Vec<&str> = claims
+                    .iter()
+                    .filter(|c| c.measure == measure && c.verdict() == v)
+                    .map(|c| c.scheme.as_str())
+                    .collect();
+                let (last, rest) = schemes.split_last()?;
+                let names = if rest.is_empty() {
+                    (*last).to_owned()
+                } else {
+                    format!("{} and {last}", rest.join(", "))
+                };
+                let test = &claims
+                    .iter()
+                    .find(|c| c.measure == measure && c.verdict() == v)?
+                    .test;
+                Some(format!("{} {names}", comparative(test)))
             })
             .collect::<Vec<_>>()
             .join(", ")
     };
     let _ = writeln!(
         md,
-        "\n**In short.** With held-out vanilla partners the population agent's coverage is {}. \
-         With `nearest` partners it is {}; with noisy held-out partners {}. Its own partners' \
-         final landmarks are read from h1 {}; a held-out partner's at t = 0 {}.\n",
+        "\n**In short** (the differences are in the table). With held-out vanilla partners the \
+         population agent's coverage is {}. With `nearest` partners it is {}; with noisy held-out \
+         partners {}. Its own partners' final landmarks are read from its h1 {}; a held-out \
+         partner's at t = 0 {}.\n",
         sentence(measures[0].0),
         sentence(measures[1].0),
         sentence(measures[2].0),
@@ -809,7 +820,9 @@ mod tests {
         assert!(md.contains("difference -0.200"), "{md}");
         assert!(md.contains("): **holds**."), "{md}");
         assert!(
-            md.contains("coverage is higher than vanilla (+0.130"),
+            md.contains(
+                "coverage is higher than vanilla and shuffle, not distinguishable from shared."
+            ),
             "{md}"
         );
         assert!(md.contains("not distinguishable from shared"), "{md}");
