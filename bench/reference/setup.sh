@@ -9,10 +9,11 @@ HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 REPO="$(cd "$HERE/../.." && pwd)"
 VENV="$REPO/.venv-bench"
 PY="$VENV/bin/python"
-PKGS=(mpe2 pettingzoo numpy jax threadpoolctl)
+# mpe2 < 1.2: 1.2.0 renamed simple_spread_v3 (the env the project times against) to simple_spread_v4.
+PKGS=("mpe2<1.2" pettingzoo numpy jax threadpoolctl)
 
 # Fast path: venv exists and every package imports.
-if [ -x "$PY" ] && "$PY" -c "import mpe2, pettingzoo, numpy, jax, threadpoolctl" 2>/dev/null; then
+if [ -x "$PY" ] && "$PY" -c "import pettingzoo, numpy, jax, threadpoolctl; from mpe2 import simple_spread_v3" 2>/dev/null; then
     echo "setup.sh: $VENV already has ${PKGS[*]}; nothing to do"
     exit 0
 fi

@@ -307,7 +307,7 @@ fn reproduce_trains_the_partners_then_the_population_and_reports_it_against_held
         "## What training against a population changes",
         "**The gap.** Vanilla agents cover all landmarks in",
         "| held-out vanilla partners (cross-play) | vanilla |",
-        "**In short.**",
+        "**In short** (the differences are in the table).",
         "## The cross-play matrix",
     ] {
         assert!(
