@@ -128,6 +128,9 @@ pub struct Beyond {
     pub matrix: Vec<SchemeSummary>,
 }
 
+/// One number of a run (cross-play, a zoo partner), for the per-scheme tests.
+type RunMeasure = Box<dyn Fn(&BeyondRun) -> f64>;
+
 /// A run of the report: its summary and its seated agents.
 struct Entry {
     summary: RunSummary,
@@ -348,12 +351,10 @@ pub fn write_beyond(input: &BeyondInput<'_>) -> Result<PathBuf> {
                 .collect::<Vec<_>>(),
         )
     };
-    let measures: Vec<Box<dyn Fn(&BeyondRun) -> f64>> =
-        std::iter::once(
-            Box::new(|r: &BeyondRun| r.cross_held_out) as Box<dyn Fn(&BeyondRun) -> f64>
-        )
-        .chain((0..ZOO.len()).map(|p| Box::new(move |r: &BeyondRun| r.zoo[p]) as Box<_>))
-        .collect();
+    let measures: Vec<RunMeasure> =
+        std::iter::once(Box::new(|r: &BeyondRun| r.cross_held_out) as RunMeasure)
+            .chain((0..ZOO.len()).map(|p| Box::new(move |r: &BeyondRun| r.zoo[p]) as RunMeasure))
+            .collect();
     let schemes: Vec<BeyondScheme> = SCHEMES
         .iter()
         .filter(|s| runs.iter().any(|r| r.scheme == **s))
