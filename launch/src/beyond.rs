@@ -446,8 +446,8 @@ impl Claim {
 
 /// The words for a sentence on "population > scheme": higher than, lower than, not
 /// distinguishable from.
-fn comparative(test: &Welch) -> &'static str {
-    match Verdict::difference_above(test, 0.0) {
+fn comparative(verdict: Verdict) -> &'static str {
+    match verdict {
         Verdict::Holds => "higher than",
         Verdict::DoesNotHold => "lower than",
         Verdict::Undecided => "not distinguishable from",
@@ -534,7 +534,7 @@ fn findings(b: &Beyond) -> String {
             est(&v.cross_held_out),
             difference(&gap),
             est(&pop.cross_held_out),
-            comparative(&narrowed),
+            comparative(Verdict::difference_above(&narrowed, 0.0)),
             difference(&narrowed),
             p_value(narrowed.p),
             100.0 * closed,
@@ -574,11 +574,7 @@ fn findings(b: &Beyond) -> String {
                 } else {
                     format!("{} and {last}", rest.join(", "))
                 };
-                let test = &claims
-                    .iter()
-                    .find(|c| c.measure == measure && c.verdict() == v)?
-                    .test;
-                Some(format!("{} {names}", comparative(test)))
+                Some(format!("{} {names}", comparative(v)))
             })
             .collect::<Vec<_>>()
             .join(", ")
