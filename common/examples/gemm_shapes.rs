@@ -160,6 +160,8 @@ fn main() {
             rsb: s.b.0,
             csb: s.b.1,
             accumulate: s.accumulate,
+            bias: std::ptr::null(),
+            relu: false,
             c: c.as_mut_ptr(),
             rsc: 1,
             csc: s.m as isize,

@@ -40,10 +40,106 @@ pub trait Real: nalgebra::RealField + Copy + Default + Send + Sync + 'static {
         rsc: isize,
         csc: isize,
     );
+
+    /// `C ← A·B + b 1ᵀ`, then `C ← max(C, 0)` if `relu`: each element `b_i + s` with one rounding, as
+    /// C filled with b and then [`Real::raw_gemm`] with β = 1.
+    ///
+    /// # Safety
+    /// As [`Real::raw_gemm`], and `bias` must point at `m` values.
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn raw_affine(product: RawProduct<Self>, bias: *const Self, relu: bool);
+}
+
+/// The operands of one `m×k · k×n → m×n` product on raw strided matrices (see [`Real::raw_gemm`]).
+#[derive(Debug, Clone, Copy)]
+pub struct RawProduct<T> {
+    /// Rows of A and C.
+    pub m: usize,
+    /// Columns of A, rows of B.
+    pub k: usize,
+    /// Columns of B and C.
+    pub n: usize,
+    /// A and its (row, column) strides.
+    pub a: (*const T, isize, isize),
+    /// B and its strides.
+    pub b: (*const T, isize, isize),
+    /// C and its strides.
+    pub c: (*mut T, isize, isize),
+}
+
+/// [`Real::raw_affine`] by filling C with the bias, a β = 1 product and a ReLU pass.
+///
+/// # Safety
+/// As [`Real::raw_affine`].
+unsafe fn affine_in_steps<T: Real>(p: RawProduct<T>, bias: *const T, relu: bool) {
+    let (c, rsc, csc) = p.c;
+    let at = |i: usize, j: usize| c.wrapping_offset(i as isize * rsc + j as isize * csc);
+    for j in 0..p.n {
+        for i in 0..p.m {
+            // SAFETY: (i, j) is inside C and i inside the bias (the caller's contract).
+            unsafe { *at(i, j) = *bias.add(i) };
+        }
+    }
+    let ((a, rsa, csa), (b, rsb, csb)) = (p.a, p.b);
+    // SAFETY: forwarded from the caller's contract.
+    unsafe {
+        T::raw_gemm(
+            p.m,
+            p.k,
+            p.n,
+            T::one(),
+            a,
+            rsa,
+            csa,
+            b,
+            rsb,
+            csb,
+            T::one(),
+            c,
+            rsc,
+            csc,
+        )
+    };
+    if relu {
+        for j in 0..p.n {
+            for i in 0..p.m {
+                // SAFETY: (i, j) is inside C.
+                unsafe { *at(i, j) = (*at(i, j)).relu() };
+            }
+        }
+    }
+}
+
+/// [`Real::raw_affine`] in f32: the kernel's epilogue adds the bias and applies the ReLU as it stores
+/// each tile (the same operations as [`affine_in_steps`], without the passes over C).
+///
+/// # Safety
+/// As [`Real::raw_affine`].
+unsafe fn sgemm_affine(p: RawProduct<f32>, bias: *const f32, relu: bool) {
+    let ((a, rsa, csa), (b, rsb, csb), (c, rsc, csc)) = (p.a, p.b, p.c);
+    let product = Product {
+        m: p.m,
+        k: p.k,
+        n: p.n,
+        a,
+        rsa,
+        csa,
+        b,
+        rsb,
+        csb,
+        accumulate: false,
+        bias,
+        relu,
+        c,
+        rsc,
+        csc,
+    };
+    // SAFETY: forwarded from the caller's contract.
+    unsafe { product.run_here() }
 }
 
 macro_rules! impl_real {
-    ($t:ty, $kernel:path) => {
+    ($t:ty, $kernel:path, $affine:path) => {
         impl Real for $t {
             #[inline]
             fn of(x: f64) -> Self {
@@ -81,12 +177,17 @@ macro_rules! impl_real {
                 // SAFETY: forwarded from the caller's contract.
                 unsafe { $kernel(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
             }
+            #[inline]
+            unsafe fn raw_affine(product: RawProduct<Self>, bias: *const Self, relu: bool) {
+                // SAFETY: forwarded from the caller's contract.
+                unsafe { $affine(product, bias, relu) }
+            }
         }
     };
 }
 
-impl_real!(f32, sgemm);
-impl_real!(f64, matrixmultiply::dgemm);
+impl_real!(f32, sgemm, sgemm_affine);
+impl_real!(f64, matrixmultiply::dgemm, affine_in_steps::<f64>);
 
 /// `C ← α·A·B + β·C` in f32: [`kernel`](super::kernel) for α = 1, β ∈ {0, 1} (every product of the
 /// networks), matrixmultiply otherwise. The kernel gives matrixmultiply's AVX-512 bits on every CPU;
@@ -124,6 +225,8 @@ unsafe fn sgemm(
             rsb,
             csb,
             accumulate: beta == 1.0,
+            bias: std::ptr::null(),
+            relu: false,
             c,
             rsc,
             csc,
@@ -199,4 +302,53 @@ pub fn gemm<T, SA, SB, SC>(
             csc as isize,
         )
     }
+}
+
+/// `out ← w · x + bias 1ᵀ`, then `max(out, 0)` element-wise if `relu`: a layer of the networks. Each
+/// element is `bias_i + Σ` with one rounding, exactly as `out` filled with the bias and then
+/// [`gemm`] with β = 1. Panics when the shapes do not chain (a bug, not an input error).
+pub fn affine<T, SW, SX, SO>(
+    w: &Matrix<T, Dyn, Dyn, SW>,
+    x: &Matrix<T, Dyn, Dyn, SX>,
+    bias: &[T],
+    relu: bool,
+    out: &mut Matrix<T, Dyn, Dyn, SO>,
+) where
+    T: Real,
+    SW: RawStorage<T, Dyn, Dyn>,
+    SX: RawStorage<T, Dyn, Dyn>,
+    SO: RawStorageMut<T, Dyn, Dyn>,
+{
+    let ((m, k), (k2, n)) = (w.shape(), x.shape());
+    assert_eq!(
+        k, k2,
+        "affine: inner dimensions differ ({m}×{k} · {k2}×{n})"
+    );
+    assert_eq!(
+        out.shape(),
+        (m, n),
+        "affine: output is {:?}, product is {m}×{n}",
+        out.shape()
+    );
+    assert_eq!(bias.len(), m, "affine: {} biases for {m} rows", bias.len());
+    if m == 0 || n == 0 {
+        return;
+    }
+    let strides = |s: (usize, usize)| (s.0 as isize, s.1 as isize);
+    let ((rsw, csw), (rsx, csx), (rso, cso)) = (
+        strides(w.strides()),
+        strides(x.strides()),
+        strides(out.strides()),
+    );
+    let product = RawProduct {
+        m,
+        k,
+        n,
+        a: (w.as_ptr(), rsw, csw),
+        b: (x.as_ptr(), rsx, csx),
+        c: (out.as_mut_ptr(), rso, cso),
+    };
+    // SAFETY: the shapes were checked above, the strides are nalgebra's own, the bias has m values,
+    // and `out` is borrowed mutably, so it cannot alias `w`, `x` or the bias.
+    unsafe { T::raw_affine(product, bias.as_ptr(), relu) }
 }

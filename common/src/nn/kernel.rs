@@ -25,13 +25,21 @@
 //!
 //! **Threads.** [`Pool`] splits the output columns into contiguous, equal ranges, one per thread; a
 //! range's elements are computed exactly as by one thread, so the result does not depend on the
-//! thread count. The split depends only on n and the thread count, never on timing.
+//! thread count. The split depends only on n and the thread count, never on timing. The pool also
+//! runs whole pieces of work side by side ([`Pool::broadcast`], [`Pool::join`],
+//! [`Pool::split_columns`]): the networks' passes use it to cut the batch into column ranges and to
+//! compute independent products at once (`nn::Mlp::forward`, `nn::Mlp::backward`), again without
+//! changing any element's operations.
 #![allow(unsafe_code)]
 
 use std::cell::{Cell, RefCell};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
+
+use nalgebra::DMatrix;
+
+use super::Real;
 
 /// Length of the k blocks whose partial sums are added into C one at a time (matrixmultiply's `S_KC`).
 pub const KC: usize = 256;
@@ -127,6 +135,12 @@ pub struct Product {
     pub csb: isize,
     /// β = 1 (add into C) when true, β = 0 (C is overwritten, not read) when false.
     pub accumulate: bool,
+    /// The epilogue's bias, one per row of C (null: none): `C ← b 1ᵀ + A·B` with one rounding per
+    /// element, exactly as C filled with b and then `C ← C + A·B`. Needs `accumulate == false`.
+    pub bias: *const f32,
+    /// The epilogue's ReLU: `C ← max(C, 0)` after the last k block (+0 for −0 and NaN, as
+    /// `Real::relu`).
+    pub relu: bool,
     /// Element (0, 0) of C, written.
     pub c: *mut f32,
     /// Row stride of C, in floats.
@@ -156,6 +170,8 @@ impl Product {
             rsb: self.csa,
             csb: self.rsa,
             accumulate: self.accumulate,
+            bias: self.bias,
+            relu: self.relu,
             c: self.c,
             rsc: self.csc,
             csc: self.rsc,
@@ -177,7 +193,8 @@ impl Product {
     /// columns, and Bᵀ has contiguous columns (so computing `Cᵀ = Bᵀ Aᵀ` fills the lanes and its
     /// copy of A is a plain copy).
     fn oriented(self) -> Self {
-        let flip = self.m < 16 && self.n > self.m && self.csb == 1;
+        // (a bias runs along the rows of C, so a product with one is never flipped)
+        let flip = self.m < 16 && self.n > self.m && self.csb == 1 && self.bias.is_null();
         if flip { self.transposed() } else { self }
     }
 
@@ -208,6 +225,10 @@ impl Product {
         if self.m == 0 || self.n == 0 {
             return;
         }
+        debug_assert!(
+            self.bias.is_null() || !self.accumulate,
+            "a bias replaces β = 1"
+        );
         if self.k == 0 {
             // SAFETY: forwarded from the caller's contract.
             unsafe { write_empty_sum(self) };
@@ -286,8 +307,8 @@ thread_local! {
 ///
 /// A product's output columns (in the orientation it is computed in) are cut into `threads`
 /// contiguous ranges of whole [`NR`]-column tiles, as equal as possible; the calling thread computes
-/// the first range and worker t the range t. Workers spin briefly between products and then sleep,
-/// so an idle pool costs nothing.
+/// the first range and worker t the range t. The same threads run [`Pool::broadcast`]'s calls. Workers
+/// spin briefly between jobs and then sleep, so an idle pool costs nothing.
 #[derive(Debug)]
 pub struct Pool {
     isa: Isa,
@@ -306,18 +327,46 @@ struct Shared {
     wake: Condvar,
     sleep_lock: Mutex<()>,
     stop: AtomicBool,
+    /// A worker's call of the current generation panicked (re-raised by the dispatching thread).
+    panicked: AtomicBool,
 }
 
 #[derive(Debug, Clone, Copy)]
 struct Job {
-    isa: Isa,
-    product: Product,
-    /// A, packed.
-    a: *const f32,
+    work: Work,
     threads: usize,
 }
 
-// SAFETY: see `Product`; the dispatching thread waits for every worker before the pointers can die.
+/// What the threads of one generation do.
+#[derive(Clone, Copy)]
+enum Work {
+    /// Each thread its column range of one product.
+    Product {
+        isa: Isa,
+        product: Product,
+        /// A, packed.
+        a: *const f32,
+    },
+    /// Each thread t calls `f(t)` ([`Pool::broadcast`]); the lifetime is erased, the dispatching
+    /// thread keeps the closure alive until every worker is done.
+    Call(*const (dyn Fn(usize) + Sync + 'static)),
+}
+
+impl std::fmt::Debug for Work {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Work::Product { isa, product, .. } => f
+                .debug_struct("Product")
+                .field("isa", isa)
+                .field("product", product)
+                .finish_non_exhaustive(),
+            Work::Call(_) => f.write_str("Call"),
+        }
+    }
+}
+
+// SAFETY: see `Product`; the dispatching thread waits for every worker before the pointers can die,
+// and a `Call`'s closure is `Sync`.
 unsafe impl Send for Job {}
 
 /// Columns `[start, end)` of part `t` of `threads`, in whole tiles of [`NR`] columns.
@@ -342,6 +391,7 @@ impl Pool {
             wake: Condvar::new(),
             sleep_lock: Mutex::new(()),
             stop: AtomicBool::new(false),
+            panicked: AtomicBool::new(false),
         });
         let workers = (1..threads.max(1))
             .map(|t| {
@@ -385,12 +435,115 @@ impl Pool {
     /// Runs the tiles of `p` over all threads and returns when all are done.
     fn split(&self, isa: Isa, p: Product, a: *const f32) {
         let threads = self.threads();
+        self.dispatch(Work::Product { isa, product: p, a });
+        // SAFETY: the caller's product; part 0 is disjoint from the workers' parts.
+        unsafe { run_tiles(isa, p.columns(part(p.n, 0, threads)), a) };
+        self.wait();
+    }
+
+    /// Calls `f(t)` on thread t for every t in `0..threads()` (the calling thread is 0) and returns when
+    /// all calls have returned. Inside `f` no product is split again (each runs on the thread that
+    /// calls it), so `f` may compute products. A panic in any call is raised here, after all calls
+    /// have ended.
+    pub fn broadcast(&self, f: &(dyn Fn(usize) + Sync)) {
+        // SAFETY: only the lifetime is erased; `wait` below returns only after every worker has
+        // finished its call, and the workers never touch the pointer after counting themselves done.
+        let erased: *const (dyn Fn(usize) + Sync + 'static) = unsafe {
+            std::mem::transmute::<*const (dyn Fn(usize) + Sync + '_), *const (dyn Fn(usize) + Sync)>(
+                f,
+            )
+        };
+        self.dispatch(Work::Call(erased));
+        let own = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let _alone = Uninstalled::new();
+            f(0)
+        }));
+        self.wait();
+        if let Err(payload) = own {
+            std::panic::resume_unwind(payload);
+        }
+        if self.shared.panicked.swap(false, Ordering::SeqCst) {
+            panic!("a thread of the learner's pool panicked");
+        }
+    }
+
+    /// Gives `parts[t]` to `f` on thread t (at most [`Self::threads`] parts), as [`Self::broadcast`].
+    pub fn scatter<P: Send>(&self, parts: &mut [P], f: impl Fn(&mut P) + Sync) {
+        assert!(parts.len() <= self.threads(), "more parts than threads");
+        let base = SendPtr(parts.as_mut_ptr());
+        let len = parts.len();
+        self.broadcast(&|t| {
+            if t < len {
+                let base = &base;
+                // SAFETY: t < len and every thread has its own t, so no two threads alias a part;
+                // `broadcast` returns only after every call, while `parts` is still borrowed.
+                f(unsafe { &mut *base.0.add(t) })
+            }
+        });
+    }
+
+    /// Runs `a` on this thread and `b` on the first worker (one after the other without workers), as
+    /// [`Self::broadcast`]. Which thread runs a task never changes its result.
+    pub fn join(&self, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
+        if self.threads() < 2 {
+            a();
+            b();
+            return;
+        }
+        let (a, b) = (Mutex::new(Some(a)), Mutex::new(Some(b)));
+        self.broadcast(&|t| match t {
+            0 => {
+                let task = a.lock().unwrap_or_else(|e| e.into_inner()).take();
+                task.into_iter().for_each(|f| f());
+            }
+            1 => {
+                let task = b.lock().unwrap_or_else(|e| e.into_inner()).take();
+                task.into_iter().for_each(|f| f());
+            }
+            _ => {}
+        });
+    }
+
+    /// Cuts the `n` columns of each of `buffers` (column-major, `n` columns each) into one range per
+    /// thread ([`thread_part`]) and calls `f(range, parts)` on thread t with the columns `range` of
+    /// every buffer, as [`Self::broadcast`].
+    pub fn split_columns<T: nalgebra::Scalar + Send + Sync, const N: usize>(
+        &self,
+        n: usize,
+        buffers: [&mut DMatrix<T>; N],
+        f: impl Fn(std::ops::Range<usize>, [ColumnPart<'_, T>; N]) + Sync,
+    ) {
+        let shapes = buffers.each_ref().map(|b| {
+            assert_eq!(b.ncols(), n, "every buffer has the {n} columns");
+            b.nrows()
+        });
+        let ptrs = buffers.map(|b| SendPtr(b.as_mut_ptr()));
+        let threads = self.threads();
+        self.broadcast(&|t| {
+            let cols = part(n, t, threads);
+            let parts = std::array::from_fn(|i| {
+                let rows = shapes[i];
+                let ptrs = &ptrs;
+                // SAFETY: buffer i holds `rows · n` elements and is borrowed mutably for the whole
+                // broadcast; `part` gives every thread disjoint columns, so no two threads alias.
+                let data = unsafe {
+                    std::slice::from_raw_parts_mut(
+                        ptrs[i].0.add(rows * cols.start),
+                        rows * cols.len(),
+                    )
+                };
+                ColumnPart { data, rows }
+            });
+            f(cols.clone(), parts)
+        });
+    }
+
+    /// Starts a generation: publishes the job and wakes sleeping workers.
+    fn dispatch(&self, work: Work) {
         let shared = &*self.shared;
         *shared.job.lock().expect("gemm job lock") = Some(Job {
-            isa,
-            product: p,
-            a,
-            threads,
+            work,
+            threads: self.threads(),
         });
         shared.done.store(0, Ordering::SeqCst);
         shared.generation.fetch_add(1, Ordering::SeqCst);
@@ -398,8 +551,12 @@ impl Pool {
             let _guard = shared.sleep_lock.lock().expect("gemm sleep lock");
             shared.wake.notify_all();
         }
-        // SAFETY: the caller's product; part 0 is disjoint from the workers' parts.
-        unsafe { run_tiles(isa, p.columns(part(p.n, 0, threads)), a) };
+    }
+
+    /// Waits until every worker has finished the current generation.
+    fn wait(&self) {
+        let shared = &*self.shared;
+        let threads = self.threads();
         // Spin (a part takes tens of µs), then give the core away in case a worker was preempted.
         let mut spins = 0;
         while shared.done.load(Ordering::Acquire) < threads - 1 {
@@ -411,6 +568,79 @@ impl Pool {
             }
         }
     }
+}
+
+/// A raw pointer that may cross threads (its users keep the accesses disjoint).
+struct SendPtr<P>(*mut P);
+// SAFETY: see `Pool::scatter` and `Pool::split_columns`: each thread dereferences its own elements only.
+unsafe impl<P: Send> Sync for SendPtr<P> {}
+
+/// Some whole columns of a column-major matrix, for one thread of [`Pool::split_columns`].
+#[derive(Debug)]
+pub struct ColumnPart<'a, T> {
+    data: &'a mut [T],
+    rows: usize,
+}
+
+impl<'a, T: nalgebra::Scalar> ColumnPart<'a, T> {
+    /// All columns of `m` (the single part of a pass on one thread).
+    pub fn whole(m: &'a mut DMatrix<T>) -> Self {
+        let rows = m.nrows();
+        Self {
+            data: m.as_mut_slice(),
+            rows,
+        }
+    }
+
+    /// The elements, column after column.
+    pub fn as_slice(&self) -> &[T] {
+        self.data
+    }
+
+    /// The elements, column after column, mutable.
+    pub fn as_mut_slice(&mut self) -> &mut [T] {
+        self.data
+    }
+
+    /// The columns as a matrix view.
+    pub fn view(&self) -> nalgebra::DMatrixView<'_, T> {
+        nalgebra::DMatrixView::from_slice(self.data, self.rows, self.data.len() / self.rows.max(1))
+    }
+
+    /// The columns as a mutable matrix view.
+    pub fn view_mut(&mut self) -> nalgebra::DMatrixViewMut<'_, T> {
+        let cols = self.data.len() / self.rows.max(1);
+        nalgebra::DMatrixViewMut::from_slice(self.data, self.rows, cols)
+    }
+}
+
+/// While alive, this thread's products run on it alone (the installed pool is set aside).
+struct Uninstalled(*const Pool);
+
+impl Uninstalled {
+    fn new() -> Self {
+        Self(INSTALLED.with(|p| p.replace(std::ptr::null())))
+    }
+}
+
+impl Drop for Uninstalled {
+    fn drop(&mut self) {
+        INSTALLED.with(|p| p.set(self.0));
+    }
+}
+
+/// Calls `f` with the pool this thread is inside [`Pool::install`] of, if any (none inside a
+/// [`Pool::broadcast`]: work there is already split).
+pub fn with_installed<R>(f: impl FnOnce(Option<&Pool>) -> R) -> R {
+    let pool = INSTALLED.with(Cell::get);
+    // SAFETY: `install` keeps the pool alive while the pointer is set, and `f` cannot outlive this call.
+    f(unsafe { pool.as_ref() })
+}
+
+/// Part `t` of `threads` of `0..n`, in whole blocks of [`NR`], as equal as possible: the ranges the
+/// pool's threads take (of a product's columns, or of a batch).
+pub fn thread_part(n: usize, t: usize, threads: usize) -> std::ops::Range<usize> {
+    part(n, t, threads)
 }
 
 impl Drop for Pool {
@@ -463,10 +693,20 @@ fn worker(shared: &Shared, t: usize) {
             .lock()
             .expect("gemm job lock")
             .expect("a job for this generation");
-        let p = job.product;
-        // SAFETY: the dispatching thread keeps the matrices alive until `done` counts this worker;
-        // the range is disjoint from every other thread's.
-        unsafe { run_tiles(job.isa, p.columns(part(p.n, t, job.threads)), job.a) };
+        match job.work {
+            Work::Product { isa, product, a } => {
+                // SAFETY: the dispatching thread keeps the matrices alive until `done` counts this
+                // worker; the range is disjoint from every other thread's.
+                unsafe { run_tiles(isa, product.columns(part(product.n, t, job.threads)), a) };
+            }
+            Work::Call(f) => {
+                // SAFETY: the dispatching thread keeps the closure alive until `done` counts us.
+                let f = unsafe { &*f };
+                if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(t))).is_err() {
+                    shared.panicked.store(true, Ordering::SeqCst);
+                }
+            }
+        }
         shared.done.fetch_add(1, Ordering::Release);
     }
 }
@@ -476,20 +716,28 @@ fn worker(shared: &Shared, t: usize) {
 /// # Safety
 /// As [`Product::run`].
 unsafe fn write_empty_sum(p: Product) {
-    if p.accumulate {
-        return;
-    }
     for j in 0..p.n {
         for i in 0..p.m {
-            // SAFETY: (i, j) is inside C.
-            unsafe { *p.c.offset(i as isize * p.rsc + j as isize * p.csc) = 0.0 };
+            // SAFETY: (i, j) is inside C, i inside the bias.
+            unsafe {
+                let c = p.c.offset(i as isize * p.rsc + j as isize * p.csc);
+                let v = if !p.bias.is_null() {
+                    *p.bias.add(i)
+                } else if p.accumulate {
+                    *c
+                } else {
+                    0.0
+                };
+                *c = if p.relu { v.relu() } else { v };
+            }
         }
     }
 }
 
 /// The register tiles of the whole product: k blocks of [`KC`] outermost (the order of the partial
-/// sums into C), then row panels (so a block of a panel stays in L1), then column blocks of
-/// `isa.tile_cols()`.
+/// sums into C), then blocks of [`COLUMN_BLOCK`] columns (so that the block of B stays in L1 while
+/// every row panel passes over it), then row panels, then the block's tiles of `isa.tile_cols()`
+/// columns. The order of the tiles never changes an element's bits.
 /// `a` is A packed by [`pack_a`] in panels of `isa.panel()` rows.
 ///
 /// # Safety
@@ -499,40 +747,65 @@ unsafe fn run_tiles(isa: Isa, p: Product, a: *const f32) {
     let mut k0 = 0;
     while k0 < p.k {
         let depth = KC.min(p.k - k0);
-        let mut i0 = 0;
-        while i0 < p.m {
-            let rows = panel.min(p.m - i0);
-            let mut j0 = 0;
-            while j0 < p.n {
-                let cols = width.min(p.n - j0);
-                let tile = Tile {
-                    k: depth,
-                    a: a.wrapping_add(i0 * p.k + k0 * panel),
-                    lda: panel as isize,
-                    rows,
-                    b: p.b
-                        .wrapping_offset(k0 as isize * p.rsb + j0 as isize * p.csb),
-                    rsb: p.rsb,
-                    csb: p.csb,
-                    overwrite: k0 == 0 && !p.accumulate,
-                    c: p.c
-                        .wrapping_offset(i0 as isize * p.rsc + j0 as isize * p.csc),
-                    rsc: p.rsc,
-                    csc: p.csc,
-                };
-                // SAFETY: the tile lies inside the product, whose pointers the caller vouches
-                // for, and `isa` is supported.
-                unsafe { run_tile(isa, &tile, rows > lanes, cols) };
-                j0 += cols;
+        for jb in (0..p.n).step_by(COLUMN_BLOCK) {
+            let block_end = (jb + COLUMN_BLOCK).min(p.n);
+            let mut i0 = 0;
+            while i0 < p.m {
+                let rows = panel.min(p.m - i0);
+                let mut j0 = jb;
+                while j0 < block_end {
+                    let cols = width.min(block_end - j0);
+                    let tile = Tile {
+                        k: depth,
+                        a: a.wrapping_add(i0 * p.k + k0 * panel),
+                        lda: panel as isize,
+                        rows,
+                        b: p.b
+                            .wrapping_offset(k0 as isize * p.rsb + j0 as isize * p.csb),
+                        rsb: p.rsb,
+                        csb: p.csb,
+                        start: match (k0 == 0, p.accumulate) {
+                            (false, _) | (true, true) => Start::AddC,
+                            (true, false) if p.bias.is_null() => Start::Overwrite,
+                            (true, false) => Start::AddBias(p.bias.wrapping_add(i0)),
+                        },
+                        relu: p.relu && k0 + depth == p.k,
+                        c: p.c
+                            .wrapping_offset(i0 as isize * p.rsc + j0 as isize * p.csc),
+                        rsc: p.rsc,
+                        csc: p.csc,
+                    };
+                    // SAFETY: the tile lies inside the product, whose pointers the caller vouches
+                    // for, and `isa` is supported.
+                    unsafe { run_tile(isa, &tile, rows > lanes, cols) };
+                    j0 += cols;
+                }
+                i0 += rows;
             }
-            i0 += rows;
         }
         k0 += depth;
     }
 }
 
+/// Columns of C (and B) per block of [`run_tiles`]: whole tiles on every path (a multiple of 6 and
+/// 12). 24 columns of B at k = 128 are 12 KiB, which stay in L1 beside a 16- or 32-row panel of A;
+/// measured on the Zen 3 EPYC, an update round took 26–27 ms with 24 or 36 against 28 ms unblocked.
+const COLUMN_BLOCK: usize = 24;
+
+/// What a tile's sum `s` over its k block is added to.
+#[derive(Debug, Clone, Copy)]
+enum Start {
+    /// `C ← s` (β = 0, first block; C is not read).
+    Overwrite,
+    /// `C ← C + s`.
+    AddC,
+    /// `C ← b + s`, b the bias of the tile's rows (first block of a product with a bias).
+    AddBias(*const f32),
+}
+
 /// One register tile: `rows` rows (at most two vectors) × `cols` columns (at most `isa.tile_cols()`) of C, over
-/// one block of k (at most [`KC`]): `C ← s` (`overwrite`) or `C ← C + s`, s the fma chain over the block.
+/// one block of k (at most [`KC`]): `C ← start + s`, s the fma chain over the block, then
+/// `C ← max(C, 0)` if `relu`.
 #[derive(Debug)]
 struct Tile {
     k: usize,
@@ -545,7 +818,8 @@ struct Tile {
     b: *const f32,
     rsb: isize,
     csb: isize,
-    overwrite: bool,
+    start: Start,
+    relu: bool,
     /// C at the tile's first element.
     c: *mut f32,
     rsc: isize,
@@ -603,7 +877,12 @@ unsafe fn tile_scalar(t: &Tile, cols: usize) {
                     let b = *t.b.offset(p as isize * t.rsb + j as isize * t.csb);
                     s = a.mul_add(b, s);
                 }
-                *c = if t.overwrite { s } else { *c + s };
+                let v = match t.start {
+                    Start::Overwrite => s,
+                    Start::AddC => *c + s,
+                    Start::AddBias(b) => *b.add(i) + s,
+                };
+                *c = if t.relu { v.relu() } else { v };
             }
         }
     }
@@ -644,18 +923,28 @@ unsafe fn tile_avx512<const MV: usize, const C: usize>(t: &Tile) {
             }
         }
     }
-    let overwrite = t.overwrite;
     if t.rsc == 1 {
+        let bias: [__m512; MV] = std::array::from_fn(|v| match t.start {
+            Start::AddBias(b) => {
+                // SAFETY: the bias of the tile's rows, masked past `rows`.
+                unsafe { _mm512_maskz_loadu_ps(mask(v), b.add(16 * v)) }
+            }
+            _ => _mm512_setzero_ps(),
+        });
         for j in 0..C {
             for v in 0..MV {
                 // SAFETY: rows 16v.. of column j of the tile's C, masked past `rows`.
                 unsafe {
                     let c = t.c.offset((16 * v) as isize + j as isize * t.csc);
-                    let sum = if overwrite {
-                        acc[v][j]
-                    } else {
-                        _mm512_add_ps(_mm512_maskz_loadu_ps(mask(v), c), acc[v][j])
+                    let mut sum = match t.start {
+                        Start::Overwrite => acc[v][j],
+                        Start::AddC => _mm512_add_ps(_mm512_maskz_loadu_ps(mask(v), c), acc[v][j]),
+                        Start::AddBias(_) => _mm512_add_ps(bias[v], acc[v][j]),
                     };
+                    if t.relu {
+                        // max(x, +0) returns its second operand for NaN and ±0: Real::relu
+                        sum = _mm512_max_ps(sum, _mm512_setzero_ps());
+                    }
                     _mm512_mask_storeu_ps(c, mask(v), sum);
                 }
             }
@@ -678,7 +967,12 @@ unsafe fn tile_avx512<const MV: usize, const C: usize>(t: &Tile) {
                     unsafe {
                         let ci =
                             t.c.offset((16 * v + i) as isize * t.rsc + j as isize * t.csc);
-                        *ci = if overwrite { *s } else { *ci + *s };
+                        let x = match t.start {
+                            Start::Overwrite => *s,
+                            Start::AddC => *ci + *s,
+                            Start::AddBias(b) => *b.add(16 * v + i) + *s,
+                        };
+                        *ci = if t.relu { x.relu() } else { x };
                     }
                 }
             }
@@ -716,18 +1010,28 @@ unsafe fn tile_avx2<const MV: usize, const C: usize>(t: &Tile) {
             }
         }
     }
-    let overwrite = t.overwrite;
     if t.rsc == 1 {
+        let bias: [__m256; MV] = std::array::from_fn(|v| match t.start {
+            Start::AddBias(b) => {
+                // SAFETY: the bias of the tile's rows, masked past `rows`.
+                unsafe { _mm256_maskload_ps(b.add(8 * v), mask(v)) }
+            }
+            _ => _mm256_setzero_ps(),
+        });
         for j in 0..C {
             for v in 0..MV {
                 // SAFETY: rows 8v.. of column j of the tile's C, masked past `rows`.
                 unsafe {
                     let c = t.c.offset((8 * v) as isize + j as isize * t.csc);
-                    let sum = if overwrite {
-                        acc[v][j]
-                    } else {
-                        _mm256_add_ps(_mm256_maskload_ps(c, mask(v)), acc[v][j])
+                    let mut sum = match t.start {
+                        Start::Overwrite => acc[v][j],
+                        Start::AddC => _mm256_add_ps(_mm256_maskload_ps(c, mask(v)), acc[v][j]),
+                        Start::AddBias(_) => _mm256_add_ps(bias[v], acc[v][j]),
                     };
+                    if t.relu {
+                        // max(x, +0) returns its second operand for NaN and ±0: Real::relu
+                        sum = _mm256_max_ps(sum, _mm256_setzero_ps());
+                    }
                     _mm256_maskstore_ps(c, mask(v), sum);
                 }
             }
@@ -750,7 +1054,12 @@ unsafe fn tile_avx2<const MV: usize, const C: usize>(t: &Tile) {
                     unsafe {
                         let ci =
                             t.c.offset((8 * v + i) as isize * t.rsc + j as isize * t.csc);
-                        *ci = if overwrite { *s } else { *ci + *s };
+                        let x = match t.start {
+                            Start::Overwrite => *s,
+                            Start::AddC => *ci + *s,
+                            Start::AddBias(b) => *b.add(8 * v + i) + *s,
+                        };
+                        *ci = if t.relu { x.relu() } else { x };
                     }
                 }
             }
@@ -766,6 +1075,7 @@ mod tests {
 
     /// A column-major buffer with `ld ≥ rows` and the strided view of one of its blocks, as the
     /// networks hand them over (row views of the critic input, transposes by stride swap).
+    #[derive(Clone)]
     struct Operand {
         data: Vec<f32>,
         offset: usize,
@@ -921,6 +1231,8 @@ mod tests {
                 rsb: self.b.rs,
                 csb: self.b.cs,
                 accumulate: s.accumulate,
+                bias: std::ptr::null(),
+                relu: false,
                 c: c.as_mut_ptr(),
                 rsc,
                 csc,
@@ -1040,6 +1352,71 @@ mod tests {
                     case.ours(isa, None),
                     "{isa:?} at {shape:?}"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn the_bias_and_relu_epilogue_equals_a_bias_filled_c_then_the_product_then_relu() {
+        // every β = 0 shape (the epilogue replaces β = 1 with C filled by the bias), k > 256 and tails
+        for (i, shape) in shapes().into_iter().enumerate() {
+            let shape = Shape {
+                accumulate: false,
+                ..shape
+            };
+            let case = Case::new(shape, 500 + i as u64);
+            let mut rng = Pcg64Mcg::seed_from_u64(900 + i as u64);
+            let bias: Vec<f32> = (0..shape.m).map(|_| sample(&mut rng)).collect();
+            for relu in [false, true] {
+                // the old way: C ← b 1ᵀ, C ← C + A·B (defining order), then relu
+                let filled = Case {
+                    c0: (0..shape.m * shape.n)
+                        .map(|e| {
+                            // the row of storage element e
+                            bias[if shape.c_transposed {
+                                e / shape.n
+                            } else {
+                                e % shape.m
+                            }]
+                        })
+                        .collect(),
+                    shape: Shape {
+                        accumulate: true,
+                        ..shape
+                    },
+                    a: case.a.clone(),
+                    b: case.b.clone(),
+                };
+                let expected: Vec<u32> = filled
+                    .defining_order()
+                    .into_iter()
+                    .map(|b| {
+                        let x = f32::from_bits(b);
+                        if relu {
+                            crate::nn::Real::relu(x).to_bits()
+                        } else {
+                            b
+                        }
+                    })
+                    .collect();
+                let pool = Pool::new(2, &[], Isa::best());
+                for isa in supported_paths() {
+                    for pool in [None, Some(&pool)] {
+                        let mut c = case.c0.clone();
+                        let mut p = case.product(&mut c);
+                        p.bias = bias.as_ptr();
+                        p.relu = relu;
+                        // SAFETY: the case's buffers; `isa` is supported.
+                        unsafe { p.run(if pool.is_some() { Isa::best() } else { isa }, pool) };
+                        let got: Vec<u32> = c.iter().map(|x| x.to_bits()).collect();
+                        assert_eq!(
+                            got,
+                            expected,
+                            "{isa:?} relu {relu} pool {} at {shape:?}",
+                            pool.is_some()
+                        );
+                    }
+                }
             }
         }
     }

@@ -22,6 +22,8 @@ pub mod gemm;
 pub mod gumbel;
 pub mod kernel;
 
+use kernel::ColumnPart;
+
 use std::ops::Range;
 
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, Dyn, Matrix, RawStorage};
@@ -239,13 +241,43 @@ impl<T: Real> Mlp<T> {
     }
 
     /// Forward pass over the batch `x` (`in × B`), keeping `h₁`, `h₂` (post-ReLU) and the output in `act`.
-    pub fn forward<S: RawStorage<T, Dyn, Dyn>>(
+    ///
+    /// Inside a [`kernel::Pool`]'s `install`, the batch is cut into one column range per thread
+    /// ([`kernel::thread_part`]) and each thread runs the whole pass on its range: every column is
+    /// computed by the same operations as on one thread, so the bits do not depend on the split.
+    pub fn forward<S: RawStorage<T, Dyn, Dyn> + Sync>(
         &self,
         x: &Matrix<T, Dyn, Dyn, S>,
         act: &mut Activations<T>,
     ) {
-        self.forward_to_h1(x, act);
-        self.forward_from_h1(act);
+        let split = kernel::with_installed(|pool| {
+            let pool = pool.filter(|p| p.threads() > 1 && x.ncols() >= 2 * kernel::NR)?;
+            assert_eq!(x.nrows(), self.shape.input, "input width");
+            assert_eq!(
+                x.ncols(),
+                act.batch(),
+                "batch size of the activation buffers"
+            );
+            let [l1, l2, l3] = self.shape.layers();
+            let Activations { h1, h2, out } = act;
+            pool.split_columns(
+                x.ncols(),
+                [h1, h2, out],
+                |cols, [mut h1, mut h2, mut out]| {
+                    // always the batched product: a range of one column must not take `affine`'s
+                    // matrix–vector path, whose rounding differs
+                    let x = x.columns(cols.start, cols.len());
+                    affine_batched(&self.params, &l1, &x, true, h1.as_mut_slice());
+                    affine_batched(&self.params, &l2, &h1.view(), true, h2.as_mut_slice());
+                    affine_batched(&self.params, &l3, &h2.view(), false, out.as_mut_slice());
+                },
+            );
+            Some(())
+        });
+        if split.is_none() {
+            self.forward_to_h1(x, act);
+            self.forward_from_h1(act);
+        }
     }
 
     /// The first half of [`Self::forward`]: `h₁ = relu(W₁ x + b₁)` into `act.h1`. With
@@ -264,16 +296,14 @@ impl<T: Real> Mlp<T> {
             "batch size of the activation buffers"
         );
         let [l1, _, _] = self.shape.layers();
-        affine(&self.params, &l1, x, &mut act.h1);
-        relu(&mut act.h1);
+        affine(&self.params, &l1, x, true, act.h1.as_mut_slice());
     }
 
     /// The second half of [`Self::forward`]: `h₂ = relu(W₂ h₁ + b₂)`, `y = W₃ h₂ + b₃` from `act.h1`.
     pub fn forward_from_h1(&self, act: &mut Activations<T>) {
         let [_, l2, l3] = self.shape.layers();
-        affine(&self.params, &l2, &act.h1, &mut act.h2);
-        relu(&mut act.h2);
-        affine(&self.params, &l3, &act.h2, &mut act.out);
+        affine(&self.params, &l2, &act.h1, true, act.h2.as_mut_slice());
+        affine(&self.params, &l3, &act.h2, false, act.out.as_mut_slice());
     }
 
     /// Backward pass of the forward pass that filled `act` from `x`, given `d_out` = ∂L/∂y (`out × B`).
@@ -286,7 +316,13 @@ impl<T: Real> Mlp<T> {
     ///
     /// Parameter gradients are written (not added) into `request.grads` when given; the input
     /// gradient only for the rows `request.input_grad` asks for.
-    pub fn backward<S: RawStorage<T, Dyn, Dyn>>(
+    ///
+    /// Inside a [`kernel::Pool`]'s `install`, the independent products run side by side: each
+    /// layer's weight gradient on this thread and the gradient it passes down on a worker, or, with no
+    /// parameter gradients wanted, the chain down to ∂x on one range of the batch per thread. Each
+    /// element is computed by the same operations as on one thread (a bias gradient is summed over the
+    /// whole batch by one thread), so the bits do not depend on the thread count.
+    pub fn backward<S: RawStorage<T, Dyn, Dyn> + Sync>(
         &self,
         request: Backward<'_, T, S>,
         scratch: &mut BackwardScratch<T>,
@@ -295,65 +331,163 @@ impl<T: Real> Mlp<T> {
             x,
             act,
             d_out,
-            mut grads,
+            grads,
             input_grad,
         } = request;
         let [l1, l2, l3] = self.shape.layers();
         assert_eq!(d_out.shape(), act.out.shape(), "output gradient shape");
-        if let Some(g) = grads.as_deref_mut() {
+        if let Some(g) = grads.as_deref() {
             assert_eq!(g.len(), self.params.len(), "gradient buffer length");
-            weight_grad(g, &l3, d_out, &act.h2);
         }
-        let (one, zero) = (T::one(), T::zero());
-        gemm(
-            one,
-            &self.weight(2),
-            Op::T,
-            d_out,
-            Op::N,
-            zero,
-            &mut scratch.d_z2,
-        );
-        relu_mask(&mut scratch.d_z2, &act.h2);
-        if let Some(g) = grads.as_deref_mut() {
-            weight_grad(g, &l2, &scratch.d_z2, &act.h1);
-        }
-        gemm(
-            one,
-            &self.weight(1),
-            Op::T,
-            &scratch.d_z2,
-            Op::N,
-            zero,
-            &mut scratch.d_z1,
-        );
-        relu_mask(&mut scratch.d_z1, &act.h1);
-        if let Some(g) = grads {
-            weight_grad(g, &l1, &scratch.d_z1, x);
-        }
-        if let Some(InputGrad { rows, out }) = input_grad {
+        let input_grad = input_grad.map(|InputGrad { rows, out }| {
             assert!(rows.end <= self.shape.input, "input rows out of range");
             // Columns `rows` of W₁ (column-major, so a contiguous block) give those rows of W₁ᵀ ∂z₁.
             let w1 = &self.params
                 [l1.weight.start + rows.start * l1.rows..l1.weight.start + rows.end * l1.rows];
-            let w1_cols = DMatrixView::from_slice(w1, l1.rows, rows.len());
-            gemm(one, &w1_cols, Op::T, &scratch.d_z1, Op::N, zero, out);
+            (DMatrixView::from_slice(w1, l1.rows, rows.len()), out)
+        });
+        let BackwardScratch { d_z2, d_z1 } = scratch;
+        let (w2, w3) = (self.weight(1), self.weight(2));
+        // ∂z = (Wᵀ ∂y) ⊙ [h > 0] on columns: one step down.
+        let down = |w: &DMatrixView<'_, T>, d: &DMatrixView<'_, T>, h: &[T], out: &mut [T]| {
+            let mut view = DMatrixViewMut::from_slice(out, w.ncols(), d.ncols());
+            gemm(T::one(), w, Op::T, d, Op::N, T::zero(), &mut view);
+            relu_mask(out, h);
+        };
+        let batch = d_out.ncols();
+        kernel::with_installed(|pool| {
+            let threads = Threads(pool.filter(|p| p.threads() > 1 && batch >= 2 * kernel::NR));
+            match grads {
+                // ∂W of each layer beside the ∂z it passes down (the next layer's ∂W needs that ∂z)
+                Some(g) => {
+                    let (g1, g2, g3) = split_layers(g, &l1, &l2, &l3);
+                    threads.join(
+                        || weight_grad(g3, &l3, d_out.as_slice(), &act.h2),
+                        || {
+                            down(
+                                &w3,
+                                &d_out.as_view(),
+                                act.h2.as_slice(),
+                                d_z2.as_mut_slice(),
+                            )
+                        },
+                    );
+                    threads.join(
+                        || weight_grad(g2, &l2, d_z2.as_slice(), &act.h1),
+                        || down(&w2, &d_z2.as_view(), act.h1.as_slice(), d_z1.as_mut_slice()),
+                    );
+                    match input_grad {
+                        Some((w1, out)) => threads.join(
+                            || weight_grad(g1, &l1, d_z1.as_slice(), x),
+                            || gemm(T::one(), &w1, Op::T, &*d_z1, Op::N, T::zero(), out),
+                        ),
+                        // alone: its product's columns split over the pool
+                        None => weight_grad(g1, &l1, d_z1.as_slice(), x),
+                    }
+                }
+                // only the chain ∂z₂ → ∂z₁ (→ the wanted rows of ∂x): one range of the batch per thread
+                None => {
+                    let (h1, h2) = (act.h1.as_slice(), act.h2.as_slice());
+                    let rows = self.shape.hidden;
+                    let chain = |cols: Range<usize>,
+                                 z2: &mut ColumnPart<'_, T>,
+                                 z1: &mut ColumnPart<'_, T>| {
+                        let own = rows * cols.start..rows * cols.end;
+                        down(
+                            &w3,
+                            &d_out.columns(cols.start, cols.len()),
+                            &h2[own.clone()],
+                            z2.as_mut_slice(),
+                        );
+                        down(&w2, &z2.view(), &h1[own], z1.as_mut_slice());
+                    };
+                    match input_grad {
+                        Some((w1, out)) => threads.split_columns(
+                            batch,
+                            [d_z2, d_z1, out],
+                            |cols, [mut z2, mut z1, mut out]| {
+                                chain(cols, &mut z2, &mut z1);
+                                gemm(
+                                    T::one(),
+                                    &w1,
+                                    Op::T,
+                                    &z1.view(),
+                                    Op::N,
+                                    T::zero(),
+                                    &mut out.view_mut(),
+                                );
+                            },
+                        ),
+                        None => {
+                            threads.split_columns(batch, [d_z2, d_z1], |cols, [mut z2, mut z1]| {
+                                chain(cols, &mut z2, &mut z1)
+                            })
+                        }
+                    }
+                }
+            }
+        });
+    }
+}
+
+/// Where the independent work of a pass runs: on this thread alone, or over a pool.
+#[derive(Clone, Copy)]
+struct Threads<'p>(Option<&'p kernel::Pool>);
+
+impl Threads<'_> {
+    /// `a` and `b`, side by side over the pool, or one after the other.
+    fn join(self, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
+        match self.0 {
+            Some(pool) => pool.join(a, b),
+            None => {
+                a();
+                b();
+            }
+        }
+    }
+
+    /// `f` on one column range of `buffers` per thread of the pool, or once on all `n` columns.
+    fn split_columns<T: Real, const N: usize>(
+        self,
+        n: usize,
+        buffers: [&mut DMatrix<T>; N],
+        f: impl Fn(Range<usize>, [ColumnPart<'_, T>; N]) + Sync,
+    ) {
+        match self.0 {
+            Some(pool) => pool.split_columns(n, buffers, f),
+            None => f(0..n, buffers.map(ColumnPart::whole)),
         }
     }
 }
 
-/// `out ← W x + b 1ᵀ` for one layer.
+/// The gradient slices of the three layers (each its weights and bias, which follow each other).
+fn split_layers<'g, T>(
+    grads: &'g mut [T],
+    l1: &LayerLayout,
+    l2: &LayerLayout,
+    l3: &LayerLayout,
+) -> (&'g mut [T], &'g mut [T], &'g mut [T]) {
+    debug_assert!(
+        l1.weight.start == 0 && l1.bias.end == l2.weight.start && l2.bias.end == l3.weight.start
+    );
+    let (g1, rest) = grads.split_at_mut(l2.weight.start);
+    let (g2, g3) = rest.split_at_mut(l3.weight.start - l2.weight.start);
+    (g1, g2, g3)
+}
+
+/// `out ← W x + b 1ᵀ` for one layer, then the ReLU if `relu`.
 fn affine<T: Real, S: RawStorage<T, Dyn, Dyn>>(
     params: &[T],
     layer: &LayerLayout,
     x: &Matrix<T, Dyn, Dyn, S>,
-    out: &mut DMatrix<T>,
+    relu: bool,
+    out: &mut [T],
 ) {
     let w_data = &params[layer.weight.clone()];
     let b = &params[layer.bias.clone()];
+    assert_eq!(out.len(), layer.rows * x.ncols(), "output shape");
     if x.ncols() == 1 {
         // One sample (acting): a matrix-vector product, column by column of W, without gemm's packing.
-        let out = out.as_mut_slice();
         out.copy_from_slice(b);
         for (i, w_col) in w_data.chunks_exact(layer.rows).enumerate() {
             let xi = x[(i, 0)];
@@ -361,43 +495,63 @@ fn affine<T: Real, S: RawStorage<T, Dyn, Dyn>>(
                 *o += w * xi;
             }
         }
+        if relu {
+            relu_in_place(out);
+        }
         return;
     }
-    let w = DMatrixView::from_slice(w_data, layer.rows, layer.cols);
-    for column in out.as_mut_slice().chunks_exact_mut(layer.rows) {
-        column.copy_from_slice(b);
-    }
-    gemm(T::one(), &w, Op::N, x, Op::N, T::one(), out);
+    affine_batched(params, layer, x, relu, out);
 }
 
-fn relu<T: Real>(m: &mut DMatrix<T>) {
-    for v in m.as_mut_slice() {
+/// `out ← W x + b 1ᵀ` through the matrix product, whatever the batch size, then the ReLU if `relu`
+/// (fused into the product's epilogue: the same operations as a separate pass).
+fn affine_batched<T: Real, S: RawStorage<T, Dyn, Dyn>>(
+    params: &[T],
+    layer: &LayerLayout,
+    x: &Matrix<T, Dyn, Dyn, S>,
+    relu: bool,
+    out: &mut [T],
+) {
+    let w = DMatrixView::from_slice(&params[layer.weight.clone()], layer.rows, layer.cols);
+    let mut out = DMatrixViewMut::from_slice(out, layer.rows, x.ncols());
+    gemm::affine(&w, x, &params[layer.bias.clone()], relu, &mut out);
+}
+
+fn relu_in_place<T: Real>(m: &mut [T]) {
+    for v in m {
         *v = v.relu();
     }
 }
 
 /// `d ← d ⊙ [h > 0]`: the ReLU's derivative, read off its output.
-fn relu_mask<T: Real>(d: &mut DMatrix<T>, h: &DMatrix<T>) {
-    for (g, &a) in d.as_mut_slice().iter_mut().zip(h.as_slice()) {
+fn relu_mask<T: Real>(d: &mut [T], h: &[T]) {
+    assert_eq!(d.len(), h.len(), "gradient and activation shapes");
+    for (g, &a) in d.iter_mut().zip(h) {
         *g = T::relu_grad(*g, a);
     }
 }
 
-/// `∂W = ∂z inᵀ` and `∂b = Σ_b ∂z` for one layer, written into the flat gradient slice.
+/// `∂W = ∂z inᵀ` and `∂b = Σ_b ∂z` for one layer, written into the layer's gradient slice (its weights,
+/// then its bias: `layer`'s ranges shifted to start at 0).
 fn weight_grad<T: Real, S: RawStorage<T, Dyn, Dyn>>(
     grads: &mut [T],
     layer: &LayerLayout,
-    d_z: &DMatrix<T>,
+    d_z: &[T],
     input: &Matrix<T, Dyn, Dyn, S>,
 ) {
+    let (d_w, d_b) = grads.split_at_mut(layer.rows * layer.cols);
     {
-        let mut d_w =
-            DMatrixViewMut::from_slice(&mut grads[layer.weight.clone()], layer.rows, layer.cols);
-        gemm(T::one(), d_z, Op::N, input, Op::T, T::zero(), &mut d_w);
+        let d_z = DMatrixView::from_slice(d_z, layer.rows, input.ncols());
+        let mut d_w = DMatrixViewMut::from_slice(d_w, layer.rows, layer.cols);
+        gemm(T::one(), &d_z, Op::N, input, Op::T, T::zero(), &mut d_w);
     }
-    let d_b = &mut grads[layer.bias.clone()];
+    assert_eq!(
+        d_b.len(),
+        layer.rows,
+        "a layer's slice is its weights and bias"
+    );
     d_b.fill(T::zero());
-    for column in d_z.as_slice().chunks_exact(layer.rows) {
+    for column in d_z.chunks_exact(layer.rows) {
         for (acc, &g) in d_b.iter_mut().zip(column) {
             *acc += g;
         }

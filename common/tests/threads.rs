@@ -1,0 +1,152 @@
+//! The forward and backward passes split over a pool's threads (the batch cut into column ranges,
+//! independent products side by side) give every bit that one thread gives, for every request kind,
+//! thread count and batch size, on every instruction set the CPU has.
+
+use common::nn::kernel::{Isa, Pool};
+use common::nn::{Activations, Backward, BackwardScratch, InputGrad, Mlp, MlpShape};
+use common::rng::{Stream, stream, uniform_f64};
+use nalgebra::DMatrix;
+
+/// Everything one forward and backward pass writes, as bits.
+#[derive(Debug, PartialEq, Eq)]
+struct Outputs {
+    h1: Vec<u32>,
+    h2: Vec<u32>,
+    out: Vec<u32>,
+    grads: Option<Vec<u32>>,
+    input_grad: Option<Vec<u32>>,
+}
+
+fn bits(x: &[f32]) -> Vec<u32> {
+    x.iter().map(|v| v.to_bits()).collect()
+}
+
+fn random(rows: usize, cols: usize, seed: u64) -> DMatrix<f32> {
+    let mut rng = stream(seed, Stream::Init, 7);
+    DMatrix::from_fn(rows, cols, |_, _| uniform_f64(&mut rng, -1.0, 1.0) as f32)
+}
+
+/// One pass of a network of `shape` on a random batch, in `pool` if given.
+fn pass(
+    shape: MlpShape,
+    batch: usize,
+    want_grads: bool,
+    input_rows: Option<std::ops::Range<usize>>,
+    pool: Option<&Pool>,
+) -> Outputs {
+    let net = Mlp::glorot(shape, &mut stream(3, Stream::Init, 1));
+    // the critic's input is a block of rows of a bigger matrix, as in the update
+    let big = random(shape.input + 4, batch, 11);
+    let x = big.rows(2, shape.input);
+    let d_out = random(shape.output, batch, 12);
+    let mut act = Activations::new(shape, batch);
+    let mut scratch = BackwardScratch::new(shape, batch);
+    let mut grads = want_grads.then(|| vec![f32::NAN; shape.n_params()]);
+    let mut dx = input_rows
+        .as_ref()
+        .map(|rows| DMatrix::from_element(rows.len(), batch, f32::NAN));
+    let mut work = || {
+        net.forward(&x, &mut act);
+        net.backward(
+            Backward {
+                x: &x,
+                act: &act,
+                d_out: &d_out,
+                grads: grads.as_deref_mut(),
+                input_grad: input_rows
+                    .clone()
+                    .zip(dx.as_mut())
+                    .map(|(rows, out)| InputGrad { rows, out }),
+            },
+            &mut scratch,
+        );
+    };
+    match pool {
+        Some(pool) => pool.install(work),
+        None => work(),
+    }
+    Outputs {
+        h1: bits(act.h1.as_slice()),
+        h2: bits(act.h2.as_slice()),
+        out: bits(act.out.as_slice()),
+        grads: grads.as_deref().map(bits),
+        input_grad: dx.as_ref().map(|m| bits(m.as_slice())),
+    }
+}
+
+fn isas() -> Vec<Isa> {
+    [Isa::Avx512, Isa::Avx2, Isa::Scalar]
+        .into_iter()
+        .filter(|i| i.supported())
+        .collect()
+}
+
+#[test]
+fn split_passes_give_the_bits_of_one_thread() {
+    let actor = MlpShape {
+        input: 18,
+        hidden: 128,
+        output: 5,
+    };
+    let critic = MlpShape {
+        input: 69,
+        hidden: 128,
+        output: 1,
+    };
+    for isa in isas() {
+        let pools: Vec<Pool> = [2, 3].into_iter().map(|t| Pool::new(t, &[], isa)).collect();
+        for shape in [actor, critic] {
+            // 1024: the run's batch; 1000 and 37: ranges that are not whole tiles; 5: too small to split
+            for batch in [1024, 1000, 37, 5] {
+                for (want_grads, input_rows) in [
+                    (true, None),
+                    (true, Some(shape.input - 5..shape.input)),
+                    (false, Some(shape.input - 5..shape.input)),
+                    (false, None),
+                ] {
+                    // the single-thread run of the same instruction set: a pool of one thread
+                    let alone = Pool::new(1, &[], isa);
+                    let one = pass(shape, batch, want_grads, input_rows.clone(), Some(&alone));
+                    assert!(
+                        one.grads
+                            .iter()
+                            .flatten()
+                            .all(|&b| !f32::from_bits(b).is_nan())
+                    );
+                    for pool in &pools {
+                        let split = pass(shape, batch, want_grads, input_rows.clone(), Some(pool));
+                        assert_eq!(
+                            split,
+                            one,
+                            "{isa:?}, {} threads, {shape:?}, batch {batch}, grads {want_grads}, input {input_rows:?}",
+                            pool.threads()
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_pool_joins_and_scatters_every_task_and_reraises_a_panic() {
+    let pool = Pool::new(3, &[], Isa::best());
+    let (mut a, mut b) = (0, 0);
+    pool.join(|| a = 1, || b = 2);
+    assert_eq!((a, b), (1, 2));
+    let mut parts = [0usize; 3];
+    pool.scatter(&mut parts, |p| *p += 10);
+    assert_eq!(parts, [10, 10, 10]);
+    let seen = std::sync::atomic::AtomicUsize::new(0);
+    pool.broadcast(&|t| {
+        seen.fetch_add(1 << t, std::sync::atomic::Ordering::SeqCst);
+    });
+    assert_eq!(seen.into_inner(), 0b111);
+    // a worker's panic comes back to the caller, and the pool still works after it
+    let caught = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        pool.broadcast(&|t| assert_ne!(t, 2, "worker 2 fails"));
+    }));
+    assert!(caught.is_err());
+    pool.join(|| a = 3, || b = 4);
+    assert_eq!((a, b), (3, 4));
+}
