@@ -57,7 +57,7 @@ fn the_same_seed_gives_bit_identical_networks() {
 }
 
 #[test]
-fn rounds_split_over_two_threads_leave_every_bit_of_the_state_as_one_thread_does() {
+fn rounds_split_over_two_or_three_threads_leave_every_bit_of_the_state_as_one_thread_does() {
     // The default batch of 1024, so every product has the shapes of a real run (k = 1024 for the
     // weight gradients: four blocks of 256).
     let run = |threads: usize| {
@@ -67,11 +67,13 @@ fn rounds_split_over_two_threads_leave_every_bit_of_the_state_as_one_thread_does
         (learner.checkpoint(0, &[]), stats)
     };
     let (one, one_stats) = run(1);
-    let (two, two_stats) = run(2);
-    // Networks, Adam moments and step counts, every random stream, the losses.
-    assert_eq!(one.agents, two.agents);
-    assert_eq!(one.rngs, two.rngs);
-    assert_eq!(one_stats, two_stats);
+    for threads in [2, 3] {
+        let (split, split_stats) = run(threads);
+        // Networks, Adam moments and step counts, every random stream, the losses.
+        assert_eq!(one.agents, split.agents, "{threads} threads");
+        assert_eq!(one.rngs, split.rngs, "{threads} threads");
+        assert_eq!(one_stats, split_stats, "{threads} threads");
+    }
     // and the rounds did change the networks
     assert_ne!(
         one.agents,
