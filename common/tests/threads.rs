@@ -129,14 +129,19 @@ fn split_passes_give_the_bits_of_one_thread() {
 }
 
 #[test]
-fn a_pool_joins_and_scatters_every_task_and_reraises_a_panic() {
+fn a_pool_joins_splits_and_broadcasts_every_task_and_reraises_a_panic() {
     let pool = Pool::new(3, &[], Isa::best());
     let (mut a, mut b) = (0, 0);
     pool.join(|| a = 1, || b = 2);
     assert_eq!((a, b), (1, 2));
-    let mut parts = [0usize; 3];
-    pool.scatter(&mut parts, |p| *p += 10);
-    assert_eq!(parts, [10, 10, 10]);
+    let mut m = DMatrix::<f32>::zeros(2, 50);
+    pool.split_columns(50, [&mut m], |cols, [mut part]| {
+        part.as_mut_slice().fill(cols.start as f32 + 1.0);
+    });
+    // three ranges of whole 12-column tiles: 0..12, 12..36, 36..50
+    assert_eq!(m[(1, 0)], 1.0);
+    assert_eq!(m[(0, 12)], 13.0);
+    assert_eq!(m[(1, 49)], 37.0);
     let seen = std::sync::atomic::AtomicUsize::new(0);
     pool.broadcast(&|t| {
         seen.fetch_add(1 << t, std::sync::atomic::Ordering::SeqCst);

@@ -329,6 +329,8 @@ struct Shared {
     stop: AtomicBool,
     /// A worker's call of the current generation panicked (re-raised by the dispatching thread).
     panicked: AtomicBool,
+    /// A broadcast is running (a second one at the same time would corrupt the first).
+    busy: AtomicBool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -392,6 +394,7 @@ impl Pool {
             sleep_lock: Mutex::new(()),
             stop: AtomicBool::new(false),
             panicked: AtomicBool::new(false),
+            busy: AtomicBool::new(false),
         });
         let workers = (1..threads.max(1))
             .map(|t| {
@@ -453,33 +456,23 @@ impl Pool {
                 f,
             )
         };
+        assert!(
+            !self.shared.busy.swap(true, Ordering::SeqCst),
+            "a pool's broadcast was called from inside one of its calls, or from two threads at once"
+        );
         self.dispatch(Work::Call(erased));
         let own = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             let _alone = Uninstalled::new();
             f(0)
         }));
         self.wait();
+        self.shared.busy.store(false, Ordering::SeqCst);
         if let Err(payload) = own {
             std::panic::resume_unwind(payload);
         }
         if self.shared.panicked.swap(false, Ordering::SeqCst) {
             panic!("a thread of the learner's pool panicked");
         }
-    }
-
-    /// Gives `parts[t]` to `f` on thread t (at most [`Self::threads`] parts), as [`Self::broadcast`].
-    pub fn scatter<P: Send>(&self, parts: &mut [P], f: impl Fn(&mut P) + Sync) {
-        assert!(parts.len() <= self.threads(), "more parts than threads");
-        let base = SendPtr(parts.as_mut_ptr());
-        let len = parts.len();
-        self.broadcast(&|t| {
-            if t < len {
-                let base = &base;
-                // SAFETY: t < len and every thread has its own t, so no two threads alias a part;
-                // `broadcast` returns only after every call, while `parts` is still borrowed.
-                f(unsafe { &mut *base.0.add(t) })
-            }
-        });
     }
 
     /// Runs `a` on this thread and `b` on the first worker (one after the other without workers), as
@@ -572,7 +565,7 @@ impl Pool {
 
 /// A raw pointer that may cross threads (its users keep the accesses disjoint).
 struct SendPtr<P>(*mut P);
-// SAFETY: see `Pool::scatter` and `Pool::split_columns`: each thread dereferences its own elements only.
+// SAFETY: see `Pool::split_columns`: each thread dereferences its own elements only.
 unsafe impl<P: Send> Sync for SendPtr<P> {}
 
 /// Some whole columns of a column-major matrix, for one thread of [`Pool::split_columns`].
