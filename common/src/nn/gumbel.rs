@@ -36,19 +36,44 @@ pub fn softmax_in_place<T: Real>(column: &mut [T]) {
 /// One Gumbel(0, 1) draw.
 #[inline]
 pub fn gumbel_noise<T: Real>(rng: &mut impl Rng) -> T {
-    let u = T::of(f64::from(open_unit_f32(rng)));
+    gumbel_of(T::of(f64::from(open_unit_f32(rng))))
+}
+
+/// `−log(−log u)`: the Gumbel(0, 1) value of a uniform draw u ∈ (0, 1).
+#[inline]
+fn gumbel_of<T: Real>(u: T) -> T {
     -(-(u.ln())).ln()
 }
 
 /// `out ← softmax(logits + g)` column by column, with fresh Gumbel noise from `rng`.
+///
+/// The uniform draws are taken from `rng` in order, element by element; inside a
+/// [`kernel::Pool`](super::kernel::Pool)'s `install`, the logarithms and the softmax then run on one
+/// range of columns per thread (the same operations on every element, so the same bits).
 pub fn gumbel_softmax<T: Real>(logits: &DMatrix<T>, rng: &mut impl Rng, out: &mut DMatrix<T>) {
     assert_eq!(logits.shape(), out.shape());
-    for (o, &l) in out.as_mut_slice().iter_mut().zip(logits.as_slice()) {
-        *o = l + gumbel_noise::<T>(rng);
+    for u in out.as_mut_slice() {
+        *u = T::of(f64::from(open_unit_f32(rng)));
     }
-    for column in out.as_mut_slice().chunks_exact_mut(logits.nrows()) {
-        softmax_in_place(column);
-    }
+    let rows = logits.nrows();
+    let finish = |cols: std::ops::Range<usize>, out: &mut [T]| {
+        let logits = &logits.as_slice()[rows * cols.start..rows * cols.end];
+        for (o, &l) in out.iter_mut().zip(logits) {
+            *o = l + gumbel_of(*o);
+        }
+        for column in out.chunks_exact_mut(rows) {
+            softmax_in_place(column);
+        }
+    };
+    let n = logits.ncols();
+    super::kernel::with_installed(|pool| {
+        match pool.filter(|p| p.threads() > 1 && n >= 2 * super::kernel::NR) {
+            Some(pool) => pool.split_columns(n, [out], |cols, [mut part]| {
+                finish(cols, part.as_mut_slice())
+            }),
+            None => finish(0..n, out.as_mut_slice()),
+        }
+    });
 }
 
 /// `out ← softmax(logits)` column by column (the deterministic "mode" action).
