@@ -263,7 +263,7 @@ struct Line([f32; 16]);
 unsafe fn pack_a(buffer: &mut Vec<Line>, p: Product, panel: usize) -> *const f32 {
     let panels = p.m.div_ceil(panel);
     let floats = panels * panel * p.k;
-    buffer.clear();
+    // Every element is written below (the copies, then zeros past m), so the buffer is not cleared.
     buffer.resize(floats.div_ceil(16), Line([0.0; 16]));
     let out = buffer.as_mut_ptr().cast::<f32>();
     for q in 0..panels {
@@ -271,6 +271,11 @@ unsafe fn pack_a(buffer: &mut Vec<Line>, p: Product, panel: usize) -> *const f32
         // SAFETY: the panel lies inside the buffer, the source elements inside A.
         unsafe {
             let dst = out.add(q * panel * p.k);
+            if rows < panel {
+                for col in 0..p.k {
+                    std::ptr::write_bytes(dst.add(col * panel + rows), 0, panel - rows);
+                }
+            }
             let src = p.a.offset((q * panel) as isize * p.rsa);
             if p.rsa == 1 {
                 for col in 0..p.k {
