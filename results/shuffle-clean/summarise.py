@@ -25,6 +25,10 @@ PAPER_SHUFFLE = (0.430, 0.076, 5)
 PAPER_SHUFFLE_SHELDONS = 0.404
 
 
+def p_value(p):
+    return "< 0.001" if p < 0.001 else f"{p:.3f}"
+
+
 def run_numbers(run):
     final = json.loads((run / "eval-final.json").read_text())
     rows = final["sheldon"]
@@ -77,14 +81,14 @@ def main():
     for q in quantities:
         d, lo, hi, p = welch([v[q] for v in orderings["clean"].values()],
                              [v[q] for v in orderings["published"].values()])
-        lines.append(f"| {q} | {d:+.3f} [{lo:+.3f}, {hi:+.3f}] | {p:.3f} |")
+        lines.append(f"| {q} | {d:+.3f} [{lo:+.3f}, {hi:+.3f}] | {p_value(p)} |")
     lines += ["", "## against the paper's shuffle", "",
               f"All covered with trained partners, the paper: {PAPER_SHUFFLE[0]:.3f} ± {PAPER_SHUFFLE[1]:.3f} "
               f"over {PAPER_SHUFFLE[2]} runs (two Sheldons: {PAPER_SHUFFLE_SHELDONS:.3f}).", "",
               "| ordering | ours − paper [95 %] | p |", "|---|---|---|"]
     for name, seeds in orderings.items():
         d, lo, hi, p = welch_published([v["all covered"] for v in seeds.values()], *PAPER_SHUFFLE)
-        lines.append(f"| {name} | {d:+.3f} [{lo:+.3f}, {hi:+.3f}] | {p:.3f} |")
+        lines.append(f"| {name} | {d:+.3f} [{lo:+.3f}, {hi:+.3f}] | {p_value(p)} |")
     lines.append("")
     (HERE / "summary.md").write_text("\n".join(lines))
 
