@@ -247,7 +247,7 @@ pub struct DeployConfig {
     pub lockstep: bool,
     /// CPU cores the processes are pinned to (`--cores 0,1`); empty = no pinning.
     pub cores: Vec<usize>,
-    /// Threads the learner splits each update's matrix products over, pinned to the first
+    /// Threads the learner splits each update's passes and products over, pinned to the first
     /// `learner_threads` of `cores` (the results do not depend on it) [1: one core per run].
     #[serde(default = "default_learner_threads")]
     pub learner_threads: usize,

@@ -121,8 +121,8 @@ pub struct TrainArgs {
     /// replaces the run's cores.
     #[arg(long, value_delimiter = ',')]
     pub cores: Option<Vec<usize>>,
-    /// Threads the learner splits its matrix products over, on the first of --cores and the next
-    /// ones (bit-identical results for any count).
+    /// Threads the learner splits its update passes and products over, on the first of --cores and
+    /// the next ones (bit-identical results for any count).
     #[arg(long, default_value_t = DeployConfig::default().learner_threads)]
     pub learner_threads: usize,
     /// Steps an actor may run ahead of what the learner consumed from it [default: one update period].
@@ -492,7 +492,7 @@ pub struct BenchArgs {
     /// Repetitions; the median is reported.
     #[arg(long, default_value_t = 7)]
     pub repeats: usize,
-    /// Threads of the update round's matrix products (unpinned: restrict them with taskset).
+    /// Threads of the update round's passes and products (unpinned: restrict them with taskset).
     #[arg(long, default_value_t = 1)]
     pub learner_threads: usize,
     /// Print JSON.

@@ -34,7 +34,7 @@ use crate::replay::Replay;
 pub struct CoreOptions {
     /// Save the replay buffer beside every checkpoint.
     pub checkpoint_replay: bool,
-    /// Threads of the update round's matrix products (`DeployConfig::learner_threads`).
+    /// Threads of the update round's passes and products (`DeployConfig::learner_threads`).
     pub learner_threads: usize,
     /// Cores the learner's threads are pinned to, in order (`DeployConfig::cores`; empty: none).
     pub cores: Vec<usize>,

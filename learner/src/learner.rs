@@ -265,9 +265,10 @@ impl Learner {
         }
     }
 
-    /// Splits the matrix products of every update over `threads` threads (this one and
-    /// `threads − 1` workers, worker t pinned to `cores[t]` when given). The results are
-    /// bit-identical for every thread count (`common::nn::kernel`).
+    /// Splits the forward and backward passes and the matrix products of every update over
+    /// `threads` threads (this one and `threads − 1` workers, worker t pinned to `cores[t]` when
+    /// given). The results are bit-identical for every thread count (`common::nn::kernel`,
+    /// `common::nn::Mlp::forward`).
     pub fn set_threads(&mut self, threads: usize, cores: &[usize]) {
         self.pool = (threads > 1).then(|| Pool::new(threads, cores, Isa::best()));
     }
