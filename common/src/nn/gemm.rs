@@ -46,7 +46,6 @@ pub trait Real: nalgebra::RealField + Copy + Default + Send + Sync + 'static {
     ///
     /// # Safety
     /// As [`Real::raw_gemm`], and `bias` must point at `m` values.
-    #[allow(clippy::too_many_arguments)]
     unsafe fn raw_affine(product: RawProduct<Self>, bias: *const Self, relu: bool);
 }
 
