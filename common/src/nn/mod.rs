@@ -252,12 +252,7 @@ impl<T: Real> Mlp<T> {
     ) {
         let split = kernel::with_installed(|pool| {
             let pool = pool.filter(|p| p.threads() > 1 && x.ncols() >= 2 * kernel::NR)?;
-            assert_eq!(x.nrows(), self.shape.input, "input width");
-            assert_eq!(
-                x.ncols(),
-                act.batch(),
-                "batch size of the activation buffers"
-            );
+            self.check_input(x, act);
             let [l1, l2, l3] = self.shape.layers();
             let Activations { h1, h2, out } = act;
             pool.split_columns(
@@ -280,6 +275,20 @@ impl<T: Real> Mlp<T> {
         }
     }
 
+    /// Panics unless `x` is `input × B` for the batch size B of `act` (a bug, not an input error).
+    fn check_input<S: RawStorage<T, Dyn, Dyn>>(
+        &self,
+        x: &Matrix<T, Dyn, Dyn, S>,
+        act: &Activations<T>,
+    ) {
+        assert_eq!(x.nrows(), self.shape.input, "input width");
+        assert_eq!(
+            x.ncols(),
+            act.batch(),
+            "batch size of the activation buffers"
+        );
+    }
+
     /// The first half of [`Self::forward`]: `h₁ = relu(W₁ x + b₁)` into `act.h1`. With
     /// [`Self::forward_from_h1`] after it, this is exactly `forward` (the same operations in the same
     /// order); in between, `h₁` may be edited (an intervention on the hidden layer,
@@ -289,12 +298,7 @@ impl<T: Real> Mlp<T> {
         x: &Matrix<T, Dyn, Dyn, S>,
         act: &mut Activations<T>,
     ) {
-        assert_eq!(x.nrows(), self.shape.input, "input width");
-        assert_eq!(
-            x.ncols(),
-            act.batch(),
-            "batch size of the activation buffers"
-        );
+        self.check_input(x, act);
         let [l1, _, _] = self.shape.layers();
         affine(&self.params, &l1, x, true, act.h1.as_mut_slice());
     }
