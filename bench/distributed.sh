@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Distributed throughput on this machine's two cores (learner on core 0, actors and evaluator on core 1):
 #   1. aggregate environment steps/s with 1, 2, 4 and 8 actors, learner idle (no updates: the
-#      replay never reaches --min-replay), 20 000 episodes each;
+#      replay never reaches --min-replay), 20 000 episodes each; the evaluator does only its final
+#      4000-episode evaluation (no probes during training, no final Sheldon grid or probes), so the wall
+#      time is the actors' and the transport's;
 #   2. the transport's cost per published batch against the time to produce it (from the actors' logs);
 #   3. the wall time of a 60 000-episode vanilla run with 2 actors (skip with QUICK=1), beside inproc.
 #   bench/distributed.sh            results in target/bench-distributed/
@@ -16,7 +18,8 @@ rm -rf "$OUT"; mkdir -p "$OUT"
 for n in 1 2 4 8; do
     dir="$OUT/idle-$n"
     start=$(date +%s.%N)
-    "$BIN" train --actors "$n" --episodes 20000 --min-replay 1000000 --save-every 20000 --quiet --run-dir "$dir" 2> "$dir.err"
+    "$BIN" train --actors "$n" --episodes 20000 --min-replay 1000000 --save-every 20000 \
+        --probe-every 0 --no-final-sheldon --no-final-probes --quiet --run-dir "$dir" 2> "$dir.err"
     end=$(date +%s.%N)
     steps=500000
     awk -v n="$n" -v s="$steps" -v a="$start" -v b="$end" 'BEGIN { printf "idle learner, %d actors: %.0f steps/s aggregate (wall %.2f s)\n", n, s / (b - a), b - a }'
