@@ -162,6 +162,7 @@ fn main() {
             accumulate: s.accumulate,
             bias: std::ptr::null(),
             relu: false,
+            mask: std::ptr::null(),
             c: c.as_mut_ptr(),
             rsc: 1,
             csc: s.m as isize,

@@ -47,6 +47,14 @@ pub trait Real: nalgebra::RealField + Copy + Default + Send + Sync + 'static {
     /// # Safety
     /// As [`Real::raw_gemm`], and `bias` must point at `m` values.
     unsafe fn raw_affine(product: RawProduct<Self>, bias: *const Self, relu: bool);
+
+    /// `C ← (A·B) ⊙ [h > 0]` (β = 0): each element `Real::relu_grad(s, h)` of its sum s, exactly as
+    /// [`Real::raw_gemm`] with β = 0 and then the mask, h an `m×n` matrix with C's strides.
+    ///
+    /// # Safety
+    /// As [`Real::raw_gemm`], and `mask` must describe an `m×n` matrix with C's strides inside a live
+    /// allocation.
+    unsafe fn raw_masked(product: RawProduct<Self>, mask: *const Self);
 }
 
 /// The operands of one `m×k · k×n → m×n` product on raw strided matrices (see [`Real::raw_gemm`]).
@@ -109,6 +117,68 @@ unsafe fn affine_in_steps<T: Real>(p: RawProduct<T>, bias: *const T, relu: bool)
     }
 }
 
+/// [`Real::raw_masked`] by a β = 0 product and a pass over C.
+///
+/// # Safety
+/// As [`Real::raw_masked`].
+unsafe fn masked_in_steps<T: Real>(p: RawProduct<T>, mask: *const T) {
+    let ((a, rsa, csa), (b, rsb, csb), (c, rsc, csc)) = (p.a, p.b, p.c);
+    // SAFETY: forwarded from the caller's contract.
+    unsafe {
+        T::raw_gemm(
+            p.m,
+            p.k,
+            p.n,
+            T::one(),
+            a,
+            rsa,
+            csa,
+            b,
+            rsb,
+            csb,
+            T::zero(),
+            c,
+            rsc,
+            csc,
+        )
+    };
+    for j in 0..p.n {
+        for i in 0..p.m {
+            let at = i as isize * rsc + j as isize * csc;
+            // SAFETY: (i, j) is inside C, and inside h, which has C's strides.
+            unsafe { *c.offset(at) = T::relu_grad(*c.offset(at), *mask.offset(at)) };
+        }
+    }
+}
+
+/// [`Real::raw_masked`] in f32: the kernel's epilogue applies the mask as it stores each tile.
+///
+/// # Safety
+/// As [`Real::raw_masked`].
+unsafe fn sgemm_masked(p: RawProduct<f32>, mask: *const f32) {
+    let ((a, rsa, csa), (b, rsb, csb), (c, rsc, csc)) = (p.a, p.b, p.c);
+    let product = Product {
+        m: p.m,
+        k: p.k,
+        n: p.n,
+        a,
+        rsa,
+        csa,
+        b,
+        rsb,
+        csb,
+        accumulate: false,
+        bias: std::ptr::null(),
+        relu: false,
+        mask,
+        c,
+        rsc,
+        csc,
+    };
+    // SAFETY: forwarded from the caller's contract.
+    unsafe { product.run_here() }
+}
+
 /// [`Real::raw_affine`] in f32: the kernel's epilogue adds the bias and applies the ReLU as it stores
 /// each tile (the same operations as [`affine_in_steps`], without the passes over C).
 ///
@@ -129,6 +199,7 @@ unsafe fn sgemm_affine(p: RawProduct<f32>, bias: *const f32, relu: bool) {
         accumulate: false,
         bias,
         relu,
+        mask: std::ptr::null(),
         c,
         rsc,
         csc,
@@ -138,7 +209,7 @@ unsafe fn sgemm_affine(p: RawProduct<f32>, bias: *const f32, relu: bool) {
 }
 
 macro_rules! impl_real {
-    ($t:ty, $kernel:path, $affine:path) => {
+    ($t:ty, $kernel:path, $affine:path, $masked:path) => {
         impl Real for $t {
             #[inline]
             fn of(x: f64) -> Self {
@@ -181,12 +252,22 @@ macro_rules! impl_real {
                 // SAFETY: forwarded from the caller's contract.
                 unsafe { $affine(product, bias, relu) }
             }
+            #[inline]
+            unsafe fn raw_masked(product: RawProduct<Self>, mask: *const Self) {
+                // SAFETY: forwarded from the caller's contract.
+                unsafe { $masked(product, mask) }
+            }
         }
     };
 }
 
-impl_real!(f32, sgemm, sgemm_affine);
-impl_real!(f64, matrixmultiply::dgemm, affine_in_steps::<f64>);
+impl_real!(f32, sgemm, sgemm_affine, sgemm_masked);
+impl_real!(
+    f64,
+    matrixmultiply::dgemm,
+    affine_in_steps::<f64>,
+    masked_in_steps::<f64>
+);
 
 /// `C ← α·A·B + β·C` in f32: [`kernel`](super::kernel) for α = 1, β ∈ {0, 1} (every product of the
 /// networks), matrixmultiply otherwise. The kernel gives matrixmultiply's AVX-512 bits on every CPU;
@@ -226,6 +307,7 @@ unsafe fn sgemm(
             accumulate: beta == 1.0,
             bias: std::ptr::null(),
             relu: false,
+            mask: std::ptr::null(),
             c,
             rsc,
             csc,
@@ -264,6 +346,64 @@ pub fn gemm<T, SA, SB, SC>(
     SB: RawStorage<T, Dyn, Dyn>,
     SC: RawStorageMut<T, Dyn, Dyn>,
 {
+    let Some(p) = operands(a, op_a, b, op_b, c) else {
+        return;
+    };
+    let ((a, rsa, csa), (b, rsb, csb), (c, rsc, csc)) = (p.a, p.b, p.c);
+    // SAFETY: `operands` checked the shapes, the strides are those of nalgebra's own storage; `c` is
+    // borrowed mutably, so it cannot alias `a` or `b`.
+    unsafe { T::raw_gemm(p.m, p.k, p.n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
+}
+
+/// `c ← (op(a) · op(b)) ⊙ [h > 0]`: the product of a ReLU layer's backward pass with the ReLU's
+/// derivative read off its output h (the layer's activation, `c`'s shape, stored column-major like
+/// `c`). Each element is [`Real::relu_grad`] of the β = 0 product's element, exactly as [`gemm`] and
+/// then a pass over `c`. Panics when the shapes do not chain (a bug, not an input error).
+pub fn gemm_relu_grad<T, SA, SB>(
+    a: &Matrix<T, Dyn, Dyn, SA>,
+    op_a: Op,
+    b: &Matrix<T, Dyn, Dyn, SB>,
+    op_b: Op,
+    h: &[T],
+    c: &mut [T],
+) where
+    T: Real,
+    SA: RawStorage<T, Dyn, Dyn>,
+    SB: RawStorage<T, Dyn, Dyn>,
+{
+    let m = match op_a {
+        Op::N => a.nrows(),
+        Op::T => a.ncols(),
+    };
+    let n = match op_b {
+        Op::N => b.ncols(),
+        Op::T => b.nrows(),
+    };
+    assert_eq!(c.len(), m * n, "gemm_relu_grad: output of {} for {m}×{n}", c.len());
+    assert_eq!(h.len(), c.len(), "gemm_relu_grad: activation and gradient shapes");
+    let mut c = nalgebra::DMatrixViewMut::from_slice(c, m, n);
+    let Some(p) = operands(a, op_a, b, op_b, &mut c) else {
+        return;
+    };
+    // SAFETY: `operands` checked the shapes; h has c's length and, like c, unit row stride and
+    // column stride m; `c` is borrowed mutably, so it cannot alias `a`, `b` or `h`.
+    unsafe { T::raw_masked(p, h.as_ptr()) }
+}
+
+/// The raw operands of `op(a) · op(b) → c`, checked to chain; `None` when C is empty.
+fn operands<T, SA, SB, SC>(
+    a: &Matrix<T, Dyn, Dyn, SA>,
+    op_a: Op,
+    b: &Matrix<T, Dyn, Dyn, SB>,
+    op_b: Op,
+    c: &mut Matrix<T, Dyn, Dyn, SC>,
+) -> Option<RawProduct<T>>
+where
+    T: Real,
+    SA: RawStorage<T, Dyn, Dyn>,
+    SB: RawStorage<T, Dyn, Dyn>,
+    SC: RawStorageMut<T, Dyn, Dyn>,
+{
     let oriented = |shape: (usize, usize), strides: (usize, usize), op: Op| match op {
         Op::N => (shape, (strides.0 as isize, strides.1 as isize)),
         Op::T => ((shape.1, shape.0), (strides.1 as isize, strides.0 as isize)),
@@ -278,29 +418,17 @@ pub fn gemm<T, SA, SB, SC>(
         c.shape()
     );
     if m == 0 || n == 0 {
-        return;
+        return None;
     }
     let (rsc, csc) = c.strides();
-    // SAFETY: the shapes were checked above and the strides are those of nalgebra's own storage; `c` is
-    // borrowed mutably, so it cannot alias `a` or `b`.
-    unsafe {
-        T::raw_gemm(
-            m,
-            k,
-            n,
-            alpha,
-            a.as_ptr(),
-            rsa,
-            csa,
-            b.as_ptr(),
-            rsb,
-            csb,
-            beta,
-            c.as_mut_ptr(),
-            rsc as isize,
-            csc as isize,
-        )
-    }
+    Some(RawProduct {
+        m,
+        k,
+        n,
+        a: (a.as_ptr(), rsa, csa),
+        b: (b.as_ptr(), rsb, csb),
+        c: (c.as_mut_ptr(), rsc as isize, csc as isize),
+    })
 }
 
 /// `out ← w · x + bias 1ᵀ`, then `max(out, 0)` element-wise if `relu`: a layer of the networks. Each

@@ -141,6 +141,11 @@ pub struct Product {
     /// The epilogue's ReLU: `C ← max(C, 0)` after the last k block (+0 for −0 and NaN, as
     /// `Real::relu`).
     pub relu: bool,
+    /// The epilogue's ReLU mask (null: none): `C ← C ⊙ [h > 0]` after the last k block (and after
+    /// `relu`), h an `m×n` matrix stored with C's strides: the backward pass of a ReLU read off its
+    /// output, element by element `Real::relu_grad(c, h)` (+0 where `h ≤ 0` or h is NaN, c's own bits
+    /// elsewhere).
+    pub mask: *const f32,
     /// Element (0, 0) of C, written.
     pub c: *mut f32,
     /// Row stride of C, in floats.
@@ -172,6 +177,8 @@ impl Product {
             accumulate: self.accumulate,
             bias: self.bias,
             relu: self.relu,
+            // h has C's strides, which swap with C's
+            mask: self.mask,
             c: self.c,
             rsc: self.csc,
             csc: self.rsc,
@@ -185,6 +192,12 @@ impl Product {
             // Inside B and C: `cols` lies within 0..n.
             b: self.b.wrapping_offset(cols.start as isize * self.csb),
             c: self.c.wrapping_offset(cols.start as isize * self.csc),
+            // (null stays null: an offset null pointer would read as a mask)
+            mask: if self.mask.is_null() {
+                self.mask
+            } else {
+                self.mask.wrapping_offset(cols.start as isize * self.csc)
+            },
             ..self
         }
     }
@@ -718,7 +731,8 @@ unsafe fn write_empty_sum(p: Product) {
         for i in 0..p.m {
             // SAFETY: (i, j) is inside C, i inside the bias.
             unsafe {
-                let c = p.c.offset(i as isize * p.rsc + j as isize * p.csc);
+                let at = i as isize * p.rsc + j as isize * p.csc;
+                let c = p.c.offset(at);
                 let v = if !p.bias.is_null() {
                     *p.bias.add(i)
                 } else if p.accumulate {
@@ -726,7 +740,12 @@ unsafe fn write_empty_sum(p: Product) {
                 } else {
                     0.0
                 };
-                *c = if p.relu { v.relu() } else { v };
+                let v = if p.relu { v.relu() } else { v };
+                *c = if p.mask.is_null() {
+                    v
+                } else {
+                    f32::relu_grad(v, *p.mask.offset(at))
+                };
             }
         }
     }
@@ -768,6 +787,12 @@ unsafe fn run_tiles(isa: Isa, p: Product, a: *const f32) {
                             (true, false) => Start::AddBias(p.bias.wrapping_add(i0)),
                         },
                         relu: p.relu && k0 + depth == p.k,
+                        mask: if k0 + depth == p.k && !p.mask.is_null() {
+                            p.mask
+                                .wrapping_offset(i0 as isize * p.rsc + j0 as isize * p.csc)
+                        } else {
+                            std::ptr::null()
+                        },
                         c: p.c
                             .wrapping_offset(i0 as isize * p.rsc + j0 as isize * p.csc),
                         rsc: p.rsc,
@@ -803,7 +828,7 @@ enum Start {
 
 /// One register tile: `rows` rows (at most two vectors) × `cols` columns (at most `isa.tile_cols()`) of C, over
 /// one block of k (at most [`KC`]): `C ← start + s`, s the fma chain over the block, then
-/// `C ← max(C, 0)` if `relu`.
+/// `C ← max(C, 0)` if `relu`, then `C ← C ⊙ [h > 0]` if `mask` is not null.
 #[derive(Debug)]
 struct Tile {
     k: usize,
@@ -818,10 +843,30 @@ struct Tile {
     csb: isize,
     start: Start,
     relu: bool,
+    /// h at the tile's first element, with C's strides (null: no mask, or not the last k block).
+    mask: *const f32,
     /// C at the tile's first element.
     c: *mut f32,
     rsc: isize,
     csc: isize,
+}
+
+impl Tile {
+    /// The epilogue of element (i, j) of the tile after its start is added: the ReLU, then the mask.
+    ///
+    /// # Safety
+    /// (i, j) must lie inside the tile, and so inside h when there is a mask.
+    #[inline(always)]
+    unsafe fn finish(&self, x: f32, i: usize, j: usize) -> f32 {
+        let x = if self.relu { x.relu() } else { x };
+        if self.mask.is_null() {
+            x
+        } else {
+            // SAFETY: h has C's strides and (i, j) lies inside the tile (the caller's contract).
+            let h = unsafe { *self.mask.offset(i as isize * self.rsc + j as isize * self.csc) };
+            f32::relu_grad(x, h)
+        }
+    }
 }
 
 /// Picks the compiled tile for the column count (a constant, so the accumulators stay in registers).
@@ -880,7 +925,7 @@ unsafe fn tile_scalar(t: &Tile, cols: usize) {
                     Start::AddC => *c + s,
                     Start::AddBias(b) => *b.add(i) + s,
                 };
-                *c = if t.relu { v.relu() } else { v };
+                *c = t.finish(v, i, j);
             }
         }
     }
@@ -943,6 +988,15 @@ unsafe fn tile_avx512<const MV: usize, const C: usize>(t: &Tile) {
                         // max(x, +0) returns its second operand for NaN and ±0: Real::relu
                         sum = _mm512_max_ps(sum, _mm512_setzero_ps());
                     }
+                    if !t.mask.is_null() {
+                        // h > 0 (ordered: false for NaN) keeps the sum, else +0: Real::relu_grad
+                        let h = _mm512_maskz_loadu_ps(
+                            mask(v),
+                            t.mask.offset((16 * v) as isize + j as isize * t.csc),
+                        );
+                        let positive = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(h, _mm512_setzero_ps());
+                        sum = _mm512_maskz_mov_ps(positive, sum);
+                    }
                     _mm512_mask_storeu_ps(c, mask(v), sum);
                 }
             }
@@ -970,7 +1024,7 @@ unsafe fn tile_avx512<const MV: usize, const C: usize>(t: &Tile) {
                             Start::AddC => *ci + *s,
                             Start::AddBias(b) => *b.add(16 * v + i) + *s,
                         };
-                        *ci = if t.relu { x.relu() } else { x };
+                        *ci = t.finish(x, 16 * v + i, j);
                     }
                 }
             }
@@ -990,6 +1044,26 @@ unsafe fn tile_avx2<const MV: usize, const C: usize>(t: &Tile) {
     let tail_mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(tail as i32), lane);
     let full = _mm256_set1_epi32(-1);
     let mask = |v: usize| if v + 1 == MV { tail_mask } else { full };
+    // Whole vectors are loaded and stored plainly: a masked store costs several times a plain one
+    // on Zen 3 (measured: the k = 5 product 128×5·5×1024 took 60 µs with masked stores, 20 µs in
+    // matrixmultiply); only the last vector of a tile with fewer rows is masked. Same values.
+    let whole = |v: usize| v + 1 < MV || tail == 8;
+    // SAFETY: `p` points at the 8 floats (`whole`) or at the unmasked lanes of vector v.
+    let load = |v: usize, p: *const f32| unsafe {
+        if whole(v) {
+            _mm256_loadu_ps(p)
+        } else {
+            _mm256_maskload_ps(p, mask(v))
+        }
+    };
+    // SAFETY: as `load`, written.
+    let store = |v: usize, p: *mut f32, x: __m256| unsafe {
+        if whole(v) {
+            _mm256_storeu_ps(p, x)
+        } else {
+            _mm256_maskstore_ps(p, mask(v), x)
+        }
+    };
     let mut acc = [[_mm256_setzero_ps(); C]; MV];
     for p in 0..t.k {
         // SAFETY: column p of the tile's rows of A (masked past `rows`) and row p of its columns of B.
@@ -1012,7 +1086,7 @@ unsafe fn tile_avx2<const MV: usize, const C: usize>(t: &Tile) {
         let bias: [__m256; MV] = std::array::from_fn(|v| match t.start {
             Start::AddBias(b) => {
                 // SAFETY: the bias of the tile's rows, masked past `rows`.
-                unsafe { _mm256_maskload_ps(b.add(8 * v), mask(v)) }
+                unsafe { load(v, b.add(8 * v)) }
             }
             _ => _mm256_setzero_ps(),
         });
@@ -1023,14 +1097,20 @@ unsafe fn tile_avx2<const MV: usize, const C: usize>(t: &Tile) {
                     let c = t.c.offset((8 * v) as isize + j as isize * t.csc);
                     let mut sum = match t.start {
                         Start::Overwrite => acc[v][j],
-                        Start::AddC => _mm256_add_ps(_mm256_maskload_ps(c, mask(v)), acc[v][j]),
+                        Start::AddC => _mm256_add_ps(load(v, c), acc[v][j]),
                         Start::AddBias(_) => _mm256_add_ps(bias[v], acc[v][j]),
                     };
                     if t.relu {
                         // max(x, +0) returns its second operand for NaN and ±0: Real::relu
                         sum = _mm256_max_ps(sum, _mm256_setzero_ps());
                     }
-                    _mm256_maskstore_ps(c, mask(v), sum);
+                    if !t.mask.is_null() {
+                        // h > 0 (ordered: false for NaN) keeps the sum's bits, else +0: Real::relu_grad
+                        let h = load(v, t.mask.offset((8 * v) as isize + j as isize * t.csc));
+                        let positive = _mm256_cmp_ps::<_CMP_GT_OQ>(h, _mm256_setzero_ps());
+                        sum = _mm256_and_ps(sum, positive);
+                    }
+                    store(v, c, sum);
                 }
             }
         }
@@ -1057,7 +1137,7 @@ unsafe fn tile_avx2<const MV: usize, const C: usize>(t: &Tile) {
                             Start::AddC => *ci + *s,
                             Start::AddBias(b) => *b.add(8 * v + i) + *s,
                         };
-                        *ci = if t.relu { x.relu() } else { x };
+                        *ci = t.finish(x, 8 * v + i, j);
                     }
                 }
             }
@@ -1231,6 +1311,7 @@ mod tests {
                 accumulate: s.accumulate,
                 bias: std::ptr::null(),
                 relu: false,
+                mask: std::ptr::null(),
                 c: c.as_mut_ptr(),
                 rsc,
                 csc,
@@ -1405,6 +1486,56 @@ mod tests {
                         p.bias = bias.as_ptr();
                         p.relu = relu;
                         // SAFETY: the case's buffers; `isa` is supported.
+                        unsafe { p.run(if pool.is_some() { Isa::best() } else { isa }, pool) };
+                        let got: Vec<u32> = c.iter().map(|x| x.to_bits()).collect();
+                        assert_eq!(
+                            got,
+                            expected,
+                            "{isa:?} relu {relu} pool {} at {shape:?}",
+                            pool.is_some()
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_mask_epilogue_equals_the_product_then_relu_grad() {
+        // every β = 0 shape (k > 256, tails, C stored transposed: h has C's strides), with h holding
+        // positives, negatives, ±0 and NaN, alone and after the ReLU
+        for (i, shape) in shapes().into_iter().enumerate() {
+            let shape = Shape {
+                accumulate: false,
+                ..shape
+            };
+            let case = Case::new(shape, 700 + i as u64);
+            let mut rng = Pcg64Mcg::seed_from_u64(1700 + i as u64);
+            let h: Vec<f32> = (0..shape.m * shape.n)
+                .map(|_| match rng.random_range(0..10) {
+                    0 => f32::NAN,
+                    _ => sample(&mut rng),
+                })
+                .collect();
+            let pool = Pool::new(2, &[], Isa::best());
+            for relu in [false, true] {
+                let expected: Vec<u32> = case
+                    .defining_order()
+                    .into_iter()
+                    .zip(&h)
+                    .map(|(b, &h)| {
+                        let x = f32::from_bits(b);
+                        let x = if relu { crate::nn::Real::relu(x) } else { x };
+                        crate::nn::Real::relu_grad(x, h).to_bits()
+                    })
+                    .collect();
+                for isa in supported_paths() {
+                    for pool in [None, Some(&pool)] {
+                        let mut c = case.c0.clone();
+                        let mut p = case.product(&mut c);
+                        p.relu = relu;
+                        p.mask = h.as_ptr();
+                        // SAFETY: the case's buffers, h of C's size and strides; `isa` is supported.
                         unsafe { p.run(if pool.is_some() { Isa::best() } else { isa }, pool) };
                         let got: Vec<u32> = c.iter().map(|x| x.to_bits()).collect();
                         assert_eq!(

@@ -352,11 +352,9 @@ impl<T: Real> Mlp<T> {
         });
         let BackwardScratch { d_z2, d_z1 } = scratch;
         let (w2, w3) = (self.weight(1), self.weight(2));
-        // ∂z = (Wᵀ ∂y) ⊙ [h > 0] on columns: one step down.
+        // ∂z = (Wᵀ ∂y) ⊙ [h > 0] on columns: one step down (the mask in the product's epilogue).
         let down = |w: &DMatrixView<'_, T>, d: &DMatrixView<'_, T>, h: &[T], out: &mut [T]| {
-            let mut view = DMatrixViewMut::from_slice(out, w.ncols(), d.ncols());
-            gemm(T::one(), w, Op::T, d, Op::N, T::zero(), &mut view);
-            relu_mask(out, h);
+            gemm::gemm_relu_grad(w, Op::T, d, Op::N, h, out);
         };
         let batch = d_out.ncols();
         kernel::with_installed(|pool| {
@@ -524,14 +522,6 @@ fn affine_batched<T: Real, S: RawStorage<T, Dyn, Dyn>>(
 fn relu_in_place<T: Real>(m: &mut [T]) {
     for v in m {
         *v = v.relu();
-    }
-}
-
-/// `d ← d ⊙ [h > 0]`: the ReLU's derivative, read off its output.
-fn relu_mask<T: Real>(d: &mut [T], h: &[T]) {
-    assert_eq!(d.len(), h.len(), "gradient and activation shapes");
-    for (g, &a) in d.iter_mut().zip(h) {
-        *g = T::relu_grad(*g, a);
     }
 }
 
