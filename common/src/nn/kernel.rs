@@ -85,14 +85,17 @@ impl Isa {
         2 * self.lanes()
     }
 
-    /// Columns of a register tile: its `2 × cols` accumulators, A's two vectors and one broadcast must
-    /// fit the vector registers (32 zmm with AVX-512: 24 + 3; 16 ymm with AVX2: 12 + 3; a 12-column
-    /// AVX2 tile would spill its accumulators to the stack on every step of k, at a quarter of
-    /// the speed). The width changes only which elements share a tile, never an element's bits.
-    fn tile_cols(self) -> usize {
-        match self {
-            Isa::Avx512 | Isa::Scalar => NR,
-            Isa::Avx2 => NR / 2,
+    /// Columns of a register tile of one or two vectors of rows: its accumulators, A's vectors and
+    /// one broadcast must fit the vector registers (32 zmm with AVX-512: 24 + 3; 16 ymm with AVX2:
+    /// 12 + 3 for two vectors × 6 columns, 12 + 2 for one vector × 12; a two-vector 12-column AVX2
+    /// tile would spill its accumulators to the stack on every step of k, at a quarter of the
+    /// speed). A one-vector tile (the 5-logit and 1-value layers) needs one broadcast per fma, and
+    /// with 12 columns it has the 8 independent chains two 4-cycle fma units need. The width
+    /// changes only which elements share a tile, never an element's bits.
+    fn tile_cols(self, two_vectors: bool) -> usize {
+        match (self, two_vectors) {
+            (Isa::Avx512 | Isa::Scalar, _) | (Isa::Avx2, false) => NR,
+            (Isa::Avx2, true) => NR / 2,
         }
     }
 
@@ -753,14 +756,14 @@ unsafe fn write_empty_sum(p: Product) {
 
 /// The register tiles of the whole product: k blocks of [`KC`] outermost (the order of the partial
 /// sums into C), then blocks of [`COLUMN_BLOCK`] columns (so that the block of B stays in L1 while
-/// every row panel passes over it), then row panels, then the block's tiles of `isa.tile_cols()`
+/// every row panel passes over it), then row panels, then the block's tiles of `isa.tile_cols(…)`
 /// columns. The order of the tiles never changes an element's bits.
 /// `a` is A packed by [`pack_a`] in panels of `isa.panel()` rows.
 ///
 /// # Safety
 /// As [`Product::run`], with `a` the packed A.
 unsafe fn run_tiles(isa: Isa, p: Product, a: *const f32) {
-    let (lanes, panel, width) = (isa.lanes(), isa.panel(), isa.tile_cols());
+    let (lanes, panel) = (isa.lanes(), isa.panel());
     let mut k0 = 0;
     while k0 < p.k {
         let depth = KC.min(p.k - k0);
@@ -769,6 +772,7 @@ unsafe fn run_tiles(isa: Isa, p: Product, a: *const f32) {
             let mut i0 = 0;
             while i0 < p.m {
                 let rows = panel.min(p.m - i0);
+                let width = isa.tile_cols(rows > lanes);
                 let mut j0 = jb;
                 while j0 < block_end {
                     let cols = width.min(block_end - j0);
@@ -826,7 +830,7 @@ enum Start {
     AddBias(*const f32),
 }
 
-/// One register tile: `rows` rows (at most two vectors) × `cols` columns (at most `isa.tile_cols()`) of C, over
+/// One register tile: `rows` rows (at most two vectors) × `cols` columns (at most `isa.tile_cols(…)`) of C, over
 /// one block of k (at most [`KC`]): `C ← start + s`, s the fma chain over the block, then
 /// `C ← max(C, 0)` if `relu`, then `C ← C ⊙ [h > 0]` if `mask` is not null.
 #[derive(Debug)]
@@ -894,7 +898,9 @@ unsafe fn run_tile(isa: Isa, t: &Tile, two_vectors: bool, cols: usize) {
                 dispatch!(tile_avx512, 2, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11], 12)
             }
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, false) => dispatch!(tile_avx2, 1, [1, 2, 3, 4, 5], 6),
+            (Isa::Avx2, false) => {
+                dispatch!(tile_avx2, 1, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11], 12)
+            }
             #[cfg(target_arch = "x86_64")]
             (Isa::Avx2, true) => dispatch!(tile_avx2, 2, [1, 2, 3, 4, 5], 6),
             #[cfg(not(target_arch = "x86_64"))]
