@@ -21,7 +21,12 @@
 //! computed transposed (`Cᵀ = Bᵀ Aᵀ`, when Bᵀ has contiguous columns) or A is first copied into a
 //! column-major buffer. B is read in place, one broadcast per element, so the batch (the n = 1024
 //! columns) is never packed. A register tile is two vectors of rows × up to 12 columns with AVX-512
-//! (24 zmm accumulators) or 6 with AVX2 (12 of the 16 ymm registers).
+//! (24 zmm accumulators) or 6 with AVX2 (12 of the 16 ymm registers); a tile of one vector of rows
+//! (the 5-logit and 1-value layers) is 12 columns wide on both.
+//!
+//! **Epilogue.** As it stores a tile, the kernel can add a bias (`C ← b 1ᵀ + A·B`, one rounding, as a
+//! bias-filled C with β = 1), apply a ReLU (`max(C, 0)`) and the ReLU's derivative read off an
+//! activation h (`C ← C ⊙ [h > 0]`), so the layers of the networks need no pass over their outputs.
 //!
 //! **Threads.** [`Pool`] splits the output columns into contiguous, equal ranges, one per thread; a
 //! range's elements are computed exactly as by one thread, so the result does not depend on the
