@@ -74,6 +74,16 @@ pub struct RawProduct<T> {
     pub c: (*mut T, isize, isize),
 }
 
+/// `C ← A·B + β·C` (α = 1) on raw operands.
+///
+/// # Safety
+/// As [`Real::raw_gemm`].
+unsafe fn raw_product<T: Real>(p: RawProduct<T>, beta: T) {
+    let ((a, rsa, csa), (b, rsb, csb), (c, rsc, csc)) = (p.a, p.b, p.c);
+    // SAFETY: forwarded from the caller's contract.
+    unsafe { T::raw_gemm(p.m, p.k, p.n, T::one(), a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
+}
+
 /// [`Real::raw_affine`] by filling C with the bias, a β = 1 product and a ReLU pass.
 ///
 /// # Safety
@@ -87,26 +97,8 @@ unsafe fn affine_in_steps<T: Real>(p: RawProduct<T>, bias: *const T, relu: bool)
             unsafe { *at(i, j) = *bias.add(i) };
         }
     }
-    let ((a, rsa, csa), (b, rsb, csb)) = (p.a, p.b);
     // SAFETY: forwarded from the caller's contract.
-    unsafe {
-        T::raw_gemm(
-            p.m,
-            p.k,
-            p.n,
-            T::one(),
-            a,
-            rsa,
-            csa,
-            b,
-            rsb,
-            csb,
-            T::one(),
-            c,
-            rsc,
-            csc,
-        )
-    };
+    unsafe { raw_product(p, T::one()) };
     if relu {
         for j in 0..p.n {
             for i in 0..p.m {
@@ -122,26 +114,9 @@ unsafe fn affine_in_steps<T: Real>(p: RawProduct<T>, bias: *const T, relu: bool)
 /// # Safety
 /// As [`Real::raw_masked`].
 unsafe fn masked_in_steps<T: Real>(p: RawProduct<T>, mask: *const T) {
-    let ((a, rsa, csa), (b, rsb, csb), (c, rsc, csc)) = (p.a, p.b, p.c);
     // SAFETY: forwarded from the caller's contract.
-    unsafe {
-        T::raw_gemm(
-            p.m,
-            p.k,
-            p.n,
-            T::one(),
-            a,
-            rsa,
-            csa,
-            b,
-            rsb,
-            csb,
-            T::zero(),
-            c,
-            rsc,
-            csc,
-        )
-    };
+    unsafe { raw_product(p, T::zero()) };
+    let (c, rsc, csc) = p.c;
     for j in 0..p.n {
         for i in 0..p.m {
             let at = i as isize * rsc + j as isize * csc;
@@ -151,40 +126,13 @@ unsafe fn masked_in_steps<T: Real>(p: RawProduct<T>, mask: *const T) {
     }
 }
 
-/// [`Real::raw_masked`] in f32: the kernel's epilogue applies the mask as it stores each tile.
+/// `C ← A·B` (β = 0, α = 1) with the kernel's epilogue: the bias (null: none), the ReLU, the mask
+/// (null: none), applied as each tile is stored (the same operations as [`affine_in_steps`] and
+/// [`masked_in_steps`], without the passes over C).
 ///
 /// # Safety
-/// As [`Real::raw_masked`].
-unsafe fn sgemm_masked(p: RawProduct<f32>, mask: *const f32) {
-    let ((a, rsa, csa), (b, rsb, csb), (c, rsc, csc)) = (p.a, p.b, p.c);
-    let product = Product {
-        m: p.m,
-        k: p.k,
-        n: p.n,
-        a,
-        rsa,
-        csa,
-        b,
-        rsb,
-        csb,
-        accumulate: false,
-        bias: std::ptr::null(),
-        relu: false,
-        mask,
-        c,
-        rsc,
-        csc,
-    };
-    // SAFETY: forwarded from the caller's contract.
-    unsafe { product.run_here() }
-}
-
-/// [`Real::raw_affine`] in f32: the kernel's epilogue adds the bias and applies the ReLU as it stores
-/// each tile (the same operations as [`affine_in_steps`], without the passes over C).
-///
-/// # Safety
-/// As [`Real::raw_affine`].
-unsafe fn sgemm_affine(p: RawProduct<f32>, bias: *const f32, relu: bool) {
+/// As [`Real::raw_affine`] for a non-null bias, [`Real::raw_masked`] for a non-null mask.
+unsafe fn sgemm_epilogue(p: RawProduct<f32>, bias: *const f32, relu: bool, mask: *const f32) {
     let ((a, rsa, csa), (b, rsb, csb), (c, rsc, csc)) = (p.a, p.b, p.c);
     let product = Product {
         m: p.m,
@@ -199,13 +147,32 @@ unsafe fn sgemm_affine(p: RawProduct<f32>, bias: *const f32, relu: bool) {
         accumulate: false,
         bias,
         relu,
-        mask: std::ptr::null(),
+        mask,
         c,
         rsc,
         csc,
     };
     // SAFETY: forwarded from the caller's contract.
     unsafe { product.run_here() }
+}
+
+/// [`Real::raw_masked`] in f32: the kernel's epilogue applies the mask as it stores each tile.
+///
+/// # Safety
+/// As [`Real::raw_masked`].
+unsafe fn sgemm_masked(p: RawProduct<f32>, mask: *const f32) {
+    // SAFETY: forwarded from the caller's contract.
+    unsafe { sgemm_epilogue(p, std::ptr::null(), false, mask) }
+}
+
+/// [`Real::raw_affine`] in f32: the kernel's epilogue adds the bias and applies the ReLU as it stores
+/// each tile (the same operations as [`affine_in_steps`], without the passes over C).
+///
+/// # Safety
+/// As [`Real::raw_affine`].
+unsafe fn sgemm_affine(p: RawProduct<f32>, bias: *const f32, relu: bool) {
+    // SAFETY: forwarded from the caller's contract.
+    unsafe { sgemm_epilogue(p, bias, relu, std::ptr::null()) }
 }
 
 macro_rules! impl_real {
