@@ -284,8 +284,13 @@ struct Line([f32; 16]);
 unsafe fn pack_a(buffer: &mut Vec<Line>, p: Product, panel: usize) -> *const f32 {
     let panels = p.m.div_ceil(panel);
     let floats = panels * panel * p.k;
-    // Every element is written below (the copies, then zeros past m), so the buffer is not cleared.
-    buffer.resize(floats.div_ceil(16), Line([0.0; 16]));
+    // Every element is written below (the copies, then zeros past m), so the buffer is not cleared;
+    // nor is it ever shrunk: growing it again would fill the new part (a `memset` of up to 448 KiB
+    // whenever a weight gradient's 128 × 1024 A followed a layer's 128 × 128, 1.5 % of a round).
+    let lines = floats.div_ceil(16);
+    if buffer.len() < lines {
+        buffer.resize(lines, Line([0.0; 16]));
+    }
     let out = buffer.as_mut_ptr().cast::<f32>();
     for q in 0..panels {
         let rows = panel.min(p.m - q * panel);
