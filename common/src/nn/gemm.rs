@@ -81,7 +81,24 @@ pub struct RawProduct<T> {
 unsafe fn raw_product<T: Real>(p: RawProduct<T>, beta: T) {
     let ((a, rsa, csa), (b, rsb, csb), (c, rsc, csc)) = (p.a, p.b, p.c);
     // SAFETY: forwarded from the caller's contract.
-    unsafe { T::raw_gemm(p.m, p.k, p.n, T::one(), a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
+    unsafe {
+        T::raw_gemm(
+            p.m,
+            p.k,
+            p.n,
+            T::one(),
+            a,
+            rsa,
+            csa,
+            b,
+            rsb,
+            csb,
+            beta,
+            c,
+            rsc,
+            csc,
+        )
+    }
 }
 
 /// [`Real::raw_affine`] by filling C with the bias, a β = 1 product and a ReLU pass.
@@ -319,7 +336,11 @@ pub fn gemm<T, SA, SB, SC>(
     let ((a, rsa, csa), (b, rsb, csb), (c, rsc, csc)) = (p.a, p.b, p.c);
     // SAFETY: `operands` checked the shapes, the strides are those of nalgebra's own storage; `c` is
     // borrowed mutably, so it cannot alias `a` or `b`.
-    unsafe { T::raw_gemm(p.m, p.k, p.n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
+    unsafe {
+        T::raw_gemm(
+            p.m, p.k, p.n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc,
+        )
+    }
 }
 
 /// `c ← (op(a) · op(b)) ⊙ [h > 0]`: the product of a ReLU layer's backward pass with the ReLU's
@@ -346,8 +367,17 @@ pub fn gemm_relu_grad<T, SA, SB>(
         Op::N => b.ncols(),
         Op::T => b.nrows(),
     };
-    assert_eq!(c.len(), m * n, "gemm_relu_grad: output of {} for {m}×{n}", c.len());
-    assert_eq!(h.len(), c.len(), "gemm_relu_grad: activation and gradient shapes");
+    assert_eq!(
+        c.len(),
+        m * n,
+        "gemm_relu_grad: output of {} for {m}×{n}",
+        c.len()
+    );
+    assert_eq!(
+        h.len(),
+        c.len(),
+        "gemm_relu_grad: activation and gradient shapes"
+    );
     let mut c = nalgebra::DMatrixViewMut::from_slice(c, m, n);
     let Some(p) = operands(a, op_a, b, op_b, &mut c) else {
         return;

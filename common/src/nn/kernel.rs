@@ -877,7 +877,11 @@ impl Tile {
             x
         } else {
             // SAFETY: h has C's strides and (i, j) lies inside the tile (the caller's contract).
-            let h = unsafe { *self.mask.offset(i as isize * self.rsc + j as isize * self.csc) };
+            let h = unsafe {
+                *self
+                    .mask
+                    .offset(i as isize * self.rsc + j as isize * self.csc)
+            };
             f32::relu_grad(x, h)
         }
     }
