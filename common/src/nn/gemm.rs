@@ -315,6 +315,16 @@ pub enum Op {
     T,
 }
 
+impl Op {
+    /// A (rows, columns) pair of the stored matrix (its shape, or its strides) as the operand sees it.
+    fn shape_of(self, pair: (usize, usize)) -> (usize, usize) {
+        match self {
+            Op::N => pair,
+            Op::T => (pair.1, pair.0),
+        }
+    }
+}
+
 /// `c ← alpha · op(a) · op(b) + beta · c`. Panics when the shapes do not chain (a bug, not an input error).
 pub fn gemm<T, SA, SB, SC>(
     alpha: T,
@@ -359,14 +369,7 @@ pub fn gemm_relu_grad<T, SA, SB>(
     SA: RawStorage<T, Dyn, Dyn>,
     SB: RawStorage<T, Dyn, Dyn>,
 {
-    let m = match op_a {
-        Op::N => a.nrows(),
-        Op::T => a.ncols(),
-    };
-    let n = match op_b {
-        Op::N => b.ncols(),
-        Op::T => b.nrows(),
-    };
+    let ((m, _), (_, n)) = (op_a.shape_of(a.shape()), op_b.shape_of(b.shape()));
     assert_eq!(
         c.len(),
         m * n,
@@ -401,12 +404,12 @@ where
     SB: RawStorage<T, Dyn, Dyn>,
     SC: RawStorageMut<T, Dyn, Dyn>,
 {
-    let oriented = |shape: (usize, usize), strides: (usize, usize), op: Op| match op {
-        Op::N => (shape, (strides.0 as isize, strides.1 as isize)),
-        Op::T => ((shape.1, shape.0), (strides.1 as isize, strides.0 as isize)),
+    let strides = |s: (usize, usize), op: Op| {
+        let (r, c) = op.shape_of(s);
+        (r as isize, c as isize)
     };
-    let ((m, k), (rsa, csa)) = oriented(a.shape(), a.strides(), op_a);
-    let ((k2, n), (rsb, csb)) = oriented(b.shape(), b.strides(), op_b);
+    let ((m, k), (rsa, csa)) = (op_a.shape_of(a.shape()), strides(a.strides(), op_a));
+    let ((k2, n), (rsb, csb)) = (op_b.shape_of(b.shape()), strides(b.strides(), op_b));
     assert_eq!(k, k2, "gemm: inner dimensions differ ({m}×{k} · {k2}×{n})");
     assert_eq!(
         c.shape(),

@@ -1396,6 +1396,32 @@ mod tests {
         }
     }
 
+    impl Case {
+        /// Runs the case's product with the epilogue `set` puts in, on every instruction set alone
+        /// and on the best one over a pool of two, and compares C's bits with `expected`.
+        fn assert_epilogue(&self, expected: &[u32], what: &str, set: impl Fn(&mut Product)) {
+            let pool = Pool::new(2, &[], Isa::best());
+            for isa in supported_paths() {
+                for pool in [None, Some(&pool)] {
+                    let mut c = self.c0.clone();
+                    let mut p = self.product(&mut c);
+                    set(&mut p);
+                    // SAFETY: the case's buffers (and whatever `set` points at, which the caller
+                    // sized); `isa` is supported.
+                    unsafe { p.run(if pool.is_some() { Isa::best() } else { isa }, pool) };
+                    let got: Vec<u32> = c.iter().map(|x| x.to_bits()).collect();
+                    assert_eq!(
+                        got,
+                        expected,
+                        "{what}: {isa:?} pool {} at {:?}",
+                        pool.is_some(),
+                        self.shape
+                    );
+                }
+            }
+        }
+    }
+
     fn supported_paths() -> Vec<Isa> {
         [Isa::Avx512, Isa::Avx2, Isa::Scalar]
             .into_iter()
@@ -1498,24 +1524,10 @@ mod tests {
                         }
                     })
                     .collect();
-                let pool = Pool::new(2, &[], Isa::best());
-                for isa in supported_paths() {
-                    for pool in [None, Some(&pool)] {
-                        let mut c = case.c0.clone();
-                        let mut p = case.product(&mut c);
-                        p.bias = bias.as_ptr();
-                        p.relu = relu;
-                        // SAFETY: the case's buffers; `isa` is supported.
-                        unsafe { p.run(if pool.is_some() { Isa::best() } else { isa }, pool) };
-                        let got: Vec<u32> = c.iter().map(|x| x.to_bits()).collect();
-                        assert_eq!(
-                            got,
-                            expected,
-                            "{isa:?} relu {relu} pool {} at {shape:?}",
-                            pool.is_some()
-                        );
-                    }
-                }
+                case.assert_epilogue(&expected, &format!("bias, relu {relu}"), |p| {
+                    p.bias = bias.as_ptr();
+                    p.relu = relu;
+                });
             }
         }
     }
@@ -1537,7 +1549,6 @@ mod tests {
                     _ => sample(&mut rng),
                 })
                 .collect();
-            let pool = Pool::new(2, &[], Isa::best());
             for relu in [false, true] {
                 let expected: Vec<u32> = case
                     .defining_order()
@@ -1549,23 +1560,11 @@ mod tests {
                         crate::nn::Real::relu_grad(x, h).to_bits()
                     })
                     .collect();
-                for isa in supported_paths() {
-                    for pool in [None, Some(&pool)] {
-                        let mut c = case.c0.clone();
-                        let mut p = case.product(&mut c);
-                        p.relu = relu;
-                        p.mask = h.as_ptr();
-                        // SAFETY: the case's buffers, h of C's size and strides; `isa` is supported.
-                        unsafe { p.run(if pool.is_some() { Isa::best() } else { isa }, pool) };
-                        let got: Vec<u32> = c.iter().map(|x| x.to_bits()).collect();
-                        assert_eq!(
-                            got,
-                            expected,
-                            "{isa:?} relu {relu} pool {} at {shape:?}",
-                            pool.is_some()
-                        );
-                    }
-                }
+                // h has C's size and strides
+                case.assert_epilogue(&expected, &format!("mask, relu {relu}"), |p| {
+                    p.relu = relu;
+                    p.mask = h.as_ptr();
+                });
             }
         }
     }
