@@ -1481,16 +1481,26 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_bias_and_relu_epilogue_equals_a_bias_filled_c_then_the_product_then_relu() {
-        // every β = 0 shape (the epilogue replaces β = 1 with C filled by the bias), k > 256 and tails
-        for (i, shape) in shapes().into_iter().enumerate() {
+    /// Every shape of [`shapes`] with β = 0 (the epilogues' products: a bias replaces β = 1), each a
+    /// case seeded `case_seed + i` beside a generator seeded `rng_seed + i` for the epilogue's operand.
+    fn overwrite_cases(case_seed: u64, rng_seed: u64) -> impl Iterator<Item = (Case, Pcg64Mcg)> {
+        shapes().into_iter().enumerate().map(move |(i, shape)| {
             let shape = Shape {
                 accumulate: false,
                 ..shape
             };
-            let case = Case::new(shape, 500 + i as u64);
-            let mut rng = Pcg64Mcg::seed_from_u64(900 + i as u64);
+            (
+                Case::new(shape, case_seed + i as u64),
+                Pcg64Mcg::seed_from_u64(rng_seed + i as u64),
+            )
+        })
+    }
+
+    #[test]
+    fn the_bias_and_relu_epilogue_equals_a_bias_filled_c_then_the_product_then_relu() {
+        // every β = 0 shape (the epilogue replaces β = 1 with C filled by the bias), k > 256 and tails
+        for (case, mut rng) in overwrite_cases(500, 900) {
+            let shape = case.shape;
             let bias: Vec<f32> = (0..shape.m).map(|_| sample(&mut rng)).collect();
             for relu in [false, true] {
                 // the old way: C ← b 1ᵀ, C ← C + A·B (defining order), then relu
@@ -1536,14 +1546,8 @@ mod tests {
     fn the_mask_epilogue_equals_the_product_then_relu_grad() {
         // every β = 0 shape (k > 256, tails, C stored transposed: h has C's strides), with h holding
         // positives, negatives, ±0 and NaN, alone and after the ReLU
-        for (i, shape) in shapes().into_iter().enumerate() {
-            let shape = Shape {
-                accumulate: false,
-                ..shape
-            };
-            let case = Case::new(shape, 700 + i as u64);
-            let mut rng = Pcg64Mcg::seed_from_u64(1700 + i as u64);
-            let h: Vec<f32> = (0..shape.m * shape.n)
+        for (case, mut rng) in overwrite_cases(700, 1700) {
+            let h: Vec<f32> = (0..case.shape.m * case.shape.n)
                 .map(|_| match rng.random_range(0..10) {
                     0 => f32::NAN,
                     _ => sample(&mut rng),
