@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Side-by-side speed comparison with the reference programs of bench/reference, in one sitting,
 # alternated ROUNDS times (default 3) so that machine noise hits both sides, then a table of
-# medians and ratios (ours / reference).
+# medians and ratios (ours / reference), and the round against the core's fma peak (`bench peak`,
+# the best of all rounds): its products alone at that peak, against issue 8's target of 0.8 × XLA.
 #   bench/compare.sh [ROUNDS]
 # One core: everything pinned to core 0. Two cores: taskset -c 0,1, our round with
 # --learner-threads 2, JAX with its default threading. Needs the venv: bench/reference/setup.sh.
@@ -29,6 +30,7 @@ for r in $(seq 1 "$ROUNDS"); do
     taskset -c 0,1 "$PY" "$HERE/reference/jax_update_round.py" --rounds 100 \
         --json "$OUT/jax2-$r.json" >/dev/null
     taskset -c 0 "$BIN" bench gemm --json >>"$OUT/gemm.jsonl"
+    taskset -c 0 "$BIN" bench peak --json >>"$OUT/peak.jsonl"
     "${NOBLAS[@]}" taskset -c 0 "$PY" "$HERE/reference/sgemm_rate.py" >"$OUT/sgemm-$r.json"
 done
 echo "### $(lscpu | sed -n 's/^Model name: *//p'), $(nproc) cores; raw outputs in $OUT"
@@ -51,6 +53,8 @@ def blas(f):
     flops = sum(x["gflops"] * x["us"] for x in r)
     return flops / sum(x["us"] for x in r)
 ref_gemm = med(blas(f) for f in glob.glob(f"{out}/sgemm-*.json"))
+# the ceiling: the best fma-chain rate of all rounds (noise only slows a loop without memory)
+peak = max(x["peak"]["gflops"] for x in jl("peak.jsonl"))
 rows = [
     ("env steps/s (1 core)", f"{env:,.0f}", f"{mpe2:,.0f} (mpe2)", env / mpe2),
     ("update round ms (1 core)", f"{one:.2f}", f"{jax1:.2f} (JAX/XLA)", one / jax1),
@@ -58,6 +62,8 @@ rows = [
     ("two-core / one-core round", f"{two / one:.2f}", f"{jax2 / jax1:.2f}", (two / one) / (jax2 / jax1)),
     ("SGEMM GFLOP/s (6 shapes, 1 core)", f"{ours_gemm:.1f}", f"{ref_gemm:.1f} (OpenBLAS)", ours_gemm / ref_gemm),
     ("round GFLOP/s (1 core)", f"{gflop / one * 1e3:.1f}", f"{ref_gemm:.1f} (SGEMM floor)", gflop / one * 1e3 / ref_gemm),
+    ("round GFLOP/s / fma peak (1 core)", f"{gflop / one * 1e3:.1f}", f"{peak:.1f} (fma peak)", gflop / one * 1e3 / peak),
+    ("round's products at the fma peak, ms", f"{gflop / peak * 1e3:.2f}", f"{0.8 * jax1:.2f} (0.8 × XLA)", gflop / peak * 1e3 / (0.8 * jax1)),
 ]
 print(f"| {'medians':<34} | {'ours':>12} | {'reference':>22} | ours / ref |")
 print(f"|{'-' * 36}|{'-' * 14}|{'-' * 24}|-----------:|")

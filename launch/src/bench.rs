@@ -44,6 +44,19 @@ struct GemmBench {
 }
 
 #[derive(Debug, Serialize)]
+struct PeakBench {
+    /// The best flops per second of the repetitions, in GFLOP/s: with no memory in the loop, noise
+    /// (another tenant of a virtual machine, a lower clock) can only slow it down.
+    gflops: f64,
+    /// Their median, in GFLOP/s.
+    gflops_median: f64,
+    /// The instruction set (the fastest this CPU has, the one the products run on).
+    isa: String,
+    /// Independent accumulators (vector registers).
+    chains: usize,
+}
+
+#[derive(Debug, Serialize)]
 struct BenchReport {
     #[serde(skip_serializing_if = "Option::is_none")]
     env: Option<EnvBench>,
@@ -51,6 +64,8 @@ struct BenchReport {
     update: Option<UpdateBench>,
     #[serde(skip_serializing_if = "Option::is_none")]
     gemm: Option<GemmBench>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    peak: Option<PeakBench>,
 }
 
 fn median(mut xs: Vec<f64>) -> f64 {
@@ -203,6 +218,28 @@ fn bench_gemm(threads: usize) -> GemmBench {
     }
 }
 
+/// `common::nn::kernel::fma_chains` with the fastest instruction set, 10⁸ steps a repetition
+/// (about 0.2 s on a 3 GHz core with two 256-bit fma units), after one warm-up; the best and the
+/// median repetition.
+fn bench_peak(repeats: usize) -> PeakBench {
+    use common::nn::kernel::{Isa, fma_chains};
+    let isa = Isa::best();
+    let steps = 100_000_000;
+    let timed = || {
+        let start = Instant::now();
+        let run = std::hint::black_box(fma_chains(isa, 1.0, 1.0, steps));
+        (run.flops / start.elapsed().as_secs_f64(), run.chains)
+    };
+    let (_, chains) = timed();
+    let rates: Vec<f64> = (0..repeats.max(1)).map(|_| timed().0).collect();
+    PeakBench {
+        gflops: rates.iter().copied().fold(0.0, f64::max) / 1e9,
+        gflops_median: median(rates) / 1e9,
+        isa: format!("{isa:?}"),
+        chains,
+    }
+}
+
 /// Runs the benchmarks `args` asks for and prints their figures (JSON with `--json`); an error for a
 /// `--learner-threads` out of range.
 pub fn run(args: &BenchArgs) -> Result<ExitCode> {
@@ -255,10 +292,22 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             "all six shapes", g.gflops
         );
     }
+    let peak = matches!(args.target, BenchTarget::Peak).then(|| bench_peak(args.repeats));
+    if let (Some(p), false) = (&peak, args.json) {
+        println!(
+            "peak    {:>9.1} GFLOP/s best (median {:.1}; {} fma chains in registers, {}, no memory: the ceiling of any product)",
+            p.gflops, p.gflops_median, p.chains, p.isa
+        );
+    }
     if args.json {
         println!(
             "{}",
-            serde_json::to_string(&BenchReport { env, update, gemm })?
+            serde_json::to_string(&BenchReport {
+                env,
+                update,
+                gemm,
+                peak
+            })?
         );
     }
     Ok(ExitCode::SUCCESS)

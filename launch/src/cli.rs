@@ -476,6 +476,9 @@ pub enum BenchTarget {
     Update,
     /// The f32 products at the shapes of bench/reference/sgemm_rate.py (the SGEMM floor's shapes).
     Gemm,
+    /// The core's fused-multiply-add peak: independent fma chains in registers, no memory (the
+    /// ceiling of any product).
+    Peak,
     /// Env and update.
     All,
 }
