@@ -65,8 +65,8 @@ rows = [
     ("round GFLOP/s / fma peak (1 core)", f"{gflop / one * 1e3:.1f}", f"{peak:.1f} (fma peak)", gflop / one * 1e3 / peak),
     ("round's products at the fma peak, ms", f"{gflop / peak * 1e3:.2f}", f"{0.8 * jax1:.2f} (0.8 × XLA)", gflop / peak * 1e3 / (0.8 * jax1)),
 ]
-print(f"| {'medians':<34} | {'ours':>12} | {'reference':>22} | ours / ref |")
-print(f"|{'-' * 36}|{'-' * 14}|{'-' * 24}|-----------:|")
+print(f"| {'medians':<38} | {'ours':>12} | {'reference':>22} | ours / ref |")
+print(f"|{'-' * 40}|{'-' * 14}|{'-' * 24}|-----------:|")
 for name, a, b, r in rows:
-    print(f"| {name:<34} | {a:>12} | {b:>22} | {r:>10.2f} |")
+    print(f"| {name:<38} | {a:>12} | {b:>22} | {r:>10.2f} |")
 EOF
