@@ -1,5 +1,6 @@
-//! `intentions bench`: environment steps per second and MADDPG update rounds, on the calling thread
-//! (pin it with `taskset -c 0`). Every figure is the median of `--repeats` timed repetitions.
+//! `intentions bench`: environment steps per second, MADDPG update rounds, the products at the SGEMM
+//! floor's shapes and the core's fma peak, on the calling thread (pin it with `taskset -c 0`). Every
+//! figure is the median of `--repeats` timed repetitions; the fma peak is their best.
 
 use std::process::ExitCode;
 use std::time::Instant;
