@@ -25,16 +25,26 @@ fn bench_peak_reports_the_fma_ceiling_as_json() {
         .args(["bench", "peak", "--repeats", "1", "--json"])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let peak = &report["peak"];
     let gflops = peak["gflops"].as_f64().unwrap();
     assert!(gflops.is_finite() && gflops > 0.0, "{report}");
-    assert!(peak["gflops_median"].as_f64().unwrap() <= gflops, "{report}");
+    assert!(
+        peak["gflops_median"].as_f64().unwrap() <= gflops,
+        "{report}"
+    );
     assert!(peak["chains"].as_u64().unwrap() >= 8, "{report}");
     assert!(
         ["Avx512", "Avx2", "Scalar"].contains(&peak["isa"].as_str().unwrap()),
         "{report}"
     );
-    assert!(report.get("update").is_none() && report.get("env").is_none(), "{report}");
+    assert!(
+        report.get("update").is_none() && report.get("env").is_none(),
+        "{report}"
+    );
 }

@@ -1558,7 +1558,10 @@ mod tests {
             let lanes = (run.chains * isa.lanes()) as f64;
             assert_eq!(run.sum, lanes * 0.25 * steps as f64, "{isa:?}");
             assert_eq!(run.flops, 2.0 * lanes * steps as f64, "{isa:?}");
-            assert!(run.chains >= 8, "{isa:?}: too few chains to fill two 4-cycle fma units");
+            assert!(
+                run.chains >= 8,
+                "{isa:?}: too few chains to fill two 4-cycle fma units"
+            );
             assert_eq!(fma_chains(isa, 1.5, -2.0, 0).sum, 0.0, "{isa:?}");
         }
     }
