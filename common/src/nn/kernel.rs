@@ -1214,6 +1214,7 @@ pub fn fma_chains(isa: Isa, x: f32, y: f32, steps: u64) -> FmaChains {
 }
 
 /// The sum of all lanes of vector accumulators stored to `lanes`.
+#[cfg(target_arch = "x86_64")]
 fn lane_sum(lanes: &[f32]) -> f64 {
     lanes.iter().map(|&a| f64::from(a)).sum()
 }
