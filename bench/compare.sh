@@ -55,14 +55,15 @@ def blas(f):
 ref_gemm = med(blas(f) for f in glob.glob(f"{out}/sgemm-*.json"))
 # the ceiling: the best fma-chain rate of all rounds (noise only slows a loop without memory)
 peak = max(x["peak"]["gflops"] for x in jl("peak.jsonl"))
+rate = gflop / one * 1e3  # the one-core round's GFLOP/s
 rows = [
     ("env steps/s (1 core)", f"{env:,.0f}", f"{mpe2:,.0f} (mpe2)", env / mpe2),
     ("update round ms (1 core)", f"{one:.2f}", f"{jax1:.2f} (JAX/XLA)", one / jax1),
     ("update round ms (2 cores)", f"{two:.2f}", f"{jax2:.2f} (JAX/XLA)", two / jax2),
     ("two-core / one-core round", f"{two / one:.2f}", f"{jax2 / jax1:.2f}", (two / one) / (jax2 / jax1)),
     ("SGEMM GFLOP/s (6 shapes, 1 core)", f"{ours_gemm:.1f}", f"{ref_gemm:.1f} (OpenBLAS)", ours_gemm / ref_gemm),
-    ("round GFLOP/s (1 core)", f"{gflop / one * 1e3:.1f}", f"{ref_gemm:.1f} (SGEMM floor)", gflop / one * 1e3 / ref_gemm),
-    ("round GFLOP/s / fma peak (1 core)", f"{gflop / one * 1e3:.1f}", f"{peak:.1f} (fma peak)", gflop / one * 1e3 / peak),
+    ("round GFLOP/s (1 core)", f"{rate:.1f}", f"{ref_gemm:.1f} (SGEMM floor)", rate / ref_gemm),
+    ("round GFLOP/s / fma peak (1 core)", f"{rate:.1f}", f"{peak:.1f} (fma peak)", rate / peak),
     ("round's products at the fma peak, ms", f"{gflop / peak * 1e3:.2f}", f"{0.8 * jax1:.2f} (0.8 × XLA)", gflop / peak * 1e3 / (0.8 * jax1)),
 ]
 print(f"| {'medians':<38} | {'ours':>12} | {'reference':>22} | ours / ref |")

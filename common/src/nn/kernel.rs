@@ -1203,7 +1203,7 @@ pub fn fma_chains(isa: Isa, x: f32, y: f32, steps: u64) -> FmaChains {
                     *a = x.mul_add(y, *a);
                 }
             }
-            (acc.iter().map(|&a| f64::from(a)).sum(), 12)
+            (lane_sum(&acc), 12)
         }
     };
     FmaChains {
@@ -1213,8 +1213,7 @@ pub fn fma_chains(isa: Isa, x: f32, y: f32, steps: u64) -> FmaChains {
     }
 }
 
-/// The sum of all lanes of vector accumulators stored to `lanes`.
-#[cfg(target_arch = "x86_64")]
+/// The sum, in f64, of the accumulators' lanes (vector registers stored to `lanes`).
 fn lane_sum(lanes: &[f32]) -> f64 {
     lanes.iter().map(|&a| f64::from(a)).sum()
 }
