@@ -1,4 +1,4 @@
-//! The rollout loop of spec §2.5: act, step, record the transition, reset after 25 steps.
+//! The rollout loop of reference §2.5: act, step, record the transition, reset after 25 steps.
 //!
 //! The training scheme decides which actor network acts in each slot ([`Seating`]): slot i acts with
 //! the policy's network `seating.trainer[i]`. The seating of each step and the one after it are

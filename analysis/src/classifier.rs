@@ -1,5 +1,5 @@
 //! Softmax regression as scikit-learn 0.19.1 fits it: `MLPClassifier(hidden_layer_sizes=(), solver='adam')`
-//! (reference spec §3.8, step 5).
+//! (reference §3.8, step 5).
 //!
 //! Classes are those present in the training labels (K of them). With K ≥ 3 the model is a softmax over
 //! K outputs; with K = 2 it is one logistic output (`LabelBinarizer` gives one column); with K = 1 it

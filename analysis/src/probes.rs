@@ -1,4 +1,4 @@
-//! Probe sets (reference spec §3.7): what each agent saw, what its actor computed and did, in E
+//! Probe sets (reference §3.7): what each agent saw, what its actor computed and did, in E
 //! deterministic episodes of T = 25 steps (recorded by the evaluator's `probes` module). For agent i,
 //! episode e, step t:
 //!

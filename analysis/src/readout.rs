@@ -1,4 +1,4 @@
-//! The linear readout of intentions (reference spec §3.8, the authors' `accuracy.py`).
+//! The linear readout of intentions (reference §3.8, the authors' `accuracy.py`).
 //!
 //! For every reader agent i, target agent j (i = j included), timestep t and feature set f
 //! ∈ {obs, h1, h2, act}, one classifier predicts j's final landmark from i's feature at step t:

@@ -1,4 +1,4 @@
-//! The Sheldon grid's result (reference spec §3.5): for each trained agent and each free landmark, the
+//! The Sheldon grid's result (reference §3.5): for each trained agent and each free landmark, the
 //! fraction of episodes fully covered. The evaluator's `sheldon` module runs the grid; this is the
 //! table it fills, shared with the figures and the report.
 

@@ -11,9 +11,9 @@
 //! Welch's interval of the difference x̄₁ − x̄₂ ± t₀.₉₇₅(ν) · √(s₁²/n₁ + s₂²/n₂) is what a claim
 //! "scheme A > scheme B" is judged by (crate::report::verdict).
 //!
-//! The paper reports mean ± *population* std over 5 runs (spec §4.3, `Barplots.ipynb` uses numpy's
-//! default ddof = 0); [`Published::from_population`] turns it into the sample std, s = σ·√(n/(n − 1)).
-//! The t distribution is statrs' (regularised incomplete beta function).
+//! The paper reports mean ± *population* std over 5 runs (reference §4.3, `Barplots.ipynb` uses
+//! numpy's default ddof = 0); [`Published::from_population`] turns it into the sample std, s =
+//! σ·√(n/(n − 1)). The t distribution is statrs' (regularised incomplete beta function).
 
 use serde::Serialize;
 use statrs::distribution::{ContinuousCDF, StudentsT};

@@ -34,7 +34,7 @@ pub struct AgentState {
     pub actor: Mlp,
     /// The online critic, all observations and actions → Q.
     pub critic: Mlp,
-    /// The target actor, Polyak-averaged from `actor` (spec §2.6).
+    /// The target actor, Polyak-averaged from `actor` (reference §2.6).
     pub target_actor: Mlp,
     /// The target critic, Polyak-averaged from `critic`.
     pub target_critic: Mlp,

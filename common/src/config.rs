@@ -1,5 +1,5 @@
 //! The typed configuration of a run, written first to `RUN_DIR/config.toml` and read by every component.
-//! Every field has the paper's value as its default (reference spec §2.1).
+//! Every field has the paper's value as its default (reference §2.1).
 
 use std::path::Path;
 
@@ -11,7 +11,7 @@ use crate::error::{CommonError, io_error};
 /// Version of the run configuration format; bumped when a field changes meaning.
 pub const CONFIG_FORMAT: u32 = 1;
 
-/// How trainers are assigned to agents (reference spec §3.1–3.4; docs/schemes.md).
+/// How trainers are assigned to agents (reference §3.1–3.4; docs/schemes.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Scheme {
@@ -145,7 +145,7 @@ pub const MAX_AGENTS: usize = 16;
 /// Most landmarks a run can have (the readout's classes: `analysis::kernel::MAX_OUTPUTS` holds them).
 pub const MAX_LANDMARKS: usize = 16;
 
-/// MADDPG hyperparameters (reference spec §2.1, the intentions fork's defaults).
+/// MADDPG hyperparameters (reference §2.1, the intentions fork's defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaddpgConfig {
@@ -189,7 +189,7 @@ impl Default for MaddpgConfig {
 }
 
 /// Training episodes of the paper's runs: "We train the agents for 100,000 episodes, when approximately
-/// the convergence happens" (reference spec §5.2). The reference code's own default is 60 000.
+/// the convergence happens" (reference §5.2). The reference code's own default is 60 000.
 pub const PAPER_EPISODES: u64 = 100_000;
 
 /// What to train and for how long.
@@ -421,9 +421,9 @@ impl ConfigFile {
 pub struct RunConfig {
     /// Version of the config format; must be [`CONFIG_FORMAT`].
     pub format: u32,
-    /// The environment (spec §1).
+    /// The environment (reference §1).
     pub env: EnvConfig,
-    /// MADDPG's hyperparameters (spec §2.1).
+    /// MADDPG's hyperparameters (reference §2.1).
     pub maddpg: MaddpgConfig,
     /// The scheme, the seed and the budgets.
     pub train: TrainConfig,

@@ -1,4 +1,4 @@
-//! Paper-era MPE `simple_spread` ("cooperative navigation"), reference spec §1.
+//! Paper-era MPE `simple_spread` ("cooperative navigation"), reference §1.
 //!
 //! This is the environment of openai/multiagent-particle-envs at `17fd2f7`, the version the paper ran on,
 //! in `f64` like the original NumPy code. One step, for agent i with action a ∈ R⁵ (§1.3–1.4):
@@ -104,7 +104,7 @@ impl EnvConfig {
 pub struct Body {
     /// Centre `[x, y]`, world units.
     pub pos: [f64; 2],
-    /// Velocity `[x, y]`, world units per second (spec §1.4 integrates it with dt = 0.1).
+    /// Velocity `[x, y]`, world units per second (reference §1.4 integrates it with dt = 0.1).
     pub vel: [f64; 2],
 }
 

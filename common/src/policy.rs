@@ -1,6 +1,6 @@
 //! Acting with the actor networks, one observation per agent (batch 1).
 //!
-//! `sample`: a_i = softmax(π_i(o_i) + g), g ~ Gumbel (training, spec §2.3);
+//! `sample`: a_i = softmax(π_i(o_i) + g), g ~ Gumbel (training, reference §2.3);
 //! `mode`:   a_i = softmax(π_i(o_i))       (deterministic evaluation, the intentions fork's flag).
 
 use crate::env::ACTION_DIM;

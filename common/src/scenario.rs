@@ -46,15 +46,16 @@ pub struct Scenario {
 /// One step of the replayed trajectory, in the fixture's key order.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ReplayStep {
-    /// Each agent's observation after the step, `[n_agents][obs_dim]` (spec §1.5).
+    /// Each agent's observation after the step, `[n_agents][obs_dim]` (reference §1.5).
     pub obs: Vec<Vec<f64>>,
-    /// Each agent's reward for the step (spec §1.6).
+    /// Each agent's reward for the step (reference §1.6).
     pub reward: Vec<f64>,
     /// Each agent's position `[x, y]` after the step.
     pub pos: Vec<[f64; 2]>,
     /// Each agent's velocity `[x, y]` after the step.
     pub vel: Vec<[f64; 2]>,
-    /// Per agent: the agents colliding with it, itself included (benchmark `collisions`, spec §1.7).
+    /// Per agent: the agents colliding with it, itself included (benchmark `collisions`, reference
+    /// §1.7).
     pub collisions: Vec<u32>,
     /// Σ over landmarks of the distance to the closest agent (benchmark `min_dists`).
     pub min_dists: f64,

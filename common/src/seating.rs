@@ -1,4 +1,5 @@
-//! Who acts in each env-agent slot under each training scheme (reference spec §3.1–3.4, docs/schemes.md).
+//! Who acts in each env-agent slot under each training scheme (reference §3.1–3.4,
+//! docs/schemes.md).
 //!
 //! A [`Seating`] names, for every slot i, the trainer whose actor drives env agent i and, for the
 //! ensemble, the member k_i. Trainer ids are the learner's trainer list:

@@ -1,4 +1,4 @@
-//! Sheldon: the scripted partner of reference spec §3.5 (`experiments/policy.py: SheldonPolicy`).
+//! Sheldon: the scripted partner of reference §3.5 (`experiments/policy.py: SheldonPolicy`).
 //!
 //! A Sheldon has a fixed target landmark L. It reads the landmark's offset from its own observation,
 //! (dx, dy) = (o[4 + 2L], o[5 + 2L]) = L − p, and outputs the 5-vector

@@ -6,7 +6,7 @@
 //! ```
 //!
 //! Agent i's part of each block is the i-th chunk, in env-agent order. `next_obs` is the true next
-//! observation, also at the last step of an episode, and `done` is always 0 here (spec §2.5).
+//! observation, also at the last step of an episode, and `done` is always 0 here (reference §2.5).
 //!
 //! The last four blocks are the training scheme's seating as floats (`common::seating`, exact small
 //! integers): `trainer[i]` is the learner's trainer that acted in slot i at this step and `member[i]`
@@ -30,7 +30,7 @@ use crate::seating::Seating;
 pub struct TransitionLayout {
     /// Agents n of the environment.
     pub n_agents: usize,
-    /// Length of one agent's observation (spec §1.5: 18 with 3 agents and 3 landmarks).
+    /// Length of one agent's observation (reference §1.5: 18 with 3 agents and 3 landmarks).
     pub obs_dim: usize,
     /// The records end with the partners' next actions (the population scheme).
     pub partner_actions: bool,
@@ -93,7 +93,8 @@ impl TransitionLayout {
         start..start + self.n_agents * self.obs_dim
     }
 
-    /// `done (n)`: always 0 (the environment never ends an episode, it is truncated; spec §2.5).
+    /// `done (n)`: always 0 (the environment never ends an episode, it is truncated; reference
+    /// §2.5).
     pub fn done(&self) -> Range<usize> {
         let start = self.next_obs().end;
         start..start + self.n_agents

@@ -1,9 +1,10 @@
-//! Deterministic evaluation and the paper's metrics (spec §3.6).
+//! Deterministic evaluation and the paper's metrics (reference §3.6).
 //!
 //! Actions are softmax(logits), 25-step episodes from seeded resets. Who acts follows the scheme's
 //! evaluation seating (`common::seating::SeatingRule::evaluation`): trainer i on agent i for vanilla and
-//! shuffle (no shuffle in evaluation, spec §3.2), the shared actor everywhere, and for the ensemble a
-//! member per agent drawn at every episode start from stream `Evaluation`, index 2 (§3.4).
+//! shuffle (no shuffle in evaluation, reference §3.2), the shared actor everywhere, and for the
+//! ensemble a member per agent drawn at every episode start from stream `Evaluation`, index 2
+//! (§3.4).
 //!
 //! ```text
 //! all_covered            = #{episodes with occupied = L at the final step} / E
@@ -25,7 +26,7 @@ use serde::Serialize;
 pub struct EvalReport {
     /// Episodes evaluated (E).
     pub episodes: u64,
-    /// Fraction of the episodes with every landmark covered at the final step (spec §3.6).
+    /// Fraction of the episodes with every landmark covered at the final step (reference §3.6).
     pub all_covered: f64,
     /// Agent–agent collisions per episode, self-collisions removed and each pair counted once.
     pub collisions_per_episode: f64,

@@ -1,4 +1,4 @@
-//! Probe recording (reference spec §3.7): the deterministic episodes of the evaluation, with what
+//! Probe recording (reference §3.7): the deterministic episodes of the evaluation, with what
 //! each agent saw, what its actor computed and did, written into a [`Probes`] set (layouts in
 //! `analysis::probes`).
 //!

@@ -45,11 +45,13 @@ pub struct Request {
     pub episodes: u64,
     /// Seed of the evaluation resets and of the readout streams.
     pub seed: u64,
-    /// Run the Sheldon grid (spec §3.5): each trained agent with Sheldon partners, every target pairing.
+    /// Run the Sheldon grid (reference §3.5): each trained agent with Sheldon partners, every
+    /// target pairing.
     pub sheldon: bool,
-    /// Record probes.npz (hidden activations and targets, spec §3.7); needs a checkpoint.
+    /// Record probes.npz (hidden activations and targets, reference §3.7); needs a checkpoint.
     pub probe: bool,
-    /// Fit the linear readouts (spec §3.8) on the probes, recorded now or read from `out/probes.npz`.
+    /// Fit the linear readouts (reference §3.8) on the probes, recorded now or read from
+    /// `out/probes.npz`.
     pub readout: bool,
     /// The intervention on h1 (`--intervene`), when asked for.
     pub intervene: Option<InterveneRequest>,

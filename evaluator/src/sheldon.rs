@@ -1,4 +1,4 @@
-//! The Sheldon grid (reference spec §3.5): one trained agent among scripted partners.
+//! The Sheldon grid (reference §3.5): one trained agent among scripted partners.
 //!
 //! For 3 agents: trained agent i ∈ {0, 1, 2} keeps its own actor (trainer i in slot i); the other two
 //! env agents are [`Sheldon`]s. Their ids, in increasing order, are {1,2}, {0,2} or {0,1}, and their

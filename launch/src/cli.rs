@@ -85,7 +85,7 @@ pub enum EveryArg {
 /// The slot ordering of the shuffle update.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OrderingArg {
-    /// As the reference: slots in the permuted order at update time (spec §3.2).
+    /// As the reference: slots in the permuted order at update time (reference §3.2).
     Published,
     /// Each trainer's own buffer and target actor in its own slot.
     Clean,
@@ -182,8 +182,8 @@ pub struct TrainArgs {
     /// Seed of every random stream of the run.
     #[arg(long, default_value_t = TrainConfig::default().seed)]
     pub seed: u64,
-    /// Training episodes (25 steps each): the paper's 100 000 (spec §5.2); the reference code's
-    /// default is 60 000.
+    /// Training episodes (25 steps each): the paper's 100 000 (reference §5.2); the reference
+    /// code's default is 60 000.
     #[arg(long, default_value_t = TrainConfig::default().episodes)]
     pub episodes: u64,
     /// Run directory [default: runs/SCHEME-SEED].
@@ -384,8 +384,8 @@ pub struct ReproduceArgs {
         default_value = "vanilla,shuffle,shared,ensemble"
     )]
     pub schemes: Vec<SchemeArg>,
-    /// Training episodes per run: the paper's 100 000 (spec §5.2); the reference code's default is
-    /// 60 000 (results/paper-60k).
+    /// Training episodes per run: the paper's 100 000 (reference §5.2); the reference code's
+    /// default is 60 000 (results/paper-60k).
     #[arg(long, default_value_t = TrainConfig::default().episodes)]
     pub episodes: u64,
     /// Episodes of each evaluation, of each of the 9 Sheldon configurations and of the probes.

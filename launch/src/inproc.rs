@@ -2,7 +2,7 @@
 //! serially. The credits are the learner's lockstep ones ([`Credits`] with
 //! [`CreditRule::Lockstep`], the same book the iceoryx2 learner keeps): each batch runs up to the
 //! next update boundary, so the acting policy takes the new weights right after each round: the
-//! reference loop of spec §2.5, step for step.
+//! reference loop of reference §2.5, step for step.
 
 use actor::core::ActorCore;
 use actor::rollout::Rollout;

@@ -2,9 +2,10 @@
 //! order, run the update rounds they make due, and keep the run's books (metrics.csv, checkpoints).
 //!
 //! Records are stored and counted one by one, so the update schedule is exactly the serial one of
-//! spec §2.5: a round after every `update_every` received steps once `min_replay` are stored. Metrics
-//! rows and checkpoints are written at the end of the batch that crosses their episode mark; with the
-//! inproc transport and in lockstep, batches end on update boundaries, which 1000-episode marks are.
+//! reference §2.5: a round after every `update_every` received steps once `min_replay` are stored.
+//! Metrics rows and checkpoints are written at the end of the batch that crosses their episode
+//! mark; with the inproc transport and in lockstep, batches end on update boundaries, which
+//! 1000-episode marks are.
 //!
 //! A stop (SIGINT or SIGTERM) saves the replay buffer with its checkpoint, and a resume restores it
 //! when its episode stamp is that of the newest checkpoint: with batches that end at episode

@@ -1,8 +1,8 @@
-//! The learner: replay, the trainers and the update schedule of spec §2.5.
+//! The learner: replay, the trainers and the update schedule of reference §2.5.
 //!
 //! After every received transition the global step counter t advances; when the buffer holds at least
 //! `min_replay` transitions and t is a multiple of `update_every`, an update round runs. What a round
-//! is depends on the scheme (spec §3.1–3.4, docs/schemes.md):
+//! is depends on the scheme (reference §3.1–3.4, docs/schemes.md):
 //!
 //! ```text
 //! vanilla        for k in 0..n:  update T_k, roles vanilla(k)
@@ -142,12 +142,12 @@ impl Learner {
             .map(|a| &a.actor)
     }
 
-    /// Environment steps stored: the global step counter t of spec §2.5.
+    /// Environment steps stored: the global step counter t of reference §2.5.
     pub fn steps(&self) -> u64 {
         self.steps
     }
 
-    /// Update rounds run (a round updates every trainer once, spec §2.5).
+    /// Update rounds run (a round updates every trainer once, reference §2.5).
     pub fn update_rounds(&self) -> u64 {
         self.update_rounds
     }

@@ -1,4 +1,4 @@
-//! The MADDPG update of spec §2.6, for one trainer k, written in the order of the reference.
+//! The MADDPG update of reference §2.6, for one trainer k, written in the order of the reference.
 //!
 //! Every batch has B = 1024 columns. The critic input is `[o_0; …; o_{n−1}; a_0; …; a_{n−1}]`
 //! (`n·(obs_dim + 5) × B`, all observations first, then all actions).
@@ -30,7 +30,7 @@ use crate::replay::Replay;
 /// Losses of one trainer's update.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct UpdateStats {
-    /// The critic loss L_Q = mean_b (Q − y)² before the critic's step (spec §2.6).
+    /// The critic loss L_Q = mean_b (Q − y)² before the critic's step (reference §2.6).
     pub critic_loss: f64,
     /// The actor loss L_π = −mean_b Q(o, â) + 1e-3 · mean of the squared logits, with the updated critic.
     pub actor_loss: f64,
@@ -65,8 +65,8 @@ impl NetShapes {
     }
 }
 
-/// A fresh trainer: four independently initialised networks (targets are not copies, spec §2.2) and
-/// two zeroed optimisers. Network `4·index + {0, 1, 2, 3}` of the run's init stream.
+/// A fresh trainer: four independently initialised networks (targets are not copies, reference
+/// §2.2) and two zeroed optimisers. Network `4·index + {0, 1, 2, 3}` of the run's init stream.
 pub fn new_agent(shapes: NetShapes, adam: AdamConfig, seed: u64, index: u64) -> AgentState {
     let rng = |net: u64| stream(seed, Stream::Init, 4 * index + net);
     AgentState {
@@ -103,7 +103,8 @@ pub enum SlotData {
     EnvOrder,
     /// Slot j holds what trainer `buffer_of[j]`'s own replay buffer holds at that index in the
     /// reference: the record slot s where that trainer acted (`record.trainer[s] = buffer_of[j]`).
-    /// This is how one joint ring reproduces the shuffle's per-trainer buffers (spec §2.4, §3.2).
+    /// This is how one joint ring reproduces the shuffle's per-trainer buffers (reference §2.4,
+    /// §3.2).
     TrainerBuffers {
         /// For each slot j, the trainer whose buffer fills it (`n_agents` entries).
         buffer_of: Vec<usize>,
@@ -122,7 +123,8 @@ pub enum SlotData {
 }
 
 impl UpdateRoles {
-    /// Vanilla MADDPG's update of trainer k of `n_agents` (spec §2.6): every role is the identity.
+    /// Vanilla MADDPG's update of trainer k of `n_agents` (reference §2.6): every role is the
+    /// identity.
     pub fn vanilla(k: usize, n_agents: usize) -> Self {
         Self {
             own_slot: k,
@@ -132,9 +134,10 @@ impl UpdateRoles {
         }
     }
 
-    /// The shuffle update of trainer k (spec §3.2). `order[j]` is the trainer at list position j when the
-    /// update runs. Published: slot j ← T_order[j]'s buffer and target actor, own slot k (so k's slot
-    /// holds T_order[k]'s data), reward from T_k's buffer. Clean: slot j ← T_j's buffer and target actor.
+    /// The shuffle update of trainer k (reference §3.2). `order[j]` is the trainer at list position
+    /// j when the update runs. Published: slot j ← T_order[j]'s buffer and target actor, own slot k
+    /// (so k's slot holds T_order[k]'s data), reward from T_k's buffer. Clean: slot j ← T_j's
+    /// buffer and target actor.
     pub fn shuffle(k: usize, order: &[usize], published: bool) -> Self {
         let buffer_of: Vec<usize> = if published {
             order.to_vec()
@@ -336,7 +339,8 @@ pub struct UpdateRngs<'a, R: Rng> {
     pub noise: &'a mut R,
 }
 
-/// One trainer's update (spec §2.6). `agents[k]` is updated; the others only lend their target actors.
+/// One trainer's update (reference §2.6). `agents[k]` is updated; the others only lend their target
+/// actors.
 pub fn update_trainer(
     agents: &mut [AgentState],
     k: usize,

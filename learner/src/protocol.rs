@@ -10,7 +10,7 @@
 //! - *lockstep*: all actors together get exactly the steps up to the next update boundary
 //!   ([`steps_to_boundary`]), granted to one actor in turn (the `(steps / update_every)`-th connected
 //!   actor, modulo their number), and nothing more until those steps are consumed. With one actor this
-//!   is the serial loop of spec §2.5.
+//!   is the serial loop of reference §2.5.
 //!
 //! **Machine** ([`LearnerProtocol`]). States: *serving* (the flags below) and *ended* ([`LearnerExit`]).
 //! Events and what they return:
@@ -74,7 +74,7 @@ pub enum CreditRule {
     },
     /// All actors together up to the next update boundary, one actor at a time in turn.
     Lockstep {
-        /// Steps between update rounds (`maddpg.update_every`, spec §2.5).
+        /// Steps between update rounds (`maddpg.update_every`, reference §2.5).
         update_every: u64,
     },
 }

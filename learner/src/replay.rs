@@ -1,4 +1,4 @@
-//! The replay buffer of spec §2.4: a FIFO ring of joint transitions with capacity 1e6.
+//! The replay buffer of reference §2.4: a FIFO ring of joint transitions with capacity 1e6.
 //!
 //! The reference keeps one buffer per agent and appends to all of them in lock-step, so index t is the
 //! same time step in every buffer, and an agent's update reads its own fresh indices from all of them.
@@ -59,8 +59,8 @@ pub struct Replay {
 }
 
 impl Replay {
-    /// An empty ring of at most `capacity` (> 0) records of `layout` (spec §2.4: 10⁶); memory grows as
-    /// it fills.
+    /// An empty ring of at most `capacity` (> 0) records of `layout` (reference §2.4: 10⁶); memory
+    /// grows as it fills.
     pub fn new(layout: TransitionLayout, capacity: usize) -> Self {
         assert!(capacity > 0);
         Self {

@@ -1,4 +1,4 @@
-//! The update rounds of the training schemes (reference spec §3.2–3.4) on random data.
+//! The update rounds of the training schemes (reference §3.2–3.4) on random data.
 
 use common::config::{RunConfig, Scheme, SharedUpdates, ShuffleOrdering};
 use common::rng::{Stream, below, shuffle, stream};

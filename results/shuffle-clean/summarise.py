@@ -3,7 +3,7 @@
 
 Reads `runs/shuffle-clean-SEED/eval-final.json` and `eval.csv` of this folder (made by `intentions
 train --scheme shuffle --shuffle-ordering clean`, the grid's other flags) and the same files of
-`../paper/runs/shuffle-SEED` (the published ordering, spec §3.2), and tabulates per seed and over
+`../paper/runs/shuffle-SEED` (the published ordering, reference §3.2), and tabulates per seed and over
 seeds (mean, sample std, 95 % Student t interval): all covered with trained partners, with two
 Sheldons (the mean of the 9 Sheldon configurations), the Sheldon spread (mean over the trained
 agent's rows of best − worst free landmark), collisions, mean minimum distance, and all covered

@@ -1,5 +1,6 @@
 //! Learning must not break: a short run (4000 episodes, ~750 update rounds of the paper's settings)
-//! must clearly beat the untrained policy's mean landmark distance (about 0.67, spec §4.3 reading).
+//! must clearly beat the untrained policy's mean landmark distance (about 0.67, reference §4.3
+//! reading).
 
 use serde_json::Value;
 use tests::{TempDir, intentions, stderr, stdout};

@@ -1,7 +1,7 @@
 //! The paper's findings, each decided by the numbers behind it (the rule of [`super::verdict`]).
 //!
 //! Every finding names its quantity q, the claim about it, q's mean and 95 % interval over seeds,
-//! and the verdict. The claims (spec §4 and the paper's text):
+//! and the verdict. The claims (reference §4 and the paper's text):
 //!
 //! ```text
 //! coverage at the paper's level   Welch(all covered of scheme s, paper's mean ± std, n = 5)

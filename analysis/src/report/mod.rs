@@ -1,5 +1,5 @@
-//! The reproduction report: every run's numbers, aggregated per scheme, beside the paper's (spec §4),
-//! with the figures, and a plain verdict on each of the paper's findings.
+//! The reproduction report: every run's numbers, aggregated per scheme, beside the paper's
+//! (reference §4), with the figures, and a plain verdict on each of the paper's findings.
 //!
 //! Inputs are the per-run [`RunSummary`] files that `intentions reproduce` writes; the report is
 //! `DIR/report.md`, `DIR/summary.csv` and `DIR/figures/*.png`.
@@ -347,7 +347,7 @@ fn mean_of(runs: &[&RunSummary], value: impl Fn(&RunSummary) -> f64) -> f64 {
 
 /// Figure 3: fully covered with trained partners and with two Sheldons, ours (mean ± sample std
 /// over runs; Sheldon: every configuration of every run) beside the paper's (mean ± its population
-/// std, spec §4.3).
+/// std, reference §4.3).
 fn coverage_figure(out: &Path, grid: &Grid) -> Result<(), AnalysisError> {
     let groups: Vec<BarGroup> = grid
         .schemes
@@ -466,18 +466,19 @@ fn header_section(runs: &[RunSummary], meta: &ReportMeta) -> String {
     )
     .unwrap();
     writeln!(w, "Made by `{}` in {:.1} minutes ({} runs). Every number below was measured by that command; the", meta.command, meta.wall_seconds / 60.0, runs.len()).unwrap();
-    writeln!(w, "paper's numbers are those of its published code and results (spec §4). Nothing was tuned to match.\n").unwrap();
+    writeln!(w, "paper's numbers are those of its published code and results (reference §4). Nothing was tuned to match.\n").unwrap();
     let mut episodes: Vec<u64> = runs.iter().map(|r| r.episodes).collect();
     episodes.sort_unstable();
     episodes.dedup();
     let episodes: Vec<String> = episodes.iter().map(u64::to_string).collect();
     let protocol = match episodes.as_slice() {
         [e] if e == "100000" => {
-            "the paper's protocol (spec §5.2: \"We train the agents for 100,000 episodes\")"
+            "the paper's protocol (reference §5.2: \"We train the agents for 100,000 episodes\")"
                 .to_string()
         }
         [e] if e == "60000" => {
-            "the reference code's default (the paper's text says 100 000, spec §5.2)".to_string()
+            "the reference code's default (the paper's text says 100 000, reference §5.2)"
+                .to_string()
         }
         _ => "not the paper's 100 000".to_string(),
     };
@@ -530,7 +531,7 @@ fn resumed_runs(runs: &[RunSummary]) -> Vec<String> {
 fn coverage_section(grid: &Grid) -> String {
     let mut md = String::new();
     let w = &mut md;
-    writeln!(w, "## Coverage (paper Figure 3, spec §4.3)\n").unwrap();
+    writeln!(w, "## Coverage (paper Figure 3, reference §4.3)\n").unwrap();
     writeln!(w, "![Figure 3](figures/figure3-coverage.png)\n").unwrap();
     writeln!(w, "Mean ± sample std over seeds, the 95 % t-interval of the mean, and the paper's mean ± population std with Welch's test against it (two Sheldons: over the 9 configurations of every run, as the paper's 45 rows; collisions and distances: the paper gives means only).\n").unwrap();
     md.push_str(&coverage_table(grid));
@@ -552,7 +553,11 @@ fn coverage_section(grid: &Grid) -> String {
 fn preferences_section(grid: &Grid) -> String {
     let mut md = String::new();
     let w = &mut md;
-    writeln!(w, "## Landmark preferences (paper Table 1, spec §4.1)\n").unwrap();
+    writeln!(
+        w,
+        "## Landmark preferences (paper Table 1, reference §4.1)\n"
+    )
+    .unwrap();
     writeln!(w, "\"Exactly one\" table: in the episodes where every agent ends on exactly one landmark and all are covered, how often agent i (row) ends on landmark l (%).\n").unwrap();
     writeln!(w, "| run | table | episodes | preference strength |").unwrap();
     writeln!(w, "|---|---|---|---|").unwrap();
@@ -582,7 +587,7 @@ fn preferences_section(grid: &Grid) -> String {
 fn sheldon_section(grid: &Grid) -> String {
     let mut md = String::new();
     let w = &mut md;
-    writeln!(w, "## Sheldon partners (paper Table 2, spec §4.2)\n").unwrap();
+    writeln!(w, "## Sheldon partners (paper Table 2, reference §4.2)\n").unwrap();
     writeln!(w, "Rows: trained agent 1..3; columns: the free landmark 1..3 (the one no Sheldon takes); % of 4000 episodes fully covered.\n").unwrap();
     writeln!(
         w,
@@ -614,7 +619,7 @@ fn readout_section(grid: &Grid, copied: &[CopiedFigure]) -> String {
     let w = &mut md;
     writeln!(
         w,
-        "## Reading intentions from the hidden layers (paper Figures 2 and 4, spec §4.4)\n"
+        "## Reading intentions from the hidden layers (paper Figures 2 and 4, reference §4.4)\n"
     )
     .unwrap();
     writeln!(w, "Test accuracy of the linear readout (softmax regression as sklearn 0.19.1's MLPClassifier without hidden layers) predicting which landmark an agent will end on, from the reader's observation, first and second hidden layer, and action. Mean over runs; \"others\" = reader ≠ target.\n").unwrap();

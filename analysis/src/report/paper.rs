@@ -1,8 +1,8 @@
-//! The paper's own numbers (spec §4.2 and §4.3), as the report sets ours beside them.
+//! The paper's own numbers (reference §4.2 and §4.3), as the report sets ours beside them.
 
-/// The paper's numbers (spec §4.3): trained all-covered mean ± population std over its 5 runs, with two
-/// Sheldons mean ± population std over its 45 rows (9 configurations × 5 runs), collisions per
-/// episode, mean min distance (means only).
+/// The paper's numbers (reference §4.3): trained all-covered mean ± population std over its 5 runs,
+/// with two Sheldons mean ± population std over its 45 rows (9 configurations × 5 runs), collisions
+/// per episode, mean min distance (means only).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PaperBars {
     /// The scheme's name (`vanilla`, `shuffle`, `shared`, `ensemble`).
@@ -17,7 +17,7 @@ pub struct PaperBars {
     pub min_dist: f64,
 }
 
-/// The paper's numbers of the four schemes (spec §4.3).
+/// The paper's numbers of the four schemes (reference §4.3).
 pub const PAPER_BARS: [PaperBars; 4] = [
     PaperBars {
         scheme: "vanilla",
@@ -49,7 +49,7 @@ pub const PAPER_BARS: [PaperBars; 4] = [
     },
 ];
 
-/// The paper's Sheldon tables (spec §4.2), per scheme, runs 1..5, as "row · row · row" in %.
+/// The paper's Sheldon tables (reference §4.2), per scheme, runs 1..5, as "row · row · row" in %.
 pub const PAPER_SHELDON: [(&str, [&str; 5]); 4] = [
     (
         "vanilla",

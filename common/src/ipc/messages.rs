@@ -31,9 +31,10 @@ pub struct EpisodeSums {
     pub episodes: u64,
     /// Sum over those episodes of the mean over agents of each agent's summed episode reward.
     pub reward: f64,
-    /// Episodes that ended with every landmark covered at the final step (spec §3.6), as f64.
+    /// Episodes that ended with every landmark covered at the final step (reference §3.6), as f64.
     pub covered: f64,
-    /// Sum over those episodes of the agent–agent collisions (each pair once, self excluded; spec §3.6).
+    /// Sum over those episodes of the agent–agent collisions (each pair once, self excluded;
+    /// reference §3.6).
     pub collisions: f64,
     /// Sum over those episodes of the per-episode mean over steps of the mean landmark-to-closest-agent
     /// distance (world units).
@@ -125,7 +126,7 @@ pub struct StatusV1 {
     pub target_episodes: u64,
     /// Environment steps (transition records) the learner has stored.
     pub steps: u64,
-    /// Update rounds run (spec §2.5).
+    /// Update rounds run (reference §2.5).
     pub update_rounds: u64,
     /// The newest weights version published.
     pub weights_version: u64,

@@ -1,5 +1,5 @@
 //! Adam with TensorFlow 1's bias correction folded into the step size, per-tensor gradient clipping and
-//! Polyak averaging (reference spec §2.1, §2.6).
+//! Polyak averaging (reference §2.1, §2.6).
 //!
 //! ```text
 //! clip:   g ← g · c / max(‖g‖₂, c)                 c = 0.5, each weight and bias tensor on its own
@@ -19,7 +19,7 @@ use super::Real;
 /// Adam's hyperparameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AdamConfig {
-    /// Learning rate (default 1e-2, spec §2.1).
+    /// Learning rate (default 1e-2, reference §2.1).
     pub lr: f64,
     /// Decay of the first moment (default 0.9).
     pub beta1: f64,

@@ -1,4 +1,4 @@
-//! Softmax and the Gumbel-softmax ("SoftCategorical", temperature 1) of reference spec §2.3.
+//! Softmax and the Gumbel-softmax ("SoftCategorical", temperature 1) of reference §2.3.
 //!
 //! ```text
 //! sample(ℓ) = softmax(ℓ + g),  g_k = −log(−log u_k),  u_k ~ U(0, 1)     (acting, targets, actor loss)

@@ -1,4 +1,4 @@
-//! The multilayer perceptron of every actor and critic (reference spec §2.2), batched.
+//! The multilayer perceptron of every actor and critic (reference §2.2), batched.
 //!
 //! ```text
 //! h₁ = relu(W₁ x + b₁)      W₁: H × in
@@ -40,7 +40,7 @@ pub struct MlpShape {
     /// Input width (the observation length for an actor; observations and actions of all agents for a
     /// critic).
     pub input: usize,
-    /// Width H of both hidden layers (128 in the paper, spec §2.2).
+    /// Width H of both hidden layers (128 in the paper, reference §2.2).
     pub hidden: usize,
     /// Output width (5 action logits for an actor, 1 Q-value for a critic).
     pub output: usize,
