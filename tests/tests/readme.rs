@@ -134,7 +134,7 @@ fn the_readme_quickstart_runs_as_written() {
             .output()
             .expect("intentions runs");
         assert!(out.status.success(), "{words:?}:\n{}", stderr(&out));
-        outputs.push(stdout(&out));
+        outputs.push(format!("{}{}", stdout(&out), stderr(&out)));
     }
     let run = dir.path.join("runs/quickstart");
     for file in ["eval-final.json", "probes.npz", "readout.npz", "view.html"] {
