@@ -601,8 +601,8 @@ pub struct TrainingReadoutPoint {
     pub chance: f64,
 }
 
-/// Reads readout.csv (crate::training) into the mean over reader ≠ target pairs per (episodes,
-/// feature, t), sorted by episodes.
+/// Reads readout.csv (written by `evaluator::training`) into the mean over reader ≠ target pairs
+/// per (episodes, feature, t), sorted by episodes.
 pub fn training_readout_points(csv: &Path) -> Result<Vec<TrainingReadoutPoint>, AnalysisError> {
     let text = std::fs::read_to_string(csv).map_err(|source| AnalysisError::Io {
         path: csv.to_owned(),

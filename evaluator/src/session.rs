@@ -1,7 +1,7 @@
 //! What `intentions evaluate` does, as a library call: the deterministic evaluation, and on request
 //! the Sheldon grid, probe recording and the readout, with their files and figures.
 //!
-//! With `partners`, only the evaluation runs, of that lineup (`crate::partners`).
+//! With `partners`, only the evaluation runs, of that lineup (`crate::lineup`).
 //!
 //! Inputs are a checkpoint (trained actors + run config) or an existing `probes.npz` (readout only).
 //! Files go to the output folder: `probes.npz` (when probes are recorded), `readout.npz`,
