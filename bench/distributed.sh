@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Distributed throughput on this machine's two cores (learner on core 0, actors and evaluator on core 1):
+# Distributed throughput on cores 0 and 1 (learner on core 0, actors and evaluator on core 1):
 #   1. aggregate environment steps/s with 1, 2, 4 and 8 actors, learner idle (no updates: the
 #      replay never reaches --min-replay), 20 000 episodes each; the evaluator does only its final
 #      4000-episode evaluation (no probes during training, no final Sheldon grid or probes), so the wall

@@ -223,7 +223,7 @@ mod tests {
     /// scipy 1.11: `stats.ttest_ind_from_stats(0.52, 0.11, 5, 0.552, 0.098, 5, equal_var=False)`
     /// = (t = −0.4855, p = 0.6405), ν = 7.89.
     #[test]
-    fn welch_matches_scipy_on_the_issue_s_vanilla_numbers() {
+    fn welch_matches_scipy_on_vanilla_against_the_paper_s_numbers() {
         let ours = Estimate {
             n: 5,
             mean: 0.52,
