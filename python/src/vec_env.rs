@@ -306,43 +306,90 @@ fn observe_as<'py, T: Element + ObsScalar>(
     Ok(obs.into_any())
 }
 
+/// The fresh numpy arrays one step fills (shapes in `common::vec_env`).
+struct StepArrays<'py, T: Element> {
+    obs: Bound<'py, PyArray3<T>>,
+    rewards: Bound<'py, PyArray2<f64>>,
+    terminated: Bound<'py, PyArray1<bool>>,
+    truncated: Bound<'py, PyArray1<bool>>,
+    collisions: Bound<'py, PyArray2<i32>>,
+    min_dists: Bound<'py, PyArray1<f64>>,
+    occupied: Bound<'py, PyArray1<i32>>,
+    cover: Bound<'py, PyArray3<bool>>,
+    final_obs: Option<Bound<'py, PyArray3<T>>>,
+}
+
+impl<'py, T: Element> StepArrays<'py, T> {
+    fn new(py: Python<'py>, c: &LanesConfig) -> Self {
+        let (e, n, m, d) = (
+            c.num_envs,
+            c.env.n_agents,
+            c.env.n_landmarks,
+            c.env.obs_dim(),
+        );
+        Self {
+            obs: PyArray3::zeros(py, [e, n, d], false),
+            rewards: PyArray2::zeros(py, [e, n], false),
+            terminated: PyArray1::zeros(py, e, false),
+            truncated: PyArray1::zeros(py, e, false),
+            collisions: PyArray2::zeros(py, [e, n], false),
+            min_dists: PyArray1::zeros(py, e, false),
+            occupied: PyArray1::zeros(py, e, false),
+            cover: PyArray3::zeros(py, [e, n, m], false),
+            final_obs: (c.autoreset == Autoreset::SameStep)
+                .then(|| PyArray3::zeros(py, [e, n, d], false)),
+        }
+    }
+
+    /// `(obs, rewards, terminated, truncated, info)`, Gymnasium's order.
+    fn into_tuple(self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let info = PyDict::new(py);
+        info.set_item("collisions", self.collisions)?;
+        info.set_item("min_dists", self.min_dists)?;
+        info.set_item("occupied", self.occupied)?;
+        info.set_item("cover", self.cover)?;
+        if let Some(final_obs) = self.final_obs {
+            info.set_item("final_obs", final_obs)?;
+            info.set_item(
+                "_final_obs",
+                PyArray1::from_vec(py, self.truncated.to_vec()?),
+            )?;
+        }
+        PyTuple::new(
+            py,
+            [
+                self.obs.into_any(),
+                self.rewards.into_any(),
+                self.terminated.into_any(),
+                self.truncated.into_any(),
+                info.into_any(),
+            ],
+        )
+    }
+}
+
 /// Steps `lanes` with the GIL released, into freshly allocated numpy arrays.
 fn step_as<'py, T: Element + ObsScalar + Send>(
     lanes: &mut Lanes,
     py: Python<'py>,
     actions: Actions<'_>,
 ) -> PyResult<Bound<'py, PyTuple>> {
-    let c = *lanes.config();
-    let (e, n, m, d) = (
-        c.num_envs,
-        c.env.n_agents,
-        c.env.n_landmarks,
-        c.env.obs_dim(),
-    );
-    let obs = PyArray3::<T>::zeros(py, [e, n, d], false);
-    let rewards = PyArray2::<f64>::zeros(py, [e, n], false);
-    let terminated = PyArray1::<bool>::zeros(py, e, false);
-    let truncated = PyArray1::<bool>::zeros(py, e, false);
-    let collisions = PyArray2::<i32>::zeros(py, [e, n], false);
-    let min_dists = PyArray1::<f64>::zeros(py, e, false);
-    let occupied = PyArray1::<i32>::zeros(py, e, false);
-    let cover = PyArray3::<bool>::zeros(py, [e, n, m], false);
-    let same_step = c.autoreset == Autoreset::SameStep;
-    let final_obs = same_step.then(|| PyArray3::<T>::zeros(py, [e, n, d], false));
+    let arrays = StepArrays::<T>::new(py, lanes.config());
     {
+        let a = &arrays;
         let (mut o, mut r, mut te, mut tr) = (
-            obs.readwrite(),
-            rewards.readwrite(),
-            terminated.readwrite(),
-            truncated.readwrite(),
+            a.obs.readwrite(),
+            a.rewards.readwrite(),
+            a.terminated.readwrite(),
+            a.truncated.readwrite(),
         );
         let (mut co, mut md, mut oc, mut cv) = (
-            collisions.readwrite(),
-            min_dists.readwrite(),
-            occupied.readwrite(),
-            cover.readwrite(),
+            a.collisions.readwrite(),
+            a.min_dists.readwrite(),
+            a.occupied.readwrite(),
+            a.cover.readwrite(),
         );
-        let mut fo = final_obs.as_ref().map(|f| f.readwrite());
+        let mut fo = a.final_obs.as_ref().map(|f| f.readwrite());
         let contiguous = "a new array is contiguous";
         let mut buffers = StepBuffers {
             obs: o.as_slice_mut().expect(contiguous),
@@ -357,23 +404,5 @@ fn step_as<'py, T: Element + ObsScalar + Send>(
         };
         py.detach(|| lanes.step(actions, &mut buffers));
     }
-    let info = PyDict::new(py);
-    info.set_item("collisions", collisions)?;
-    info.set_item("min_dists", min_dists)?;
-    info.set_item("occupied", occupied)?;
-    info.set_item("cover", cover)?;
-    if let Some(final_obs) = final_obs {
-        info.set_item("final_obs", final_obs)?;
-        info.set_item("_final_obs", PyArray1::from_vec(py, truncated.to_vec()?))?;
-    }
-    PyTuple::new(
-        py,
-        [
-            obs.into_any(),
-            rewards.into_any(),
-            terminated.into_any(),
-            truncated.into_any(),
-            info.into_any(),
-        ],
-    )
+    arrays.into_tuple(py)
 }
