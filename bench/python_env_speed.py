@@ -32,14 +32,15 @@ EP_LEN = 25
 BEGIN, END = "<!-- python-bench:begin -->", "<!-- python-bench:end -->"
 
 
-def timed(step, seconds: float) -> float:
-    """Calls ``step()`` for about ``seconds``; returns the environment steps per second."""
-    done, start = 0, time.perf_counter()
+def timed(step, seconds: float) -> tuple[float, float]:
+    """Calls ``step()`` for about ``seconds``; returns the environment steps per wall-clock second
+    and per CPU second of this process (the second is what a quiet core gives, when others share it)."""
+    done, start, cpu_start = 0, time.perf_counter(), time.process_time()
     while True:
         done += step()
         elapsed = time.perf_counter() - start
         if elapsed >= seconds:
-            return done / elapsed
+            return done / elapsed, done / max(time.process_time() - cpu_start, 1e-9)
 
 
 def vec_env(worlds: int):
@@ -91,9 +92,11 @@ def mpe2_loop(worlds: int):
     return step
 
 
-def best(make, seconds: float, repeats: int) -> float:
+def best(make, seconds: float, repeats: int) -> tuple[float, float]:
+    """The best wall-clock and the best CPU-time rate of ``repeats`` timings."""
     step = make()
-    return max(timed(step, seconds) for _ in range(repeats))
+    runs = [timed(step, seconds) for _ in range(repeats)]
+    return max(r[0] for r in runs), max(r[1] for r in runs)
 
 
 def cpu() -> tuple[str, str]:
@@ -109,20 +112,26 @@ def cpu() -> tuple[str, str]:
     return model, f"{platform.machine()} {isa}"
 
 
-def table(args, rows: list[tuple[str, int, float, float]]) -> str:
+def table(args, rows: list[tuple[str, int, tuple[float, float], tuple[float, float]]]) -> str:
     model, isa = cpu()
     date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     load = os.getloadavg()[0]
     lines = [
         BEGIN,
         f"`bench/python-env.sh --core {args.core} --seconds {args.seconds}`; {model}, {isa}; {date}; "
-        f"one core, Python {platform.python_version()}, load average {load:.2f} at the start.",
+        f"one core, Python {platform.python_version()}, load average {load:.2f} at the start. "
+        "Steps per second of wall-clock time and per CPU second of the benchmark process; the ratio "
+        "is intentions / mpe2 per CPU second.",
         "",
-        "| environment | worlds per call | intentions steps/s | mpe2 simple_spread_v3 steps/s | ratio |",
-        "| --- | ---: | ---: | ---: | ---: |",
+        "| environment | worlds per call | intentions steps/s (wall) | intentions steps/CPU-s "
+        "| mpe2 simple_spread_v3 steps/s (wall) | mpe2 steps/CPU-s | ratio |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for name, worlds, ours, theirs in rows:
-        lines.append(f"| {name} | {worlds} | {ours:,.0f} | {theirs:,.0f} | {ours / theirs:,.0f}× |")
+        lines.append(
+            f"| {name} | {worlds} | {ours[0]:,.0f} | {ours[1]:,.0f} | {theirs[0]:,.0f} | {theirs[1]:,.0f} "
+            f"| {ours[1] / theirs[1]:,.0f}× |"
+        )
     lines.append(END)
     return "\n".join(lines)
 
@@ -150,8 +159,8 @@ def main() -> None:
     for worlds in (1, 64, 1024):
         ours = best(lambda: vec_env(worlds), args.seconds, args.repeats)
         theirs = mpe2_one if worlds == 1 else best(lambda: mpe2_loop(worlds), args.seconds, 1)
-        rows.append(("VecEnv (arrays)" if worlds else "", worlds, ours, theirs))
-        print(f"{worlds:5d} worlds: intentions {ours:,.0f} steps/s, mpe2 {theirs:,.0f} steps/s", file=sys.stderr)
+        rows.append(("VecEnv (arrays)", worlds, ours, theirs))
+        print(f"{worlds:5d} worlds: intentions {ours[1]:,.0f}, mpe2 {theirs[1]:,.0f} steps/CPU-s", file=sys.stderr)
     block = table(args, rows)
     print(block)
     if args.out:
