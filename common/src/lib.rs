@@ -24,3 +24,4 @@ pub mod sheldon;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
 pub mod transition;
+pub mod work_sharing;

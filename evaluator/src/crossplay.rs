@@ -19,19 +19,18 @@
 //! `intentions evaluate RUN --seed S`, up to the rounding of the batched forward passes
 //! ([`crate::batched`]).
 //!
-//! **Work.** The cells are shared by `threads` threads, each taking the next cell not yet taken; a
-//! cell is computed on its own, so the matrix does not depend on the number of threads or the order
+//! **Work.** The cells are shared by `threads` threads, each taking the next cell not yet taken
+//! (`common::work_sharing::share_work`); a cell is computed on its own, so the matrix does not depend on the number of threads or the order
 //! in which they finish.
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use analysis::figures::{crossplay_figure, figure_path};
 use analysis::stats::Estimate;
 use common::config::{DeployConfig, Scheme, TrainConfig};
 use common::fsutil::write_atomic;
 use common::partner::{Lineup, Partner, SeatedRun, TrainedSeat};
+use common::work_sharing::share_work;
 use serde::Serialize;
 
 use crate::batched::evaluate_batched;
@@ -169,32 +168,20 @@ pub fn crossplay(
     let n_runs = runs.len();
     let slots = first.env.n_agents;
     let total = n_runs * n_runs * slots;
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let reports: Mutex<Vec<Option<EvalReport>>> = Mutex::new(vec![None; total]);
-    std::thread::scope(|scope| {
-        for _ in 0..config.threads.min(total) {
-            scope.spawn(|| {
-                loop {
-                    let index = next.fetch_add(1, Ordering::Relaxed);
-                    if index >= total {
-                        break;
-                    }
-                    let (row, col, slot) = (
-                        index / (n_runs * slots),
-                        index / slots % n_runs,
-                        index % slots,
-                    );
-                    let lineup = cell_lineup(runs, row, col, slot);
-                    let report =
-                        evaluate_batched(&lineup, config.episodes, config.seed, config.lanes);
-                    reports.lock().expect("no thread panics holding it")[index] = Some(report);
-                    progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-                }
-            });
-        }
-    });
-    let reports = reports.into_inner().expect("no thread panicked");
+    let reports = share_work(
+        total,
+        config.threads,
+        |index| {
+            let (row, col, slot) = (
+                index / (n_runs * slots),
+                index / slots % n_runs,
+                index % slots,
+            );
+            let lineup = cell_lineup(runs, row, col, slot);
+            evaluate_batched(&lineup, config.episodes, config.seed, config.lanes)
+        },
+        progress,
+    );
     let cells: Vec<Cell> = reports
         .into_iter()
         .enumerate()
@@ -202,7 +189,7 @@ pub fn crossplay(
             row: index / (n_runs * slots),
             col: index / slots % n_runs,
             slot: index % slots,
-            report: report.expect("every cell was computed"),
+            report,
         })
         .collect();
     let mut all_covered = vec![vec![0.0; n_runs]; n_runs];

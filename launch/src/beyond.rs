@@ -285,24 +285,16 @@ pub fn write_beyond(input: &BeyondInput<'_>) -> Result<PathBuf> {
     let tasks: Vec<(usize, usize, usize)> = (0..seated.len())
         .flat_map(|a| (0..ZOO.len()).flat_map(move |p| (0..n).map(move |slot| (a, p, slot))))
         .collect();
-    let results = std::sync::Mutex::new(vec![0.0; tasks.len()]);
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    std::thread::scope(|scope| {
-        for _ in 0..input.threads.max(1) {
-            scope.spawn(|| {
-                loop {
-                    let t = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(&(a, p, slot)) = tasks.get(t) else {
-                        return;
-                    };
-                    let lineup = zoo_lineup(&seated[a], ZOO[p], slot, &seated[noisy_of(a)]);
-                    let report = evaluate_lineup(lineup, input.episodes, config.seed);
-                    results.lock().unwrap()[t] = report.all_covered;
-                }
-            });
-        }
-    });
-    let results = results.into_inner().unwrap();
+    let results = common::work_sharing::share_work(
+        tasks.len(),
+        input.threads,
+        |t| {
+            let (a, p, slot) = tasks[t];
+            let lineup = zoo_lineup(&seated[a], ZOO[p], slot, &seated[noisy_of(a)]);
+            evaluate_lineup(lineup, input.episodes, config.seed).all_covered
+        },
+        &|_, _| {},
+    );
     eprintln!("reproduce: reading held-out partners' intentions");
     let reading: Vec<[f64; 4]> = (0..seated.len())
         .map(|a| held_out_reading(&seated[a], &seated[noisy_of(a)], input.episodes as usize))
