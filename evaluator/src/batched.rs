@@ -15,11 +15,12 @@ use common::env::{ACTION_DIM, SimpleSpread};
 use common::nn::gumbel::softmax_in_place;
 use common::nn::{Activations, Mlp};
 use common::partner::{Lineup, Partner, nearest};
-use common::rng::{Stream, stream};
+use common::rng::{ProjectRng, Stream, stream};
 use common::seating::Seating;
 use common::sheldon::Sheldon;
 use nalgebra::DMatrix;
 
+use crate::episode_loop::{EpisodeHook, EpisodeLoop};
 use crate::evaluate::{EvalReport, Tally, member_stream};
 
 /// The (slot, lane) pairs one network acts for during a batch, and its buffers.
@@ -44,81 +45,105 @@ pub fn evaluate_batched(lineup: &Lineup, episodes: u64, seed: u64, lanes: usize)
             .all(|p| !matches!(p, Partner::Noisy { .. } | Partner::Random)),
         "batched lineups are deterministic"
     );
-    let env_config = lineup.env;
-    let episode_len = lineup.episode_len;
-    let n = env_config.n_agents;
-    let dim = env_config.obs_dim();
-    let mut reset_rng = stream(seed, Stream::Evaluation, 0);
-    let mut members: Vec<_> = lineup.runs.iter().map(|_| member_stream(seed)).collect();
-    let mut envs: Vec<SimpleSpread> = (0..lanes).map(|_| SimpleSpread::new(env_config)).collect();
-    let mut obs = vec![0.0f32; lanes * n * dim];
-    let mut actions = vec![0.0f32; lanes * n * ACTION_DIM];
-    let mut total = Tally::new(&env_config);
-    let mut tallies: Vec<Tally> = (0..lanes).map(|_| Tally::new(&env_config)).collect();
-    let mut done = 0u64;
-    while done < episodes {
-        let batch = (episodes - done).min(lanes as u64) as usize;
-        let mut seatings: Vec<Vec<Seating>> = Vec::with_capacity(batch);
-        for lane in 0..batch {
-            envs[lane].reset(&mut reset_rng);
-            envs[lane].observe_all(&mut obs[lane * n * dim..(lane + 1) * n * dim]);
-            seatings.push(
-                lineup
-                    .runs
-                    .iter()
-                    .zip(&mut members)
-                    .map(|(run, rng)| run.rule.episode(rng))
-                    .collect(),
-            );
-            tallies[lane] = Tally::new(&env_config);
+    let env = lineup.env;
+    let mut resets = stream(seed, Stream::Evaluation, 0);
+    let mut hook = BatchedLineup {
+        lineup,
+        members: lineup.runs.iter().map(|_| member_stream(seed)).collect(),
+        seatings: Vec::with_capacity(lanes),
+        groups: Vec::new(),
+        tallies: (0..lanes).map(|_| Tally::new(&env)).collect(),
+        total: Tally::new(&env),
+    };
+    EpisodeLoop::with_lanes(env, lineup.episode_len, lanes).run(episodes, &mut resets, &mut hook);
+    hook.total.report(lineup.episode_len)
+}
+
+/// The batched lineup's hook: each lane's seatings, the networks' batched forward passes, per-lane
+/// tallies added to the total in lane (episode) order.
+struct BatchedLineup<'l> {
+    lineup: &'l Lineup,
+    /// One member stream per run.
+    members: Vec<ProjectRng>,
+    /// Per lane of the batch, every run's seating.
+    seatings: Vec<Vec<Seating>>,
+    groups: Vec<Group>,
+    tallies: Vec<Tally>,
+    total: Tally,
+}
+
+impl EpisodeHook for BatchedLineup<'_> {
+    fn begin(&mut self, lane: usize, env: &SimpleSpread) {
+        if lane == 0 {
+            self.seatings.clear();
         }
-        let mut groups = groups(lineup, &seatings);
-        for _ in 0..episode_len {
-            for group in &mut groups {
-                let net: &Mlp = &lineup.runs[group.run].actors[group.trainer];
-                for (c, &(slot, lane)) in group.columns.iter().enumerate() {
-                    let o = (lane * n + slot) * dim;
-                    group.input.as_mut_slice()[c * dim..(c + 1) * dim]
-                        .copy_from_slice(&obs[o..o + dim]);
-                }
-                net.forward(&group.input, &mut group.act);
-                for (c, &(slot, lane)) in group.columns.iter().enumerate() {
-                    let a = (lane * n + slot) * ACTION_DIM;
-                    let action = &mut actions[a..a + ACTION_DIM];
-                    action.copy_from_slice(
-                        &group.act.out.as_slice()[c * ACTION_DIM..(c + 1) * ACTION_DIM],
-                    );
-                    softmax_in_place(action);
-                }
-            }
-            for lane in 0..batch {
-                let o = &obs[lane * n * dim..(lane + 1) * n * dim];
-                let a = &mut actions[lane * n * ACTION_DIM..(lane + 1) * n * ACTION_DIM];
-                for (slot, partner) in lineup.seats.iter().enumerate() {
-                    let (o, a) = (
-                        &o[slot * dim..(slot + 1) * dim],
-                        &mut a[slot * ACTION_DIM..(slot + 1) * ACTION_DIM],
-                    );
-                    match *partner {
-                        Partner::Sheldon(s) => s.act(o, a),
-                        Partner::Nearest { landmarks } => {
-                            Sheldon::new(nearest(o, landmarks)).act(o, a)
-                        }
-                        _ => {}
-                    }
-                }
-                envs[lane].step(a);
-                envs[lane].observe_all(&mut obs[lane * n * dim..(lane + 1) * n * dim]);
-                tallies[lane].step(envs[lane].outcome());
-            }
-        }
-        for lane in 0..batch {
-            tallies[lane].end_episode(&envs[lane]);
-            total.merge(&tallies[lane]);
-        }
-        done += batch as u64;
+        let seating = self
+            .lineup
+            .runs
+            .iter()
+            .zip(&mut self.members)
+            .map(|(run, rng)| run.rule.episode(rng))
+            .collect();
+        self.seatings.push(seating);
+        self.tallies[lane] = Tally::new(env.config());
     }
-    total.report(episode_len)
+
+    fn begin_batch(&mut self, _width: usize) {
+        self.groups = groups(self.lineup, &self.seatings);
+    }
+
+    fn act(&mut self, _t: usize, obs: &[f32], actions: &mut [f32]) {
+        let env = self.lineup.env;
+        let (n, dim) = (env.n_agents, env.obs_dim());
+        for group in &mut self.groups {
+            group.act(self.lineup, n, obs, actions);
+        }
+        for (o, a) in obs
+            .chunks_exact(n * dim)
+            .zip(actions.chunks_exact_mut(n * ACTION_DIM))
+        {
+            for (slot, partner) in self.lineup.seats.iter().enumerate() {
+                let (o, a) = (
+                    &o[slot * dim..(slot + 1) * dim],
+                    &mut a[slot * ACTION_DIM..(slot + 1) * ACTION_DIM],
+                );
+                match *partner {
+                    Partner::Sheldon(s) => s.act(o, a),
+                    Partner::Nearest { landmarks } => Sheldon::new(nearest(o, landmarks)).act(o, a),
+                    _ => {}
+                }
+            }
+        }
+    }
+
+    fn after_step(&mut self, lane: usize, _t: usize, env: &SimpleSpread) {
+        self.tallies[lane].step(env.outcome());
+    }
+
+    fn end(&mut self, lane: usize, env: &SimpleSpread) {
+        self.tallies[lane].end_episode(env);
+        self.total.merge(&self.tallies[lane]);
+    }
+}
+
+impl Group {
+    /// The group's network acts for its (slot, lane) columns in one forward pass: softmax(logits)
+    /// into `actions` (`lanes × n × 5`) for the observations `obs` (`lanes × n × obs_dim`).
+    fn act(&mut self, lineup: &Lineup, n: usize, obs: &[f32], actions: &mut [f32]) {
+        let net: &Mlp = &lineup.runs[self.run].actors[self.trainer];
+        let dim = self.input.nrows();
+        for (c, &(slot, lane)) in self.columns.iter().enumerate() {
+            let o = (lane * n + slot) * dim;
+            self.input.as_mut_slice()[c * dim..(c + 1) * dim].copy_from_slice(&obs[o..o + dim]);
+        }
+        net.forward(&self.input, &mut self.act);
+        for (c, &(slot, lane)) in self.columns.iter().enumerate() {
+            let a = (lane * n + slot) * ACTION_DIM;
+            let action = &mut actions[a..a + ACTION_DIM];
+            action.copy_from_slice(&self.act.out.as_slice()[c * ACTION_DIM..(c + 1) * ACTION_DIM]);
+            softmax_in_place(action);
+        }
+    }
 }
 
 /// The networks that act in this batch, each with its (slot, lane) columns in slot-then-lane order.

@@ -14,11 +14,13 @@
 //!                          landmarks are covered
 //! ```
 
-use common::env::{ACTION_DIM, EnvConfig, SimpleSpread, StepOutcome};
-use common::policy::{ActionMode, Policy};
+use common::env::{EnvConfig, SimpleSpread, StepOutcome};
+use common::policy::Policy;
 use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
 use serde::Serialize;
+
+use crate::episode_loop::{EpisodeHook, EpisodeLoop, OwnAgents};
 
 /// The paper's evaluation metrics. Field names are the keys of `intentions evaluate --json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -61,38 +63,37 @@ pub fn member_stream(seed: u64) -> common::rng::ProjectRng {
 
 /// Runs `config.episodes` deterministic episodes with `policy` (all acting networks, trainer order).
 pub fn evaluate(policy: &mut Policy, config: &EvalConfig) -> EvalReport {
-    let env_config = config.env;
-    let n = env_config.n_agents;
-    let dim = env_config.obs_dim();
-    let mut env = SimpleSpread::new(env_config);
-    let mut reset_rng = stream(config.seed, Stream::Evaluation, 0);
-    // Deterministic actions draw no noise; the stream is only there to satisfy the signature.
-    let mut no_noise = stream(config.seed, Stream::Evaluation, 1);
-    let mut members = member_stream(config.seed);
-    let mut obs = vec![0.0f32; n * dim];
-    let mut actions = vec![0.0f32; n * ACTION_DIM];
-    let mut tally = Tally::new(&env_config);
-    for _ in 0..config.episodes {
-        env.reset(&mut reset_rng);
-        env.observe_all(&mut obs);
-        let seating = config.seating.episode(&mut members);
-        for _ in 0..config.episode_len {
-            for i in 0..n {
-                policy.act(
-                    seating.trainer[i],
-                    &obs[i * dim..(i + 1) * dim],
-                    ActionMode::Mode,
-                    &mut no_noise,
-                    &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM],
-                );
-            }
-            env.step(&actions);
-            env.observe_all(&mut obs);
-            tally.step(env.outcome());
-        }
-        tally.end_episode(&env);
+    let mut resets = stream(config.seed, Stream::Evaluation, 0);
+    let mut hook = Evaluation {
+        agents: OwnAgents::new(policy, config.seating, member_stream(config.seed)),
+        tally: Tally::new(&config.env),
+    };
+    EpisodeLoop::new(config.env, config.episode_len).run(config.episodes, &mut resets, &mut hook);
+    hook.tally.report(config.episode_len)
+}
+
+/// The evaluation's hook: the own agents act, every step and episode end is tallied.
+struct Evaluation<'p> {
+    agents: OwnAgents<'p>,
+    tally: Tally,
+}
+
+impl EpisodeHook for Evaluation<'_> {
+    fn begin(&mut self, _lane: usize, _env: &SimpleSpread) {
+        self.agents.draw_seating();
     }
-    tally.report(config.episode_len)
+
+    fn act(&mut self, _t: usize, obs: &[f32], actions: &mut [f32]) {
+        self.agents.act_all(obs, actions);
+    }
+
+    fn after_step(&mut self, _lane: usize, _t: usize, env: &SimpleSpread) {
+        self.tally.step(env.outcome());
+    }
+
+    fn end(&mut self, _lane: usize, env: &SimpleSpread) {
+        self.tally.end_episode(env);
+    }
 }
 
 /// The metrics' running sums over the episodes played so far, in the order they were played.

@@ -28,12 +28,13 @@ use analysis::readout::ReadoutConfig;
 use analysis::stats::Estimate;
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::Mlp;
-use common::policy::{ActionMode, Policy};
+use common::policy::Policy;
 use common::rng::{ProjectRng, Stream, stream};
-use common::seating::{Seating, SeatingRule};
+use common::seating::SeatingRule;
 use serde::Serialize;
 
 use crate::edit::{Edit, H1Readouts, nearest_landmarks};
+use crate::episode_loop::{EpisodeHook, EpisodeLoop, H1Edit, OwnAgents};
 use crate::probes::{ProbeConfig, record};
 
 /// What to intervene on.
@@ -158,63 +159,91 @@ struct CellSamples {
     h1_norm: (f64, u64),
 }
 
-/// Plays one deterministic episode from `reset` (a copy of the reset stream) with `seating`;
-/// `edit(step, slot, h1)` may change each agent's h1 before the rest of its forward pass.
-fn play(
-    policy: &mut Policy,
-    env: &mut SimpleSpread,
-    reset: &ProjectRng,
-    seating: &Seating,
-    steps: usize,
-    edit: &mut dyn FnMut(usize, usize, &mut [f32]),
-) -> EpisodeEnd {
-    let config = *env.config();
-    let (n, m, dim) = (config.n_agents, config.n_landmarks, config.obs_dim());
-    let mut rng = reset.clone();
-    env.reset(&mut rng);
-    let mut obs = vec![0.0f32; n * dim];
-    let mut actions = vec![0.0f32; n * ACTION_DIM];
-    // deterministic actions draw no noise
-    let mut no_noise = stream(0, Stream::Intervention, u64::MAX);
-    env.observe_all(&mut obs);
-    let self_hits = if config.self_collision { n as f64 } else { 0.0 };
-    let mut collisions = 0.0;
-    for t in 0..steps {
-        for i in 0..n {
-            policy.act_with_h1(
-                seating.trainer[i],
-                &obs[i * dim..(i + 1) * dim],
-                ActionMode::Mode,
-                &mut no_noise,
-                &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM],
-                |h1| edit(t, i, h1),
-            );
+/// One played episode's hook: the own agents act with `edit` applied to their h1; the collisions are
+/// summed as the evaluation's tally sums them, and the end is read off the final state.
+struct EditedEpisode<'a, 'p, 'e> {
+    agents: &'a mut OwnAgents<'p>,
+    edit: &'a mut H1Edit<'e>,
+    collisions: f64,
+    end: Option<EpisodeEnd>,
+}
+
+impl EpisodeHook for EditedEpisode<'_, '_, '_> {
+    fn act(&mut self, t: usize, obs: &[f32], actions: &mut [f32]) {
+        let dim = obs.len() / self.agents.seating.trainer.len();
+        for (i, (o, a)) in obs
+            .chunks_exact(dim)
+            .zip(actions.chunks_exact_mut(ACTION_DIM))
+            .enumerate()
+        {
+            let edit = &mut *self.edit;
+            self.agents.act(i, o, a, |h1| edit(t, i, h1));
         }
-        env.step(&actions);
-        env.observe_all(&mut obs);
-        let out = env.outcome();
-        collisions += (out.collisions.iter().map(|&c| f64::from(c)).sum::<f64>() - self_hits) / 2.0;
     }
-    let positions: Vec<[f64; 2]> = env.agents().iter().map(|a| a.pos).collect();
-    let nearest = nearest_landmarks(&positions, env.landmarks());
-    EpisodeEnd {
-        nearest,
-        all_covered: env.outcome().occupied as usize == m,
-        collisions,
+
+    fn after_step(&mut self, _lane: usize, _t: usize, env: &SimpleSpread) {
+        let config = env.config();
+        let self_hits = if config.self_collision {
+            config.n_agents as f64
+        } else {
+            0.0
+        };
+        let hits: f64 = env.outcome().collisions.iter().map(|&c| f64::from(c)).sum();
+        self.collisions += (hits - self_hits) / 2.0;
+    }
+
+    fn end(&mut self, _lane: usize, env: &SimpleSpread) {
+        let positions: Vec<[f64; 2]> = env.agents().iter().map(|a| a.pos).collect();
+        self.end = Some(EpisodeEnd {
+            nearest: nearest_landmarks(&positions, env.landmarks()),
+            all_covered: env.outcome().occupied as usize == env.config().n_landmarks,
+            collisions: self.collisions,
+        });
     }
 }
 
-/// Runs the intervention on `actors` (the acting networks in trainer order).
+/// Plays one deterministic episode from the next reset of `resets` with the agents' current seating
+/// and `edit` on their h1.
+fn play(
+    episodes: &mut EpisodeLoop,
+    agents: &mut OwnAgents<'_>,
+    resets: &mut ProjectRng,
+    edit: &mut H1Edit<'_>,
+) -> EpisodeEnd {
+    let mut hook = EditedEpisode {
+        agents,
+        edit,
+        collisions: 0.0,
+        end: None,
+    };
+    episodes.play(resets, &mut hook);
+    hook.end.expect("a played episode ends")
+}
+
+/// Runs the intervention on `actors` (the acting networks in trainer order): fit, then the test
+/// episodes, then the estimates (module docs).
 pub fn intervene(actors: &[Mlp], config: &InterveneConfig) -> InterventionReport {
-    let n = config.env.n_agents;
-    let steps = config.episode_len;
-    // 1. the readouts of every (reader, target, step), from probes of the evaluation's resets
+    let readouts = fit_readouts(actors, config);
+    let samples = test_episodes(actors, config, &readouts);
+    InterventionReport {
+        fit_episodes: config.fit_episodes,
+        test_episodes: config.episodes,
+        seed: config.seed,
+        onsets: config.onsets.clone(),
+        scale: config.scale,
+        cells: estimate_cells(config, &readouts, &samples),
+        summary: summarise_onsets(config, &samples),
+    }
+}
+
+/// Step 1: the readouts of every (reader, target, step), from probes of the evaluation's resets.
+fn fit_readouts(actors: &[Mlp], config: &InterveneConfig) -> H1Readouts {
     let probes = record(
         actors,
         &ProbeConfig {
             env: config.env,
             episodes: config.fit_episodes,
-            episode_len: steps,
+            episode_len: config.episode_len,
             seed: config.seed,
             seating: config.seating,
         },
@@ -223,29 +252,46 @@ pub fn intervene(actors: &[Mlp], config: &InterveneConfig) -> InterventionReport
         seed: config.seed,
         ..ReadoutConfig::default()
     };
-    let readouts = H1Readouts::fit(&probes, &readout_config, |_, _, _| true);
+    H1Readouts::fit(&probes, &readout_config, |_, _, _| true)
+}
 
-    // 2. the test episodes: baseline, edit and control from the same reset
+/// The index of cell (reader i, target j, onset k) in the samples.
+fn sample_index(config: &InterveneConfig, i: usize, j: usize, k: usize) -> usize {
+    let n = config.env.n_agents;
+    (i * n + j) * config.onsets.len() + k
+}
+
+/// Step 2: the test episodes. Each is played as the baseline, then, per (reader, target, onset) it
+/// qualifies for, with the edit and with the control, all from the same reset and seating.
+fn test_episodes(
+    actors: &[Mlp],
+    config: &InterveneConfig,
+    readouts: &H1Readouts,
+) -> Vec<CellSamples> {
+    let n = config.env.n_agents;
     let mut policy = Policy::new(actors.to_vec());
-    let mut env = SimpleSpread::new(config.env);
+    let members = stream(config.seed, Stream::Intervention, 2);
+    let mut agents = OwnAgents::new(&mut policy, config.seating, members);
+    let mut episodes = EpisodeLoop::new(config.env, config.episode_len);
     let mut resets = stream(config.seed, Stream::Intervention, 0);
     let mut control_rng = stream(config.seed, Stream::Intervention, 1);
-    let mut members = stream(config.seed, Stream::Intervention, 2);
-    let n_onsets = config.onsets.len();
-    let mut samples: Vec<CellSamples> = (0..n * n * n_onsets)
+    let mut samples: Vec<CellSamples> = (0..n * n * config.onsets.len())
         .map(|_| CellSamples::default())
         .collect();
     for _ in 0..config.episodes {
         let reset = resets.clone();
-        let seating = config.seating.episode(&mut members);
-        let base = play(
-            &mut policy,
-            &mut env,
-            &reset,
-            &seating,
-            steps,
-            &mut |_, _, _| {},
-        );
+        agents.draw_seating();
+        // the baseline takes the reset from `resets`, so the next test episode starts from the next
+        let base = play(&mut episodes, &mut agents, &mut resets, &mut |_, _, _| {});
+        let mut test = TestEpisode {
+            episodes: &mut episodes,
+            agents: &mut agents,
+            reset: &reset,
+            base: &base,
+            control_rng: &mut control_rng,
+            readouts,
+            scale: config.scale,
+        };
         for i in 0..n {
             for j in (0..n).filter(|&j| j != i) {
                 let (li, lj) = (base.nearest[i], base.nearest[j]);
@@ -254,80 +300,108 @@ pub fn intervene(actors: &[Mlp], config: &InterveneConfig) -> InterventionReport
                 }
                 for (k, &onset) in config.onsets.iter().enumerate() {
                     // every edited step needs a readout with a class mean for L_i
-                    if !readouts.usable(i, j, onset, li) {
-                        continue;
+                    if readouts.usable(i, j, onset, li) {
+                        test.edit_and_control(
+                            i,
+                            j,
+                            onset,
+                            &mut samples[sample_index(config, i, j, k)],
+                        );
                     }
-                    let edit = Edit {
-                        reader: i,
-                        target: j,
-                        onset,
-                        landmark: li,
-                        scale: config.scale,
-                    };
-                    let cell = &mut samples[(i * n + j) * n_onsets + k];
-                    let mut reads = (0u64, 0u64);
-                    let mut edit_norm = (0.0, 0u64);
-                    let mut h1_norm = (0.0, 0u64);
-                    let edited = play(
-                        &mut policy,
-                        &mut env,
-                        &reset,
-                        &seating,
-                        steps,
-                        &mut |s, slot, h1| {
-                            if let Some(applied) = edit.apply(&readouts, s, slot, h1) {
-                                h1_norm.0 += applied.h1_norm;
-                                h1_norm.1 += 1;
-                                edit_norm.0 += applied.norm;
-                                edit_norm.1 += 1;
-                                reads.1 += 1;
-                                reads.0 += u64::from(applied.reads_as_intended);
-                            }
-                        },
-                    );
-                    let control = play(
-                        &mut policy,
-                        &mut env,
-                        &reset,
-                        &seating,
-                        steps,
-                        &mut |s, slot, h1| {
-                            edit.apply_control(&readouts, s, slot, h1, &mut control_rng);
-                        },
-                    );
-                    let switched = |e: &EpisodeEnd| f64::from(u8::from(e.nearest[i] != li));
-                    cell.switched_edit.push(switched(&edited));
-                    cell.switched_control.push(switched(&control));
-                    cell.took_target
-                        .push(f64::from(u8::from(edited.nearest[i] == lj)));
-                    let covered = |e: &EpisodeEnd| f64::from(u8::from(e.all_covered));
-                    cell.covered_edit.push(covered(&edited) - covered(&base));
-                    cell.covered_control
-                        .push(covered(&control) - covered(&base));
-                    cell.collisions_edit
-                        .push(edited.collisions - base.collisions);
-                    cell.collisions_control
-                        .push(control.collisions - base.collisions);
-                    cell.reads.0 += reads.0;
-                    cell.reads.1 += reads.1;
-                    cell.edit_norm.0 += edit_norm.0;
-                    cell.edit_norm.1 += edit_norm.1;
-                    cell.h1_norm.0 += h1_norm.0;
-                    cell.h1_norm.1 += h1_norm.1;
                 }
             }
         }
-        // the next test episode's reset
-        env.reset(&mut resets);
     }
+    samples
+}
 
-    // 3. estimates
+/// One test episode's reset, seating and baseline, replayed with edits.
+struct TestEpisode<'a, 'p> {
+    episodes: &'a mut EpisodeLoop,
+    agents: &'a mut OwnAgents<'p>,
+    reset: &'a ProjectRng,
+    base: &'a EpisodeEnd,
+    control_rng: &'a mut ProjectRng,
+    readouts: &'a H1Readouts,
+    scale: f64,
+}
+
+impl TestEpisode<'_, '_> {
+    /// Plays the episode with reader i's h1 told from `onset` on that j goes to L_i, then with the
+    /// equal-norm control, and adds both outcomes to `cell`.
+    fn edit_and_control(&mut self, i: usize, j: usize, onset: usize, cell: &mut CellSamples) {
+        let (li, lj) = (self.base.nearest[i], self.base.nearest[j]);
+        let edit = Edit {
+            reader: i,
+            target: j,
+            onset,
+            landmark: li,
+            scale: self.scale,
+        };
+        let readouts = self.readouts;
+        // this episode's sums, added to the cell's after it (the cell sums per-episode sums)
+        let mut reads = (0u64, 0u64);
+        let mut edit_norm = (0.0, 0u64);
+        let mut h1_norm = (0.0, 0u64);
+        let edited = play(
+            self.episodes,
+            self.agents,
+            &mut self.reset.clone(),
+            &mut |s, slot, h1| {
+                if let Some(applied) = edit.apply(readouts, s, slot, h1) {
+                    h1_norm.0 += applied.h1_norm;
+                    h1_norm.1 += 1;
+                    edit_norm.0 += applied.norm;
+                    edit_norm.1 += 1;
+                    reads.1 += 1;
+                    reads.0 += u64::from(applied.reads_as_intended);
+                }
+            },
+        );
+        let control_rng = &mut *self.control_rng;
+        let control = play(
+            self.episodes,
+            self.agents,
+            &mut self.reset.clone(),
+            &mut |s, slot, h1| {
+                edit.apply_control(readouts, s, slot, h1, control_rng);
+            },
+        );
+        let base = self.base;
+        let switched = |e: &EpisodeEnd| f64::from(u8::from(e.nearest[i] != li));
+        let covered = |e: &EpisodeEnd| f64::from(u8::from(e.all_covered));
+        cell.switched_edit.push(switched(&edited));
+        cell.switched_control.push(switched(&control));
+        cell.took_target
+            .push(f64::from(u8::from(edited.nearest[i] == lj)));
+        cell.covered_edit.push(covered(&edited) - covered(base));
+        cell.covered_control.push(covered(&control) - covered(base));
+        cell.collisions_edit
+            .push(edited.collisions - base.collisions);
+        cell.collisions_control
+            .push(control.collisions - base.collisions);
+        cell.reads.0 += reads.0;
+        cell.reads.1 += reads.1;
+        cell.edit_norm.0 += edit_norm.0;
+        cell.edit_norm.1 += edit_norm.1;
+        cell.h1_norm.0 += h1_norm.0;
+        cell.h1_norm.1 += h1_norm.1;
+    }
+}
+
+/// Step 3: the estimates of every (reader, target, onset) cell.
+fn estimate_cells(
+    config: &InterveneConfig,
+    readouts: &H1Readouts,
+    samples: &[CellSamples],
+) -> Vec<Cell> {
+    let (n, steps) = (config.env.n_agents, config.episode_len);
     let ratio = |(a, b): (f64, u64)| if b == 0 { f64::NAN } else { a / b as f64 };
     let mut cells = Vec::new();
     for i in 0..n {
         for j in (0..n).filter(|&j| j != i) {
             for (k, &onset) in config.onsets.iter().enumerate() {
-                let c = &samples[(i * n + j) * n_onsets + k];
+                let c = &samples[sample_index(config, i, j, k)];
                 let accuracy: Vec<f64> = (onset.min(steps)..steps)
                     .filter_map(|s| readouts.get(i, j, s).map(|r| r.fit.test))
                     .collect();
@@ -352,7 +426,14 @@ pub fn intervene(actors: &[Mlp], config: &InterveneConfig) -> InterventionReport
             }
         }
     }
-    let summary = config
+    cells
+}
+
+/// Step 3, pooled: per onset, the episodes of every reader–target pair together.
+fn summarise_onsets(config: &InterveneConfig, samples: &[CellSamples]) -> Vec<OnsetSummary> {
+    let n = config.env.n_agents;
+    let n_onsets = config.onsets.len();
+    config
         .onsets
         .iter()
         .enumerate()
@@ -376,16 +457,7 @@ pub fn intervene(actors: &[Mlp], config: &InterveneConfig) -> InterventionReport
                 covered_change_control: Estimate::of(&pooled(|c| &c.covered_control)),
             }
         })
-        .collect();
-    InterventionReport {
-        fit_episodes: config.fit_episodes,
-        test_episodes: config.episodes,
-        seed: config.seed,
-        onsets: config.onsets.clone(),
-        scale: config.scale,
-        cells,
-        summary,
-    }
+        .collect()
 }
 
 /// a − b element-wise.
@@ -500,41 +572,26 @@ mod tests {
     fn an_empty_edit_plays_the_episode_of_the_plain_forward_pass() {
         let actors = glorot_actors(3, actor_shape(16), &mut stream(5, Stream::Init, 0));
         let mut policy = Policy::new(actors.clone());
-        let mut env = SimpleSpread::new(EnvConfig::default());
+        let mut agents = OwnAgents::new(
+            &mut policy,
+            SeatingRule::vanilla(3),
+            stream(2, Stream::Intervention, 2),
+        );
+        let mut episodes = EpisodeLoop::new(EnvConfig::default(), 25);
         let reset = stream(2, Stream::Intervention, 0);
-        let seating = SeatingRule::vanilla(3).fixed();
-        let a = play(
-            &mut policy,
-            &mut env,
-            &reset,
-            &seating,
-            25,
-            &mut |_, _, _| {},
-        );
-        let b = play(
-            &mut policy,
-            &mut env,
-            &reset,
-            &seating,
-            25,
-            &mut |_, _, _| {},
-        );
+        let mut play_from_reset =
+            |edit: &mut H1Edit<'_>| play(&mut episodes, &mut agents, &mut reset.clone(), edit);
+        let a = play_from_reset(&mut |_, _, _| {});
+        let b = play_from_reset(&mut |_, _, _| {});
         assert_eq!(a, b);
         // a large edit of agent 0's h1 changes where agent 0 ends
-        let c = play(
-            &mut policy,
-            &mut env,
-            &reset,
-            &seating,
-            25,
-            &mut |_, i, h1| {
-                if i == 0 {
-                    for (k, x) in h1.iter_mut().enumerate() {
-                        *x += if k % 2 == 0 { 50.0 } else { -50.0 };
-                    }
+        let c = play_from_reset(&mut |_, i, h1| {
+            if i == 0 {
+                for (k, x) in h1.iter_mut().enumerate() {
+                    *x += if k % 2 == 0 { 50.0 } else { -50.0 };
                 }
-            },
-        );
+            }
+        });
         assert_ne!(a, c);
     }
 

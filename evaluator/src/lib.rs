@@ -6,6 +6,7 @@
 pub mod batched;
 pub mod crossplay;
 pub mod edit;
+pub mod episode_loop;
 pub mod error;
 pub mod evaluate;
 pub mod intervene;

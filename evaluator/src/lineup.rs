@@ -7,10 +7,11 @@
 //! `NOISE_STREAM + i` the noise of slot i (noisy and random partners). With the run's own agents in
 //! their own slots the result is [`crate::evaluate`]'s, bit for bit.
 
-use common::env::{ACTION_DIM, SimpleSpread};
+use common::env::SimpleSpread;
 use common::partner::{Lineup, Table, TableStreams};
 use common::rng::{Stream, stream};
 
+use crate::episode_loop::{EpisodeHook, EpisodeLoop};
 use crate::evaluate::{EvalReport, Tally, member_stream};
 
 /// `Evaluation` stream index of slot 0's partner noise (slot i: this + i).
@@ -28,29 +29,38 @@ pub fn table_streams(seed: u64, n: usize) -> TableStreams {
 
 /// `episodes` episodes of `lineup`, from the resets of `seed`.
 pub fn evaluate_lineup(lineup: Lineup, episodes: u64, seed: u64) -> EvalReport {
-    let env_config = lineup.env;
-    let episode_len = lineup.episode_len;
-    let n = env_config.n_agents;
-    let dim = env_config.obs_dim();
-    let mut table = Table::new(lineup, table_streams(seed, n));
-    let mut env = SimpleSpread::new(env_config);
-    let mut reset_rng = stream(seed, Stream::Evaluation, 0);
-    let mut obs = vec![0.0f32; n * dim];
-    let mut actions = vec![0.0f32; n * ACTION_DIM];
-    let mut tally = Tally::new(&env_config);
-    for _ in 0..episodes {
-        env.reset(&mut reset_rng);
-        env.observe_all(&mut obs);
-        table.begin_episode();
-        for _ in 0..episode_len {
-            table.act(&obs, &mut actions);
-            env.step(&actions);
-            env.observe_all(&mut obs);
-            tally.step(env.outcome());
-        }
-        tally.end_episode(&env);
+    let (env, episode_len) = (lineup.env, lineup.episode_len);
+    let mut resets = stream(seed, Stream::Evaluation, 0);
+    let mut hook = LineupEvaluation {
+        table: Table::new(lineup, table_streams(seed, env.n_agents)),
+        tally: Tally::new(&env),
+    };
+    EpisodeLoop::new(env, episode_len).run(episodes, &mut resets, &mut hook);
+    hook.tally.report(episode_len)
+}
+
+/// The lineup's hook: the table acts, every step and episode end is tallied.
+struct LineupEvaluation {
+    table: Table,
+    tally: Tally,
+}
+
+impl EpisodeHook for LineupEvaluation {
+    fn begin(&mut self, _lane: usize, _env: &SimpleSpread) {
+        self.table.begin_episode();
     }
-    tally.report(episode_len)
+
+    fn act(&mut self, _t: usize, obs: &[f32], actions: &mut [f32]) {
+        self.table.act(obs, actions);
+    }
+
+    fn after_step(&mut self, _lane: usize, _t: usize, env: &SimpleSpread) {
+        self.tally.step(env.outcome());
+    }
+
+    fn end(&mut self, _lane: usize, env: &SimpleSpread) {
+        self.tally.end_episode(env);
+    }
 }
 
 #[cfg(test)]

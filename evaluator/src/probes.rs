@@ -10,9 +10,12 @@
 use analysis::probes::{ProbeDims, Probes};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::{Activations, Mlp};
-use common::policy::{ActionMode, Policy};
+use common::policy::Policy;
 use common::rng::{Stream, stream};
 use common::seating::{Seating, SeatingRule};
+
+use crate::episode_loop::{EpisodeHook, EpisodeLoop, OwnAgents};
+use crate::evaluate::member_stream;
 
 /// What to record.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,46 +35,70 @@ pub struct ProbeConfig {
 /// Runs `config.episodes` deterministic episodes with `actors` (all acting networks, in trainer
 /// order) and records them.
 pub fn record(actors: &[Mlp], config: &ProbeConfig) -> Probes {
-    let env_config = config.env;
-    let n = env_config.n_agents;
     let ensemble = config.seating.scheme == common::config::Scheme::Ensemble;
-    let mut probes = empty_probes(
-        &env_config,
+    let probes = empty_probes(
+        &config.env,
         config.episodes,
         config.episode_len,
         actors,
         ensemble,
     );
-    let dims = probes.dims;
-    let d = dims.obs_dim;
-    let mut members = crate::evaluate::member_stream(config.seed);
     let mut policy = Policy::new(actors.to_vec());
-    let mut env = SimpleSpread::new(env_config);
-    let mut reset_rng = stream(config.seed, Stream::Evaluation, 0);
-    let mut no_noise = stream(config.seed, Stream::Evaluation, 1);
-    let mut obs = vec![0.0f32; n * d];
-    let mut actions = vec![0.0f32; n * ACTION_DIM];
-    let mut cover = vec![false; n * dims.landmarks];
-    for e in 0..dims.episodes {
-        env.reset(&mut reset_rng);
-        env.observe_all(&mut obs);
-        let seating = config.seating.episode(&mut members);
-        write_members(&mut probes, e, &seating);
-        for t in 0..dims.steps {
-            for i in 0..n {
-                let row = probe_row(&dims, i, e, t);
-                let o = &obs[i * d..(i + 1) * d];
-                let a = &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM];
-                let trainer = seating.trainer[i];
-                policy.act(trainer, o, ActionMode::Mode, &mut no_noise, a);
-                write_row(&mut probes, row, o, Some(policy.activations(trainer)), a);
-            }
-            env.step(&actions);
-            env.observe_all(&mut obs);
-        }
-        write_final_cover(&mut probes, e, &env, &mut cover);
+    let mut resets = stream(config.seed, Stream::Evaluation, 0);
+    let mut hook = ProbeRecording {
+        agents: OwnAgents::new(&mut policy, config.seating, member_stream(config.seed)),
+        cover: vec![false; config.env.n_agents * config.env.n_landmarks],
+        episode: 0,
+        probes,
+    };
+    EpisodeLoop::new(config.env, config.episode_len).run(
+        config.episodes as u64,
+        &mut resets,
+        &mut hook,
+    );
+    hook.probes
+}
+
+/// The recording's hook: the own agents act, and each slot's observation, activations and action
+/// are written as they are computed.
+struct ProbeRecording<'p> {
+    agents: OwnAgents<'p>,
+    probes: Probes,
+    /// Scratch of the final cover (n × L).
+    cover: Vec<bool>,
+    /// The episode being played.
+    episode: usize,
+}
+
+impl EpisodeHook for ProbeRecording<'_> {
+    fn begin(&mut self, _lane: usize, _env: &SimpleSpread) {
+        self.agents.draw_seating();
+        write_members(&mut self.probes, self.episode, &self.agents.seating);
     }
-    probes
+
+    fn act(&mut self, t: usize, obs: &[f32], actions: &mut [f32]) {
+        let dims = self.probes.dims;
+        for (i, (o, a)) in obs
+            .chunks_exact(dims.obs_dim)
+            .zip(actions.chunks_exact_mut(ACTION_DIM))
+            .enumerate()
+        {
+            self.agents.act(i, o, a, |_| {});
+            let row = probe_row(&dims, i, self.episode, t);
+            write_row(
+                &mut self.probes,
+                row,
+                o,
+                Some(self.agents.activations(i)),
+                a,
+            );
+        }
+    }
+
+    fn end(&mut self, _lane: usize, env: &SimpleSpread) {
+        write_final_cover(&mut self.probes, self.episode, env, &mut self.cover);
+        self.episode += 1;
+    }
 }
 
 /// The row of agent `i`, episode `e`, step `t` in every per-step array of a probe set.

@@ -145,6 +145,17 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
             last_heard = Instant::now();
         }
     }
+    finish(&file, &run_dir, &mut recorder, idle_priority)
+}
+
+/// After training: the marks not yet recorded, then the final evaluation of a finished run, and the
+/// evaluator's times.
+fn finish(
+    file: &ConfigFile,
+    run_dir: &RunDir,
+    recorder: &mut TrainingRecorder,
+    idle_priority: bool,
+) -> Result<EvaluatorExit, EvaluatorError> {
     // The marks the learner passed while this process waited for the core.
     recorder.poll()?;
     // The learner writes its final checkpoint before it says stop; an interrupted run's checkpoint is
@@ -159,14 +170,14 @@ pub fn run(run_dir: &Path) -> Result<EvaluatorExit, EvaluatorError> {
         idle_priority,
         cpu_seconds: 0.0,
     };
-    if checkpoint.progress.episodes < run.train.episodes {
-        write_times(&run_dir, &times)?;
+    if checkpoint.progress.episodes < file.run.train.episodes {
+        write_times(run_dir, &times)?;
         return Ok(EvaluatorExit::Interrupted);
     }
     let started = Instant::now();
-    final_analysis(&file, &run_dir, checkpoint)?;
+    final_analysis(file, run_dir, checkpoint)?;
     times.final_seconds = started.elapsed().as_secs_f64();
-    write_times(&run_dir, &times)?;
+    write_times(run_dir, &times)?;
     Ok(EvaluatorExit::Finished)
 }
 

@@ -155,8 +155,9 @@ pub fn acting_actors(checkpoint: &Checkpoint) -> Vec<Mlp> {
         .collect()
 }
 
-/// Runs `request`.
+/// Runs `request`: checks it, then the evaluation and what else it asks for, then the readout.
 pub fn run(request: &Request) -> Result<Outcome, EvalError> {
+    check_request(request)?;
     let mut outcome = Outcome {
         partners: None,
         report: None,
@@ -166,6 +167,34 @@ pub fn run(request: &Request) -> Result<Outcome, EvalError> {
         readout: None,
         intervention: None,
     };
+    let probes = match &request.source {
+        Source::Probes(path) => Some(Probes::load(path)?),
+        Source::Checkpoint(checkpoint) => {
+            if let Some(specs) = &request.partners {
+                let own = OwnRun {
+                    label: "self",
+                    checkpoint,
+                };
+                let lineup = resolve(specs, Some(own))?;
+                outcome.partners = Some(specs.iter().map(ToString::to_string).collect());
+                outcome.report = Some(evaluate_lineup(lineup, request.episodes, request.seed));
+                return Ok(outcome);
+            }
+            study(request, checkpoint, &mut outcome)?
+        }
+    };
+    if request.readout {
+        let probes = probes
+            .as_ref()
+            .expect("probes were loaded or recorded above");
+        outcome.readout = Some(read_out(request, probes)?);
+    }
+    Ok(outcome)
+}
+
+/// Refuses the requests whose parts do not go together, and makes the output folder when files will
+/// be written.
+fn check_request(request: &Request) -> Result<(), EvalError> {
     if request.partners.is_some()
         && (request.sheldon || request.probe || request.readout || request.intervene.is_some())
     {
@@ -181,123 +210,134 @@ pub fn run(request: &Request) -> Result<Outcome, EvalError> {
             source,
         })?;
     }
-    let probes_path = request.out.join("probes.npz");
-    let mut probes: Option<Probes> = None;
-    match &request.source {
-        Source::Probes(path) => {
-            if request.sheldon || request.probe || request.intervene.is_some() {
-                return Err(EvalError::BadProbes {
-                    path: path.clone(),
-                    problem: "a probe file can only be read out (--readout); --sheldon, --probe and --intervene need a checkpoint".into(),
-                });
-            }
-            probes = Some(Probes::load(path)?);
-        }
-        Source::Checkpoint(checkpoint) => {
-            let env = checkpoint.config.env;
-            let episode_len = checkpoint.config.train.episode_len;
-            let actors = acting_actors(checkpoint);
-            let seating = SeatingRule::evaluation(&checkpoint.config);
-            if let Some(specs) = &request.partners {
-                let own = OwnRun {
-                    label: "self",
-                    checkpoint,
-                };
-                let lineup = resolve(specs, Some(own))?;
-                outcome.partners = Some(specs.iter().map(ToString::to_string).collect());
-                outcome.report = Some(evaluate_lineup(lineup, request.episodes, request.seed));
-                return Ok(outcome);
-            }
-            let mut policy = Policy::new(actors.clone());
-            let config = EvalConfig {
-                env,
-                episodes: request.episodes,
-                episode_len,
-                seed: request.seed,
-                seating,
-            };
-            outcome.report = Some(evaluate(&mut policy, &config));
-            if request.sheldon {
-                let config = SheldonConfig {
-                    env,
-                    episodes: request.episodes,
-                    episode_len,
-                    seed: request.seed,
-                    seating,
-                };
-                let table = sheldon_grid(&actors, &config)?;
-                let figure = figure_path(&request.out, "sheldon.png")?;
-                sheldon_figure(&table, &figure)?;
-                outcome.sheldon = Some(table);
-                outcome.sheldon_figure = Some(figure);
-            }
-            let reuse = request.readout && !request.probe && probes_path.is_file();
-            if request.probe || (request.readout && !reuse) {
-                let config = ProbeConfig {
-                    env,
-                    episodes: request.episodes as usize,
-                    episode_len,
-                    seed: request.seed,
-                    seating,
-                };
-                let recorded = record(&actors, &config);
-                recorded.save(&probes_path)?;
-                outcome.probes = Some(probes_path.clone());
-                probes = Some(recorded);
-            } else if reuse {
-                probes = Some(Probes::load(&probes_path)?);
-            }
-            if let Some(ask) = &request.intervene {
-                let report = intervene(
-                    &actors,
-                    &InterveneConfig {
-                        env,
-                        episode_len,
-                        seating,
-                        fit_episodes: ask.fit_episodes,
-                        episodes: ask.episodes,
-                        seed: request.seed,
-                        onsets: ask.onsets.clone(),
-                        scale: ask.scale,
-                    },
-                );
-                let path = request.out.join("intervene.json");
-                let json =
-                    serde_json::to_string_pretty(&report).expect("a report always serialises");
-                common::fsutil::write_atomic(&path, json.as_bytes())?;
-                let figure = figure_path(&request.out, "intervene.png")?;
-                report.figure(&figure)?;
-                outcome.intervention = Some(InterventionSummary {
-                    path,
-                    figure,
-                    text: report.to_text(),
-                });
-            }
-        }
-    }
-    if request.readout {
-        let probes = probes
-            .as_ref()
-            .expect("probes were loaded or recorded above");
-        let result = readout(
-            probes,
-            &ReadoutConfig {
-                seed: request.seed,
-                ..ReadoutConfig::default()
-            },
-        );
-        let path = request.out.join("readout.npz");
-        result.save(&path)?;
-        let figure = figure_path(&request.out, "readout.png")?;
-        readout_figure(&result, &figure)?;
-        outcome.readout = Some(ReadoutSummary {
-            path,
-            figure,
-            seconds: result.seconds,
-            text: result.to_text(),
+    if let Source::Probes(path) = &request.source
+        && (request.sheldon || request.probe || request.intervene.is_some())
+    {
+        return Err(EvalError::BadProbes {
+            path: path.clone(),
+            problem: "a probe file can only be read out (--readout); --sheldon, --probe and --intervene need a checkpoint".into(),
         });
     }
-    Ok(outcome)
+    Ok(())
+}
+
+/// The run's own agents: the evaluation, and the Sheldon grid, probes and intervention when asked
+/// for. Returns the probes the readout will read (recorded now or `out/probes.npz`), if any.
+fn study(
+    request: &Request,
+    checkpoint: &Checkpoint,
+    outcome: &mut Outcome,
+) -> Result<Option<Probes>, EvalError> {
+    let env = checkpoint.config.env;
+    let episode_len = checkpoint.config.train.episode_len;
+    let actors = acting_actors(checkpoint);
+    let seating = SeatingRule::evaluation(&checkpoint.config);
+    let config = EvalConfig {
+        env,
+        episodes: request.episodes,
+        episode_len,
+        seed: request.seed,
+        seating,
+    };
+    outcome.report = Some(evaluate(&mut Policy::new(actors.clone()), &config));
+    if request.sheldon {
+        let config = SheldonConfig {
+            env,
+            episodes: request.episodes,
+            episode_len,
+            seed: request.seed,
+            seating,
+        };
+        let table = sheldon_grid(&actors, &config)?;
+        let figure = figure_path(&request.out, "sheldon.png")?;
+        sheldon_figure(&table, &figure)?;
+        outcome.sheldon = Some(table);
+        outcome.sheldon_figure = Some(figure);
+    }
+    let probes = probes_for_readout(request, &actors, &config, outcome)?;
+    if let Some(ask) = &request.intervene {
+        let config = InterveneConfig {
+            env,
+            episode_len,
+            seating,
+            fit_episodes: ask.fit_episodes,
+            episodes: ask.episodes,
+            seed: request.seed,
+            onsets: ask.onsets.clone(),
+            scale: ask.scale,
+        };
+        outcome.intervention = Some(run_intervention(request, &actors, &config)?);
+    }
+    Ok(probes)
+}
+
+/// Records probes (written to `out/probes.npz`) when `--probe` asks for them or the readout needs
+/// them and `out/probes.npz` does not exist; reads that file when the readout can reuse it.
+fn probes_for_readout(
+    request: &Request,
+    actors: &[Mlp],
+    eval: &EvalConfig,
+    outcome: &mut Outcome,
+) -> Result<Option<Probes>, EvalError> {
+    let probes_path = request.out.join("probes.npz");
+    let reuse = request.readout && !request.probe && probes_path.is_file();
+    if request.probe || (request.readout && !reuse) {
+        let config = ProbeConfig {
+            env: eval.env,
+            episodes: request.episodes as usize,
+            episode_len: eval.episode_len,
+            seed: request.seed,
+            seating: eval.seating,
+        };
+        let recorded = record(actors, &config);
+        recorded.save(&probes_path)?;
+        outcome.probes = Some(probes_path);
+        Ok(Some(recorded))
+    } else if reuse {
+        Ok(Some(Probes::load(&probes_path)?))
+    } else {
+        Ok(None)
+    }
+}
+
+/// The intervention, written to `out/intervene.json` and `out/figures/intervene.png`.
+fn run_intervention(
+    request: &Request,
+    actors: &[Mlp],
+    config: &InterveneConfig,
+) -> Result<InterventionSummary, EvalError> {
+    let report = intervene(actors, config);
+    let path = request.out.join("intervene.json");
+    let json = serde_json::to_string_pretty(&report).expect("a report always serialises");
+    common::fsutil::write_atomic(&path, json.as_bytes())?;
+    let figure = figure_path(&request.out, "intervene.png")?;
+    report.figure(&figure)?;
+    Ok(InterventionSummary {
+        path,
+        figure,
+        text: report.to_text(),
+    })
+}
+
+/// The readout of `probes`, written to `out/readout.npz` and `out/figures/readout.png`.
+fn read_out(request: &Request, probes: &Probes) -> Result<ReadoutSummary, EvalError> {
+    let result = readout(
+        probes,
+        &ReadoutConfig {
+            seed: request.seed,
+            ..ReadoutConfig::default()
+        },
+    );
+    let path = request.out.join("readout.npz");
+    result.save(&path)?;
+    let figure = figure_path(&request.out, "readout.png")?;
+    readout_figure(&result, &figure)?;
+    Ok(ReadoutSummary {
+        path,
+        figure,
+        seconds: result.seconds,
+        text: result.to_text(),
+    })
 }
 
 impl Outcome {

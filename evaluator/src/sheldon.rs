@@ -17,14 +17,16 @@
 
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::Mlp;
-use common::policy::{ActionMode, Policy};
+use common::policy::Policy;
 use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
 use common::sheldon::Sheldon;
 
 pub use analysis::sheldon::SheldonTable;
 
+use crate::episode_loop::{EpisodeHook, EpisodeLoop, OwnAgents};
 use crate::error::EvalError;
+use crate::evaluate::member_stream;
 
 /// One Sheldon of a configuration: the env agent it drives and the landmark it heads for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -109,41 +111,45 @@ fn run_configuration(
     cell: &SheldonConfiguration,
     config: &SheldonConfig,
 ) -> u64 {
-    let n = config.env.n_agents;
-    let dim = config.env.obs_dim();
-    let mut env = SimpleSpread::new(config.env);
-    let mut reset_rng = stream(config.seed, Stream::Evaluation, 0);
-    let mut no_noise = stream(config.seed, Stream::Evaluation, 1);
-    let mut members = crate::evaluate::member_stream(config.seed);
-    let mut obs = vec![0.0f32; n * dim];
-    let mut actions = vec![0.0f32; n * ACTION_DIM];
-    let mut full = 0;
-    for _ in 0..config.episodes {
-        env.reset(&mut reset_rng);
-        env.observe_all(&mut obs);
-        let trainer = config.seating.episode(&mut members).trainer[cell.trained];
-        for _ in 0..config.episode_len {
-            let i = cell.trained;
-            let (o, a) = (
-                &obs[i * dim..(i + 1) * dim],
-                &mut actions[i * ACTION_DIM..(i + 1) * ACTION_DIM],
-            );
-            policy.act(trainer, o, ActionMode::Mode, &mut no_noise, a);
-            for seat in &cell.sheldons {
-                let j = seat.agent;
-                Sheldon::new(seat.target).act(
-                    &obs[j * dim..(j + 1) * dim],
-                    &mut actions[j * ACTION_DIM..(j + 1) * ACTION_DIM],
-                );
-            }
-            env.step(&actions);
-            env.observe_all(&mut obs);
-        }
-        if env.outcome().occupied as usize == n {
-            full += 1;
+    let mut resets = stream(config.seed, Stream::Evaluation, 0);
+    let mut hook = SheldonCell {
+        agents: OwnAgents::new(policy, config.seating, member_stream(config.seed)),
+        cell,
+        full: 0,
+    };
+    EpisodeLoop::new(config.env, config.episode_len).run(config.episodes, &mut resets, &mut hook);
+    hook.full
+}
+
+/// One configuration's hook: the trained agent and the Sheldons act; full coverage at the end counts.
+struct SheldonCell<'p, 'c> {
+    agents: OwnAgents<'p>,
+    cell: &'c SheldonConfiguration,
+    full: u64,
+}
+
+impl EpisodeHook for SheldonCell<'_, '_> {
+    fn begin(&mut self, _lane: usize, _env: &SimpleSpread) {
+        self.agents.draw_seating();
+    }
+
+    fn act(&mut self, _t: usize, obs: &[f32], actions: &mut [f32]) {
+        let dim = obs.len() / self.agents.seating.trainer.len();
+        let slot = |k: usize| (k * dim..(k + 1) * dim, k * ACTION_DIM..(k + 1) * ACTION_DIM);
+        let (o, a) = slot(self.cell.trained);
+        self.agents
+            .act(self.cell.trained, &obs[o], &mut actions[a], |_| {});
+        for seat in &self.cell.sheldons {
+            let (o, a) = slot(seat.agent);
+            Sheldon::new(seat.target).act(&obs[o], &mut actions[a]);
         }
     }
-    full
+
+    fn end(&mut self, _lane: usize, env: &SimpleSpread) {
+        if env.outcome().occupied as usize == env.config().n_agents {
+            self.full += 1;
+        }
+    }
 }
 
 #[cfg(test)]

@@ -38,12 +38,14 @@ use common::config::{AnalysisConfig, Scheme};
 use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::nn::Mlp;
 use common::partner::{Lineup, Partner, PartnerSpec, Table, TrainedSeat};
-use common::policy::{ActionMode, Policy};
+use common::policy::Policy;
 use common::rng::{ProjectRng, Stream, stream};
-use common::seating::{Seating, SeatingRule};
+use common::seating::SeatingRule;
 
 use crate::edit::{Edit, EditSpec, H1Readouts, nearest_landmarks};
+use crate::episode_loop::{EpisodeHook, EpisodeLoop, H1Edit, OwnAgents};
 use crate::error::EvalError;
+use crate::evaluate::member_stream;
 use crate::lineup::table_streams;
 use crate::probes::{
     ProbeConfig, empty_probes, probe_row, record, write_final_cover, write_members, write_row,
@@ -117,73 +119,165 @@ pub fn is_reader(lineup: &Lineup, slot: usize) -> bool {
     )
 }
 
-/// The run's agents (for the readers) and the buffers one episode plays with.
-struct Player {
-    policy: Policy,
+/// The run's agents (for the readers) and the loop the viewed episodes play in.
+struct Player<'p> {
+    agents: OwnAgents<'p>,
     readers: Vec<bool>,
-    env: SimpleSpread,
-    obs: Vec<f32>,
-    actions: Vec<f32>,
+    episodes: EpisodeLoop,
     cover: Vec<bool>,
 }
 
-impl Player {
-    /// Plays episode `e` from `reset` with `seating` for the readers and `table` for the other slots,
-    /// writing its features into row `e` of `features`; `edit(step, slot, h1)` may change a reader's h1
-    /// before the rest of its forward pass (the features keep the edited h1).
+/// What an intervened copy replays of its original episode: the table and the reset as they were at
+/// its start, and the control's stream.
+struct Replay<'a> {
+    table: &'a mut Table,
+    reset: &'a mut ProjectRng,
+    control_rng: &'a mut ProjectRng,
+}
+
+impl Player<'_> {
+    /// Plays episode `e` again from the original's `replay`, the reader's h1 edited toward the
+    /// landmark it ended nearest to in `original`, and adds the copy and its edits to `out`.
+    fn play_intervened(
+        &mut self,
+        iv: ViewIntervention<'_>,
+        original: &Trajectory,
+        replay: Replay<'_>,
+        out: &mut IntervenedEpisodes,
+        e: usize,
+    ) {
+        let spec = iv.spec;
+        let nearest = nearest_landmarks(
+            original.positions.last().expect("states"),
+            &original.landmarks,
+        );
+        let edit = Edit {
+            reader: spec.reader,
+            target: spec.target,
+            onset: spec.onset,
+            landmark: nearest[spec.reader],
+            scale: spec.scale,
+        };
+        let steps = out.features.dims.steps;
+        let mut record = empty_edit(steps, edit.landmark, nearest[spec.target]);
+        let control_rng = replay.control_rng;
+        let played = self.play(
+            replay.table,
+            replay.reset,
+            &mut out.features,
+            e,
+            &mut |s, slot, h1| {
+                if spec.control {
+                    if let Some(length) = edit.apply_control(iv.readouts, s, slot, h1, control_rng)
+                    {
+                        record.norm[s] = Some(length);
+                    }
+                } else if let Some(applied) = edit.apply(iv.readouts, s, slot, h1) {
+                    record.norm[s] = Some(applied.norm);
+                    record.h1_norm[s] = Some(applied.h1_norm);
+                    record.reads_as_intended[s] = Some(applied.reads_as_intended);
+                }
+            },
+        );
+        out.trajectories.push(played);
+        out.edits.push(record);
+    }
+
+    /// Plays episode `e` from `reset` with the agents' seating for the readers and `table` for the
+    /// other slots, writing its features into row `e` of `features`; `edit(step, slot, h1)` may change
+    /// a reader's h1 before the rest of its forward pass (the features keep the edited h1).
     fn play(
         &mut self,
         table: &mut Table,
         reset: &mut ProjectRng,
-        seating: &Seating,
         features: &mut Probes,
         e: usize,
-        edit: &mut dyn FnMut(usize, usize, &mut [f32]),
+        edit: &mut H1Edit<'_>,
     ) -> Trajectory {
-        let dims = features.dims;
-        let (n, d) = (dims.agents, dims.obs_dim);
-        let env_config = *self.env.config();
-        let self_hits = if env_config.self_collision { n } else { 0 };
-        // deterministic actions draw no noise
-        let mut no_noise = stream(0, Stream::Evaluation, 1);
-        let positions = |env: &SimpleSpread| env.agents().iter().map(|a| a.pos).collect::<Vec<_>>();
-        self.env.reset(reset);
-        self.env.observe_all(&mut self.obs);
-        write_members(features, e, seating);
-        let mut states = vec![positions(&self.env)];
-        let mut collisions = 0.0;
-        for t in 0..dims.steps {
-            // every slot's action from the zoo; the readers' are replaced by their own (edited)
-            // forward pass, which the table's run 0 would have computed unedited
-            table.act(&self.obs, &mut self.actions);
-            for i in 0..n {
-                let row = probe_row(&dims, i, e, t);
-                let o = &self.obs[i * d..(i + 1) * d];
-                let a = &mut self.actions[i * ACTION_DIM..(i + 1) * ACTION_DIM];
-                if self.readers[i] {
-                    let trainer = seating.trainer[i];
-                    self.policy
-                        .act_with_h1(trainer, o, ActionMode::Mode, &mut no_noise, a, |h1| {
-                            edit(t, i, h1)
-                        });
-                    write_row(features, row, o, Some(self.policy.activations(trainer)), a);
-                } else {
-                    write_row(features, row, o, None, a);
-                }
+        let mut hook = ViewedEpisode {
+            agents: &mut self.agents,
+            readers: &self.readers,
+            table,
+            features,
+            e,
+            edit,
+            cover: &mut self.cover,
+            states: Vec::new(),
+            collisions: 0.0,
+            trajectory: None,
+        };
+        self.episodes.play(reset, &mut hook);
+        hook.trajectory.expect("a played episode ends")
+    }
+}
+
+/// One viewed episode's hook: the table acts for every slot, the readers' actions are replaced by
+/// their own (edited) forward pass, and every slot's features and the positions are recorded.
+struct ViewedEpisode<'a, 'p, 'e> {
+    agents: &'a mut OwnAgents<'p>,
+    readers: &'a [bool],
+    table: &'a mut Table,
+    features: &'a mut Probes,
+    e: usize,
+    edit: &'a mut H1Edit<'e>,
+    cover: &'a mut Vec<bool>,
+    states: Vec<Vec<[f64; 2]>>,
+    collisions: f64,
+    trajectory: Option<Trajectory>,
+}
+
+/// Every agent's position.
+fn positions(env: &SimpleSpread) -> Vec<[f64; 2]> {
+    env.agents().iter().map(|a| a.pos).collect()
+}
+
+impl EpisodeHook for ViewedEpisode<'_, '_, '_> {
+    fn begin(&mut self, _lane: usize, env: &SimpleSpread) {
+        write_members(self.features, self.e, &self.agents.seating);
+        self.states.push(positions(env));
+    }
+
+    fn act(&mut self, t: usize, obs: &[f32], actions: &mut [f32]) {
+        let dims = self.features.dims;
+        // every slot's action from the zoo; the readers' are replaced by their own (edited)
+        // forward pass, which the table's run 0 would have computed unedited
+        self.table.act(obs, actions);
+        for (i, (o, a)) in obs
+            .chunks_exact(dims.obs_dim)
+            .zip(actions.chunks_exact_mut(ACTION_DIM))
+            .enumerate()
+        {
+            let row = probe_row(&dims, i, self.e, t);
+            if self.readers[i] {
+                let edit = &mut *self.edit;
+                self.agents.act(i, o, a, |h1| edit(t, i, h1));
+                write_row(self.features, row, o, Some(self.agents.activations(i)), a);
+            } else {
+                write_row(self.features, row, o, None, a);
             }
-            self.env.step(&self.actions);
-            self.env.observe_all(&mut self.obs);
-            let hits: u32 = self.env.outcome().collisions.iter().sum();
-            collisions += f64::from(hits - self_hits as u32) / 2.0;
-            states.push(positions(&self.env));
         }
-        write_final_cover(features, e, &self.env, &mut self.cover);
-        Trajectory {
-            landmarks: self.env.landmarks().to_vec(),
-            positions: states,
-            covered: self.env.outcome().occupied,
-            collisions,
-        }
+    }
+
+    fn after_step(&mut self, _lane: usize, _t: usize, env: &SimpleSpread) {
+        let config = env.config();
+        let self_hits = if config.self_collision {
+            config.n_agents
+        } else {
+            0
+        };
+        let hits: u32 = env.outcome().collisions.iter().sum();
+        self.collisions += f64::from(hits - self_hits as u32) / 2.0;
+        self.states.push(positions(env));
+    }
+
+    fn end(&mut self, _lane: usize, env: &SimpleSpread) {
+        write_final_cover(self.features, self.e, env, self.cover);
+        self.trajectory = Some(Trajectory {
+            landmarks: env.landmarks().to_vec(),
+            positions: std::mem::take(&mut self.states),
+            covered: env.outcome().occupied,
+            collisions: self.collisions,
+        });
     }
 }
 
@@ -220,17 +314,15 @@ pub fn record_view(
     };
     let mut features = empty();
     let dims = features.dims;
+    let mut policy = Policy::new(actors.to_vec());
     let mut player = Player {
-        policy: Policy::new(actors.to_vec()),
+        // the same member stream as the table's: run 0's draws in the table are the readers' seating
+        agents: OwnAgents::new(&mut policy, config.seating, member_stream(config.seed)),
         readers: (0..n).map(|i| is_reader(lineup, i)).collect(),
-        env: SimpleSpread::new(env_config),
-        obs: vec![0.0f32; n * dims.obs_dim],
-        actions: vec![0.0f32; n * ACTION_DIM],
+        episodes: EpisodeLoop::new(env_config, config.episode_len),
         cover: vec![false; n * dims.landmarks],
     };
     let mut reset_rng = stream(config.seed, Stream::Evaluation, VIEW_RESETS);
-    let mut members = crate::evaluate::member_stream(config.seed);
-    // the same member stream as `members`: run 0's draws in the table are the readers' seating
     let mut table = Table::new(lineup.clone(), table_streams(config.seed, n));
     let mut control_rng = stream(config.seed, Stream::Intervention, 1);
     let mut trajectories = Vec::with_capacity(config.episodes);
@@ -248,13 +340,12 @@ pub fn record_view(
     });
     for e in 0..config.episodes {
         let mut same_reset = reset_rng.clone();
-        let seating = config.seating.episode(&mut members);
+        player.agents.draw_seating();
         table.begin_episode();
         let mut same_table = intervention.is_some().then(|| table.clone());
         let original = player.play(
             &mut table,
             &mut reset_rng,
-            &seating,
             &mut features,
             e,
             &mut |_, _, _| {},
@@ -262,41 +353,12 @@ pub fn record_view(
         if let (Some(iv), Some(out), Some(same_table)) =
             (intervention, intervened.as_mut(), same_table.as_mut())
         {
-            let spec = iv.spec;
-            let nearest = nearest_landmarks(
-                original.positions.last().expect("states"),
-                &original.landmarks,
-            );
-            let edit = Edit {
-                reader: spec.reader,
-                target: spec.target,
-                onset: spec.onset,
-                landmark: nearest[spec.reader],
-                scale: spec.scale,
+            let replay = Replay {
+                table: same_table,
+                reset: &mut same_reset,
+                control_rng: &mut control_rng,
             };
-            let mut record = empty_edit(dims.steps, edit.landmark, nearest[spec.target]);
-            let played = player.play(
-                same_table,
-                &mut same_reset,
-                &seating,
-                &mut out.features,
-                e,
-                &mut |s, slot, h1| {
-                    if spec.control {
-                        if let Some(length) =
-                            edit.apply_control(iv.readouts, s, slot, h1, &mut control_rng)
-                        {
-                            record.norm[s] = Some(length);
-                        }
-                    } else if let Some(applied) = edit.apply(iv.readouts, s, slot, h1) {
-                        record.norm[s] = Some(applied.norm);
-                        record.h1_norm[s] = Some(applied.h1_norm);
-                        record.reads_as_intended[s] = Some(applied.reads_as_intended);
-                    }
-                },
-            );
-            out.trajectories.push(played);
-            out.edits.push(record);
+            player.play_intervened(iv, &original, replay, out, e);
         }
         trajectories.push(original);
     }
@@ -439,26 +501,11 @@ pub fn view(request: &ViewRequest) -> Result<ViewOutcome, EvalError> {
         seed: request.seed,
         seating,
     };
-    let (training, source, probe_seconds) = match &request.run_probes {
-        Some(path) => (
-            load_matching(path, &actors, &config)?,
-            path.display().to_string(),
-            0.0,
-        ),
-        None => {
-            let started = Instant::now();
-            let probe_config = ProbeConfig {
-                env: run.env,
-                episodes: request.readout_episodes,
-                episode_len: run.train.episode_len,
-                seed: run.train.seed,
-                seating,
-            };
-            let probes = record(&actors, &probe_config);
-            let seconds = started.elapsed().as_secs_f64();
-            (probes, "recorded now".to_owned(), seconds)
-        }
-    };
+    let TrainingProbes {
+        probes: training,
+        source,
+        seconds: probe_seconds,
+    } = training_probes(request, &actors, &config)?;
     let readout_config = ReadoutConfig {
         seed: run.train.seed,
         ..ReadoutConfig::default()
@@ -510,6 +557,46 @@ pub fn view(request: &ViewRequest) -> Result<ViewOutcome, EvalError> {
         readout_seconds: readout.seconds,
         probe_seconds,
         edited_episodes,
+    })
+}
+
+/// The readout's training probes and where they came from.
+struct TrainingProbes {
+    probes: Probes,
+    /// The probes.npz read, or "recorded now".
+    source: String,
+    /// Seconds to record them (0 when read).
+    seconds: f64,
+}
+
+/// The run's probes.npz when it has one, otherwise `request.readout_episodes` episodes recorded now
+/// with the run's seed (module docs).
+fn training_probes(
+    request: &ViewRequest,
+    actors: &[Mlp],
+    config: &ViewConfig,
+) -> Result<TrainingProbes, EvalError> {
+    let run = &request.checkpoint.config;
+    if let Some(path) = &request.run_probes {
+        return Ok(TrainingProbes {
+            probes: load_matching(path, actors, config)?,
+            source: path.display().to_string(),
+            seconds: 0.0,
+        });
+    }
+    let started = Instant::now();
+    let probe_config = ProbeConfig {
+        env: run.env,
+        episodes: request.readout_episodes,
+        episode_len: run.train.episode_len,
+        seed: run.train.seed,
+        seating: config.seating,
+    };
+    let probes = record(actors, &probe_config);
+    Ok(TrainingProbes {
+        probes,
+        source: "recorded now".to_owned(),
+        seconds: started.elapsed().as_secs_f64(),
     })
 }
 
