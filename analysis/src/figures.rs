@@ -18,7 +18,7 @@ use plotters::style::{FontStyle, FontTransform, register_font};
 use crate::error::AnalysisError;
 use crate::probes::Feature;
 use crate::readout::{Readout, Split};
-use crate::sheldon::SheldonTable;
+use crate::sheldon_table::SheldonTable;
 
 const FONT_CANDIDATES: [&str; 3] = [
     "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
@@ -601,7 +601,7 @@ pub struct TrainingReadoutPoint {
     pub chance: f64,
 }
 
-/// Reads readout.csv (crate::training) into the mean over reader ≠ target pairs per (episodes,
+/// Reads readout.csv (evaluator::training_recorder) into the mean over reader ≠ target pairs per (episodes,
 /// feature, t), sorted by episodes.
 pub fn training_readout_points(csv: &Path) -> Result<Vec<TrainingReadoutPoint>, AnalysisError> {
     let text = std::fs::read_to_string(csv).map_err(|source| AnalysisError::Io {

@@ -5,13 +5,13 @@
 pub mod classifier;
 pub mod error;
 pub mod figures;
-pub mod intervention;
+pub mod intervention_subspace;
 pub mod kernel;
 pub mod npz;
 pub mod probes;
 pub mod readout;
 pub mod report;
-pub mod sheldon;
+pub mod sheldon_table;
 pub mod stats;
 pub mod viewer;
 

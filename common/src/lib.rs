@@ -20,7 +20,7 @@ pub mod rng;
 pub mod run_dir;
 pub mod scenario;
 pub mod seating;
-pub mod sheldon;
+pub mod sheldon_partner;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
 pub mod transition;

@@ -33,7 +33,7 @@ pub enum Stream {
     Readout = 8,
     /// The ensemble update's random member per agent for the target actions (learner).
     TargetMembers = 9,
-    /// Interventions on the hidden layer (evaluator::intervene): index 0 the resets, 1 the control
+    /// Interventions on the hidden layer (evaluator::intervention_experiment): index 0 the resets, 1 the control
     /// directions, 2 the ensemble members.
     Intervention = 11,
 }

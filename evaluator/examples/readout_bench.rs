@@ -13,7 +13,7 @@ use analysis::readout::{ReadoutConfig, readout};
 use common::env::EnvConfig;
 use common::nn::{Mlp, MlpShape};
 use common::rng::{Stream, stream};
-use evaluator::probes::{ProbeConfig, record};
+use evaluator::probe_recording::{ProbeConfig, record};
 
 fn main() {
     let episodes: usize = std::env::args()

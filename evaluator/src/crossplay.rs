@@ -17,7 +17,7 @@
 //! its own copy of stream `Evaluation` 2, episode by episode, and a slot takes the draw of its agent
 //! (`common::partner`). A diagonal cell is therefore the evaluation of the run with that seed,
 //! `intentions evaluate RUN --seed S`, up to the rounding of the batched forward passes
-//! ([`crate::batched`]).
+//! ([`crate::batched_partner_evaluation`]).
 //!
 //! **Work.** The cells are shared by `threads` threads, each taking the next cell not yet taken
 //! (`common::work_sharing::share_work`); a cell is computed on its own, so the matrix does not depend on the number of threads or the order
@@ -33,7 +33,7 @@ use common::partner::{Lineup, Partner, SeatedRun, TrainedSeat};
 use common::work_sharing::share_work;
 use serde::Serialize;
 
-use crate::batched::evaluate_batched;
+use crate::batched_partner_evaluation::evaluate_batched;
 use crate::error::EvalError;
 use crate::evaluate::EvalReport;
 
@@ -365,7 +365,7 @@ mod tests {
     use common::testing::small_checkpoint;
 
     use crate::evaluate::{EvalConfig, evaluate};
-    use crate::lineup::evaluate_lineup;
+    use crate::partner_evaluation::evaluate_lineup;
 
     fn runs() -> Vec<SeatedRun> {
         [

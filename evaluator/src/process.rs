@@ -1,6 +1,6 @@
 //! The evaluator process: follows the learner, records from the checkpoints of its marks a
 //! deterministic evaluation every `eval_every` episodes (eval.csv) and probes with readouts every
-//! `probe_every` episodes (readout.csv; [`crate::training`]), and when training ends evaluates the
+//! `probe_every` episodes (readout.csv; [`crate::training_recorder`]), and when training ends evaluates the
 //! final checkpoint with the code of `intentions evaluate`: `final_eval_episodes` episodes, the Sheldon
 //! grid, probes and readouts (eval-final.json, probes.npz, readout.npz, figures/), then
 //! `evaluator.json` with the time each part took.
@@ -16,8 +16,8 @@ use common::run_dir::RunDir;
 use serde::{Deserialize, Serialize};
 
 use crate::error::EvalError;
-use crate::session::{Request, Source};
-use crate::training::TrainingRecorder;
+use crate::evaluate_command::{Request, Source};
+use crate::training_recorder::TrainingRecorder;
 
 /// Why the evaluator process failed.
 #[derive(Debug, thiserror::Error)]
@@ -201,7 +201,7 @@ fn final_analysis(
         partners: None,
         out: run_dir.root.clone(),
     };
-    let outcome = crate::session::run(&request)?;
+    let outcome = crate::evaluate_command::run(&request)?;
     let json = serde_json::to_string_pretty(&outcome).expect("an outcome always serialises");
     common::fsutil::write_atomic(&run_dir.final_eval(), json.as_bytes())?;
     let csv = run_dir.root.join("readout.csv");

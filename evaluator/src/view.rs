@@ -11,7 +11,7 @@
 //!   chose the action, as in the probes. Every other partner (another run's agent, the own run's agent
 //!   of another slot or a fixed member, `noisy:…`, `sheldon:L`, `nearest`, `random`) acts through the
 //!   zoo's `Table` with the streams of `evaluate --partners` for the view's seed
-//!   (`crate::lineup::table_streams`: member draws `Evaluation` 2, slot i's noise `Evaluation` 100 + i)
+//!   (`crate::partner_evaluation::table_streams`: member draws `Evaluation` 2, slot i's noise `Evaluation` 100 + i)
 //!   and is only a target of the readout.
 //! * **The readout's training set** is the run's `probes.npz` when it has one (the final probes of
 //!   the run, usually 4000 episodes), otherwise a probe set of `readout_episodes` episodes recorded now
@@ -20,7 +20,7 @@
 //! * **With `--intervene`** ([`EditSpec`]) every viewed episode is played again from the same reset
 //!   with the same seating and partners (the partners' noise streams replayed from the same state),
 //!   the reader's h1 edited from the onset on by
-//!   `evaluate --intervene`'s edit ([`crate::edit`]), with the h1 readouts of the (reader, target) pair
+//!   `evaluate --intervene`'s edit ([`crate::intervention_edit`]), with the h1 readouts of the (reader, target) pair
 //!   fitted on the same training probes; the readout is applied to both plays.
 
 use std::path::PathBuf;
@@ -42,15 +42,15 @@ use common::policy::Policy;
 use common::rng::{ProjectRng, Stream, stream};
 use common::seating::SeatingRule;
 
-use crate::edit::{Edit, EditSpec, H1Readouts, nearest_landmarks};
 use crate::episode_loop::{EpisodeHook, EpisodeLoop, H1Edit, OwnAgents};
 use crate::error::EvalError;
 use crate::evaluate::member_stream;
-use crate::lineup::table_streams;
-use crate::probes::{
+use crate::evaluate_command::acting_actors;
+use crate::intervention_edit::{Edit, EditSpec, H1Readouts, nearest_landmarks};
+use crate::partner_evaluation::table_streams;
+use crate::probe_recording::{
     ProbeConfig, empty_probes, probe_row, record, write_final_cover, write_members, write_row,
 };
-use crate::session::acting_actors;
 
 /// The index of the viewer's reset stream within `Stream::Evaluation` (0: evaluation and probe
 /// resets, 1: their unused noise, 2: ensemble member draws).
@@ -663,7 +663,7 @@ mod tests {
                     member: a.member,
                 }),
                 PartnerSpec::Sheldon { landmark } => {
-                    Partner::Sheldon(common::sheldon::Sheldon::new(*landmark))
+                    Partner::Sheldon(common::sheldon_partner::Sheldon::new(*landmark))
                 }
                 PartnerSpec::Nearest => Partner::Nearest { landmarks: 3 },
                 PartnerSpec::Random => Partner::Random,
@@ -742,7 +742,7 @@ mod tests {
         let actors = glorot_actors(3, actor_shape(8), &mut stream(9, Stream::Init, 0));
         let (lineup, specs) = resolved(&actors, "self,self,self");
         let viewed = record_view(&lineup, &config(2), seat_labels(&lineup, &specs), None);
-        let probes = crate::probes::vanilla_probes(&actors, 2, 4);
+        let probes = crate::probe_recording::vanilla_probes(&actors, 2, 4);
         let reset_obs = &probes.feature(Feature::Obs, 0).data[2..4];
         let viewed_start = viewed.trajectories[0].positions[0][0];
         assert_ne!(
@@ -754,7 +754,7 @@ mod tests {
     fn an_intervened_copy_starts_from_the_same_reset_and_parts_from_the_original_after_the_onset() {
         let actors = glorot_actors(3, actor_shape(16), &mut stream(9, Stream::Init, 0));
         let (lineup, specs) = resolved(&actors, "self,self,sheldon:1");
-        let training = crate::probes::vanilla_probes(&actors, 200, 7);
+        let training = crate::probe_recording::vanilla_probes(&actors, 200, 7);
         let readout_config = ReadoutConfig {
             seed: 7,
             ..ReadoutConfig::default()
@@ -800,7 +800,7 @@ mod tests {
             let moved: Vec<f64> = (row..row + 16)
                 .map(|k| f64::from(h_a.data[k] - h_b.data[k]))
                 .collect();
-            let norm = analysis::intervention::norm(&moved);
+            let norm = analysis::intervention_subspace::norm(&moved);
             match edit.norm[onset] {
                 Some(n) => assert!((norm - n).abs() < 1e-3 * n.max(1.0), "{norm} vs {n}"),
                 None => assert_eq!(norm, 0.0),

@@ -8,7 +8,7 @@ use common::mutate::{PeakAllocator, fuzz};
 use common::nn::{Mlp, MlpShape};
 use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
-use evaluator::probes::{ProbeConfig, record};
+use evaluator::probe_recording::{ProbeConfig, record};
 
 #[global_allocator]
 static ALLOCATOR: PeakAllocator = PeakAllocator;

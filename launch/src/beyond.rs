@@ -22,7 +22,7 @@
 //! Each is summarised per scheme over its runs (mean, std, 95 % t-interval), and the population's
 //! cross(A) and zoo(A, P) are compared with each scheme's by Welch's test. Every number is computed
 //! from the runs' final checkpoints: the matrix with `evaluator::crossplay` (written to
-//! `OUT/crossplay/`), the zoo with `evaluator::lineup`, on the resets of seed 1 (the same episodes for
+//! `OUT/crossplay/`), the zoo with `evaluator::partner_evaluation`, on the resets of seed 1 (the same episodes for
 //! every cell).
 
 use std::fmt::Write as _;
@@ -38,7 +38,7 @@ use anyhow::{Context, Result};
 use common::checkpoint::Checkpoint;
 use common::partner::{Lineup, Partner, SeatedRun, TrainedSeat};
 use evaluator::crossplay::{CrossplayConfig, SchemeSummary, crossplay};
-use evaluator::lineup::evaluate_lineup;
+use evaluator::partner_evaluation::evaluate_lineup;
 use evaluator::view::{ViewConfig, record_view};
 use serde::Serialize;
 

@@ -7,7 +7,7 @@ use common::config::{AnalysisConfig, DeployConfig, SchemeOptions, TrainConfig};
 use common::env::EnvConfig;
 use common::partner::PartnerSpec;
 use evaluator::crossplay::CrossplayConfig;
-use evaluator::session::InterveneRequest;
+use evaluator::evaluate_command::InterveneRequest;
 use evaluator::view::ViewOptions;
 
 /// The parsed command line of `intentions`.

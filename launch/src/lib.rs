@@ -19,7 +19,7 @@ use std::process::ExitCode;
 use anyhow::{Result, bail};
 use common::checkpoint::Checkpoint;
 use common::scenario::Scenario;
-use evaluator::session::{self, InterveneRequest, Request, Source};
+use evaluator::evaluate_command::{self, InterveneRequest, Request, Source};
 
 use crate::cli::{Cli, Command, EvaluateArgs};
 
@@ -142,7 +142,7 @@ fn evaluate_command(args: EvaluateArgs) -> Result<ExitCode> {
         partners: args.partners.clone().map(|p| p.0),
         out: args.out.clone().unwrap_or_else(|| run_dir_of(&args.path)),
     };
-    let outcome = session::run(&request)?;
+    let outcome = evaluate_command::run(&request)?;
     if args.json {
         println!(
             "{}",

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
 use common::partner::{OwnRun, PartnerSpec, RunRef, resolve};
-use evaluator::edit::EditSpec;
+use evaluator::intervention_edit::EditSpec;
 use evaluator::view::{ViewRequest, seat_labels, view};
 
 use crate::cli::ViewArgs;

@@ -12,7 +12,7 @@ use super::{
     EpisodeEdit, InterventionInfo, SeatInfo, Trajectory, VIEW_FEATURES, ViewReadout,
     ViewedEpisodes, final_landmark,
 };
-use crate::intervention::nearest_landmarks;
+use crate::intervention_subspace::nearest_landmarks;
 use crate::probes::Probes;
 use common::env::{AGENT_SIZE, OCCUPIED_RADIUS};
 

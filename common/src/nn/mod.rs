@@ -292,7 +292,7 @@ impl<T: Real> Mlp<T> {
     /// The first half of [`Self::forward`]: `h₁ = relu(W₁ x + b₁)` into `act.h1`. With
     /// [`Self::forward_from_h1`] after it, this is exactly `forward` (the same operations in the same
     /// order); in between, `h₁` may be edited (an intervention on the hidden layer,
-    /// `evaluator::intervene`).
+    /// `evaluator::intervention_experiment`).
     pub fn forward_to_h1<S: RawStorage<T, Dyn, Dyn>>(
         &self,
         x: &Matrix<T, Dyn, Dyn, S>,

@@ -6,7 +6,7 @@
 //! ```text
 //! trained  a = softmax(π(o))                      (the evaluation's deterministic action)
 //! noisy    a = softmax((π(o) + g) / τ),  g_k ~ Gumbel(0, 1)    (τ = 1: the training's exploration)
-//! sheldon  a = Sheldon(L)(o)                       (common::sheldon)
+//! sheldon  a = Sheldon(L)(o)                       (common::sheldon_partner)
 //! nearest  a = Sheldon(l*)(o),  l* = argmin_l ‖o[4+2l .. 6+2l]‖  (re-chosen every step, lowest l on ties)
 //! random   a_k = e_k / Σ_j e_j,  e_k = −ln u_k     (uniform on the simplex, i.e. Dirichlet(1, …, 1))
 //! ```
@@ -34,7 +34,7 @@ use crate::nn::gumbel::{gumbel_noise, softmax_in_place};
 use crate::policy::{ActionMode, Policy};
 use crate::rng::{ProjectRng, open_unit_f32};
 use crate::seating::{Seating, SeatingRule};
-use crate::sheldon::Sheldon;
+use crate::sheldon_partner::Sheldon;
 
 pub use resolve::{OwnRun, ResolveError, resolve};
 pub use spec::{AgentRef, PartnerSpec, RunRef, SpecError, parse_list};

@@ -10,7 +10,7 @@ use crate::config::Scheme;
 use crate::env::{EPISODE_LEN, EnvConfig};
 use crate::error::CommonError;
 use crate::seating::{SeatingRule, n_acting};
-use crate::sheldon::Sheldon;
+use crate::sheldon_partner::Sheldon;
 
 /// The run being evaluated, which `self` names.
 #[derive(Debug, Clone, Copy)]

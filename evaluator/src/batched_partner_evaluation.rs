@@ -2,7 +2,7 @@
 //! batch step in lockstep, and each network acts for all its (slot, episode) pairs in one batched
 //! forward pass, one GEMM per layer through the project's kernel (`common::nn::kernel`).
 //!
-//! The episodes, streams and metrics are those of [`crate::lineup::evaluate_lineup`]: episode e
+//! The episodes, streams and metrics are those of [`crate::partner_evaluation::evaluate_lineup`]: episode e
 //! starts from the e-th reset of stream `Evaluation` 0 and each run draws its members for episode e
 //! as the e-th draw of its member stream. Only the arithmetic differs: the kernel sums a layer as
 //! `b + fma-chain` where batch-1 acting sums `b + w·x` step by step, so logits differ in their last
@@ -17,7 +17,7 @@ use common::nn::{Activations, Mlp};
 use common::partner::{Lineup, Partner, nearest};
 use common::rng::{ProjectRng, Stream, stream};
 use common::seating::Seating;
-use common::sheldon::Sheldon;
+use common::sheldon_partner::Sheldon;
 use nalgebra::DMatrix;
 
 use crate::episode_loop::{EpisodeHook, EpisodeLoop};
@@ -191,7 +191,7 @@ mod tests {
     use common::partner::{SeatedRun, TrainedSeat};
     use common::testing::small_seated_run;
 
-    use crate::lineup::evaluate_lineup;
+    use crate::partner_evaluation::evaluate_lineup;
 
     fn run(scheme: Scheme, seed: u64) -> SeatedRun {
         small_seated_run(scheme, seed)

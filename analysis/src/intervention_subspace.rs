@@ -1,6 +1,6 @@
 //! The edit of an intervention on a hidden layer: move a hidden state's component in a readout's
 //! subspace to where the states of another landmark sit (the math; the episodes are
-//! `evaluator::intervene`).
+//! `evaluator::intervention_experiment`).
 //!
 //! A fitted readout of reader i's layer (d values, post-ReLU) predicting agent j's final landmark has
 //! logits `z_k(h) = b_k + Σ_d W[d, k] (h_d − μ_d)/σ_d` (sklearn's scaler + softmax). In raw units the

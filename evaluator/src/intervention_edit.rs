@@ -1,6 +1,6 @@
-//! The edit of an intervention, shared by `intentions evaluate --intervene` ([`crate::intervene`]) and
+//! The edit of an intervention, shared by `intentions evaluate --intervene` ([`crate::intervention_experiment`]) and
 //! `intentions view --intervene` ([`crate::view`]): the per-step h1 readouts with their subspaces, and
-//! what one edit does to one h1 (docs/intervention.md; the math is `analysis::intervention`).
+//! what one edit does to one h1 (docs/intervention.md; the math is `analysis::intervention_subspace`).
 //!
 //! ```text
 //! readouts  per (reader i, target j ≠ i, step s): the readout of j's final landmark from i's h1
@@ -12,8 +12,8 @@
 //! A step whose readout was not fitted or has no class mean for L is left unedited; the evaluation
 //! measures only the episodes where every edited step has one ([`H1Readouts::usable`]).
 
-pub use analysis::intervention::nearest_landmarks;
-use analysis::intervention::{ReadoutSubspace, norm, random_direction};
+pub use analysis::intervention_subspace::nearest_landmarks;
+use analysis::intervention_subspace::{ReadoutSubspace, norm, random_direction};
 use analysis::probes::{Feature, Probes};
 use analysis::readout::{CellFit, ReadoutConfig, fit_cells};
 use common::rng::ProjectRng;
@@ -330,7 +330,7 @@ mod tests {
 
     fn probes() -> Probes {
         let actors = glorot_actors(3, actor_shape(16), &mut stream(5, Stream::Init, 0));
-        crate::probes::vanilla_probes(&actors, 200, 7)
+        crate::probe_recording::vanilla_probes(&actors, 200, 7)
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //! ```text
 //! fit      probes of `fit_episodes` evaluation episodes; per (i, j ≠ i, step s) the readout of j's
 //!          final landmark from i's h1 (the same fit as readout.npz's cell), its subspace S and class
-//!          means m_L (analysis::intervention)
+//!          means m_L (analysis::intervention_subspace)
 //! baseline a test episode (resets from stream Intervention 0, none of them a fit episode), played
 //!          deterministically; L_i, L_j = the landmarks nearest to i and j at the end
 //! edit     the same reset again; at steps s ≥ t₀, i's h1 ← h1 + Q Qᵀ (m_{L_i} − h1) with the readout
@@ -33,9 +33,9 @@ use common::rng::{ProjectRng, Stream, stream};
 use common::seating::SeatingRule;
 use serde::Serialize;
 
-use crate::edit::{Edit, H1Readouts, nearest_landmarks};
 use crate::episode_loop::{EpisodeHook, EpisodeLoop, H1Edit, OwnAgents};
-use crate::probes::{ProbeConfig, record};
+use crate::intervention_edit::{Edit, H1Readouts, nearest_landmarks};
+use crate::probe_recording::{ProbeConfig, record};
 
 /// What to intervene on.
 #[derive(Debug, Clone, PartialEq)]
@@ -550,7 +550,7 @@ impl InterventionReport {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use analysis::intervention::ReadoutSubspace;
+    use analysis::intervention_subspace::ReadoutSubspace;
     use analysis::probes::Feature;
     use analysis::readout::fit_readout;
     use common::testing::{actor_shape, glorot_actors};
@@ -598,7 +598,7 @@ mod tests {
     #[test]
     fn the_single_fit_is_the_readout_grids_cell_and_its_edit_reads_as_the_other_landmark() {
         let actors = glorot_actors(3, actor_shape(16), &mut stream(5, Stream::Init, 0));
-        let probes = crate::probes::vanilla_probes(&actors, 200, 7);
+        let probes = crate::probe_recording::vanilla_probes(&actors, 200, 7);
         let config = ReadoutConfig {
             seed: 7,
             step_stride: 24,

@@ -69,7 +69,7 @@ mod tests {
     use common::config::Scheme;
     use common::partner::{Partner, SeatedRun, TrainedSeat};
     use common::policy::Policy;
-    use common::sheldon::Sheldon;
+    use common::sheldon_partner::Sheldon;
     use common::testing::small_seated_run;
 
     use crate::evaluate::{EvalConfig, evaluate};

@@ -29,8 +29,8 @@ use common::policy::Policy;
 
 use crate::error::EvalError;
 use crate::evaluate::{EvalConfig, EvalReport, evaluate};
-use crate::probes::{ProbeConfig, record};
-use crate::session::acting_actors;
+use crate::evaluate_command::acting_actors;
+use crate::probe_recording::{ProbeConfig, record};
 
 /// The header of eval.csv.
 pub const EVAL_CSV_HEADER: &str =

@@ -1,5 +1,5 @@
 //! The Sheldon grid's result (reference spec §3.5): for each trained agent and each free landmark, the
-//! fraction of episodes fully covered. The evaluator's `sheldon` module runs the grid; this is the
+//! fraction of episodes fully covered. The evaluator's `sheldon_grid` module runs the grid; this is the
 //! table it fills, shared with the figures and the report.
 
 use serde::Serialize;

@@ -1,7 +1,7 @@
 //! What `intentions evaluate` does, as a library call: the deterministic evaluation, and on request
 //! the Sheldon grid, probe recording and the readout, with their files and figures.
 //!
-//! With `partners`, only the evaluation runs, of that lineup (`crate::partners`).
+//! With `partners`, only the evaluation runs, of that lineup (`crate::partner_evaluation`).
 //!
 //! Inputs are a checkpoint (trained actors + run config) or an existing `probes.npz` (readout only).
 //! Files go to the output folder: `probes.npz` (when probes are recorded), `readout.npz`,
@@ -22,10 +22,10 @@ use serde::Serialize;
 
 use crate::error::EvalError;
 use crate::evaluate::{EvalConfig, EvalReport, evaluate};
-use crate::intervene::{InterveneConfig, intervene};
-use crate::lineup::evaluate_lineup;
-use crate::probes::{ProbeConfig, record};
-use crate::sheldon::{SheldonConfig, SheldonTable, sheldon_grid};
+use crate::intervention_experiment::{InterveneConfig, intervene};
+use crate::partner_evaluation::evaluate_lineup;
+use crate::probe_recording::{ProbeConfig, record};
+use crate::sheldon_grid::{SheldonConfig, SheldonTable, sheldon_grid};
 
 /// Where the actors come from.
 #[derive(Debug)]

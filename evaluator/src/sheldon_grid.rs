@@ -20,9 +20,9 @@ use common::nn::Mlp;
 use common::policy::Policy;
 use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
-use common::sheldon::Sheldon;
+use common::sheldon_partner::Sheldon;
 
-pub use analysis::sheldon::SheldonTable;
+pub use analysis::sheldon_table::SheldonTable;
 
 use crate::episode_loop::{EpisodeHook, EpisodeLoop, OwnAgents};
 use crate::error::EvalError;
