@@ -195,3 +195,71 @@ impl<'p> OwnAgents<'p> {
         self.policy.activations(self.seating.trainer[slot])
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::sheldon_partner::Sheldon;
+
+    /// Sheldons heading for landmark (slot + 1) mod 3, recording every episode's start and end
+    /// positions in the order the loop reports them.
+    #[derive(Default)]
+    struct Recorded {
+        starts: Vec<Vec<[f64; 2]>>,
+        ends: Vec<Vec<[f64; 2]>>,
+        steps: usize,
+        batches: Vec<usize>,
+    }
+
+    fn positions(env: &SimpleSpread) -> Vec<[f64; 2]> {
+        env.agents().iter().map(|a| a.pos).collect()
+    }
+
+    impl EpisodeHook for Recorded {
+        fn begin(&mut self, _lane: usize, env: &SimpleSpread) {
+            self.starts.push(positions(env));
+        }
+        fn begin_batch(&mut self, width: usize) {
+            self.batches.push(width);
+        }
+        fn act(&mut self, _t: usize, obs: &[f32], actions: &mut [f32]) {
+            for (k, (o, a)) in obs
+                .chunks_exact(18)
+                .zip(actions.chunks_exact_mut(ACTION_DIM))
+                .enumerate()
+            {
+                Sheldon::new((k % 3 + 1) % 3).act(o, a);
+            }
+        }
+        fn after_step(&mut self, _lane: usize, _t: usize, _env: &SimpleSpread) {
+            self.steps += 1;
+        }
+        fn end(&mut self, _lane: usize, env: &SimpleSpread) {
+            self.ends.push(positions(env));
+        }
+    }
+
+    fn run(lanes: usize) -> Recorded {
+        let mut hook = Recorded::default();
+        let mut resets = stream(3, Stream::Evaluation, 0);
+        EpisodeLoop::with_lanes(EnvConfig::default(), 25, lanes).run(11, &mut resets, &mut hook);
+        hook
+    }
+
+    #[test]
+    fn lanes_in_lockstep_play_the_episodes_one_lane_plays_one_after_the_other() {
+        let one = run(1);
+        assert_eq!(one.starts.len(), 11);
+        assert_eq!(one.steps, 11 * 25);
+        assert_eq!(one.batches, vec![1; 11]);
+        assert_ne!(one.starts[0], one.starts[1], "each episode its own reset");
+        for lanes in [2, 4, 11, 16] {
+            let many = run(lanes);
+            assert_eq!(many.starts, one.starts, "{lanes} lanes");
+            assert_eq!(many.ends, one.ends, "{lanes} lanes");
+            assert_eq!(many.steps, one.steps);
+            assert_eq!(many.batches.iter().sum::<usize>(), 11);
+        }
+        assert_eq!(run(4).batches, vec![4, 4, 3], "the last batch is narrower");
+    }
+}
