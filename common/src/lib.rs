@@ -20,8 +20,9 @@ pub mod rng;
 pub mod run_dir;
 pub mod scenario;
 pub mod seating;
-pub mod sheldon;
+pub mod sheldon_partner;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
 pub mod transition;
 pub mod vec_env;
+pub mod work_sharing;

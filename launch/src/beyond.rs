@@ -22,7 +22,7 @@
 //! Each is summarised per scheme over its runs (mean, std, 95 % t-interval), and the population's
 //! cross(A) and zoo(A, P) are compared with each scheme's by Welch's test. Every number is computed
 //! from the runs' final checkpoints: the matrix with `evaluator::crossplay` (written to
-//! `OUT/crossplay/`), the zoo with `evaluator::lineup`, on the resets of seed 1 (the same episodes for
+//! `OUT/crossplay/`), the zoo with `evaluator::partner_evaluation`, on the resets of seed 1 (the same episodes for
 //! every cell).
 
 use std::fmt::Write as _;
@@ -38,7 +38,7 @@ use anyhow::{Context, Result};
 use common::checkpoint::Checkpoint;
 use common::partner::{Lineup, Partner, SeatedRun, TrainedSeat};
 use evaluator::crossplay::{CrossplayConfig, SchemeSummary, crossplay};
-use evaluator::lineup::evaluate_lineup;
+use evaluator::partner_evaluation::evaluate_lineup;
 use evaluator::view::{ViewConfig, record_view};
 use serde::Serialize;
 
@@ -285,24 +285,16 @@ pub fn write_beyond(input: &BeyondInput<'_>) -> Result<PathBuf> {
     let tasks: Vec<(usize, usize, usize)> = (0..seated.len())
         .flat_map(|a| (0..ZOO.len()).flat_map(move |p| (0..n).map(move |slot| (a, p, slot))))
         .collect();
-    let results = std::sync::Mutex::new(vec![0.0; tasks.len()]);
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    std::thread::scope(|scope| {
-        for _ in 0..input.threads.max(1) {
-            scope.spawn(|| {
-                loop {
-                    let t = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(&(a, p, slot)) = tasks.get(t) else {
-                        return;
-                    };
-                    let lineup = zoo_lineup(&seated[a], ZOO[p], slot, &seated[noisy_of(a)]);
-                    let report = evaluate_lineup(lineup, input.episodes, config.seed);
-                    results.lock().unwrap()[t] = report.all_covered;
-                }
-            });
-        }
-    });
-    let results = results.into_inner().unwrap();
+    let results = common::work_sharing::share_work(
+        tasks.len(),
+        input.threads,
+        |t| {
+            let (a, p, slot) = tasks[t];
+            let lineup = zoo_lineup(&seated[a], ZOO[p], slot, &seated[noisy_of(a)]);
+            evaluate_lineup(lineup, input.episodes, config.seed).all_covered
+        },
+        &|_, _| {},
+    );
     eprintln!("reproduce: reading held-out partners' intentions");
     let reading: Vec<[f64; 4]> = (0..seated.len())
         .map(|a| held_out_reading(&seated[a], &seated[noisy_of(a)], input.episodes as usize))
