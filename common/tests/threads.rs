@@ -75,10 +75,7 @@ fn pass(
 }
 
 fn isas() -> Vec<Isa> {
-    [Isa::Avx512, Isa::Avx2, Isa::Scalar]
-        .into_iter()
-        .filter(|i| i.supported())
-        .collect()
+    Isa::ALL.into_iter().filter(|i| i.supported()).collect()
 }
 
 #[test]

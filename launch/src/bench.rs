@@ -14,7 +14,10 @@ use learner::Learner;
 use learner::maddpg::{NetShapes, round_flops};
 use serde::Serialize;
 
+use common::nn::kernel::{Isa, force_isa};
+
 use crate::cli::{BenchArgs, BenchTarget, SchemeArg};
+use crate::fma_peak::fma_chains;
 
 #[derive(Debug, Serialize)]
 struct EnvBench {
@@ -51,7 +54,7 @@ struct PeakBench {
     gflops: f64,
     /// Their median, in GFLOP/s.
     gflops_median: f64,
-    /// The instruction set (the fastest this CPU has, the one the products run on).
+    /// The instruction set (the products' path: `--isa`, or the widest this CPU has).
     isa: String,
     /// Independent accumulators (vector registers).
     chains: usize,
@@ -59,6 +62,8 @@ struct PeakBench {
 
 #[derive(Debug, Serialize)]
 struct BenchReport {
+    /// The products' path (`--isa`, or the widest this CPU has).
+    isa: &'static str,
     #[serde(skip_serializing_if = "Option::is_none")]
     env: Option<EnvBench>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -163,7 +168,7 @@ fn bench_update(repeats: usize, scheme: Scheme, threads: usize) -> UpdateBench {
 /// `C[m,n] = A[m,k] · B[k,n]` (A stored `k×m` when `transposed_a`), the shapes of
 /// bench/reference/sgemm_rate.py, through `common::nn::gemm`; each the median of 30 samples of 100.
 fn bench_gemm(threads: usize) -> GemmBench {
-    use common::nn::kernel::{Isa, Pool};
+    use common::nn::kernel::Pool;
     use common::nn::{Op, gemm};
     use nalgebra::DMatrix;
     const SHAPES: [(&str, usize, usize, usize, bool); 6] = [
@@ -174,7 +179,7 @@ fn bench_gemm(threads: usize) -> GemmBench {
         ("dW 128x1024 . 1024x128 (A^T)", 128, 1024, 128, true),
         ("dX 1024x128 . 128x69", 1024, 128, 69, false),
     ];
-    let pool = (threads > 1).then(|| Pool::new(threads, &[], Isa::best()));
+    let pool = (threads > 1).then(|| Pool::new(threads, &[], Isa::selected()));
     let mut rng = stream(0, Stream::Replay, 11);
     let mut random =
         |r: usize, c: usize| DMatrix::from_fn(r, c, |_, _| uniform_f64(&mut rng, -1.0, 1.0) as f32);
@@ -219,12 +224,11 @@ fn bench_gemm(threads: usize) -> GemmBench {
     }
 }
 
-/// `common::nn::kernel::fma_chains` with the fastest instruction set, 10⁸ steps a repetition
+/// [`fma_chains`] on the products' path ([`Isa::selected`]), 10⁸ steps a repetition
 /// (about 0.2 s on a 3 GHz core with two 256-bit fma units), after one warm-up; the best and the
 /// median repetition.
 fn bench_peak(repeats: usize) -> PeakBench {
-    use common::nn::kernel::{Isa, fma_chains};
-    let isa = Isa::best();
+    let isa = Isa::selected();
     let steps = 100_000_000;
     let timed = || {
         let start = Instant::now();
@@ -236,7 +240,7 @@ fn bench_peak(repeats: usize) -> PeakBench {
     PeakBench {
         gflops: rates.iter().copied().fold(0.0, f64::max) / 1e9,
         gflops_median: median(rates) / 1e9,
-        isa: format!("{isa:?}"),
+        isa: isa.name().to_string(),
         chains,
     }
 }
@@ -247,6 +251,10 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     if args.learner_threads == 0 || args.learner_threads > MAX_LEARNER_THREADS {
         anyhow::bail!("--learner-threads: must be between 1 and {MAX_LEARNER_THREADS}");
     }
+    if let Some(isa) = args.isa {
+        force_isa(isa.into()).map_err(|e| anyhow::anyhow!("--isa: {e}"))?;
+    }
+    let isa = Isa::selected();
     let want_env = matches!(args.target, BenchTarget::Env | BenchTarget::All);
     let want_update = matches!(args.target, BenchTarget::Update | BenchTarget::All);
     let env = want_env.then(|| bench_env(args.repeats));
@@ -270,14 +278,15 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         let mut config = RunConfig::default();
         config.train.scheme = scheme;
         println!(
-            "update  {:>9.2} ms/round (min {:.2})  {:.3} GFLOP/round  {:.1} GFLOP/s  ({}: {} trainer updates, batch 1024, 128 units, {} thread(s))",
+            "update  {:>9.2} ms/round (min {:.2})  {:.3} GFLOP/round  {:.1} GFLOP/s  ({}: {} trainer updates, batch 1024, 128 units, {} thread(s), {})",
             u.round_ms,
             u.round_ms_min,
             u.gflop_per_round,
             u.gflops,
             scheme.name(),
             common::seating::n_trainers(&config),
-            args.learner_threads
+            args.learner_threads,
+            isa.name()
         );
     }
     let gemm = matches!(args.target, BenchTarget::Gemm).then(|| bench_gemm(args.learner_threads));
@@ -304,6 +313,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         println!(
             "{}",
             serde_json::to_string(&BenchReport {
+                isa: isa.name(),
                 env,
                 update,
                 gemm,

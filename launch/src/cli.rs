@@ -483,6 +483,31 @@ pub enum BenchTarget {
     All,
 }
 
+/// `intentions bench --isa`: a path of `common::nn::kernel::Isa`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum IsaArg {
+    /// matrixmultiply's AVX-512 kernel (`avx512f`).
+    Avx512,
+    /// The kernel module's own AVX-512 tiles (`avx512f`).
+    Avx512Tiles,
+    /// The kernel module's AVX2 + FMA tiles.
+    Avx2,
+    /// One lane, `f32::mul_add`.
+    Scalar,
+}
+
+impl From<IsaArg> for common::nn::kernel::Isa {
+    fn from(arg: IsaArg) -> Self {
+        use common::nn::kernel::Isa;
+        match arg {
+            IsaArg::Avx512 => Isa::Avx512,
+            IsaArg::Avx512Tiles => Isa::Avx512Tiles,
+            IsaArg::Avx2 => Isa::Avx2,
+            IsaArg::Scalar => Isa::Scalar,
+        }
+    }
+}
+
 /// The flags of `intentions bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -498,6 +523,11 @@ pub struct BenchArgs {
     /// Threads of the update round's passes and products (unpinned: restrict them with taskset).
     #[arg(long, default_value_t = 1)]
     pub learner_threads: usize,
+    /// The path of the products, to time each: avx512 (matrixmultiply's AVX-512 kernel),
+    /// avx512-tiles, avx2 or scalar; default the widest the CPU has. Every path gives the same
+    /// bits.
+    #[arg(long, value_enum)]
+    pub isa: Option<IsaArg>,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,

@@ -5,6 +5,7 @@ pub mod beyond;
 pub mod cli;
 pub mod crossplay;
 pub mod distributed;
+pub mod fma_peak;
 pub mod inproc;
 pub mod progress;
 pub mod reproduce;

@@ -270,7 +270,7 @@ impl Learner {
     /// given). The results are bit-identical for every thread count (`common::nn::kernel`,
     /// `common::nn::Mlp::forward`).
     pub fn set_threads(&mut self, threads: usize, cores: &[usize]) {
-        self.pool = (threads > 1).then(|| Pool::new(threads, cores, Isa::best()));
+        self.pool = (threads > 1).then(|| Pool::new(threads, cores, Isa::selected()));
     }
 
     /// Shared-all: trainer k just updated the shared networks; every other trainer's copy follows.

@@ -16,13 +16,21 @@
 //! `f32::mul_add`), so every path and every split of the output columns over threads gives the same
 //! bits. Nothing is vectorised over k.
 //!
+//! **Paths** ([`Isa`]). On a CPU with AVX-512 the products go by default to matrixmultiply itself
+//! (its AVX-512 kernel defines the bits, so they are right by construction), with the epilogue below
+//! as passes over C; the module's own AVX-512 tiles ([`Isa::Avx512Tiles`]) give the same bits but
+//! their speed has not been measured, so they run only when forced. Elsewhere the module's AVX2 + FMA
+//! tiles, or the scalar path. [`Isa::best`] picks the widest; [`force_isa`] (for benchmarks) and
+//! [`Product::run`] (for tests) take any path the CPU supports.
+//!
 //! **Layout.** A product is `m×k · k×n → m×n` on strided matrices (element (i, j) at `ptr + i·rs +
 //! j·cs`). The lanes need contiguous columns of A: when A's row stride is not 1 the product is either
 //! computed transposed (`Cᵀ = Bᵀ Aᵀ`, when Bᵀ has contiguous columns) or A is first copied into a
 //! column-major buffer. B is read in place, one broadcast per element, so the batch (the n = 1024
-//! columns) is never packed. A register tile is two vectors of rows × up to 12 columns with AVX-512
-//! (24 zmm accumulators) or 6 with AVX2 (12 of the 16 ymm registers); a tile of one vector of rows
-//! (the 5-logit and 1-value layers) is 12 columns wide on both.
+//! columns) is never packed. A register tile is two vectors of rows × up to 14 columns with AVX-512
+//! (28 of the 32 zmm registers hold accumulators) or 6 with AVX2 (12 of the 16 ymm registers); a
+//! tile of one vector of rows (the 5-logit and 1-value layers) is 28 columns wide with AVX-512 and
+//! 12 with AVX2.
 //!
 //! **Epilogue.** As it stores a tile, the kernel can add a bias (`C ← b 1ᵀ + A·B`, one rounding, as a
 //! bias-filled C with β = 1), apply a ReLU (`max(C, 0)`) and the ReLU's derivative read off an
@@ -52,12 +60,22 @@ pub const KC: usize = 256;
 /// every path's tile width, so each range is whole tiles on every path).
 pub const NR: usize = 12;
 
-/// The instruction set a product runs on. All give the same bits; they differ only in speed.
+/// The path a product runs on: an instruction set, and whose code uses it. All give the same bits;
+/// they differ only in speed. [`Isa::best`] picks the default; the others are for the tests (which
+/// run every path the CPU supports) and for `intentions bench --isa` (which times each).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Isa {
-    /// 16 lanes, `avx512f`.
+    /// `avx512f`: the products by matrixmultiply's own sgemm (its AVX-512 kernel, the one whose
+    /// order defines the bits), the epilogue as passes over C ([`run_by_matrixmultiply`]). The
+    /// default on a CPU with AVX-512: the floor that the module's own AVX-512 tiles must be measured
+    /// to beat before they replace it.
     Avx512,
-    /// 8 lanes, `avx2` and `fma`.
+    /// `avx512f`: the module's own tiles of two vectors of 16 rows × 14 columns (28 zmm
+    /// accumulators, two of A and one broadcast of B: 31 of the 32 registers) or one vector × 28
+    /// columns, the rows past m masked. Its speed has not been measured (no AVX-512 CPU was at
+    /// hand), so it is not on the default dispatch.
+    Avx512Tiles,
+    /// 8 lanes, `avx2` and `fma`: the module's tiles.
     Avx2,
     /// One lane, `f32::mul_add` (a hardware FMA where the target has one, a correctly rounded
     /// software fma otherwise).
@@ -65,7 +83,11 @@ pub enum Isa {
 }
 
 impl Isa {
-    /// The fastest instruction set this CPU has.
+    /// Every path, widest first.
+    pub const ALL: [Isa; 4] = [Isa::Avx512, Isa::Avx512Tiles, Isa::Avx2, Isa::Scalar];
+
+    /// The default path: the widest instruction set this CPU has (on AVX-512, matrixmultiply's
+    /// kernel; never [`Isa::Avx512Tiles`], whose speed is unmeasured).
     pub fn best() -> Self {
         if Isa::Avx512.supported() {
             Isa::Avx512
@@ -76,10 +98,33 @@ impl Isa {
         }
     }
 
-    /// Floats per vector.
-    fn lanes(self) -> usize {
+    /// The path of this process's products: the one [`force_isa`] set, else [`Isa::best`].
+    pub fn selected() -> Self {
+        match FORCED.load(Ordering::Relaxed) {
+            0 => Isa::best(),
+            i => Isa::ALL[i - 1],
+        }
+    }
+
+    /// The path's name, as `intentions bench --isa` takes it.
+    pub fn name(self) -> &'static str {
         match self {
-            Isa::Avx512 => 16,
+            Isa::Avx512 => "avx512",
+            Isa::Avx512Tiles => "avx512-tiles",
+            Isa::Avx2 => "avx2",
+            Isa::Scalar => "scalar",
+        }
+    }
+
+    /// Whether the products go to matrixmultiply rather than to the module's tiles.
+    fn by_matrixmultiply(self) -> bool {
+        self == Isa::Avx512
+    }
+
+    /// Floats per vector.
+    pub fn lanes(self) -> usize {
+        match self {
+            Isa::Avx512 | Isa::Avx512Tiles => 16,
             Isa::Avx2 => 8,
             Isa::Scalar => 1,
         }
@@ -91,16 +136,28 @@ impl Isa {
     }
 
     /// Columns of a register tile of one or two vectors of rows: its accumulators, A's vectors and
-    /// one broadcast must fit the vector registers (32 zmm with AVX-512: 24 + 3; 16 ymm with AVX2:
-    /// 12 + 3 for two vectors × 6 columns, 12 + 2 for one vector × 12; a two-vector 12-column AVX2
-    /// tile would spill its accumulators to the stack on every step of k, at a quarter of the
-    /// speed). A one-vector tile (the 5-logit and 1-value layers) needs one broadcast per fma, and
-    /// with 12 columns it has the 8 independent chains two 4-cycle fma units need. The width
-    /// changes only which elements share a tile, never an element's bits.
+    /// one broadcast must fit the vector registers (32 zmm with AVX-512: 28 + 2 + 1 for two vectors
+    /// × 14 columns, 28 + 1 + 1 for one vector × 28; 16 ymm with AVX2: 12 + 3 for two vectors × 6
+    /// columns, 12 + 2 for one vector × 12; a two-vector 12-column AVX2 tile would spill its
+    /// accumulators to the stack on every step of k, at a quarter of the speed). A one-vector tile
+    /// (the 5-logit and 1-value layers) needs one broadcast per fma, and with 12 columns it has the
+    /// 8 independent chains two 4-cycle fma units need. The width changes only which elements
+    /// share a tile, never an element's bits.
     fn tile_cols(self, two_vectors: bool) -> usize {
         match (self, two_vectors) {
-            (Isa::Avx512 | Isa::Scalar, _) | (Isa::Avx2, false) => NR,
+            // (`Isa::Avx512` runs matrixmultiply's kernel, not these tiles)
+            (Isa::Avx512 | Isa::Avx512Tiles, true) => AVX512_TILE_COLS,
+            (Isa::Avx512 | Isa::Avx512Tiles, false) => 2 * AVX512_TILE_COLS,
+            (Isa::Scalar, _) | (Isa::Avx2, false) => NR,
             (Isa::Avx2, true) => NR / 2,
+        }
+    }
+
+    /// Columns of C (and B) per block of [`run_tiles`]: whole tiles of both heights.
+    fn column_block(self) -> usize {
+        match self {
+            Isa::Avx512 | Isa::Avx512Tiles => 2 * AVX512_TILE_COLS,
+            Isa::Avx2 | Isa::Scalar => COLUMN_BLOCK,
         }
     }
 
@@ -108,16 +165,39 @@ impl Isa {
     pub fn supported(self) -> bool {
         match self {
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => std::is_x86_feature_detected!("avx512f"),
+            Isa::Avx512 | Isa::Avx512Tiles => std::is_x86_feature_detected!("avx512f"),
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2 => {
                 std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
             }
             #[cfg(not(target_arch = "x86_64"))]
-            Isa::Avx512 | Isa::Avx2 => false,
+            Isa::Avx512 | Isa::Avx512Tiles | Isa::Avx2 => false,
             Isa::Scalar => true,
         }
     }
+}
+
+/// Columns of a two-vector [`Isa::Avx512Tiles`] tile.
+const AVX512_TILE_COLS: usize = 14;
+
+/// The forced path: 0 for none ([`Isa::best`]), else 1 + its index in [`Isa::ALL`].
+static FORCED: AtomicUsize = AtomicUsize::new(0);
+
+/// A path this CPU cannot run.
+#[derive(Debug, thiserror::Error)]
+#[error("the {} path needs an instruction set this CPU does not have", .0.name())]
+pub struct Unsupported(pub Isa);
+
+/// Makes `isa` the path of every later product of this process ([`Isa::selected`]: the products
+/// outside a pool and the pools built after the call), for benchmarks that time each path. The bits
+/// are the same on every path, so no result changes.
+pub fn force_isa(isa: Isa) -> Result<(), Unsupported> {
+    if !isa.supported() {
+        return Err(Unsupported(isa));
+    }
+    let index = Isa::ALL.iter().position(|&i| i == isa).unwrap_or(0);
+    FORCED.store(index + 1, Ordering::Relaxed);
+    Ok(())
 }
 
 /// One product `C ← A·B + β·C` on raw strided matrices: A is `m×k`, B `k×n`, C `m×n`.
@@ -219,8 +299,8 @@ impl Product {
         if flip { self.transposed() } else { self }
     }
 
-    /// Computes the product on the calling thread with the fastest instruction set, or split over the
-    /// threads of the [`Pool`] this thread is inside [`Pool::install`] of.
+    /// Computes the product on the calling thread with [`Isa::selected`], or split over the threads
+    /// of the [`Pool`] this thread is inside [`Pool::install`] of (with the pool's path).
     ///
     /// # Safety
     /// The pointers and strides must describe `m×k`, `k×n` and `m×n` matrices inside live
@@ -228,8 +308,8 @@ impl Product {
     pub unsafe fn run_here(self) {
         let pool = INSTALLED.with(Cell::get);
         if pool.is_null() {
-            // SAFETY: forwarded; `best` is supported.
-            unsafe { self.run(Isa::best(), None) }
+            // SAFETY: forwarded; the selected path is supported (`best`, or checked by `force_isa`).
+            unsafe { self.run(Isa::selected(), None) }
         } else {
             // SAFETY: `install` keeps the pool alive while the pointer is set.
             let pool = unsafe { &*pool };
@@ -256,15 +336,19 @@ impl Product {
             return;
         }
         let p = self.oriented();
+        let run = |a: *const f32| match pool {
+            Some(pool) if pool.threads() > 1 && p.n >= 2 * NR => pool.split(isa, p, a),
+            // SAFETY: forwarded; `a` is A packed for `isa` (unused by matrixmultiply's path).
+            _ => unsafe { run_part(isa, p, a) },
+        };
+        if isa.by_matrixmultiply() {
+            // (matrixmultiply packs A and B itself)
+            return run(std::ptr::null());
+        }
         PACKED_A.with(|buffer| {
             let mut buffer = buffer.borrow_mut();
             // SAFETY: forwarded; A is read inside its bounds.
-            let a = unsafe { pack_a(&mut buffer, p, isa.panel()) };
-            match pool {
-                Some(pool) if pool.threads() > 1 && p.n >= 2 * NR => pool.split(isa, p, a),
-                // SAFETY: forwarded; `a` is A packed in panels of `isa.panel()` rows.
-                _ => unsafe { run_tiles(isa, p, a) },
-            }
+            run(unsafe { pack_a(&mut buffer, p, isa.panel()) })
         });
     }
 }
@@ -471,7 +555,7 @@ impl Pool {
         let threads = self.threads();
         self.dispatch(Work::Product { isa, product: p, a });
         // SAFETY: the caller's product; part 0 is disjoint from the workers' parts.
-        unsafe { run_tiles(isa, p.columns(part(p.n, 0, threads)), a) };
+        unsafe { run_part(isa, p.columns(part(p.n, 0, threads)), a) };
         self.wait();
     }
 
@@ -721,7 +805,7 @@ fn worker(shared: &Shared, t: usize) {
             Work::Product { isa, product, a } => {
                 // SAFETY: the dispatching thread keeps the matrices alive until `done` counts this
                 // worker; the range is disjoint from every other thread's.
-                unsafe { run_tiles(isa, product.columns(part(product.n, t, job.threads)), a) };
+                unsafe { run_part(isa, product.columns(part(product.n, t, job.threads)), a) };
             }
             Work::Call(f) => {
                 // SAFETY: the dispatching thread keeps the closure alive until `done` counts us.
@@ -753,14 +837,91 @@ unsafe fn write_empty_sum(p: Product) {
                 } else {
                     0.0
                 };
-                let v = if p.relu { v.relu() } else { v };
-                *c = if p.mask.is_null() {
-                    v
-                } else {
-                    f32::relu_grad(v, *p.mask.offset(at))
-                };
+                *c = epilogue(v, p.relu, p.mask, at);
             }
         }
+    }
+}
+
+/// Computes the product (or the columns of it that a thread of the pool takes) on path `isa`.
+///
+/// # Safety
+/// As [`Product::run`], with `a` A packed by [`pack_a`] in panels of `isa.panel()` rows (ignored,
+/// and may be null, when [`Isa::by_matrixmultiply`]).
+unsafe fn run_part(isa: Isa, p: Product, a: *const f32) {
+    // SAFETY: forwarded from the caller's contract.
+    unsafe {
+        if isa.by_matrixmultiply() {
+            run_by_matrixmultiply(p)
+        } else {
+            run_tiles(isa, p, a)
+        }
+    }
+}
+
+/// The product by matrixmultiply 0.3.11's sgemm, whose AVX-512 kernel defines the bits (module
+/// doc), with the epilogue as passes over C:
+///
+/// ```text
+/// C ← b 1ᵀ (bias)   then   C ← A·B + β·C   (β = 1 with a bias or `accumulate`, else 0)
+/// then C ← max(C, 0) (relu)   then   C ← C ⊙ [h > 0] (mask)
+/// ```
+///
+/// the same operations, element by element, as the tiles' epilogue. On a CPU without AVX-512
+/// matrixmultiply runs another kernel, whose bits differ in a few elements, so [`Isa::Avx512`] is
+/// only ever used where `avx512f` is detected (matrixmultiply's own test for its AVX-512 kernel;
+/// the workspace builds it with its `avx512` feature on a Rust new enough for it, 1.89).
+///
+/// # Safety
+/// As [`Product::run`]; k ≥ 1.
+unsafe fn run_by_matrixmultiply(p: Product) {
+    let at = |i: usize, j: usize| i as isize * p.rsc + j as isize * p.csc;
+    if !p.bias.is_null() {
+        for j in 0..p.n {
+            for i in 0..p.m {
+                // SAFETY: (i, j) is inside C, i inside the bias.
+                unsafe { *p.c.offset(at(i, j)) = *p.bias.add(i) };
+            }
+        }
+    }
+    let beta = if p.accumulate || !p.bias.is_null() {
+        1.0
+    } else {
+        0.0
+    };
+    // SAFETY: the caller's operands; C does not overlap A or B.
+    unsafe {
+        matrixmultiply::sgemm(
+            p.m, p.k, p.n, 1.0, p.a, p.rsa, p.csa, p.b, p.rsb, p.csb, beta, p.c, p.rsc, p.csc,
+        )
+    };
+    if p.relu || !p.mask.is_null() {
+        for j in 0..p.n {
+            for i in 0..p.m {
+                // SAFETY: (i, j) is inside C, and inside h (C's strides) when there is a mask.
+                unsafe {
+                    let c = p.c.offset(at(i, j));
+                    *c = epilogue(*c, p.relu, p.mask, at(i, j));
+                }
+            }
+        }
+    }
+}
+
+/// The epilogue of one element x of C at offset `at` (C's strides): `max(x, 0)` if `relu`
+/// ([`Real::relu`]), then `x ⊙ [h > 0]` with h at `mask + at` if `mask` is not null
+/// ([`Real::relu_grad`]).
+///
+/// # Safety
+/// When `mask` is not null, `mask + at` must be inside h.
+#[inline(always)]
+unsafe fn epilogue(x: f32, relu: bool, mask: *const f32, at: isize) -> f32 {
+    let x = if relu { x.relu() } else { x };
+    if mask.is_null() {
+        x
+    } else {
+        // SAFETY: the caller's contract.
+        f32::relu_grad(x, unsafe { *mask.offset(at) })
     }
 }
 
@@ -777,8 +938,8 @@ unsafe fn run_tiles(isa: Isa, p: Product, a: *const f32) {
     let mut k0 = 0;
     while k0 < p.k {
         let depth = KC.min(p.k - k0);
-        for jb in (0..p.n).step_by(COLUMN_BLOCK) {
-            let block_end = (jb + COLUMN_BLOCK).min(p.n);
+        for jb in (0..p.n).step_by(isa.column_block()) {
+            let block_end = (jb + isa.column_block()).min(p.n);
             let mut i0 = 0;
             while i0 < p.m {
                 let rows = panel.min(p.m - i0);
@@ -824,8 +985,8 @@ unsafe fn run_tiles(isa: Isa, p: Product, a: *const f32) {
     }
 }
 
-/// Columns of C (and B) per block of [`run_tiles`]: whole tiles on every path (a multiple of 6 and
-/// 12). 24 columns of B at k = 128 are 12 KiB, which stay in L1 beside a 16- or 32-row panel of A;
+/// Columns of C (and B) per block of [`run_tiles`] on AVX2 and in the scalar path: whole tiles (a
+/// multiple of 6 and 12). 24 columns of B at k = 128 are 12 KiB, which stay in L1 beside a 16- or 32-row panel of A;
 /// measured on the Zen 3 EPYC, an update round took 26–27 ms with 24 or 36 against 28 ms unblocked.
 const COLUMN_BLOCK: usize = 24;
 
@@ -872,18 +1033,9 @@ impl Tile {
     /// (i, j) must lie inside the tile, and so inside h when there is a mask.
     #[inline(always)]
     unsafe fn finish(&self, x: f32, i: usize, j: usize) -> f32 {
-        let x = if self.relu { x.relu() } else { x };
-        if self.mask.is_null() {
-            x
-        } else {
-            // SAFETY: h has C's strides and (i, j) lies inside the tile (the caller's contract).
-            let h = unsafe {
-                *self
-                    .mask
-                    .offset(i as isize * self.rsc + j as isize * self.csc)
-            };
-            f32::relu_grad(x, h)
-        }
+        let at = i as isize * self.rsc + j as isize * self.csc;
+        // SAFETY: h has C's strides and (i, j) lies inside the tile (the caller's contract).
+        unsafe { epilogue(x, self.relu, self.mask, at) }
     }
 }
 
@@ -903,14 +1055,24 @@ unsafe fn run_tile(isa: Isa, t: &Tile, two_vectors: bool, cols: usize) {
     // SAFETY: forwarded from the caller (tile inside the product, instruction set supported).
     unsafe {
         match (isa, two_vectors) {
+            // (`Isa::Avx512` runs matrixmultiply's kernel, never the tiles: `run_part`)
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, false) => {
-                dispatch!(tile_avx512, 1, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11], 12)
-            }
+            (Isa::Avx512 | Isa::Avx512Tiles, false) => dispatch!(
+                tile_avx512,
+                1,
+                [
+                    1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22,
+                    23, 24, 25, 26, 27
+                ],
+                28
+            ),
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, true) => {
-                dispatch!(tile_avx512, 2, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11], 12)
-            }
+            (Isa::Avx512 | Isa::Avx512Tiles, true) => dispatch!(
+                tile_avx512,
+                2,
+                [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13],
+                14
+            ),
             #[cfg(target_arch = "x86_64")]
             (Isa::Avx2, false) => {
                 dispatch!(tile_avx2, 1, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11], 12)
@@ -918,7 +1080,9 @@ unsafe fn run_tile(isa: Isa, t: &Tile, two_vectors: bool, cols: usize) {
             #[cfg(target_arch = "x86_64")]
             (Isa::Avx2, true) => dispatch!(tile_avx2, 2, [1, 2, 3, 4, 5], 6),
             #[cfg(not(target_arch = "x86_64"))]
-            (Isa::Avx512 | Isa::Avx2, _) => unreachable!("no such instruction set on this target"),
+            (Isa::Avx512 | Isa::Avx512Tiles | Isa::Avx2, _) => {
+                unreachable!("no such instruction set on this target")
+            }
             (Isa::Scalar, _) => tile_scalar(t, cols),
         }
     }
@@ -954,7 +1118,18 @@ unsafe fn tile_scalar(t: &Tile, cols: usize) {
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
 
-/// AVX-512 tile: `MV` vectors of 16 rows (the last one masked to `rows`) × `C` columns.
+/// AVX-512 tile ([`Isa::Avx512Tiles`]): `MV` vectors of 16 rows × `C` columns of C, one zmm
+/// accumulator per vector and column, `MV·C ≤ 28` of the 32 registers (two vectors × 14 columns,
+/// or one × 28), beside A's `MV` vectors and one broadcast of B:
+///
+/// ```text
+/// acc[v][j] ← fma(A[16v .. 16v+16, p], B[p, j], acc[v][j])   for p = 0 .. k, from +0
+/// C[16v .., j] ← start + acc[v][j], then the epilogue (Tile)
+/// ```
+///
+/// The tail, rows `rows ..` of the last vector, is masked (`__mmask16`) in every load of C, the
+/// bias and h and in every store, so nothing past the tile is read or written; packed A is
+/// zero past `rows`. Its bit tests run on every CPU with AVX-512; its speed has not been measured.
 ///
 /// # Safety
 /// As [`run_tiles`]; the CPU must have `avx512f`.
@@ -1163,103 +1338,6 @@ unsafe fn tile_avx2<const MV: usize, const C: usize>(t: &Tile) {
             }
         }
     }
-}
-
-/// What [`fma_chains`] did: the sum of its accumulators' lanes and the flops it took.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FmaChains {
-    /// Σ over every lane of every accumulator (`chains · lanes · steps · x · y` when exact).
-    pub sum: f64,
-    /// `2 · chains · lanes · steps`: one multiply and one add per lane per fma.
-    pub flops: f64,
-    /// Independent accumulators (vector registers).
-    pub chains: usize,
-}
-
-/// Independent fused-multiply-add chains in registers, with no loads or stores: the core's ceiling for
-/// any product of this module (`intentions bench peak`). Each of the accumulators, one vector register
-/// each (12 ymm with AVX2, as many as the two-vector tile's; 24 zmm with AVX-512, as the tile's; 12
-/// floats in the scalar path), every lane starting at +0, runs `acc ← fma(x, y, acc)` `steps` times;
-/// with 4-cycle fma latency and two fma units, 8 or more chains keep both units busy.
-///
-/// Panics if `isa` is not supported (a bug: callers pass [`Isa::best`] or a checked one).
-pub fn fma_chains(isa: Isa, x: f32, y: f32, steps: u64) -> FmaChains {
-    assert!(isa.supported(), "{isa:?} is not supported by this CPU");
-    // opaque operands, so that the chains cannot be folded
-    let (x, y) = std::hint::black_box((x, y));
-    let (sum, chains) = match isa {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: avx512f is supported (asserted above).
-        Isa::Avx512 => (unsafe { fma_chains_avx512(x, y, steps) }, 24),
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: avx2 and fma are supported (asserted above).
-        Isa::Avx2 => (unsafe { fma_chains_avx2(x, y, steps) }, 12),
-        #[cfg(not(target_arch = "x86_64"))]
-        Isa::Avx512 | Isa::Avx2 => unreachable!("no such instruction set on this target"),
-        Isa::Scalar => {
-            let mut acc = [0.0f32; 12];
-            for _ in 0..steps {
-                for a in acc.iter_mut() {
-                    *a = x.mul_add(y, *a);
-                }
-            }
-            (lane_sum(&acc), 12)
-        }
-    };
-    FmaChains {
-        sum,
-        flops: 2.0 * (chains * isa.lanes()) as f64 * steps as f64,
-        chains,
-    }
-}
-
-/// The sum, in f64, of the accumulators' lanes (vector registers stored to `lanes`).
-fn lane_sum(lanes: &[f32]) -> f64 {
-    lanes.iter().map(|&a| f64::from(a)).sum()
-}
-
-/// [`fma_chains`] on 12 ymm accumulators.
-///
-/// # Safety
-/// The CPU must have `avx2` and `fma`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn fma_chains_avx2(x: f32, y: f32, steps: u64) -> f64 {
-    let (x, y) = (_mm256_set1_ps(x), _mm256_set1_ps(y));
-    let mut acc = [_mm256_setzero_ps(); 12];
-    for _ in 0..steps {
-        for a in acc.iter_mut() {
-            *a = _mm256_fmadd_ps(x, y, *a);
-        }
-    }
-    let mut lanes = [0.0f32; 12 * 8];
-    for (a, out) in acc.iter().zip(lanes.chunks_exact_mut(8)) {
-        // SAFETY: 8 floats of a local array.
-        unsafe { _mm256_storeu_ps(out.as_mut_ptr(), *a) };
-    }
-    lane_sum(&lanes)
-}
-
-/// [`fma_chains`] on 24 zmm accumulators.
-///
-/// # Safety
-/// The CPU must have `avx512f`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn fma_chains_avx512(x: f32, y: f32, steps: u64) -> f64 {
-    let (x, y) = (_mm512_set1_ps(x), _mm512_set1_ps(y));
-    let mut acc = [_mm512_setzero_ps(); 24];
-    for _ in 0..steps {
-        for a in acc.iter_mut() {
-            *a = _mm512_fmadd_ps(x, y, *a);
-        }
-    }
-    let mut lanes = [0.0f32; 24 * 16];
-    for (a, out) in acc.iter().zip(lanes.chunks_exact_mut(16)) {
-        // SAFETY: 16 floats of a local array.
-        unsafe { _mm512_storeu_ps(out.as_mut_ptr(), *a) };
-    }
-    lane_sum(&lanes)
 }
 
 #[cfg(test)]
@@ -1494,18 +1572,18 @@ mod tests {
     }
 
     impl Case {
-        /// Runs the case's product with the epilogue `set` puts in, on every instruction set alone
-        /// and on the best one over a pool of two, and compares C's bits with `expected`.
+        /// Runs the case's product with the epilogue `set` puts in, on every path the CPU supports,
+        /// alone and over a pool of two, and compares C's bits with `expected`.
         fn assert_epilogue(&self, expected: &[u32], what: &str, set: impl Fn(&mut Product)) {
-            let pool = Pool::new(2, &[], Isa::best());
             for isa in supported_paths() {
+                let pool = Pool::new(2, &[], isa);
                 for pool in [None, Some(&pool)] {
                     let mut c = self.c0.clone();
                     let mut p = self.product(&mut c);
                     set(&mut p);
                     // SAFETY: the case's buffers (and whatever `set` points at, which the caller
                     // sized); `isa` is supported.
-                    unsafe { p.run(if pool.is_some() { Isa::best() } else { isa }, pool) };
+                    unsafe { p.run(isa, pool) };
                     let got: Vec<u32> = c.iter().map(|x| x.to_bits()).collect();
                     assert_eq!(
                         got,
@@ -1520,10 +1598,7 @@ mod tests {
     }
 
     fn supported_paths() -> Vec<Isa> {
-        [Isa::Avx512, Isa::Avx2, Isa::Scalar]
-            .into_iter()
-            .filter(|isa| isa.supported())
-            .collect()
+        Isa::ALL.into_iter().filter(|isa| isa.supported()).collect()
     }
 
     /// Whether matrixmultiply 0.3.11 runs its AVX-512 kernel here: the one whose bits the module
@@ -1546,23 +1621,6 @@ mod tests {
                 let differ = got.iter().zip(&expected).filter(|(g, e)| g != e).count();
                 assert_eq!(differ, 0, "{isa:?} at {shape:?}: {differ} elements differ");
             }
-        }
-    }
-
-    #[test]
-    fn the_fma_chains_run_every_step_on_every_lane() {
-        for isa in supported_paths() {
-            // x·y = 0.25 exactly, and every partial sum up to 250 is exact in f32
-            let steps = 1000;
-            let run = fma_chains(isa, 0.5, 0.5, steps);
-            let lanes = (run.chains * isa.lanes()) as f64;
-            assert_eq!(run.sum, lanes * 0.25 * steps as f64, "{isa:?}");
-            assert_eq!(run.flops, 2.0 * lanes * steps as f64, "{isa:?}");
-            assert!(
-                run.chains >= 8,
-                "{isa:?}: too few chains to fill two 4-cycle fma units"
-            );
-            assert_eq!(fma_chains(isa, 1.5, -2.0, 0).sum, 0.0, "{isa:?}");
         }
     }
 
@@ -1591,6 +1649,170 @@ mod tests {
                     case.ours(isa, None),
                     "{isa:?} at {shape:?}"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn dispatch_picks_the_widest_path_the_cpu_has() {
+        #[cfg(target_arch = "x86_64")]
+        let widest = if std::is_x86_feature_detected!("avx512f") {
+            Isa::Avx512
+        } else if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            Isa::Avx2
+        } else {
+            Isa::Scalar
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let widest = Isa::Scalar;
+        eprintln!("widest path on this CPU: {widest:?}");
+        assert_eq!(Isa::best(), widest);
+        // nothing in the tests forces a path
+        assert_eq!(Isa::selected(), widest);
+        assert!(
+            Isa::ALL
+                .iter()
+                .all(|isa| isa.supported() == (isa.lanes() <= widest.lanes()))
+        );
+    }
+
+    /// Shapes that reach every compiled tile width of every path (1 to 28 columns) and every row
+    /// tail of one and two vectors (m around 8, 16 and 32), in both orientations of C.
+    fn tile_edge_shapes() -> Vec<Shape> {
+        let mut all = Vec::new();
+        for (i, m) in [1, 5, 8, 9, 15, 16, 17, 24, 31, 32, 33, 47]
+            .into_iter()
+            .enumerate()
+        {
+            for n in 1..=30 {
+                all.push(Shape {
+                    m,
+                    k: 3 + (n + i) % 9,
+                    n,
+                    a_transposed: n % 2 == 0,
+                    b_transposed: n % 3 == 0,
+                    b_skip: n % 2,
+                    accumulate: n % 4 < 2,
+                    c_transposed: n % 5 == 0,
+                });
+            }
+        }
+        all
+    }
+
+    /// Checks `isa` against the defining order at `shapes` (plain products) and at their β = 0
+    /// versions with a bias, a ReLU and a mask in the epilogue.
+    fn assert_defining_bits(isa: Isa, shapes: &[Shape], seed: u64) {
+        for (i, &shape) in shapes.iter().enumerate() {
+            let case = Case::new(shape, seed + i as u64);
+            assert_eq!(
+                case.ours(isa, None),
+                case.defining_order(),
+                "{isa:?} at {shape:?}"
+            );
+            let case = Case::new(
+                Shape {
+                    accumulate: false,
+                    ..shape
+                },
+                seed + i as u64,
+            );
+            let mut rng = Pcg64Mcg::seed_from_u64(seed + 7 + i as u64);
+            let h: Vec<f32> = (0..shape.m * shape.n).map(|_| sample(&mut rng)).collect();
+            let expected: Vec<u32> = case
+                .defining_order()
+                .into_iter()
+                .zip(&h)
+                .map(|(b, &h)| {
+                    let x = crate::nn::Real::relu(f32::from_bits(b));
+                    crate::nn::Real::relu_grad(x, h).to_bits()
+                })
+                .collect();
+            let mut c = case.c0.clone();
+            let mut p = case.product(&mut c);
+            p.relu = true;
+            p.mask = h.as_ptr();
+            // SAFETY: the case's buffers and h, of C's size; `isa` is supported (the callers').
+            unsafe { p.run(isa, None) };
+            let got: Vec<u32> = c.iter().map(|x| x.to_bits()).collect();
+            assert_eq!(got, expected, "{isa:?}, relu and mask, at {shape:?}");
+        }
+    }
+
+    #[test]
+    fn every_tile_width_and_row_tail_gives_the_defining_orders_bits_on_every_path() {
+        for isa in supported_paths() {
+            assert_defining_bits(isa, &tile_edge_shapes(), 3000);
+        }
+    }
+
+    #[test]
+    fn the_avx512_tiles_give_the_defining_orders_bits_wherever_the_cpu_has_avx512() {
+        if !Isa::Avx512Tiles.supported() {
+            eprintln!("skipped: no AVX-512 on this CPU, the AVX-512 tiles cannot run here");
+            return;
+        }
+        assert_defining_bits(Isa::Avx512Tiles, &shapes(), 4000);
+        assert_defining_bits(Isa::Avx512Tiles, &tile_edge_shapes(), 5000);
+        let pool = Pool::new(2, &[], Isa::Avx512Tiles);
+        for (i, shape) in shapes().into_iter().enumerate() {
+            let case = Case::new(shape, 6000 + i as u64);
+            let one = case.ours(Isa::Avx512Tiles, None);
+            assert_eq!(one, case.defining_order(), "{shape:?}");
+            assert_eq!(case.ours(Isa::Avx512Tiles, Some(&pool)), one, "{shape:?}");
+        }
+    }
+
+    #[test]
+    fn matrixmultiplys_path_is_its_product_then_the_epilogue_on_one_thread_or_two() {
+        // Runs on every CPU: matrixmultiply's own kernel here (AVX-512 or not) against itself with
+        // the bias filled in first and the ReLU and mask applied after, as separate passes.
+        let pool = Pool::new(2, &[], Isa::best());
+        for (case, mut rng) in overwrite_cases(800, 1800) {
+            let shape = case.shape;
+            let bias: Vec<f32> = (0..shape.m).map(|_| sample(&mut rng)).collect();
+            let h: Vec<f32> = (0..shape.m * shape.n).map(|_| sample(&mut rng)).collect();
+            let row = |e: usize| {
+                if shape.c_transposed {
+                    e / shape.n
+                } else {
+                    e % shape.m
+                }
+            };
+            let filled = Case {
+                c0: (0..shape.m * shape.n).map(|e| bias[row(e)]).collect(),
+                shape: Shape {
+                    accumulate: true,
+                    ..shape
+                },
+                a: case.a.clone(),
+                b: case.b.clone(),
+            };
+            let expected: Vec<u32> = filled
+                .matrixmultiply()
+                .into_iter()
+                .zip(&h)
+                .map(|(b, &h)| {
+                    let x = crate::nn::Real::relu(f32::from_bits(b));
+                    crate::nn::Real::relu_grad(x, h).to_bits()
+                })
+                .collect();
+            let bits = |c: &[f32]| c.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            for two_threads in [false, true] {
+                let mut c = case.c0.clone();
+                let mut p = case.product(&mut c);
+                p.bias = bias.as_ptr();
+                p.relu = true;
+                p.mask = h.as_ptr();
+                let p = p.oriented();
+                if two_threads && p.n >= 2 * NR {
+                    // matrixmultiply's path runs on any CPU, whatever the pool was built for
+                    pool.split(Isa::Avx512, p, std::ptr::null());
+                } else {
+                    // SAFETY: the case's buffers, h of C's size, the bias of its rows.
+                    unsafe { run_by_matrixmultiply(p) };
+                }
+                assert_eq!(bits(&c), expected, "two threads {two_threads} at {shape:?}");
             }
         }
     }
