@@ -1,5 +1,5 @@
-//! The report of the 60 000-episode reproduction (`results/paper-60k`) is rebuilt byte for byte from its run
-//! summaries: what `intentions reproduce` does when every run is finished.
+//! The reports of the reproductions (`results/paper-60k`, `results/paper`) are rebuilt byte for byte
+//! from their run summaries: what `intentions reproduce` does when every run is finished.
 
 use std::path::{Path, PathBuf};
 
@@ -7,8 +7,18 @@ use analysis::report::{ReportMeta, RunSummary, write_report};
 
 #[test]
 fn the_delivered_report_and_summary_csv_are_rebuilt_byte_for_byte_from_the_run_summaries() {
+    rebuilds_byte_for_byte("results/paper-60k");
+}
+
+#[test]
+fn the_100_000_episode_report_and_summary_csv_are_rebuilt_byte_for_byte_from_the_run_summaries() {
+    rebuilds_byte_for_byte("results/paper");
+}
+
+/// Writes the report of the runs in `folder` and compares it and summary.csv with the committed ones.
+fn rebuilds_byte_for_byte(folder: &str) {
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    let paper = repo.join("results/paper-60k");
+    let paper = repo.join(folder);
     let mut runs: Vec<RunSummary> = std::fs::read_dir(paper.join("runs"))
         .unwrap()
         .map(|e| e.unwrap().path().join("summary.json"))
@@ -36,7 +46,8 @@ fn the_delivered_report_and_summary_csv_are_rebuilt_byte_for_byte_from_the_run_s
         wall_seconds: wall,
         eval_episodes: 4000,
     };
-    let out = std::env::temp_dir().join(format!("intentions-report-golden-{}", std::process::id()));
+    let tag = folder.replace('/', "-");
+    let out = std::env::temp_dir().join(format!("intentions-report-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&out).unwrap();
     let report = write_report(&out, &runs, &meta).unwrap();
     assert!(
