@@ -2,10 +2,14 @@
 # Side-by-side speed comparison with the reference programs of bench/reference, in one sitting,
 # alternated ROUNDS times (default 3) so that machine noise hits both sides, then a table of
 # medians and ratios (ours / reference), and the round against the core's fma peak (`bench peak`,
-# the best of all rounds): its products alone at that peak, against issue 8's target of 0.8 × XLA.
-#   bench/compare.sh [ROUNDS]
+# the best of all rounds): its products alone at that peak, against the target of 0.8 × XLA.
+# Then, per path of the products this CPU has (`intentions bench --isa`: avx512, avx512-tiles,
+# avx2; scalar only on a CPU with neither; the list in ISAS overrides it), the one-core round,
+# its share of the core's fma peak and of the path's own, and its ratio to XLA's one-core round.
+# The tables also go to docs/performance.md, between <!-- compare:begin --> and <!-- compare:end -->.
+#   bench/compare.sh [ROUNDS]          ISAS="avx2 scalar" bench/compare.sh 1
 # One core: everything pinned to core 0. Two cores: taskset -c 0,1, our round with
-# --learner-threads 2, JAX with its default threading. Needs the venv: bench/reference/setup.sh.
+# --learner-threads 2, JAX with its default threading. Sets up its venv: bench/reference/setup.sh.
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 REPO="$(cd "$HERE/.." && pwd)"
@@ -18,6 +22,15 @@ PY="$REPO/.venv-bench/bin/python"
 OUT="$(mktemp -d)"
 XLA_1CORE="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 NOBLAS=(env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1)
+has() { grep -m1 '^flags' /proc/cpuinfo | grep -qw "$1"; }
+if [ -z "${ISAS:-}" ]; then
+    ISAS=""
+    has avx512f && ISAS="avx512 avx512-tiles"
+    has avx2 && has fma && ISAS="$ISAS avx2"
+    # the scalar path (a round takes seconds) only where there is no vector path
+    [ -n "$ISAS" ] || ISAS="scalar"
+fi
+LOAD_START="$(cut -d' ' -f1-3 /proc/loadavg)"
 for r in $(seq 1 "$ROUNDS"); do
     echo "### round $r of $ROUNDS (load $(cut -d' ' -f1-3 /proc/loadavg))"
     taskset -c 0 "$BIN" bench env --repeats 5 --json >>"$OUT/env.jsonl"
@@ -32,11 +45,17 @@ for r in $(seq 1 "$ROUNDS"); do
     taskset -c 0 "$BIN" bench gemm --json >>"$OUT/gemm.jsonl"
     taskset -c 0 "$BIN" bench peak --json >>"$OUT/peak.jsonl"
     "${NOBLAS[@]}" taskset -c 0 "$PY" "$HERE/reference/sgemm_rate.py" >"$OUT/sgemm-$r.json"
+    for isa in $ISAS; do
+        taskset -c 0 "$BIN" bench update --repeats 7 --isa "$isa" --json >>"$OUT/update1-$isa.jsonl"
+        taskset -c 0 "$BIN" bench peak --isa "$isa" --json >>"$OUT/peak-$isa.jsonl"
+    done
 done
-echo "### $(lscpu | sed -n 's/^Model name: *//p'), $(nproc) cores; raw outputs in $OUT"
-python3 - "$OUT" <<'EOF'
-import glob, json, statistics, sys
-out = sys.argv[1]
+CPU="$(lscpu | sed -n 's/^Model name: *//p')"
+echo "### $CPU, $(nproc) cores; raw outputs in $OUT"
+python3 - "$OUT" "$REPO/docs/performance.md" "$CPU" "$ROUNDS" "$ISAS" "$LOAD_START" \
+    "$(cut -d' ' -f1-3 /proc/loadavg)" "$(git rev-parse --short HEAD)" <<'EOF'
+import datetime, glob, json, os, re, statistics, sys
+out, doc, cpu, rounds, isas, load_start, load_end, commit = sys.argv[1:]
 med = statistics.median
 jl = lambda f: [json.loads(l) for l in open(f"{out}/{f}")]
 env = med(x["env"]["steps_per_second"] for x in jl("env.jsonl"))
@@ -44,6 +63,7 @@ mpe2 = med(float(l.split("median")[1].split()[0]) for l in open(f"{out}/mpe2.txt
 one = med(x["update"]["round_ms"] for x in jl("update1.jsonl"))
 two = med(x["update"]["round_ms"] for x in jl("update2.jsonl"))
 gflop = jl("update1.jsonl")[0]["update"]["gflop_per_round"]
+default_isa = jl("update1.jsonl")[0]["isa"]
 jax1 = med(json.load(open(f))["median_ms"] for f in glob.glob(f"{out}/jax1-*.json"))
 jax2 = med(json.load(open(f))["median_ms"] for f in glob.glob(f"{out}/jax2-*.json"))
 ours_gemm = med(x["gemm"]["gflops"] for x in jl("gemm.jsonl"))
@@ -66,8 +86,47 @@ rows = [
     ("round GFLOP/s / fma peak (1 core)", f"{rate:.1f}", f"{peak:.1f} (fma peak)", rate / peak),
     ("round's products at the fma peak, ms", f"{gflop / peak * 1e3:.2f}", f"{0.8 * jax1:.2f} (0.8 × XLA)", gflop / peak * 1e3 / (0.8 * jax1)),
 ]
-print(f"| {'medians':<38} | {'ours':>12} | {'reference':>22} | ours / ref |")
-print(f"|{'-' * 40}|{'-' * 14}|{'-' * 24}|-----------:|")
-for name, a, b, r in rows:
-    print(f"| {name:<38} | {a:>12} | {b:>22} | {r:>10.2f} |")
+table = [f"| {'medians (products: ' + default_isa + ')':<38} | {'ours':>12} | {'reference':>22} | ours / ref |",
+         f"|{'-' * 40}|{'-' * 14}|{'-' * 24}|-----------:|"]
+table += [f"| {name:<38} | {a:>12} | {b:>22} | {r:>10.2f} |" for name, a, b, r in rows]
+paths = [f"| {'path (1 core)':<14} | {'round ms':>9} | {'GFLOP/s':>8} | {'path peak':>9} | "
+         f"{'share of path peak':>18} | {'share of core peak':>18} | {'ours / XLA':>10} |",
+         f"|{'-' * 16}|{'-' * 10}:|{'-' * 9}:|{'-' * 10}:|{'-' * 19}:|{'-' * 19}:|{'-' * 11}:|"]
+for isa in isas.split():
+    ms = med(x["update"]["round_ms"] for x in jl(f"update1-{isa}.jsonl"))
+    own = max(x["peak"]["gflops"] for x in jl(f"peak-{isa}.jsonl"))
+    r = gflop / ms * 1e3
+    paths.append(f"| {isa:<14} | {ms:>9.2f} | {r:>8.1f} | {own:>9.1f} | {r / own:>18.2f} | "
+                 f"{r / peak:>18.2f} | {ms / jax1:>10.2f} |")
+print("\n".join(table))
+print()
+print("\n".join(paths))
+flags = open("/proc/cpuinfo").read().split("flags", 1)[1].split("\n", 1)[0].split()
+isa_flags = " ".join(f for f in ("avx512f", "avx2", "fma") if f in flags) or "no avx2/avx512"
+date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+block = "\n".join([
+    "<!-- compare:begin -->",
+    f"`bench/compare.sh {rounds}` at {commit}, {date}: {cpu}, {os.cpu_count()} cores, {isa_flags}; "
+    f"load average {load_start} at the start, {load_end} at the end.",
+    "",
+    f"Method: {rounds} round(s) alternating ours and the reference programs of bench/reference in one "
+    "sitting, each figure the median over the rounds of per-round medians (the fma peak: the best "
+    "repetition of all rounds). One core: `taskset -c 0`, XLA with one thread; two cores: "
+    "`taskset -c 0,1`, `--learner-threads 2`, XLA with its default threading. The update round is "
+    f"{gflop:.3f} GFLOP (vanilla, 3 agents, batch 1024, 128 units).",
+    "",
+    *table,
+    "",
+    "Per path of the products (`intentions bench update --isa PATH`, one core; the path peak is "
+    "`bench peak --isa PATH`, the core peak the widest path's):",
+    "",
+    *paths,
+    "<!-- compare:end -->",
+])
+text = open(doc).read() if os.path.exists(doc) else "# Performance\n\n"
+pattern = re.compile(r"<!-- compare:begin -->.*?<!-- compare:end -->", re.S)
+text = pattern.sub(lambda _: block, text) if pattern.search(text) else text.rstrip("\n") + "\n\n" + block + "\n"
+os.makedirs(os.path.dirname(doc), exist_ok=True)
+open(doc, "w").write(text)
+print(f"wrote {doc}")
 EOF
