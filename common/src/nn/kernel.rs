@@ -56,8 +56,9 @@ use super::Real;
 
 /// Length of the k blocks whose partial sums are added into C one at a time (matrixmultiply's `S_KC`).
 pub const KC: usize = 256;
-/// Columns of C per AVX-512 register tile, and the unit of the threads' column ranges (a multiple of
-/// every path's tile width, so each range is whole tiles on every path).
+/// The unit of the threads' column ranges, and the width of the one-vector AVX2 and the scalar tiles
+/// (a multiple of the AVX2 tiles' widths, so each range is whole tiles there; an AVX-512 range ends
+/// in a narrower tile, which changes no bits).
 pub const NR: usize = 12;
 
 /// The path a product runs on: an instruction set, and whose code uses it. All give the same bits;
