@@ -55,6 +55,22 @@ impl RunDir {
         self.root.join("eval-final.json")
     }
 
+    /// `summary.json`: what `intentions reproduce` records of a finished run (its evaluation and
+    /// readout digest, its times).
+    pub fn summary(&self) -> PathBuf {
+        self.root.join("summary.json")
+    }
+
+    /// `readout.npz`: the final readouts of every reader, target, step and feature.
+    pub fn readout(&self) -> PathBuf {
+        self.root.join("readout.npz")
+    }
+
+    /// `probes.npz`: the final probes the readouts are fitted on.
+    pub fn probes(&self) -> PathBuf {
+        self.root.join("probes.npz")
+    }
+
     /// One row per resume of the run ([`Resume`]).
     pub fn resumes(&self) -> PathBuf {
         self.root.join("resumes.csv")
