@@ -73,6 +73,19 @@ pub enum SchemeArg {
     Population,
 }
 
+impl From<SchemeArg> for common::config::Scheme {
+    fn from(scheme: SchemeArg) -> Self {
+        use common::config::Scheme;
+        match scheme {
+            SchemeArg::Vanilla => Scheme::Vanilla,
+            SchemeArg::Shuffle => Scheme::Shuffle,
+            SchemeArg::Shared => Scheme::Shared,
+            SchemeArg::Ensemble => Scheme::Ensemble,
+            SchemeArg::Population => Scheme::Population,
+        }
+    }
+}
+
 /// When a shuffle permutation or ensemble members are redrawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum EveryArg {
@@ -391,12 +404,50 @@ pub struct ReproduceArgs {
     /// Episodes of each evaluation, of each of the 9 Sheldon configurations and of the probes.
     #[arg(long, default_value_t = DeployConfig::default().final_eval_episodes)]
     pub eval_episodes: u64,
-    /// Runs at a time; run k is pinned to core k of --cores.
-    #[arg(long, default_value_t = 2)]
-    pub jobs: usize,
-    /// Cores for the jobs.
-    #[arg(long, value_delimiter = ',', default_values_t = DeployConfig::default().cores)]
-    pub cores: Vec<usize>,
+    /// Runs at a time [default: one per core of --cores]; more runs than cores share them, run k on
+    /// core k mod n.
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Cores for the runs [default: every online core; with --cell, the cores this process may run
+    /// on].
+    #[arg(long, value_delimiter = ',')]
+    pub cores: Option<Vec<usize>>,
+    /// Every run on one core, even when a second core would shorten the grid (by default the
+    /// longest runs take two cores and two learner threads when cores would otherwise idle: the
+    /// results do not depend on it).
+    #[arg(long)]
+    pub one_core_per_run: bool,
+    /// Without a terminal (a log), a progress line per running run every this many seconds.
+    #[arg(long, value_name = "SECONDS", default_value_t = GRID_PROGRESS_EVERY_SECONDS)]
+    pub progress_every: f64,
+    /// Print the unfinished runs as plain commands (one `intentions reproduce … --cell RUN` each, then
+    /// the report's) for any scheduler, and exit.
+    #[arg(long, conflicts_with_all = ["slurm", "report_only", "cell"])]
+    pub plan: bool,
+    /// Write a Slurm job array of the unfinished runs and a dependent job for the report into
+    /// OUT/slurm/ (docs/cluster.md); the optional value holds extra sbatch options, e.g.
+    /// `--slurm='--partition=cpu --account=lab'` (their --time, --mem or --cpus-per-task replace the
+    /// estimates).
+    #[arg(
+        long,
+        value_name = "SBATCH_OPTIONS",
+        num_args = 0..=1,
+        require_equals = true,
+        default_missing_value = "",
+        allow_hyphen_values = true,
+        conflicts_with_all = ["report_only", "cell"]
+    )]
+    pub slurm: Option<String>,
+    /// With --slurm: submit the scripts (sbatch) instead of only writing them.
+    #[arg(long, requires = "slurm")]
+    pub submit: bool,
+    /// Write the report from the finished runs of OUT and name the missing ones; trains nothing.
+    #[arg(long, conflicts_with = "cell")]
+    pub report_only: bool,
+    /// Train (or resume) and evaluate only this run of the grid, SCHEME-SEED (what a cluster task
+    /// does; see --plan).
+    #[arg(long, value_name = "SCHEME-SEED")]
+    pub cell: Option<crate::reproduce::plan::Cell>,
     /// Keep each run's probes.npz (335 MB each at 4000 episodes) instead of deleting it after the readout.
     #[arg(long)]
     pub keep_probes: bool,
@@ -435,6 +486,9 @@ pub struct ReproduceArgs {
     #[command(flatten)]
     pub sizes: SizeArgs,
 }
+
+/// Seconds between the progress lines of `reproduce` in a log.
+pub const GRID_PROGRESS_EVERY_SECONDS: f64 = 300.0;
 
 /// Network and batch sizes of `train`, also settable for a whole `reproduce` grid.
 #[derive(Debug, Clone, Args)]
