@@ -192,3 +192,48 @@ pub fn send_signal(pid: u32, signal: &str) {
         .arg(pid.to_string())
         .status();
 }
+
+/// `intentions reproduce --out OUT` of a tiny grid: `schemes` × `seeds` seeds × `episodes` episodes,
+/// the [`TINY`] sizes, 40 evaluation episodes, probes of 100 episodes every `probe_every` (0: none).
+pub fn tiny_grid(
+    out: &Path,
+    schemes: &str,
+    seeds: &str,
+    episodes: &str,
+    probe_every: &str,
+) -> Vec<String> {
+    // the sizes of TINY, without its --quiet (a `train` flag)
+    let sizes: Vec<&str> = TINY.iter().copied().filter(|&a| a != "--quiet").collect();
+    grid(out, schemes, seeds, episodes, probe_every, &sizes)
+}
+
+/// [`tiny_grid`] with other network and batch `sizes` (`--hidden`, `--batch-size`, `--min-replay`).
+pub fn grid(
+    out: &Path,
+    schemes: &str,
+    seeds: &str,
+    episodes: &str,
+    probe_every: &str,
+    sizes: &[&str],
+) -> Vec<String> {
+    let out = out.to_str().expect("a UTF-8 path");
+    let mut args = vec![
+        "reproduce",
+        "--out",
+        out,
+        "--schemes",
+        schemes,
+        "--seeds",
+        seeds,
+        "--episodes",
+        episodes,
+        "--eval-episodes",
+        "40",
+        "--probe-every",
+        probe_every,
+        "--probe-episodes",
+        "100",
+    ];
+    args.extend_from_slice(sizes);
+    args.into_iter().map(str::to_owned).collect()
+}

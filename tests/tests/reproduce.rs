@@ -5,56 +5,50 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use tests::{TempDir, binary, send_signal, stderr, wait_for};
+use tests::{TempDir, binary, send_signal, stderr, tiny_grid, wait_for};
 
-/// A tiny grid: small networks, short runs, few evaluation episodes.
-fn tiny_grid(
+/// The tiny grid of these tests: vanilla runs, `jobs` at a time.
+fn tiny_vanilla_grid(
     out: &Path,
     seeds: &str,
     episodes: &str,
     jobs: &str,
     probe_every: &str,
 ) -> Vec<String> {
-    [
-        "reproduce",
-        "--out",
-        out.to_str().unwrap(),
-        "--schemes",
-        "vanilla",
-        "--seeds",
-        seeds,
-        "--episodes",
-        episodes,
-        "--eval-episodes",
-        "40",
-        "--probe-every",
-        probe_every,
-        "--probe-episodes",
-        "100",
-        "--jobs",
-        jobs,
-        "--min-replay",
-        "400",
-        "--batch-size",
-        "64",
-        "--hidden",
-        "16",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect()
+    let mut args = tiny_grid(out, "vanilla", seeds, episodes, probe_every);
+    args.extend(["--jobs".to_owned(), jobs.to_owned()]);
+    args
 }
 
 #[test]
 fn the_grid_is_trained_by_the_processes_and_its_evaluator_writes_every_file() {
     let tmp = TempDir::new("reproduce-grid");
     let out = tmp.path.join("grid");
-    let args = tiny_grid(&out, "2", "2000", "2", "1000");
+    let mut args = tiny_vanilla_grid(&out, "2", "2000", "2", "1000");
+    // in a log (no terminal), a line per running run every 0.2 s
+    args.extend(["--progress-every".to_owned(), "0.2".to_owned()]);
     let run = std::process::Command::new(binary("intentions"))
         .args(&args)
         .output()
         .unwrap();
-    assert!(run.status.success(), "{}", stderr(&run));
+    let err = stderr(&run);
+    assert!(run.status.success(), "{err}");
+    let first = err.lines().next().unwrap_or_default();
+    assert!(
+        first.starts_with("reproduce: 2 runs")
+            && first.contains("(every online core), 2 at a time"),
+        "{err}"
+    );
+    let progress: Vec<&str> = err
+        .lines()
+        .filter(|l| l.contains("/2000 episodes") && l.contains("runs done, about"))
+        .collect();
+    assert!(
+        progress
+            .iter()
+            .any(|l| l.starts_with("reproduce: vanilla-1 ")),
+        "no progress line of vanilla-1:\n{err}"
+    );
     for seed in [1, 2] {
         let dir = out.join(format!("runs/vanilla-{seed}"));
         let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
@@ -117,7 +111,7 @@ fn an_interrupt_with_queued_runs_ends_reproduce_promptly_after_the_running_one_s
     let tmp = TempDir::new("reproduce-interrupt");
     let out = tmp.path.join("grid");
     // one job, three runs long enough to be interrupted in the first
-    let args = tiny_grid(&out, "3", "50000", "1", "0");
+    let args = tiny_vanilla_grid(&out, "3", "50000", "1", "0");
     // (no probes during training: the run is interrupted long before its end)
     let mut child = std::process::Command::new(binary("intentions"))
         .args(&args)
@@ -146,4 +140,86 @@ fn an_interrupt_with_queued_runs_ends_reproduce_promptly_after_the_running_one_s
     assert!(!out.join("runs/vanilla-2").exists());
     assert!(!out.join("runs/vanilla-3").exists());
     assert!(first.read_dir().unwrap().count() > 0);
+}
+
+#[test]
+fn the_plan_prints_a_command_per_unfinished_run_and_the_report_only_names_what_is_missing() {
+    let tmp = TempDir::new("reproduce-plan");
+    let out = tmp.path.join("grid");
+    let mut args = tiny_grid(&out, "vanilla,shared", "2", "2000", "0");
+    args.push("--plan".into());
+    let plan = std::process::Command::new(binary("intentions"))
+        .args(&args)
+        .output()
+        .unwrap();
+    assert!(plan.status.success(), "{}", stderr(&plan));
+    let text = String::from_utf8_lossy(&plan.stdout).into_owned();
+    let cells: Vec<&str> = text
+        .lines()
+        .filter_map(|l| l.split(" --cell ").nth(1))
+        .map(|rest| rest.split_whitespace().next().unwrap())
+        .collect();
+    // longest first: vanilla before shared
+    assert_eq!(
+        cells,
+        ["vanilla-1", "vanilla-2", "shared-1", "shared-2"],
+        "{text}"
+    );
+    assert!(
+        text.lines()
+            .all(|l| !l.contains("--cell") || l.ends_with("# not started")),
+        "{text}"
+    );
+    assert!(
+        text.lines().last().unwrap().ends_with("--report-only"),
+        "{text}"
+    );
+    assert!(!out.exists(), "--plan writes nothing");
+
+    let mut report = tiny_grid(&out, "vanilla,shared", "2", "2000", "0");
+    report.push("--report-only".into());
+    let none = std::process::Command::new(binary("intentions"))
+        .args(&report)
+        .output()
+        .unwrap();
+    tests::assert_clean_failure(&none, "no finished run of this grid yet");
+    assert!(
+        stderr(&none).contains("vanilla-1 (not started)"),
+        "{}",
+        stderr(&none)
+    );
+}
+
+#[test]
+fn on_a_terminal_reproduce_draws_a_bar_per_running_run_and_one_for_the_grid() {
+    if std::process::Command::new("script")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        eprintln!("skipped: util-linux `script` (a pseudo-terminal) is not installed");
+        return;
+    }
+    let tmp = TempDir::new("reproduce-tty");
+    let out = tmp.path.join("grid");
+    let args = tiny_vanilla_grid(&out, "1", "3000", "1", "0");
+    let line: Vec<String> = std::iter::once(binary("intentions").to_string_lossy().into_owned())
+        .chain(args)
+        .collect();
+    // `script` runs the command with a pseudo-terminal as its stdin, stdout and stderr
+    let run = std::process::Command::new("script")
+        .args(["-qfec", &line.join(" "), "/dev/null"])
+        .output()
+        .unwrap();
+    let shown = String::from_utf8_lossy(&run.stdout).into_owned();
+    assert!(run.status.success(), "{shown}");
+    assert!(
+        shown.contains("vanilla-1") && shown.contains("/3000 episodes"),
+        "{shown}"
+    );
+    assert!(
+        shown.contains("grid ") && shown.contains("0/1 runs"),
+        "{shown}"
+    );
+    assert!(shown.contains("[1/1] vanilla-1: trained"), "{shown}");
 }

@@ -189,27 +189,7 @@ pub fn write_and_submit(
     times: &RunTimes,
 ) -> Result<ExitCode> {
     let user: Vec<String> = options.split_whitespace().map(str::to_owned).collect();
-    let training: Vec<&PlannedRun> = plan
-        .unfinished()
-        .filter(|r| r.status == RunStatus::Training)
-        .collect();
-    for run in &training {
-        eprintln!(
-            "reproduce: {} trains now ({} is locked): not submitted again",
-            run.cell,
-            run.dir.lock_file().display()
-        );
-    }
-    let mut phases: Vec<Vec<&PlannedRun>> = Vec::new();
-    for phase in [Phase::First, Phase::Population] {
-        let runs: Vec<&PlannedRun> = plan
-            .unfinished()
-            .filter(|r| r.phase == phase && r.status != RunStatus::Training)
-            .collect();
-        if !runs.is_empty() {
-            phases.push(runs);
-        }
-    }
+    let phases = to_submit(plan);
     let dir = args.out.join("slurm");
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let mut scripts = Vec::new();
@@ -249,6 +229,32 @@ pub fn write_and_submit(
     }
     submit(&scripts, &report)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The unfinished runs by phase, without the ones training now (said so on stderr).
+fn to_submit(plan: &Plan) -> Vec<Vec<&PlannedRun>> {
+    let training: Vec<&PlannedRun> = plan
+        .unfinished()
+        .filter(|r| r.status == RunStatus::Training)
+        .collect();
+    for run in &training {
+        eprintln!(
+            "reproduce: {} trains now ({} is locked): not submitted again",
+            run.cell,
+            run.dir.lock_file().display()
+        );
+    }
+    let mut phases: Vec<Vec<&PlannedRun>> = Vec::new();
+    for phase in [Phase::First, Phase::Population] {
+        let runs: Vec<&PlannedRun> = plan
+            .unfinished()
+            .filter(|r| r.phase == phase && r.status != RunStatus::Training)
+            .collect();
+        if !runs.is_empty() {
+            phases.push(runs);
+        }
+    }
+    phases
 }
 
 /// Submits the arrays in order (the population's after the first's) and the report after all.
