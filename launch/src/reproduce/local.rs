@@ -1,5 +1,5 @@
-//! The local scheduler: the plan's runs on the cores of the machine it runs on, phase by phase, each run on the
-//! cores its packing gave it ([`super::packing`]), at most `--jobs` at a time. A stop (SIGINT or
+//! The local scheduler: the plan's runs on the cores of the machine it runs on, phase by phase,
+//! each run on the cores its packing gave it ([`super::packing`]), at most `--jobs` at a time. A stop (SIGINT or
 //! SIGTERM) is forwarded to the running children, which write a final checkpoint; queued runs are
 //! not started.
 
