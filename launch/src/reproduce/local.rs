@@ -1,7 +1,7 @@
 //! The local scheduler: the plan's runs on the cores of the machine it runs on, phase by phase,
-//! each run on the cores its packing gave it ([`super::packing`]), at most `--jobs` at a time. A stop (SIGINT or
-//! SIGTERM) is forwarded to the running children, which write a final checkpoint; queued runs are
-//! not started.
+//! each run on the cores its packing gave it ([`super::packing`]), at most `--jobs` at a time. A
+//! stop (SIGINT or SIGTERM) is forwarded to the running children, which write a final checkpoint;
+//! queued runs are not started.
 
 use std::sync::Mutex;
 use std::sync::mpsc;
