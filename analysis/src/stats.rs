@@ -15,25 +15,52 @@
 //! default ddof = 0); [`Published::from_population`] turns it into the sample std, s = σ·√(n/(n − 1)).
 //! The t distribution is statrs' (regularised incomplete beta function).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// Confidence level of every interval.
 pub const LEVEL: f64 = 0.95;
 
 /// Mean, sample std and the 95 % t-interval of a sample.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {
     /// Finite values in the sample.
     pub n: usize,
     /// Their mean (NaN for n = 0).
+    #[serde(deserialize_with = "nan_as_null::one")]
     pub mean: f64,
     /// Sample standard deviation (n − 1); NaN for n < 2.
+    #[serde(deserialize_with = "nan_as_null::one")]
     pub std: f64,
     /// Lower end of the 95 % t-interval of the mean; NaN for n < 2.
+    #[serde(deserialize_with = "nan_as_null::one")]
     pub low: f64,
     /// Upper end of that interval; NaN for n < 2.
+    #[serde(deserialize_with = "nan_as_null::one")]
     pub high: f64,
+}
+
+/// JSON writes a NaN (a readout of too few episodes, a test without two runs a side) as `null`;
+/// these read it back as NaN.
+pub(crate) mod nan_as_null {
+    use serde::{Deserialize, Deserializer};
+
+    /// Four numbers.
+    pub fn four<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 4], D::Error> {
+        let v = <[Option<f64>; 4]>::deserialize(d)?;
+        Ok(v.map(|x| x.unwrap_or(f64::NAN)))
+    }
+
+    /// One number.
+    pub fn one<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+
+    /// Any number of numbers.
+    pub fn many<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        let v = Vec::<Option<f64>>::deserialize(d)?;
+        Ok(v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+    }
 }
 
 impl Estimate {

@@ -40,6 +40,35 @@ impl Scheme {
             Scheme::Population => "population",
         }
     }
+
+    /// The scheme called `name` ([`Scheme::name`]).
+    pub fn named(name: &str) -> Option<Scheme> {
+        Scheme::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// Every scheme, in the reports' order (the paper's four, then the population).
+    pub const ALL: [Scheme; 5] = [
+        Scheme::Vanilla,
+        Scheme::Shuffle,
+        Scheme::Shared,
+        Scheme::Ensemble,
+        Scheme::Population,
+    ];
+
+    /// The paper's four schemes, in its order.
+    pub const PAPER: [Scheme; 4] = [
+        Scheme::Vanilla,
+        Scheme::Shuffle,
+        Scheme::Shared,
+        Scheme::Ensemble,
+    ];
+}
+
+/// The scheme's [`Scheme::name`].
+impl std::fmt::Display for Scheme {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.name())
+    }
 }
 
 /// When a scheme redraws who acts in each slot (shuffle permutation, ensemble members).

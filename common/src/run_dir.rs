@@ -55,6 +55,11 @@ impl RunDir {
         self.root.join("eval-final.json")
     }
 
+    /// `summary.json`: what `intentions reproduce` keeps of a finished run (its report's input).
+    pub fn summary(&self) -> PathBuf {
+        self.root.join("summary.json")
+    }
+
     /// One row per resume of the run ([`Resume`]).
     pub fn resumes(&self) -> PathBuf {
         self.root.join("resumes.csv")

@@ -88,21 +88,8 @@ pub struct Cell {
     pub report: EvalReport,
 }
 
-/// A scheme's self-play and cross-play over its runs.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SchemeSummary {
-    /// The scheme's name (`Scheme::name`).
-    pub scheme: &'static str,
-    /// How many of the matrix's runs have this scheme.
-    pub runs: usize,
-    /// self(A) = M[A][A] (all-covered fraction), over the scheme's runs A.
-    pub self_play: Estimate,
-    /// cross(A), with the other runs of the same scheme, over the scheme's runs A; a scheme with a
-    /// single run has no cross(A), so n = 0 and the mean is NaN.
-    pub cross_play: Estimate,
-    /// cross_any(A), with every other run, over the scheme's runs A.
-    pub cross_play_any: Estimate,
-}
+/// A scheme's self-play and cross-play over its runs (the report reads it back from the JSON).
+pub use analysis::report::beyond::SchemeSummary;
 
 /// The whole matrix. Serialised as `crossplay.json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -229,24 +216,17 @@ pub fn crossplay(
 
 /// The summary of every scheme present, in the order vanilla, shuffle, shared, ensemble, population.
 pub fn summaries(runs: &[RunEntry], matrix: &[Vec<f64>]) -> Vec<SchemeSummary> {
-    let order = [
-        Scheme::Vanilla,
-        Scheme::Shuffle,
-        Scheme::Shared,
-        Scheme::Ensemble,
-        Scheme::Population,
-    ];
     let mut out = Vec::new();
-    for scheme in order.map(|s| s.name()) {
+    for scheme in Scheme::ALL {
         let members: Vec<usize> = (0..runs.len())
-            .filter(|&a| runs[a].scheme == scheme)
+            .filter(|&a| runs[a].scheme == scheme.name())
             .collect();
         if members.is_empty() {
             continue;
         }
         let mean_over = |a: usize, same_scheme: bool| {
             let others: Vec<f64> = (0..runs.len())
-                .filter(|&b| b != a && (!same_scheme || runs[b].scheme == scheme))
+                .filter(|&b| b != a && (!same_scheme || runs[b].scheme == scheme.name()))
                 .map(|b| matrix[a][b])
                 .collect();
             if others.is_empty() {
@@ -494,7 +474,7 @@ mod tests {
         ];
         let s = summaries(&runs, &m);
         assert_eq!(s.len(), 2);
-        assert_eq!(s[0].scheme, "vanilla");
+        assert_eq!(s[0].scheme, Scheme::Vanilla);
         assert!((s[0].self_play.mean - 0.7).abs() < 1e-12);
         assert!((s[0].cross_play.mean - 0.25).abs() < 1e-12);
         assert!((s[0].cross_play_any.mean - (0.15 + 0.4) / 2.0).abs() < 1e-12);

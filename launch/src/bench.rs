@@ -14,7 +14,7 @@ use learner::Learner;
 use learner::maddpg::{NetShapes, round_flops};
 use serde::Serialize;
 
-use crate::cli::{BenchArgs, BenchTarget, SchemeArg};
+use crate::cli::{BenchArgs, BenchTarget};
 
 #[derive(Debug, Serialize)]
 struct EnvBench {
@@ -256,15 +256,10 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             e.steps_per_second, args.repeats, e.steps_per_repeat
         );
     }
-    let scheme = match args.scheme {
-        SchemeArg::Vanilla => Scheme::Vanilla,
-        SchemeArg::Shuffle => Scheme::Shuffle,
-        SchemeArg::Shared => Scheme::Shared,
-        SchemeArg::Ensemble => Scheme::Ensemble,
-        SchemeArg::Population => {
-            anyhow::bail!("--scheme population: the update benchmark times the paper's schemes")
-        }
-    };
+    let scheme = Scheme::from(args.scheme);
+    if scheme == Scheme::Population {
+        anyhow::bail!("--scheme population: the update benchmark times the paper's schemes");
+    }
     let update = want_update.then(|| bench_update(args.repeats, scheme, args.learner_threads));
     if let (Some(u), false) = (&update, args.json) {
         let mut config = RunConfig::default();

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use common::config::{AnalysisConfig, DeployConfig, SchemeOptions, TrainConfig};
+use common::config::{AnalysisConfig, DeployConfig, Scheme, SchemeOptions, TrainConfig};
 use common::env::EnvConfig;
 use common::partner::PartnerSpec;
 use evaluator::crossplay::CrossplayConfig;
@@ -71,6 +71,18 @@ pub enum SchemeArg {
     /// Fictitious Co-Play: learners trained with frozen partners drawn from --population
     /// (docs/partners.md).
     Population,
+}
+
+impl From<SchemeArg> for Scheme {
+    fn from(arg: SchemeArg) -> Self {
+        match arg {
+            SchemeArg::Vanilla => Scheme::Vanilla,
+            SchemeArg::Shuffle => Scheme::Shuffle,
+            SchemeArg::Shared => Scheme::Shared,
+            SchemeArg::Ensemble => Scheme::Ensemble,
+            SchemeArg::Population => Scheme::Population,
+        }
+    }
 }
 
 /// When a shuffle permutation or ensemble members are redrawn.

@@ -21,7 +21,7 @@ use analysis::readout::Readout;
 use analysis::report::{ReadoutDigest, ReportMeta, RunEvaluation, RunSummary, write_report};
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
-use common::config::{ConfigFile, TransportKind};
+use common::config::{ConfigFile, Scheme, TransportKind};
 use evaluator::process::EvaluatorTimes;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
@@ -52,9 +52,7 @@ struct Shared<'a> {
 }
 
 fn scheme_name(s: SchemeArg) -> String {
-    clap::ValueEnum::to_possible_value(&s)
-        .map(|v| v.get_name().to_owned())
-        .unwrap_or_default()
+    Scheme::from(s).name().to_owned()
 }
 
 /// Runs (or continues) the whole grid of `args` and writes its report; exits 128 + signal when
@@ -193,8 +191,8 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
     }
     let mut summaries = shared.done.into_inner().unwrap();
     summaries.sort_by(|a, b| {
-        (schemes.iter().position(|s| *s == a.scheme), a.seed)
-            .cmp(&(schemes.iter().position(|s| *s == b.scheme), b.seed))
+        (schemes.iter().position(|s| *s == a.scheme.name()), a.seed)
+            .cmp(&(schemes.iter().position(|s| *s == b.scheme.name()), b.seed))
     });
     let meta = ReportMeta {
         command: command_line(),
@@ -203,7 +201,7 @@ pub fn run(args: &ReproduceArgs) -> Result<ExitCode> {
     };
     let population: Vec<RunSummary> = summaries
         .iter()
-        .filter(|r| r.scheme == "population")
+        .filter(|r| r.scheme == Scheme::Population)
         .cloned()
         .collect();
     let report = if population.is_empty() {
@@ -502,7 +500,7 @@ fn run_job(shared: &Shared<'_>, job: &Job, core: usize) -> Result<JobOutcome> {
     }
     let times = EvaluatorTimes::read(&job.dir);
     let summary = RunSummary {
-        scheme: job.scheme.clone(),
+        scheme: Scheme::named(&job.scheme).expect("a scheme of the command line"),
         seed: job.seed,
         episodes: args.episodes,
         train_seconds,

@@ -14,7 +14,7 @@ use common::env::{EnvConfig, ObservationLayout};
 use common::run_dir::{RunDir, RunLock, default_run_dir};
 use learner::core::{CoreOptions, LearnerCore};
 
-use crate::cli::{EveryArg, OrderingArg, SchemeArg, SharedUpdatesArg, TrainArgs, Transport};
+use crate::cli::{EveryArg, OrderingArg, SharedUpdatesArg, TrainArgs, Transport};
 use crate::progress::{Progress, Signals};
 
 /// The run configuration the flags describe, validated.
@@ -33,13 +33,7 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
         },
         ..RunConfig::default()
     };
-    run.train.scheme = match args.scheme {
-        SchemeArg::Vanilla => Scheme::Vanilla,
-        SchemeArg::Shuffle => Scheme::Shuffle,
-        SchemeArg::Shared => Scheme::Shared,
-        SchemeArg::Ensemble => Scheme::Ensemble,
-        SchemeArg::Population => Scheme::Population,
-    };
+    run.train.scheme = args.scheme.into();
     run.population = match (run.train.scheme, &args.population) {
         (Scheme::Population, None) => {
             bail!(

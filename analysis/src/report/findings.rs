@@ -18,10 +18,12 @@
 
 use std::fmt::Write as _;
 
+use common::config::Scheme;
+
 use crate::stats::{Estimate, Published, Welch, welch};
 
 use super::paper::{PAPER_RUNS, PAPER_SHELDON_ROWS, paper_bars};
-use super::verdict::{Verdict, agreement, interval_text, p_text};
+use super::verdict::{Verdict, agreement, difference_text, interval_text, mean_interval, p_text};
 use super::{Grid, RunSummary, preference_strength, sheldon_cells, sheldon_spread};
 
 /// The estimate over the runs of a scheme of one number per run.
@@ -29,18 +31,8 @@ pub(super) fn estimate(runs: &[&RunSummary], value: impl Fn(&RunSummary) -> f64)
     Estimate::of(&runs.iter().map(|r| value(r)).collect::<Vec<_>>())
 }
 
-/// `0.520 [0.384, 0.656]`.
-fn mean_interval(e: &Estimate) -> String {
-    format!("{:.3} {}", e.mean, interval_text(e.low, e.high))
-}
-
-/// `−0.032 [−0.184, 0.120]`.
-fn difference_text(w: &Welch) -> String {
-    format!("{:+.3} {}", w.difference, interval_text(w.low, w.high))
-}
-
 /// The trained all-covered estimate of a scheme, against the paper's.
-fn coverage_test(grid: &Grid, scheme: &str) -> Option<(Estimate, Welch)> {
+fn coverage_test(grid: &Grid, scheme: Scheme) -> Option<(Estimate, Welch)> {
     let p = paper_bars(scheme)?;
     let ours = estimate(&grid.of(scheme), |r| r.evaluation.all_covered);
     let theirs = Published::from_population(p.trained.0, p.trained.1, PAPER_RUNS);
@@ -48,7 +40,7 @@ fn coverage_test(grid: &Grid, scheme: &str) -> Option<(Estimate, Welch)> {
 }
 
 /// The Sheldon coverage of a scheme (its 9 cells per run), against the paper's 45 rows.
-fn sheldon_test(grid: &Grid, scheme: &str) -> Option<(Estimate, Welch)> {
+fn sheldon_test(grid: &Grid, scheme: Scheme) -> Option<(Estimate, Welch)> {
     let p = paper_bars(scheme)?;
     let ours = Estimate::of(&sheldon_cells(&grid.of(scheme)));
     let theirs = Published::from_population(p.sheldon.0, p.sheldon.1, PAPER_SHELDON_ROWS);
@@ -66,7 +58,7 @@ pub(super) fn findings_section(grid: &Grid) -> String {
     )
     .unwrap();
     coverage_findings(w, grid);
-    if grid.schemes.contains(&"vanilla") {
+    if grid.schemes.contains(&Scheme::Vanilla) {
         sheldon_findings(w, grid);
     }
     readout_findings(w, grid);
@@ -79,12 +71,12 @@ fn coverage_findings(w: &mut String, grid: &Grid) {
         .schemes
         .iter()
         .filter_map(|s| {
-            let (ours, test) = coverage_test(grid, s)?;
+            let (ours, test) = coverage_test(grid, *s)?;
             Some(format!(
                 "{s} {} {:.3} vs {:.3} ({})",
                 agreement(&test),
                 ours.mean,
-                paper_bars(s)?.trained.0,
+                paper_bars(*s)?.trained.0,
                 p_text(test.p)
             ))
         })
@@ -99,12 +91,12 @@ fn coverage_findings(w: &mut String, grid: &Grid) {
         .schemes
         .iter()
         .filter_map(|s| {
-            let (ours, test) = sheldon_test(grid, s)?;
+            let (ours, test) = sheldon_test(grid, *s)?;
             Some(format!(
                 "{s} {} {:.3} vs {:.3} ({})",
                 agreement(&test),
                 ours.mean,
-                paper_bars(s)?.sheldon.0,
+                paper_bars(*s)?.sheldon.0,
                 p_text(test.p)
             ))
         })
@@ -116,10 +108,10 @@ fn coverage_findings(w: &mut String, grid: &Grid) {
     )
     .unwrap();
     // the paper's order: each neighbour pair, A − B > 0
-    let mut order: Vec<&str> = grid.schemes.clone();
+    let mut order: Vec<Scheme> = grid.schemes.clone();
     order.sort_by(|a, b| {
-        let pa = paper_bars(a).map_or(0.0, |p| p.trained.0);
-        let pb = paper_bars(b).map_or(0.0, |p| p.trained.0);
+        let pa = paper_bars(*a).map_or(0.0, |p| p.trained.0);
+        let pb = paper_bars(*b).map_or(0.0, |p| p.trained.0);
         pb.total_cmp(&pa)
     });
     if order.len() < 2 {
@@ -144,7 +136,11 @@ fn coverage_findings(w: &mut String, grid: &Grid) {
     writeln!(
         w,
         "* *The schemes keep the paper's order by coverage, {}*: {} — {}.\n",
-        order.join(" > "),
+        order
+            .iter()
+            .map(|s| s.name())
+            .collect::<Vec<_>>()
+            .join(" > "),
         Verdict::all(&verdicts).text(),
         pairs.join("; ")
     )
@@ -153,7 +149,7 @@ fn coverage_findings(w: &mut String, grid: &Grid) {
 
 /// The preference and Sheldon findings (they compare with vanilla).
 fn sheldon_findings(w: &mut String, grid: &Grid) {
-    let vanilla = grid.of("vanilla");
+    let vanilla = grid.of(Scheme::Vanilla);
     let strength = estimate(&vanilla, |r| preference_strength(&r.evaluation.exactly_one));
     writeln!(
         w,
@@ -180,9 +176,9 @@ fn sheldon_findings(w: &mut String, grid: &Grid) {
         mean_interval(&drop)
     )
     .unwrap();
-    let spread = |s: &str| estimate(&grid.of(s), |r| sheldon_spread(&r.evaluation.sheldon));
-    let half_vanilla = Published::from(&spread("vanilla")).scaled(0.5);
-    for s in ["shuffle", "shared"] {
+    let spread = |s: Scheme| estimate(&grid.of(s), |r| sheldon_spread(&r.evaluation.sheldon));
+    let half_vanilla = Published::from(&spread(Scheme::Vanilla)).scaled(0.5);
+    for s in [Scheme::Shuffle, Scheme::Shared] {
         if !grid.schemes.contains(&s) {
             writeln!(w, "* *{s} flattens the Sheldon table*: not run.").unwrap();
             continue;
@@ -194,20 +190,20 @@ fn sheldon_findings(w: &mut String, grid: &Grid) {
             "* *{s} flattens the Sheldon table* (spread − ½ · vanilla's spread < 0; paper ≈ 0.1 vs ≈ 0.6): {} — spread {:.2} vs vanilla {:.2}; spread − ½ · vanilla's = {}.",
             Verdict::below(test.low, test.high, 0.0).text(),
             ours.mean,
-            spread("vanilla").mean,
+            spread(Scheme::Vanilla).mean,
             difference_text(&test)
         )
         .unwrap();
     }
-    if grid.schemes.contains(&"ensemble") {
-        let ours = spread("ensemble");
+    if grid.schemes.contains(&Scheme::Ensemble) {
+        let ours = spread(Scheme::Ensemble);
         let test = welch(&ours, &half_vanilla);
         writeln!(
             w,
             "* *The ensemble does not flatten it* (spread − ½ · vanilla's spread > 0): {} — spread {:.2} vs vanilla {:.2}; spread − ½ · vanilla's = {}.",
             Verdict::difference_above(&test, 0.0).text(),
             ours.mean,
-            spread("vanilla").mean,
+            spread(Scheme::Vanilla).mean,
             difference_text(&test)
         )
         .unwrap();
@@ -242,7 +238,7 @@ fn favourite_and_least(r: &RunSummary) -> (f64, f64) {
 /// The readout findings, per scheme (others' targets: reader ≠ target).
 fn readout_findings(w: &mut String, grid: &Grid) {
     for s in &grid.schemes {
-        let rs = grid.of(s);
+        let rs = grid.of(*s);
         let o = |f: usize| estimate(&rs, |r| r.readout.others[f]);
         let h1_obs = estimate(&rs, |r| r.readout.others[1] - r.readout.others[0]);
         let h1_h2 = estimate(&rs, |r| r.readout.others[1] - r.readout.others[2]);
@@ -295,8 +291,8 @@ pub(super) fn coverage_table(grid: &Grid) -> String {
     .unwrap();
     writeln!(w, "|---|---|---|---|---|---|").unwrap();
     for s in &grid.schemes {
-        let rs = grid.of(s);
-        let Some(p) = paper_bars(s) else { continue };
+        let rs = grid.of(*s);
+        let Some(p) = paper_bars(*s) else { continue };
         let row = |w: &mut String, quantity: &str, e: &Estimate, paper: String, test: String| {
             writeln!(
                 w,
@@ -307,12 +303,12 @@ pub(super) fn coverage_table(grid: &Grid) -> String {
             )
             .unwrap();
         };
-        if let Some((ours, test)) = coverage_test(grid, s) {
+        if let Some((ours, test)) = coverage_test(grid, *s) {
             let paper = format!("{:.3} ± {:.3}", p.trained.0, p.trained.1);
             let t = format!("{} ({})", agreement(&test), p_text(test.p));
             row(w, "all covered, trained partners", &ours, paper, t);
         }
-        if let Some((ours, test)) = sheldon_test(grid, s) {
+        if let Some((ours, test)) = sheldon_test(grid, *s) {
             let paper = format!("{:.3} ± {:.3}", p.sheldon.0, p.sheldon.1);
             let t = format!("{} ({})", agreement(&test), p_text(test.p));
             row(w, "all covered, two Sheldons (cells)", &ours, paper, t);

@@ -7,13 +7,16 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use common::config::Scheme;
 use serde::{Deserialize, Serialize};
 
 use crate::error::AnalysisError;
 use crate::figures::{Bar, BarGroup, Line, bar_chart, figure_path, line_chart};
 use crate::probes::Feature;
 use crate::readout::{Readout, Split};
+use crate::stats::nan_as_null;
 
+pub mod beyond;
 mod findings;
 mod over_training;
 pub mod paper;
@@ -40,20 +43,6 @@ pub struct RunEvaluation {
     /// grid did not run).
     #[serde(default)]
     pub sheldon: Vec<Vec<f64>>,
-}
-
-/// JSON writes a NaN (a readout of too few episodes) as `null`; these read it back as NaN.
-mod nan_as_null {
-    use serde::{Deserialize, Deserializer};
-
-    pub fn four<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 4], D::Error> {
-        let v = <[Option<f64>; 4]>::deserialize(d)?;
-        Ok(v.map(|x| x.unwrap_or(f64::NAN)))
-    }
-
-    pub fn one<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
-    }
 }
 
 /// Mean test accuracies of a run's readout, per feature (obs, h1, h2, act).
@@ -123,8 +112,8 @@ impl ReadoutDigest {
 /// Everything the report needs of one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSummary {
-    /// The training scheme's name (`vanilla`, `shuffle`, `shared`, `ensemble`).
-    pub scheme: String,
+    /// The training scheme (written by its name: `vanilla`, `shuffle`, …).
+    pub scheme: Scheme,
     /// The run's training seed.
     pub seed: u64,
     /// Training episodes of the run.
@@ -240,12 +229,12 @@ fn learning_curve(run_dir: &Path) -> Vec<CurvePoint> {
 /// The runs of a report, with the schemes that have any, in the paper's order.
 struct Grid<'a> {
     runs: &'a [RunSummary],
-    schemes: Vec<&'static str>,
+    schemes: Vec<Scheme>,
 }
 
 impl<'a> Grid<'a> {
     fn new(runs: &'a [RunSummary]) -> Self {
-        let schemes = ["vanilla", "shuffle", "shared", "ensemble"]
+        let schemes = Scheme::PAPER
             .into_iter()
             .filter(|s| runs.iter().any(|r| r.scheme == *s))
             .collect();
@@ -253,7 +242,7 @@ impl<'a> Grid<'a> {
     }
 
     /// The runs of `scheme`, by seed.
-    fn of(&self, scheme: &str) -> Vec<&'a RunSummary> {
+    fn of(&self, scheme: Scheme) -> Vec<&'a RunSummary> {
         let mut v: Vec<&RunSummary> = self.runs.iter().filter(|r| r.scheme == scheme).collect();
         v.sort_by_key(|r| r.seed);
         v
@@ -262,7 +251,7 @@ impl<'a> Grid<'a> {
 
 /// A readout figure of one run copied into the report's figures (Figure 2 or 4 of the paper).
 struct CopiedFigure {
-    scheme: &'static str,
+    scheme: Scheme,
     seed: u64,
     name: &'static str,
 }
@@ -353,10 +342,10 @@ fn coverage_figure(out: &Path, grid: &Grid) -> Result<(), AnalysisError> {
         .schemes
         .iter()
         .map(|s| {
-            let rs = grid.of(s);
+            let rs = grid.of(*s);
             let trained = estimate(&rs, |r| r.evaluation.all_covered);
             let sheldon = crate::stats::Estimate::of(&sheldon_cells(&rs));
-            let p = paper_bars(s).expect("a known scheme");
+            let p = paper_bars(*s).expect("a known scheme");
             let bar = |mean: f64, std: f64| Bar {
                 mean,
                 std: if std.is_finite() { std } else { 0.0 },
@@ -392,7 +381,7 @@ fn learning_figures(out: &Path, grid: &Grid) -> Result<(), AnalysisError> {
     let mut dist_lines = Vec::new();
     for s in &grid.schemes {
         let curves: Vec<Vec<CurvePoint>> = grid
-            .of(s)
+            .of(*s)
             .iter()
             .map(|r| learning_curve(&r.run_dir))
             .collect();
@@ -438,8 +427,8 @@ fn learning_figures(out: &Path, grid: &Grid) -> Result<(), AnalysisError> {
 fn copy_readout_figures(out: &Path, grid: &Grid) -> Result<Vec<CopiedFigure>, AnalysisError> {
     let mut copied = Vec::new();
     for (scheme, name) in [
-        ("shuffle", "figure2-readout-shuffle-1.png"),
-        ("vanilla", "figure4-readout-vanilla-1.png"),
+        (Scheme::Shuffle, "figure2-readout-shuffle-1.png"),
+        (Scheme::Vanilla, "figure4-readout-vanilla-1.png"),
     ] {
         if let Some(r) = grid.of(scheme).first() {
             let src = r.run_dir.join("figures/readout.png");
@@ -538,7 +527,7 @@ fn coverage_section(grid: &Grid) -> String {
     writeln!(w, "\nPer run (all covered with trained partners):\n").unwrap();
     for s in &grid.schemes {
         let vals: Vec<String> = grid
-            .of(s)
+            .of(*s)
             .iter()
             .map(|r| format!("{:.3}", r.evaluation.all_covered))
             .collect();
@@ -562,7 +551,7 @@ fn preferences_section(grid: &Grid) -> String {
     )
     .unwrap();
     for s in &grid.schemes {
-        for r in grid.of(s) {
+        for r in grid.of(*s) {
             writeln!(
                 w,
                 "| {s} {} | {} | {} | {:.2} |",
@@ -592,7 +581,7 @@ fn sheldon_section(grid: &Grid) -> String {
     writeln!(w, "|---|---|---|---|---|").unwrap();
     for s in &grid.schemes {
         let paper = PAPER_SHELDON.iter().find(|(n, _)| n == s).map(|(_, t)| t);
-        for (k, r) in grid.of(s).iter().enumerate() {
+        for (k, r) in grid.of(*s).iter().enumerate() {
             let p = paper.and_then(|t| t.get(k)).copied().unwrap_or("");
             writeln!(
                 w,
@@ -621,7 +610,7 @@ fn readout_section(grid: &Grid, copied: &[CopiedFigure]) -> String {
     writeln!(w, "| scheme | target | t | obs | h1 | h2 | act | chance |").unwrap();
     writeln!(w, "|---|---|---|---|---|---|---|---|").unwrap();
     for s in &grid.schemes {
-        let rs = grid.of(s);
+        let rs = grid.of(*s);
         let avg = |pick: &dyn Fn(&ReadoutDigest) -> [f64; 4]| -> [f64; 4] {
             let mut out = [0.0; 4];
             for f in 0..4 {
@@ -664,14 +653,14 @@ mod tests {
     /// A run with the given coverage, a strongly specialised "exactly one" table (agent i prefers
     /// landmark i), a Sheldon table whose diagonal is `sheldon_diag` and whose other cells are 0.1, and a
     /// readout where h1 reads the others' targets best.
-    fn run(scheme: &str, seed: u64, all_covered: f64, sheldon_diag: f64) -> RunSummary {
+    fn run(scheme: Scheme, seed: u64, all_covered: f64, sheldon_diag: f64) -> RunSummary {
         let table = |diag: f64, off: f64| -> Vec<Vec<f64>> {
             (0..3)
                 .map(|i| (0..3).map(|l| if i == l { diag } else { off }).collect())
                 .collect()
         };
         RunSummary {
-            scheme: scheme.to_owned(),
+            scheme,
             seed,
             episodes: 60_000,
             train_seconds: 100.0 * seed as f64,
@@ -701,9 +690,9 @@ mod tests {
 
     fn grid_runs() -> Vec<RunSummary> {
         vec![
-            run("vanilla", 2, 0.5, 0.7),
-            run("vanilla", 1, 0.3, 0.7),
-            run("shuffle", 1, 0.2, 0.1),
+            run(Scheme::Vanilla, 2, 0.5, 0.7),
+            run(Scheme::Vanilla, 1, 0.3, 0.7),
+            run(Scheme::Shuffle, 1, 0.2, 0.1),
         ]
     }
 
@@ -711,10 +700,10 @@ mod tests {
     fn the_grid_keeps_the_papers_scheme_order_and_sorts_runs_by_seed() {
         let runs = grid_runs();
         let grid = Grid::new(&runs);
-        assert_eq!(grid.schemes, ["vanilla", "shuffle"]);
-        let seeds: Vec<u64> = grid.of("vanilla").iter().map(|r| r.seed).collect();
+        assert_eq!(grid.schemes, [Scheme::Vanilla, Scheme::Shuffle]);
+        let seeds: Vec<u64> = grid.of(Scheme::Vanilla).iter().map(|r| r.seed).collect();
         assert_eq!(seeds, [1, 2]);
-        assert!(grid.of("ensemble").is_empty());
+        assert!(grid.of(Scheme::Ensemble).is_empty());
     }
 
     #[test]
@@ -789,7 +778,7 @@ mod tests {
     fn the_readout_table_has_six_rows_per_scheme_and_links_the_copied_figures() {
         let runs = grid_runs();
         let copied = [CopiedFigure {
-            scheme: "shuffle",
+            scheme: Scheme::Shuffle,
             seed: 1,
             name: "figure2-readout-shuffle-1.png",
         }];
@@ -802,8 +791,8 @@ mod tests {
     #[test]
     fn the_findings_give_a_verdict_from_the_intervals() {
         let mut runs = grid_runs();
-        runs.push(run("shuffle", 2, 0.21, 0.1));
-        runs.push(run("shuffle", 3, 0.19, 0.1));
+        runs.push(run(Scheme::Shuffle, 2, 0.21, 0.1));
+        runs.push(run(Scheme::Shuffle, 3, 0.19, 0.1));
         let md = findings_section(&Grid::new(&runs));
         // vanilla 0.3, 0.5 vs shuffle ≈ 0.2: the interval of the difference contains 0
         assert!(
@@ -828,7 +817,7 @@ mod tests {
 
     #[test]
     fn without_vanilla_runs_the_findings_skip_what_compares_with_vanilla() {
-        let runs = vec![run("shuffle", 1, 0.2, 0.1)];
+        let runs = vec![run(Scheme::Shuffle, 1, 0.2, 0.1)];
         let md = findings_section(&Grid::new(&runs));
         assert!(!md.contains("landmark preferences"));
         assert!(md.contains("*shuffle: hidden layer 1 reads the others' targets better"));

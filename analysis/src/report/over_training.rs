@@ -17,6 +17,8 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use common::config::Scheme;
+
 use crate::error::AnalysisError;
 use crate::figures::{Line, figure_path, line_chart, training_readout_points};
 use crate::probes::Feature;
@@ -134,7 +136,7 @@ pub(super) fn over_training_section(out: &Path, grid: &Grid) -> Result<String, A
     let mut rows = Vec::new();
     for s in &grid.schemes {
         let curves: Vec<(u64, TrainingCurves)> = grid
-            .of(s)
+            .of(*s)
             .iter()
             .map(|r| Ok((r.seed, TrainingCurves::read(&r.run_dir)?)))
             .collect::<Result<_, AnalysisError>>()?;
@@ -180,7 +182,7 @@ pub(super) fn over_training_section(out: &Path, grid: &Grid) -> Result<String, A
             Verdict::mean_above(&lead, 0.0).text()
         )
         .unwrap();
-        figure(out, s, curves)?;
+        figure(out, *s, curves)?;
     }
     writeln!(w).unwrap();
     for (s, _) in &rows {
@@ -195,7 +197,11 @@ pub(super) fn over_training_section(out: &Path, grid: &Grid) -> Result<String, A
 }
 
 /// Both curves of every seed of a scheme, as fractions of their final values, on one chart.
-fn figure(out: &Path, scheme: &str, curves: &[(u64, TrainingCurves)]) -> Result<(), AnalysisError> {
+fn figure(
+    out: &Path,
+    scheme: Scheme,
+    curves: &[(u64, TrainingCurves)],
+) -> Result<(), AnalysisError> {
     let mean_over_seeds = |pick: fn(&TrainingCurves) -> &Vec<(f64, f64)>| -> Vec<(f64, f64)> {
         let len = curves.iter().map(|(_, c)| pick(c).len()).min().unwrap_or(0);
         (0..len)

@@ -1,12 +1,14 @@
 //! The paper's own numbers (spec §4.2 and §4.3), as the report sets ours beside them.
 
+use common::config::Scheme;
+
 /// The paper's numbers (spec §4.3): trained all-covered mean ± population std over its 5 runs, with two
 /// Sheldons mean ± population std over its 45 rows (9 configurations × 5 runs), collisions per
 /// episode, mean min distance (means only).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PaperBars {
-    /// The scheme's name (`vanilla`, `shuffle`, `shared`, `ensemble`).
-    pub scheme: &'static str,
+    /// The scheme (one of the paper's four).
+    pub scheme: Scheme,
     /// Fraction of episodes fully covered by the trained agents: (mean, population std) over 5 runs.
     pub trained: (f64, f64),
     /// Fraction fully covered with two Sheldons: (mean, population std) over 45 rows.
@@ -20,28 +22,28 @@ pub struct PaperBars {
 /// The paper's numbers of the four schemes (spec §4.3).
 pub const PAPER_BARS: [PaperBars; 4] = [
     PaperBars {
-        scheme: "vanilla",
+        scheme: Scheme::Vanilla,
         trained: (0.552, 0.098),
         sheldon: (0.310, 0.299),
         collisions: 0.50,
         min_dist: 0.221,
     },
     PaperBars {
-        scheme: "shuffle",
+        scheme: Scheme::Shuffle,
         trained: (0.430, 0.076),
         sheldon: (0.404, 0.055),
         collisions: 0.49,
         min_dist: 0.215,
     },
     PaperBars {
-        scheme: "shared",
+        scheme: Scheme::Shared,
         trained: (0.328, 0.077),
         sheldon: (0.380, 0.053),
         collisions: 0.30,
         min_dist: 0.220,
     },
     PaperBars {
-        scheme: "ensemble",
+        scheme: Scheme::Ensemble,
         trained: (0.608, 0.048),
         sheldon: (0.295, 0.324),
         collisions: 0.53,
@@ -50,9 +52,9 @@ pub const PAPER_BARS: [PaperBars; 4] = [
 ];
 
 /// The paper's Sheldon tables (spec §4.2), per scheme, runs 1..5, as "row · row · row" in %.
-pub const PAPER_SHELDON: [(&str, [&str; 5]); 4] = [
+pub const PAPER_SHELDON: [(Scheme, [&str; 5]); 4] = [
     (
-        "vanilla",
+        Scheme::Vanilla,
         [
             "65/42/3 · 28/75/2 · 5/2/78",
             "2/8/54 · 2/54/7 · 81/1/3",
@@ -62,7 +64,7 @@ pub const PAPER_SHELDON: [(&str, [&str; 5]); 4] = [
         ],
     ),
     (
-        "shuffle",
+        Scheme::Shuffle,
         [
             "40/40/44 · 37/45/42 · 27/40/42",
             "31/44/23 · 34/39/39 · 33/42/36",
@@ -72,7 +74,7 @@ pub const PAPER_SHELDON: [(&str, [&str; 5]); 4] = [
         ],
     ),
     (
-        "shared",
+        Scheme::Shared,
         [
             "42/41/44 · 42/41/44 · 42/41/42",
             "42/39/31 · 43/37/30 · 43/37/30",
@@ -82,7 +84,7 @@ pub const PAPER_SHELDON: [(&str, [&str; 5]); 4] = [
         ],
     ),
     (
-        "ensemble",
+        Scheme::Ensemble,
         [
             "24/1/76 · 57/2/27 · 2/88/1",
             "2/71/14 · 19/13/38 · 80/1/6",
@@ -99,6 +101,6 @@ pub const PAPER_RUNS: usize = 5;
 pub const PAPER_SHELDON_ROWS: usize = 45;
 
 /// The paper's coverage numbers of `scheme`.
-pub fn paper_bars(scheme: &str) -> Option<&'static PaperBars> {
+pub fn paper_bars(scheme: Scheme) -> Option<&'static PaperBars> {
     PAPER_BARS.iter().find(|p| p.scheme == scheme)
 }

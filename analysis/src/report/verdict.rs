@@ -123,6 +123,20 @@ pub fn interval_text(low: f64, high: f64) -> String {
     }
 }
 
+/// `0.520 [0.384, 0.656]`; `0.520 no interval` for one run, `–` for none.
+pub fn mean_interval(e: &Estimate) -> String {
+    if e.mean.is_finite() {
+        format!("{:.3} {}", e.mean, interval_text(e.low, e.high))
+    } else {
+        "–".into()
+    }
+}
+
+/// The difference of a Welch test with its interval: `+0.032 [-0.042, 0.106]`.
+pub fn difference_text(w: &Welch) -> String {
+    format!("{:+.3} {}", w.difference, interval_text(w.low, w.high))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
