@@ -125,6 +125,11 @@ pub struct TrainArgs {
     /// Actor processes (iceoryx2 transport).
     #[arg(long, default_value_t = DeployConfig::default().actors)]
     pub actors: usize,
+    /// Seconds after which a child is hung: the learner silent (no status) or any process stopped
+    /// (SIGSTOP). A hung actor is killed and respawned; a hung learner or evaluator is killed and
+    /// the run stops resumably.
+    #[arg(long, value_name = "SECS", default_value_t = crate::supervisor::HEARTBEAT_TIMEOUT.as_secs_f64())]
+    pub heartbeat_timeout: f64,
     /// Actors wait for each new weight version before going on (with one actor: bit-identical to inproc).
     #[arg(long)]
     pub lockstep: bool,

@@ -16,8 +16,13 @@
 //!   is ending (it succeeded, the learner is done or gone, a stop was requested, or the run failed)
 //!   is not replaced.
 //!
+//! - [`Event::Stopped`]: whether a child is stopped (SIGSTOP; launch reads its state). A child
+//!   stopped for the heartbeat timeout is hung: [`Action::Kill`] it. A hung actor's exit is then
+//!   that of a killed actor (respawned); a hung learner or evaluator fails the run
+//!   ([`Failure::Hung`]), which stops resumably as their death does.
+//!
 //! [`Supervisor::outcome`] at `now`: the first failure; [`Failure::LearnerSilent`] when a running
-//! learner's beat has not changed for [`HEARTBEAT_TIMEOUT`]; [`Outcome::Done`] when every child has
+//! learner's beat has not changed for the heartbeat timeout ([`HEARTBEAT_TIMEOUT`] by default); [`Outcome::Done`] when every child has
 //! exited; [`Failure::DidNotStop`] when some are still running [`STOP_GRACE`] after the learner ended,
 //! except the evaluator of a finished run, which evaluates the final checkpoint for as long as that
 //! takes ([`Supervisor::evaluator_at_final_work`]).
@@ -27,7 +32,8 @@ use std::time::{Duration, Instant};
 
 /// Respawns of one actor slot before the run is given up.
 pub const MAX_RESPAWNS: u64 = 20;
-/// A learner whose status has not changed for this long is considered hung.
+/// A learner whose status has not changed for this long, or a child stopped for this long, is
+/// considered hung (the default of `intentions train --heartbeat-timeout`).
 pub const HEARTBEAT_TIMEOUT: Duration = Duration::from_secs(120);
 /// How long the others may take to stop after the learner has.
 pub const STOP_GRACE: Duration = Duration::from_secs(30);
@@ -58,6 +64,13 @@ pub enum Event {
         /// Training is finished and the final checkpoint is written.
         done: bool,
     },
+    /// Whether a running child is stopped (its process state), seen at the event's time.
+    Stopped {
+        /// Which child.
+        child: Role,
+        /// It is stopped now.
+        stopped: bool,
+    },
     /// A child exited.
     Exited {
         /// Which child.
@@ -72,6 +85,11 @@ pub enum Event {
 pub enum Action {
     /// Send SIGTERM to the learner.
     TerminateLearner,
+    /// Kill a hung child (SIGKILL).
+    Kill {
+        /// Which child.
+        child: Role,
+    },
     /// Start actor `actor` again as `generation` (it exited with `status`).
     Respawn {
         /// The actor slot (0-based).
@@ -89,8 +107,10 @@ pub enum Action {
 pub enum Failure {
     /// The learner exited before the end of training.
     LearnerExited(ExitStatus),
-    /// The learner's heartbeat stopped for [`HEARTBEAT_TIMEOUT`].
+    /// The learner's heartbeat stopped for the heartbeat timeout.
     LearnerSilent,
+    /// The learner or the evaluator was stopped for the heartbeat timeout.
+    Hung(Role),
     /// The evaluator failed.
     EvaluatorExited(ExitStatus),
     /// An actor slot died [`MAX_RESPAWNS`] times after its first start.
@@ -123,12 +143,16 @@ pub struct Supervisor {
     done: bool,
     beat: u64,
     last_beat: Instant,
+    /// When each child was first seen stopped: the learner, the evaluator, then the actors.
+    stopped_since: Vec<Option<Instant>>,
+    heartbeat_timeout: Duration,
     failure: Option<Failure>,
 }
 
 impl Supervisor {
-    /// A run of `actors` actors, the learner and the evaluator, all started at `now`.
-    pub fn new(actors: usize, now: Instant) -> Self {
+    /// A run of `actors` actors, the learner and the evaluator, all started at `now`, whose
+    /// children are hung after `heartbeat_timeout` of silence or of being stopped.
+    pub fn new(actors: usize, now: Instant, heartbeat_timeout: Duration) -> Self {
         Self {
             generations: vec![0; actors],
             actor_running: vec![true; actors],
@@ -138,8 +162,42 @@ impl Supervisor {
             done: false,
             beat: 0,
             last_beat: now,
+            stopped_since: vec![None; 2 + actors],
+            heartbeat_timeout,
             failure: None,
         }
+    }
+
+    /// The heartbeat timeout of the run.
+    pub fn heartbeat_timeout(&self) -> Duration {
+        self.heartbeat_timeout
+    }
+
+    fn slot(child: Role) -> usize {
+        match child {
+            Role::Learner => 0,
+            Role::Evaluator => 1,
+            Role::Actor(i) => 2 + i,
+        }
+    }
+
+    /// A child's process state at `now`: stopped for the heartbeat timeout, it is killed.
+    fn on_stopped(&mut self, now: Instant, child: Role, stopped: bool) -> Option<Action> {
+        let since = &mut self.stopped_since[Self::slot(child)];
+        if !stopped {
+            *since = None;
+            return None;
+        }
+        let first = *since.get_or_insert(now);
+        if now.duration_since(first) <= self.heartbeat_timeout {
+            return None;
+        }
+        *since = None;
+        match child {
+            Role::Actor(_) => {}
+            Role::Learner | Role::Evaluator => self.fail(Failure::Hung(child)),
+        }
+        Some(Action::Kill { child })
     }
 
     /// Feeds an event that happened at `now`; returns what to do.
@@ -159,6 +217,7 @@ impl Supervisor {
                 }
                 self.done = done;
             }
+            Event::Stopped { child, stopped } => return self.on_stopped(now, child, stopped),
             Event::Exited {
                 child: Role::Learner,
                 status,
@@ -226,7 +285,9 @@ impl Supervisor {
 
     /// Whether the run is over at `now`, and how.
     pub fn outcome(&mut self, now: Instant) -> Option<Outcome> {
-        if self.learner_ended.is_none() && now.duration_since(self.last_beat) > HEARTBEAT_TIMEOUT {
+        if self.learner_ended.is_none()
+            && now.duration_since(self.last_beat) > self.heartbeat_timeout
+        {
             self.fail(Failure::LearnerSilent);
         }
         if let Some(failure) = self.failure {
@@ -291,7 +352,7 @@ mod tests {
     #[test]
     fn an_actor_killed_mid_run_is_respawned_as_the_next_generation() {
         let t0 = Instant::now();
-        let mut s = Supervisor::new(3, t0);
+        let mut s = Supervisor::new(3, t0, HEARTBEAT_TIMEOUT);
         assert_eq!(
             s.on_event(t0, exited(Role::Actor(1), killed())),
             Some(Action::Respawn {
@@ -314,14 +375,14 @@ mod tests {
     #[test]
     fn an_actor_that_exits_cleanly_is_not_respawned() {
         let t0 = Instant::now();
-        let mut s = Supervisor::new(1, t0);
+        let mut s = Supervisor::new(1, t0, HEARTBEAT_TIMEOUT);
         assert_eq!(s.on_event(t0, exited(Role::Actor(0), code(0))), None);
     }
 
     #[test]
     fn an_actor_dying_once_the_learner_reported_done_is_not_respawned() {
         let t0 = Instant::now();
-        let mut s = Supervisor::new(1, t0);
+        let mut s = Supervisor::new(1, t0, HEARTBEAT_TIMEOUT);
         s.on_event(
             t0,
             Event::Status {
@@ -335,7 +396,7 @@ mod tests {
     #[test]
     fn an_actor_dying_after_the_learner_exited_cleanly_is_not_respawned() {
         let t0 = Instant::now();
-        let mut s = Supervisor::new(1, t0);
+        let mut s = Supervisor::new(1, t0, HEARTBEAT_TIMEOUT);
         // the learner's done status may never have been read
         s.on_event(t0, exited(Role::Learner, code(0)));
         assert_eq!(s.on_event(t0, exited(Role::Actor(0), killed())), None);
@@ -344,7 +405,7 @@ mod tests {
     #[test]
     fn a_learner_death_fails_the_run_and_no_actor_is_respawned_after_it() {
         let t0 = Instant::now();
-        let mut s = Supervisor::new(2, t0);
+        let mut s = Supervisor::new(2, t0, HEARTBEAT_TIMEOUT);
         s.on_event(t0, exited(Role::Learner, killed()));
         assert_eq!(s.on_event(t0, exited(Role::Actor(0), code(1))), None);
         assert_eq!(
@@ -356,7 +417,7 @@ mod tests {
     #[test]
     fn a_stop_request_terminates_the_learner_once_and_the_interrupted_run_ends_cleanly() {
         let t0 = Instant::now();
-        let mut s = Supervisor::new(2, t0);
+        let mut s = Supervisor::new(2, t0, HEARTBEAT_TIMEOUT);
         assert_eq!(
             s.on_event(t0, Event::StopRequested),
             Some(Action::TerminateLearner)
@@ -376,7 +437,7 @@ mod tests {
     #[test]
     fn a_learner_exiting_interrupted_without_a_stop_request_fails_the_run() {
         let t0 = Instant::now();
-        let mut s = Supervisor::new(1, t0);
+        let mut s = Supervisor::new(1, t0, HEARTBEAT_TIMEOUT);
         s.on_event(t0, exited(Role::Learner, code(INTERRUPTED)));
         assert_eq!(
             s.outcome(t0),
@@ -387,7 +448,7 @@ mod tests {
     #[test]
     fn an_actor_slot_is_given_up_after_its_last_allowed_respawn() {
         let t0 = Instant::now();
-        let mut s = Supervisor::new(1, t0);
+        let mut s = Supervisor::new(1, t0, HEARTBEAT_TIMEOUT);
         for generation in 1..=MAX_RESPAWNS {
             let action = s.on_event(t0, exited(Role::Actor(0), killed()));
             assert!(
@@ -404,7 +465,7 @@ mod tests {
     #[test]
     fn a_learner_whose_heartbeat_stops_fails_the_run_after_the_timeout_and_a_beat_resets_it() {
         let t0 = Instant::now();
-        let mut s = Supervisor::new(1, t0);
+        let mut s = Supervisor::new(1, t0, HEARTBEAT_TIMEOUT);
         let t1 = t0 + HEARTBEAT_TIMEOUT - Duration::from_secs(1);
         s.on_event(
             t1,
@@ -434,7 +495,7 @@ mod tests {
     #[test]
     fn children_still_running_after_the_grace_that_follows_the_learners_end_fail_the_run() {
         let t0 = Instant::now();
-        let mut s = Supervisor::new(1, t0);
+        let mut s = Supervisor::new(1, t0, HEARTBEAT_TIMEOUT);
         s.on_event(
             t0,
             Event::Status {
@@ -454,7 +515,7 @@ mod tests {
     #[test]
     fn the_evaluator_of_a_finished_run_may_work_past_the_grace_but_not_after_a_stop() {
         let t0 = Instant::now();
-        let mut s = Supervisor::new(1, t0);
+        let mut s = Supervisor::new(1, t0, HEARTBEAT_TIMEOUT);
         s.on_event(
             t0,
             Event::Status {
@@ -469,7 +530,7 @@ mod tests {
         s.on_event(t0 + STOP_GRACE * 10, exited(Role::Evaluator, code(0)));
         assert_eq!(s.outcome(t0 + STOP_GRACE * 10), Some(Outcome::Done));
 
-        let mut stopped = Supervisor::new(1, t0);
+        let mut stopped = Supervisor::new(1, t0, HEARTBEAT_TIMEOUT);
         stopped.on_event(t0, Event::StopRequested);
         stopped.on_event(
             t0,
@@ -490,16 +551,102 @@ mod tests {
     #[test]
     fn the_evaluator_failing_fails_the_run_but_interrupted_after_the_learner_it_does_not() {
         let t0 = Instant::now();
-        let mut s = Supervisor::new(1, t0);
+        let mut s = Supervisor::new(1, t0, HEARTBEAT_TIMEOUT);
         s.on_event(t0, exited(Role::Evaluator, code(INTERRUPTED)));
         assert_eq!(
             s.outcome(t0),
             Some(Outcome::Failed(Failure::EvaluatorExited(code(INTERRUPTED))))
         );
-        let mut s = Supervisor::new(1, t0);
+        let mut s = Supervisor::new(1, t0, HEARTBEAT_TIMEOUT);
         s.on_event(t0, exited(Role::Learner, code(0)));
         s.on_event(t0, exited(Role::Evaluator, code(INTERRUPTED)));
         s.on_event(t0, exited(Role::Actor(0), code(0)));
         assert_eq!(s.outcome(t0), Some(Outcome::Done));
+    }
+
+    fn stopped(child: Role, stopped: bool) -> Event {
+        Event::Stopped { child, stopped }
+    }
+
+    #[test]
+    fn an_actor_stopped_for_the_heartbeat_timeout_is_killed_and_then_respawned() {
+        let t0 = Instant::now();
+        let timeout = Duration::from_secs(5);
+        let mut s = Supervisor::new(2, t0, timeout);
+        assert_eq!(s.on_event(t0, stopped(Role::Actor(1), true)), None);
+        assert_eq!(
+            s.on_event(t0 + timeout, stopped(Role::Actor(1), true)),
+            None
+        );
+        let late = t0 + timeout + Duration::from_millis(1);
+        assert_eq!(
+            s.on_event(late, stopped(Role::Actor(1), true)),
+            Some(Action::Kill {
+                child: Role::Actor(1)
+            })
+        );
+        let beat = Event::Status {
+            beat: 1,
+            done: false,
+        };
+        s.on_event(late, beat);
+        assert_eq!(s.outcome(late), None, "a hung actor does not fail the run");
+        assert!(matches!(
+            s.on_event(late, exited(Role::Actor(1), killed())),
+            Some(Action::Respawn {
+                actor: 1,
+                generation: 1,
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn a_child_that_runs_again_before_the_timeout_is_not_hung() {
+        let t0 = Instant::now();
+        let timeout = Duration::from_secs(5);
+        let mut s = Supervisor::new(1, t0, timeout);
+        s.on_event(t0, stopped(Role::Actor(0), true));
+        s.on_event(t0 + Duration::from_secs(4), stopped(Role::Actor(0), false));
+        // stopped again: the clock starts again
+        s.on_event(t0 + Duration::from_secs(6), stopped(Role::Actor(0), true));
+        assert_eq!(
+            s.on_event(t0 + Duration::from_secs(10), stopped(Role::Actor(0), true)),
+            None
+        );
+    }
+
+    #[test]
+    fn a_hung_learner_or_evaluator_is_killed_and_fails_the_run_naming_it() {
+        let t0 = Instant::now();
+        let timeout = Duration::from_secs(5);
+        let late = t0 + timeout * 2;
+        for child in [Role::Learner, Role::Evaluator] {
+            let mut s = Supervisor::new(1, t0, timeout);
+            s.on_event(t0, stopped(child, true));
+            s.on_event(
+                late,
+                Event::Status {
+                    beat: 1,
+                    done: false,
+                },
+            );
+            assert_eq!(
+                s.on_event(late, stopped(child, true)),
+                Some(Action::Kill { child })
+            );
+            assert_eq!(s.outcome(late), Some(Outcome::Failed(Failure::Hung(child))));
+        }
+    }
+
+    #[test]
+    fn the_learners_silence_is_judged_by_the_runs_heartbeat_timeout() {
+        let t0 = Instant::now();
+        let mut s = Supervisor::new(1, t0, Duration::from_secs(3));
+        assert_eq!(s.outcome(t0 + Duration::from_secs(3)), None);
+        assert_eq!(
+            s.outcome(t0 + Duration::from_millis(3001)),
+            Some(Outcome::Failed(Failure::LearnerSilent))
+        );
     }
 }

@@ -133,9 +133,19 @@ fn new_run_id() -> String {
     format!("{}-{:x}", std::process::id(), nanos & 0xffff_ffff_ffff)
 }
 
+/// `--heartbeat-timeout`, checked.
+fn heartbeat_timeout(args: &TrainArgs) -> Result<std::time::Duration> {
+    let secs = args.heartbeat_timeout;
+    if !(secs.is_finite() && secs > 0.0) {
+        bail!("--heartbeat-timeout {secs}: must be a positive number of seconds");
+    }
+    Ok(std::time::Duration::from_secs_f64(secs))
+}
+
 /// Trains the run `args` describe (or resumes `--resume RUN_DIR`) to the end or to SIGINT/SIGTERM
 /// (exit code 130/143, after a final checkpoint).
 pub fn train(args: TrainArgs) -> Result<ExitCode> {
+    let heartbeat = heartbeat_timeout(&args)?;
     let signals = Signals::install().context("cannot install the signal handlers")?;
     // `lock` claims the run directory until this function returns; the children inherit it, so
     // that it stays claimed while any of them lives even if launch itself is killed.
@@ -184,7 +194,7 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
             crate::inproc::train(learner_core(&file, &run_dir, resume)?, &progress, &signals)?
         }
         TransportKind::Iceoryx2 => {
-            crate::distributed::train(&file, &run_dir, resume, &progress, &signals)?
+            crate::distributed::train(&file, &run_dir, resume, heartbeat, &progress, &signals)?
         }
     };
     progress.finish();

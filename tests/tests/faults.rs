@@ -56,12 +56,20 @@ struct Run {
     run_ids: Vec<String>,
 }
 
+/// The heartbeat timeout of the hung-process cells, seconds: short, so that they take seconds.
+const HUNG_TIMEOUT: u64 = 4;
+
 fn spawn_train(dir: &Path, save_every: u64, env: &[(&str, &str)]) -> Child {
+    spawn_train_with(dir, save_every, env, &[])
+}
+
+fn spawn_train_with(dir: &Path, save_every: u64, env: &[(&str, &str)], extra: &[&str]) -> Child {
     let mut cmd = Command::new(binary("intentions"));
     cmd.args(["train", "--run-dir", dir.to_str().unwrap()])
         .args(["--episodes", &EPISODES.to_string()])
         .args(["--save-every", &save_every.to_string()])
         .args(BASE)
+        .args(extra)
         .envs(env.iter().copied())
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
@@ -76,7 +84,26 @@ impl Run {
     }
 
     fn start_in(tmp: TempDir, dir: PathBuf, save_every: u64, env: &[(&str, &str)]) -> Self {
-        let launch = spawn_train(&dir, save_every, env);
+        Self::start_with(tmp, dir, save_every, env, &[])
+    }
+
+    /// A run with the short heartbeat timeout of the hung-process cells.
+    fn start_hung(tag: &str) -> Self {
+        let tmp = TempDir::new(&format!("faults-{tag}"));
+        let dir = tmp.path.join("run");
+        let timeout = HUNG_TIMEOUT.to_string();
+        let extra = ["--heartbeat-timeout", timeout.as_str()];
+        Self::start_with(tmp, dir, save_every(Moment::MidTraining), &[], &extra)
+    }
+
+    fn start_with(
+        tmp: TempDir,
+        dir: PathBuf,
+        save_every: u64,
+        env: &[(&str, &str)],
+        extra: &[&str],
+    ) -> Self {
+        let launch = spawn_train_with(&dir, save_every, env, extra);
         let mut run = Self {
             _tmp: tmp,
             dir,
@@ -502,6 +529,144 @@ fn launch_killed(moment: Moment) {
     assert!(temps.is_empty(), "{temps:?}");
 }
 
+/// Stops (SIGSTOP) the run's actor-1 mid-training: launch sees it stopped for the heartbeat
+/// timeout, kills it, and it is respawned as a killed actor is; the run completes.
+#[test]
+fn an_actor_stopped_mid_training_is_caught_within_the_heartbeat_timeout_killed_and_respawned() {
+    let run = Run::start_hung("actor-stopped");
+    wait_for_moment(&run.dir, Moment::MidTraining);
+    let stopped = child_pid(&run.dir, "actor-1").unwrap();
+    let t0 = std::time::Instant::now();
+    send_signal(stopped, "STOP");
+    assert!(
+        wait(|| child_pid(&run.dir, "actor-1").is_some_and(|p| p != stopped)),
+        "the stopped actor was not replaced"
+    );
+    let caught = t0.elapsed();
+    let (out, session) = run.finish();
+    let err = stderr(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("actor-1 stopped for 4 s (hung): killed"),
+        "{err}"
+    );
+    assert!(
+        err.contains("actor 1 exited") && err.contains("respawned"),
+        "{err}"
+    );
+    assert!(!alive(stopped), "the stopped actor outlived the run");
+    assert_completed(&session.dir);
+    let acc = accounting(&session.dir);
+    let (left, temps) = (session.leftovers(), checkpoint_temporaries(&session.dir));
+    report(
+        "SIGSTOP actor, MidTraining",
+        &format!(
+            "killed and respawned {:.1} s after the stop, completed",
+            caught.as_secs_f64()
+        ),
+        &acc,
+        &left,
+        &temps,
+    );
+    assert!(
+        caught < Duration::from_secs(HUNG_TIMEOUT + 10),
+        "{caught:?}"
+    );
+    assert!(acc.learner_reported);
+    assert_eq!(acc.missing, 0, "a batch was lost inside an actor life");
+    assert!(left.is_empty(), "{left:?}");
+    assert!(temps.is_empty(), "{temps:?}");
+}
+
+/// Stops the learner or the evaluator mid-training: launch sees it hung within the heartbeat
+/// timeout, kills it, and stops the run naming it and `--resume`, as when it is killed; the newest
+/// checkpoint loads and the resumed run completes.
+fn learner_or_evaluator_stopped(process: &str) {
+    let run = Run::start_hung(&format!("{process}-stopped"));
+    wait_for_moment(&run.dir, Moment::MidTraining);
+    let children = pids(&run.dir);
+    let t0 = std::time::Instant::now();
+    send_signal(child_pid(&run.dir, process).unwrap(), "STOP");
+    let (out, mut session) = run.finish();
+    let caught = t0.elapsed();
+    let err = stderr(&out);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("the {process} ")) && err.contains("(hung)"),
+        "{err}"
+    );
+    assert!(err.contains("--resume"), "{err}");
+    assert!(wait(|| all_exited(&children)), "a process outlived the run");
+    let newest = assert_resumable_newest(&session.dir);
+    let stopped = accounting(&session.dir);
+    let resumed = session.resume();
+    assert!(resumed.status.success(), "{}", stderr(&resumed));
+    assert_completed(&session.dir);
+    let acc = accounting(&session.dir);
+    let (left, temps) = (session.leftovers(), checkpoint_temporaries(&session.dir));
+    report(
+        &format!("SIGSTOP {process}, MidTraining"),
+        &format!(
+            "stopped naming the {process} {:.1} s after the stop; newest checkpoint {newest}; resumed and completed",
+            caught.as_secs_f64()
+        ),
+        &Accounting {
+            missing: stopped.missing + acc.missing,
+            ..acc
+        },
+        &left,
+        &temps,
+    );
+    assert!(
+        caught < Duration::from_secs(HUNG_TIMEOUT + 15),
+        "{caught:?}"
+    );
+    assert_eq!(stopped.missing + acc.missing, 0);
+    assert!(left.is_empty(), "{left:?}");
+    assert!(temps.is_empty(), "{temps:?}");
+}
+
+#[test]
+fn a_learner_stopped_mid_training_is_caught_within_the_heartbeat_timeout_and_the_run_resumes() {
+    learner_or_evaluator_stopped("learner");
+}
+
+#[test]
+fn an_evaluator_stopped_mid_training_is_caught_within_the_heartbeat_timeout_and_the_run_resumes() {
+    learner_or_evaluator_stopped("evaluator");
+}
+
+/// Stops launch mid-training: as when it is killed, its children finish the run without it; once
+/// it continues it sees them all exited, ends, and nothing is left.
+#[test]
+fn a_launch_stopped_mid_training_leaves_children_that_finish_and_it_cleans_up_when_continued() {
+    let run = Run::start_hung("launch-stopped");
+    wait_for_moment(&run.dir, Moment::MidTraining);
+    let children = pids(&run.dir);
+    assert_eq!(children.len(), 4);
+    send_signal(run.launch.id(), "STOP");
+    assert!(
+        wait(|| all_exited(&children)),
+        "the children of a stopped launch did not end"
+    );
+    assert_completed(&run.dir);
+    send_signal(run.launch.id(), "CONT");
+    let (out, session) = run.finish();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let acc = accounting(&session.dir);
+    let (left, temps) = (session.leftovers(), checkpoint_temporaries(&session.dir));
+    report(
+        "SIGSTOP launch, MidTraining",
+        "children finished the run; launch, continued, ended with exit 0",
+        &acc,
+        &left,
+        &temps,
+    );
+    assert_eq!(acc.missing, 0);
+    assert!(left.is_empty(), "{left:?}");
+    assert!(temps.is_empty(), "{temps:?}");
+}
+
 #[test]
 fn an_actor_killed_in_warm_up_is_respawned_and_the_run_completes() {
     actor_killed(Moment::WarmUp);
@@ -726,6 +891,11 @@ fn a_run_directory_deleted_mid_run_stops_the_run_naming_it_and_leaves_no_shared_
     let err = stderr(&out);
     assert!(!out.status.success(), "{err}");
     assert!(err.contains(session.dir.to_str().unwrap()), "{err}");
+    assert!(err.contains("vanished"), "{err}");
+    assert!(
+        !err.contains("--resume"),
+        "no advice to resume a deleted run: {err}"
+    );
     assert!(wait(|| all_exited(&children)), "a process outlived the run");
     let left = session.leftovers();
     report(
