@@ -64,9 +64,16 @@ fn spawn_train(dir: &Path, save_every: u64, env: &[(&str, &str)]) -> Child {
 }
 
 fn spawn_train_with(dir: &Path, save_every: u64, env: &[(&str, &str)], extra: &[&str]) -> Child {
+    // a cell may give its own episode budget
+    let episodes = EPISODES.to_string();
+    let budget: &[&str] = if extra.contains(&"--episodes") {
+        &[]
+    } else {
+        &["--episodes", &episodes]
+    };
     let mut cmd = Command::new(binary("intentions"));
     cmd.args(["train", "--run-dir", dir.to_str().unwrap()])
-        .args(["--episodes", &EPISODES.to_string()])
+        .args(budget)
         .args(["--save-every", &save_every.to_string()])
         .args(BASE)
         .args(extra)
@@ -89,10 +96,20 @@ impl Run {
 
     /// A run with the short heartbeat timeout of the hung-process cells.
     fn start_hung(tag: &str) -> Self {
+        Self::start_hung_for(tag, EPISODES)
+    }
+
+    /// The same with an episode budget of `episodes`.
+    fn start_hung_for(tag: &str, episodes: u64) -> Self {
         let tmp = TempDir::new(&format!("faults-{tag}"));
         let dir = tmp.path.join("run");
-        let timeout = HUNG_TIMEOUT.to_string();
-        let extra = ["--heartbeat-timeout", timeout.as_str()];
+        let (timeout, episodes) = (HUNG_TIMEOUT.to_string(), episodes.to_string());
+        let extra = [
+            "--heartbeat-timeout",
+            timeout.as_str(),
+            "--episodes",
+            episodes.as_str(),
+        ];
         Self::start_with(tmp, dir, save_every(Moment::MidTraining), &[], &extra)
     }
 
@@ -529,12 +546,13 @@ fn launch_killed(moment: Moment) {
     assert!(temps.is_empty(), "{temps:?}");
 }
 
-/// Stops (SIGSTOP) the run's actor-1 mid-training: launch sees it stopped for the heartbeat
+/// Stops (SIGSTOP) the run's actor-1 in the warm-up of a run twenty times as long (the other actor
+/// alone would finish a short one before the timeout): launch sees it stopped for the heartbeat
 /// timeout, kills it, and it is respawned as a killed actor is; the run completes.
 #[test]
-fn an_actor_stopped_mid_training_is_caught_within_the_heartbeat_timeout_killed_and_respawned() {
-    let run = Run::start_hung("actor-stopped");
-    wait_for_moment(&run.dir, Moment::MidTraining);
+fn an_actor_stopped_in_warm_up_is_caught_within_the_heartbeat_timeout_killed_and_respawned() {
+    let run = Run::start_hung_for("actor-stopped", 20 * EPISODES);
+    wait_for_moment(&run.dir, Moment::WarmUp);
     let stopped = child_pid(&run.dir, "actor-1").unwrap();
     let t0 = std::time::Instant::now();
     send_signal(stopped, "STOP");
@@ -555,11 +573,16 @@ fn an_actor_stopped_mid_training_is_caught_within_the_heartbeat_timeout_killed_a
         "{err}"
     );
     assert!(!alive(stopped), "the stopped actor outlived the run");
-    assert_completed(&session.dir);
+    let last = session
+        .dir
+        .join("checkpoints")
+        .join(Checkpoint::file_name(20 * EPISODES));
+    Checkpoint::load(&last).unwrap();
+    assert!(session.dir.join("eval-final.json").is_file());
     let acc = accounting(&session.dir);
     let (left, temps) = (session.leftovers(), checkpoint_temporaries(&session.dir));
     report(
-        "SIGSTOP actor, MidTraining",
+        "SIGSTOP actor, WarmUp (a 32 000-episode run)",
         &format!(
             "killed and respawned {:.1} s after the stop, completed",
             caught.as_secs_f64()
