@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use common::config::{AnalysisConfig, DeployConfig, SchemeOptions, TrainConfig};
+use common::config::{AnalysisConfig, DeployConfig, Scheme, SchemeOptions, TrainConfig};
 use common::env::EnvConfig;
 use common::partner::PartnerSpec;
 use evaluator::crossplay::CrossplayConfig;
@@ -73,10 +73,9 @@ pub enum SchemeArg {
     Population,
 }
 
-impl From<SchemeArg> for common::config::Scheme {
-    fn from(scheme: SchemeArg) -> Self {
-        use common::config::Scheme;
-        match scheme {
+impl From<SchemeArg> for Scheme {
+    fn from(arg: SchemeArg) -> Self {
+        match arg {
             SchemeArg::Vanilla => Scheme::Vanilla,
             SchemeArg::Shuffle => Scheme::Shuffle,
             SchemeArg::Shared => Scheme::Shared,
@@ -126,6 +125,11 @@ pub struct TrainArgs {
     /// Actor processes (iceoryx2 transport).
     #[arg(long, default_value_t = DeployConfig::default().actors)]
     pub actors: usize,
+    /// Seconds after which a child is hung: the learner silent (no status) or any process stopped
+    /// (SIGSTOP). A hung actor is killed and respawned; a hung learner or evaluator is killed and
+    /// the run stops resumably.
+    #[arg(long, value_name = "SECS", default_value_t = crate::supervisor::HEARTBEAT_TIMEOUT.as_secs_f64())]
+    pub heartbeat_timeout: f64,
     /// Actors wait for each new weight version before going on (with one actor: bit-identical to inproc).
     #[arg(long)]
     pub lockstep: bool,

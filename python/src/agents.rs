@@ -1,4 +1,4 @@
-//! `Agents`: the acting networks of a checkpoint (`evaluator::session::acting_actors`), acting as
+//! `Agents`: the acting networks of a checkpoint (`evaluator::evaluate_command::acting_actors`), acting as
 //! `intentions evaluate` acts, with their hidden layers, and that evaluation itself.
 //!
 //! For a batch of B joint observations `(B, n, d)` and a seating (network `s_i` in slot i), every
@@ -18,7 +18,7 @@ use common::policy::{ActionMode, Policy};
 use common::rng::{ProjectRng, Stream, stream};
 use common::seating::SeatingRule;
 use evaluator::evaluate::{EvalConfig, evaluate, member_stream};
-use evaluator::session::acting_actors;
+use evaluator::evaluate_command::acting_actors;
 use numpy::{PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::exceptions::PyFileNotFoundError;
 use pyo3::prelude::*;
