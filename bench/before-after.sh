@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The distributed system before and after a change, in one sitting: REV (a commit) is built in a
+# The distributed system before and after a change, measured in one run: REV (a commit) is built in a
 # worktree under target/, then
 #   1. idle learner (no updates: the replay never reaches --min-replay), 1, 2, 4 and 8 actors,
 #      20 000 episodes, REV and HEAD alternated ROUNDS times: aggregate steps/s, and from the actors'

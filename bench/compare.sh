@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Side-by-side speed comparison with the reference programs of bench/reference, in one sitting,
+# Side-by-side speed comparison with the reference programs of bench/reference, in one run,
 # alternated ROUNDS times (default 3) so that machine noise hits both sides, then a table of
 # medians and ratios (ours / reference), and the round against the core's fma peak (`bench peak`,
 # the best of all rounds): its products alone at that peak, against the target of 0.8 × XLA.
@@ -110,7 +110,7 @@ block = "\n".join([
     f"load average {load_start} at the start, {load_end} at the end.",
     "",
     f"Method: {rounds} round(s) alternating ours and the reference programs of bench/reference in one "
-    "sitting, each figure the median over the rounds of per-round medians (the fma peak: the best "
+    "run of the script, each figure the median over the rounds of per-round medians (the fma peak: the best "
     "repetition of all rounds). One core: `taskset -c 0`, XLA with one thread; two cores: "
     "`taskset -c 0,1`, `--learner-threads 2`, XLA with its default threading. The update round is "
     f"{gflop:.3f} GFLOP (vanilla, 3 agents, batch 1024, 128 units).",

@@ -203,7 +203,7 @@ fn summarise(
     }
     let times = EvaluatorTimes::read(&dir.root);
     Ok(RunSummary {
-        scheme: run.cell.scheme.name().into(),
+        scheme: run.cell.scheme,
         seed: run.cell.seed,
         episodes: args.episodes,
         train_seconds,

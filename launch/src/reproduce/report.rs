@@ -22,7 +22,7 @@ pub fn write(
     threads: usize,
 ) -> Result<PathBuf> {
     let rank = |r: &RunSummary| {
-        let scheme = plan.schemes.iter().position(|s| s.name() == r.scheme);
+        let scheme = plan.schemes.iter().position(|s| *s == r.scheme);
         (scheme, r.seed)
     };
     summaries.sort_by_key(rank);
@@ -33,7 +33,7 @@ pub fn write(
     };
     let population: Vec<RunSummary> = summaries
         .iter()
-        .filter(|r| r.scheme == Scheme::Population.name())
+        .filter(|r| r.scheme == Scheme::Population)
         .cloned()
         .collect();
     if population.is_empty() {
