@@ -184,7 +184,7 @@ fn the_plan_prints_a_command_per_unfinished_run_and_the_report_only_names_what_i
         .unwrap();
     tests::assert_clean_failure(&none, "no finished run of this grid yet");
     assert!(
-        stderr(&none).contains("vanilla-1 (not started)"),
+        stderr(&none).contains("vanilla-1: not started"),
         "{}",
         stderr(&none)
     );
