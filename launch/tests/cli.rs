@@ -40,7 +40,7 @@ fn bench_peak_reports_the_fma_ceiling_as_json() {
     );
     assert!(peak["chains"].as_u64().unwrap() >= 8, "{report}");
     assert!(
-        ["Avx512", "Avx2", "Scalar"].contains(&peak["isa"].as_str().unwrap()),
+        ["avx512", "avx512-tiles", "avx2", "scalar"].contains(&peak["isa"].as_str().unwrap()),
         "{report}"
     );
     assert!(
