@@ -96,13 +96,24 @@ fn the_readme_results_table_is_the_committed_grid() {
     for row in &rows {
         let scheme = &summary[&row[0]];
         let (m, s) = mean_std(&scheme["all_covered"]);
-        assert_eq!(row[1], format!("{m:.3} ± {s:.3}"), "{}: all covered", row[0]);
+        assert_eq!(
+            row[1],
+            format!("{m:.3} ± {s:.3}"),
+            "{}: all covered",
+            row[0]
+        );
         let (paper, p) = report_paper_and_p(&report, &row[0], "all covered, trained partners");
-        assert_eq!((row[2].as_str(), row[3].as_str()), (paper.as_str(), p.as_str()));
+        assert_eq!(
+            (row[2].as_str(), row[3].as_str()),
+            (paper.as_str(), p.as_str())
+        );
         let (sheldon, _) = mean_std(&scheme["sheldon_mean"]);
         assert_eq!(row[4], format!("{sheldon:.3}"), "{}: two Sheldons", row[0]);
         let (paper, p) = report_paper_and_p(&report, &row[0], "all covered, two Sheldons (cells)");
-        assert_eq!((row[5].as_str(), row[6].as_str()), (paper.as_str(), p.as_str()));
+        assert_eq!(
+            (row[5].as_str(), row[6].as_str()),
+            (paper.as_str(), p.as_str())
+        );
         let (h1, _) = mean_std(&scheme["readout_others_h1"]);
         let (obs, _) = mean_std(&scheme["readout_others_obs"]);
         assert_eq!(row[7], format!("{h1:.3} / {obs:.3}"), "{}: readout", row[0]);
@@ -151,5 +162,8 @@ fn the_readme_quickstart_runs_as_written() {
         .find_map(|l| l.strip_prefix("mean min distance"))
         .and_then(|v| v.trim().parse().ok())
         .unwrap_or_else(|| panic!("no mean distance in:\n{}", outputs[1]));
-    assert!(distance < 0.55, "mean min distance {distance} after 4000 episodes");
+    assert!(
+        distance < 0.55,
+        "mean min distance {distance} after 4000 episodes"
+    );
 }
