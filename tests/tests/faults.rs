@@ -168,6 +168,15 @@ impl Session {
         out
     }
 
+    /// [`Session::resume`], asserting that the resumed session trained to the end; the accounting
+    /// of the resumed session's receipts.
+    fn resume_to_completion(&mut self) -> Accounting {
+        let resumed = self.resume();
+        assert!(resumed.status.success(), "{}", stderr(&resumed));
+        assert_completed(&self.dir);
+        accounting(&self.dir)
+    }
+
     fn leftovers(&self) -> Vec<String> {
         self.run_ids
             .iter()
@@ -455,10 +464,7 @@ fn learner_killed(moment: Moment) {
     assert!(wait(|| all_exited(&children)), "a process outlived the run");
     let newest = assert_resumable_newest(&session.dir);
     let temps_after_kill = checkpoint_temporaries(&session.dir);
-    let resumed = session.resume();
-    assert!(resumed.status.success(), "{}", stderr(&resumed));
-    assert_completed(&session.dir);
-    let acc = accounting(&session.dir);
+    let acc = session.resume_to_completion();
     let (left, temps) = (session.leftovers(), checkpoint_temporaries(&session.dir));
     report(
         &format!("SIGKILL learner, {moment:?}"),
@@ -493,10 +499,7 @@ fn evaluator_killed(moment: Moment) {
     assert!(wait(|| all_exited(&children)), "a process outlived the run");
     let newest = assert_resumable_newest(&session.dir);
     let stopped = accounting(&session.dir);
-    let resumed = session.resume();
-    assert!(resumed.status.success(), "{}", stderr(&resumed));
-    assert_completed(&session.dir);
-    let acc = accounting(&session.dir);
+    let acc = session.resume_to_completion();
     let (left, temps) = (session.leftovers(), checkpoint_temporaries(&session.dir));
     report(
         &format!("SIGKILL evaluator, {moment:?}"),
@@ -622,10 +625,7 @@ fn learner_or_evaluator_stopped(process: &str) {
     assert!(wait(|| all_exited(&children)), "a process outlived the run");
     let newest = assert_resumable_newest(&session.dir);
     let stopped = accounting(&session.dir);
-    let resumed = session.resume();
-    assert!(resumed.status.success(), "{}", stderr(&resumed));
-    assert_completed(&session.dir);
-    let acc = accounting(&session.dir);
+    let acc = session.resume_to_completion();
     let (left, temps) = (session.leftovers(), checkpoint_temporaries(&session.dir));
     report(
         &format!("SIGSTOP {process}, MidTraining"),
@@ -764,10 +764,7 @@ fn launch_signalled(signal: &str, code: i32) {
     let newest = assert_resumable_newest(&session.dir);
     assert!(newest < EPISODES);
     let stopped = accounting(&session.dir);
-    let resumed = session.resume();
-    assert!(resumed.status.success(), "{}", stderr(&resumed));
-    assert_completed(&session.dir);
-    let acc = accounting(&session.dir);
+    let acc = session.resume_to_completion();
     let (left, temps) = (session.leftovers(), checkpoint_temporaries(&session.dir));
     report(
         &format!("SIG{signal} launch, MidTraining"),
@@ -820,10 +817,7 @@ fn an_injected_full_disk_at_a_checkpoint_stops_the_run_with_the_error_and_the_la
         newest, 300,
         "the three writes before the failure are the checkpoints"
     );
-    let resumed = session.resume();
-    assert!(resumed.status.success(), "{}", stderr(&resumed));
-    assert_completed(&session.dir);
-    let acc = accounting(&session.dir);
+    let acc = session.resume_to_completion();
     let left = session.leftovers();
     report(
         "full disk (injected ENOSPC at the 4th checkpoint)",
@@ -882,10 +876,7 @@ fn a_full_tmpfs_stops_the_run_with_the_error_and_after_enlarging_it_the_run_resu
         .status()
         .unwrap();
     assert!(remount.success());
-    let resumed = session.resume();
-    assert!(resumed.status.success(), "{}", stderr(&resumed));
-    assert_completed(&session.dir);
-    let acc = accounting(&session.dir);
+    let acc = session.resume_to_completion();
     let left = session.leftovers();
     report(
         "full disk (1 MiB tmpfs)",
