@@ -82,6 +82,16 @@ pub enum SwitchEvery {
     Step,
 }
 
+impl SwitchEvery {
+    /// Its name in config files and on command lines: `episode`, `step`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SwitchEvery::Episode => "episode",
+            SwitchEvery::Step => "step",
+        }
+    }
+}
+
 /// Which buffers fill the critic slots of a shuffle update.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]

@@ -3,7 +3,9 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use common::config::{AnalysisConfig, DeployConfig, Scheme, SchemeOptions, TrainConfig};
+use common::config::{
+    AnalysisConfig, DeployConfig, Scheme, SchemeOptions, SwitchEvery, TrainConfig,
+};
 use common::env::EnvConfig;
 use common::partner::PartnerSpec;
 use evaluator::crossplay::CrossplayConfig;
@@ -92,6 +94,15 @@ pub enum EveryArg {
     Episode,
     /// Before every step (the reference's `timestep` variants).
     Step,
+}
+
+impl From<EveryArg> for SwitchEvery {
+    fn from(arg: EveryArg) -> Self {
+        match arg {
+            EveryArg::Episode => SwitchEvery::Episode,
+            EveryArg::Step => SwitchEvery::Step,
+        }
+    }
 }
 
 /// The slot ordering of the shuffle update.
@@ -452,6 +463,11 @@ pub struct ReproduceArgs {
     /// does; see --plan).
     #[arg(long, value_name = "SCHEME-SEED")]
     pub cell: Option<crate::reproduce::plan::Cell>,
+    /// Shuffle runs: redraw the permutation after every episode reset (the paper's runs) or before
+    /// every step (docs/schemes.md, "When the permutation is redrawn"); passed to every shuffle
+    /// `train` of the grid, and a grid's existing runs must have been trained with the same value.
+    #[arg(long, value_enum, default_value = "episode")]
+    pub shuffle_every: EveryArg,
     /// Keep each run's probes.npz (335 MB each at 4000 episodes) instead of deleting it after the readout.
     #[arg(long)]
     pub keep_probes: bool,

@@ -8,13 +8,13 @@ use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
 use common::config::{
     AnalysisConfig, ConfigFile, DeployConfig, RunConfig, Scheme, SchemeOptions, SharedUpdates,
-    ShuffleOrdering, SwitchEvery, TransportKind,
+    ShuffleOrdering, TransportKind,
 };
 use common::env::{EnvConfig, ObservationLayout};
 use common::run_dir::{RunDir, RunLock, default_run_dir};
 use learner::core::{CoreOptions, LearnerCore};
 
-use crate::cli::{EveryArg, OrderingArg, SharedUpdatesArg, TrainArgs, Transport};
+use crate::cli::{OrderingArg, SharedUpdatesArg, TrainArgs, Transport};
 use crate::progress::{Progress, Signals};
 
 /// The run configuration the flags describe, validated.
@@ -47,12 +47,8 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
         (_, Some(_)) => bail!("--population is only for --scheme population"),
         (_, None) => None,
     };
-    let every = |e: EveryArg| match e {
-        EveryArg::Episode => SwitchEvery::Episode,
-        EveryArg::Step => SwitchEvery::Step,
-    };
     run.scheme_options = SchemeOptions {
-        shuffle_every: every(args.shuffle_every),
+        shuffle_every: args.shuffle_every.into(),
         shuffle_ordering: match args.shuffle_ordering {
             OrderingArg::Published => ShuffleOrdering::Published,
             OrderingArg::Clean => ShuffleOrdering::Clean,
@@ -61,7 +57,7 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
             SharedUpdatesArg::Once => SharedUpdates::Once,
             SharedUpdatesArg::All => SharedUpdates::All,
         },
-        ensemble_every: every(args.ensemble_every),
+        ensemble_every: args.ensemble_every.into(),
         ensemble_size: args.ensemble_size,
     };
     run.train.seed = args.seed;

@@ -223,3 +223,44 @@ fn on_a_terminal_reproduce_draws_a_bar_per_running_run_and_one_for_the_grid() {
     );
     assert!(shown.contains("[1/1] vanilla-1: trained"), "{shown}");
 }
+
+#[test]
+fn a_per_step_shuffle_grid_trains_with_step_and_refuses_to_continue_as_another_variant() {
+    let tmp = TempDir::new("reproduce-shuffle-step");
+    let out = tmp.path.join("grid");
+    let mut args = tiny_grid(&out, "shuffle", "1", "200", "0");
+    args.extend(["--shuffle-every".into(), "step".into(), "--jobs".into(), "1".into()]);
+    let plan = std::process::Command::new(binary("intentions"))
+        .args(args.iter().chain(&["--plan".to_owned()]))
+        .output()
+        .unwrap();
+    assert!(plan.status.success(), "{}", stderr(&plan));
+    let cell = String::from_utf8_lossy(&plan.stdout).into_owned();
+    assert!(
+        cell.lines().next().unwrap().contains("--shuffle-every step"),
+        "a cluster task trains the same variant: {cell}"
+    );
+    let run = std::process::Command::new(binary("intentions"))
+        .args(&args)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", stderr(&run));
+    let config_path = out.join("runs/shuffle-1/config.toml");
+    let config = std::fs::read_to_string(&config_path).unwrap();
+    assert!(config.contains("shuffle_every = \"step\""), "{config}");
+
+    // the same folder as a per-episode grid: refused before anything is touched
+    let summary = std::fs::read(out.join("runs/shuffle-1/summary.json")).unwrap();
+    let episode = tiny_grid(&out, "shuffle", "1", "200", "0");
+    let refused = std::process::Command::new(binary("intentions"))
+        .args(&episode)
+        .output()
+        .unwrap();
+    tests::assert_clean_failure(
+        &refused,
+        "trained with --shuffle-every step, this grid asks for --shuffle-every episode",
+    );
+    assert!(stderr(&refused).contains("runs/shuffle-1"), "{}", stderr(&refused));
+    assert_eq!(std::fs::read_to_string(&config_path).unwrap(), config);
+    assert_eq!(std::fs::read(out.join("runs/shuffle-1/summary.json")).unwrap(), summary);
+}

@@ -10,7 +10,7 @@ use std::time::Instant;
 use analysis::readout::Readout;
 use analysis::report::{ReadoutDigest, RunEvaluation, RunSummary};
 use anyhow::{Context, Result, bail};
-use common::config::{ConfigFile, TransportKind};
+use common::config::{ConfigFile, Scheme, TransportKind};
 use common::run_dir::RunDir;
 use evaluator::process::EvaluatorTimes;
 use nix::sys::signal::{Signal, kill};
@@ -274,6 +274,10 @@ fn new_run_args(args: &ReproduceArgs, run: &PlannedRun, dir: &str) -> Vec<String
             "--population-learners".to_owned(),
             args.population_learners.to_string(),
         ]);
+    }
+    if run.cell.scheme == Scheme::Shuffle {
+        let every = common::config::SwitchEvery::from(args.shuffle_every);
+        a.extend(strings(&["--shuffle-every", every.name()]));
     }
     a.extend(args.sizes.to_args());
     match args.transport {

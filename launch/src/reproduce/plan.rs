@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use common::checkpoint::Checkpoint;
-use common::config::Scheme;
+use common::config::{Scheme, SwitchEvery};
 use common::run_dir::RunDir;
 
 use crate::cli::ReproduceArgs;
@@ -186,7 +186,10 @@ impl Plan {
                     phase,
                 }
             })
-            .collect();
+            .collect::<Vec<PlannedRun>>();
+        for run in &runs {
+            check_variant(args, run)?;
+        }
         Ok(Self {
             runs,
             schemes,
@@ -212,6 +215,27 @@ impl Plan {
             .cloned()
             .collect()
     }
+}
+
+/// Refuses a grid whose existing run was trained with another variant of its scheme than the flags
+/// ask for (`--shuffle-every`): resuming it, or counting it as finished, would mix two experiments
+/// in one report.
+fn check_variant(args: &ReproduceArgs, run: &PlannedRun) -> Result<()> {
+    if run.status == RunStatus::NotStarted || run.cell.scheme != Scheme::Shuffle {
+        return Ok(());
+    }
+    let config = common::config::ConfigFile::load(&run.dir.config())?;
+    let asked = SwitchEvery::from(args.shuffle_every);
+    let trained = config.run.scheme_options.shuffle_every;
+    if trained != asked {
+        bail!(
+            "{}: trained with --shuffle-every {}, this grid asks for --shuffle-every {}: give the grid another --out",
+            run.dir.root.display(),
+            trained.name(),
+            asked.name()
+        );
+    }
+    Ok(())
 }
 
 /// The population runs and the vanilla partner runs the first phase lacks.

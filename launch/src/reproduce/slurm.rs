@@ -64,6 +64,10 @@ pub fn grid_flags(args: &ReproduceArgs) -> Vec<String> {
     if args.keep_probes {
         a.push("--keep-probes".into());
     }
+    if args.shuffle_every != crate::cli::EveryArg::Episode {
+        let every = common::config::SwitchEvery::from(args.shuffle_every);
+        a.extend(["--shuffle-every".into(), every.name().into()]);
+    }
     if args.schemes.contains(&crate::cli::SchemeArg::Population) {
         let seeds: Vec<String> = args.population_seeds.iter().map(u64::to_string).collect();
         a.extend(["--population-seeds".into(), seeds.join(",")]);
