@@ -6,7 +6,7 @@
 A function runs from its `fn` line to the line of its closing brace (found by counting braces
 outside strings, chars and comments). Test and example code is left out: `tests/`, `examples/`
 and `benches/` folders, `tests.rs` files, `#[cfg(test)]` modules (from the attribute to the end of
-the file, where this workspace keeps them). Prints
+the file, where this workspace keeps them), and the SIMD tiles of `SIMD_TILES`. Prints
 `LINES path:line name`, longest first; exits 1 when any is found.
 """
 
@@ -14,6 +14,10 @@ import argparse
 import pathlib
 import re
 import sys
+
+# The SIMD register tiles of the products: one straight-line body of intrinsics each, the accepted
+# exception (docs/architecture.md).
+SIMD_TILES = {"nn/src/kernel.rs": {"tile_avx2", "tile_avx512"}}
 
 FN = re.compile(r"^\s*(pub(\([^)]*\))?\s+)?(const\s+)?(async\s+)?(unsafe\s+)?fn\s+(\w+)")
 
@@ -67,7 +71,11 @@ def functions(path):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--limit", type=int, default=80)
-    parser.add_argument("dirs", nargs="*", default=["launch", "analysis", "learner", "actor", "common", "evaluator"])
+    parser.add_argument(
+        "dirs",
+        nargs="*",
+        default=["rng", "mpe", "nn", "common", "ipc", "actor", "learner", "evaluator", "analysis", "launch", "python"],
+    )
     args = parser.parse_args()
     root = pathlib.Path(__file__).resolve().parent.parent
     found = []
@@ -77,7 +85,7 @@ def main():
             if {"tests", "examples", "benches", "target"} & set(rel.parts[1:]) or rel.name == "tests.rs":
                 continue
             for n, line, name in functions(path):
-                if n > args.limit:
+                if n > args.limit and name not in SIMD_TILES.get(str(rel), ()):
                     found.append((n, f"{rel}:{line}", name))
     for n, where, name in sorted(found, reverse=True):
         print(f"{n:4} {where} {name}")

@@ -1,9 +1,9 @@
 //! The actor's work, independent of the transport: fill a batch of transition records with the
 //! current policy snapshot, and take new weights between batches.
 
-use common::ipc::{EpisodeSums, TransitionBatchV1};
-use common::nn::Mlp;
 use common::policy::Policy;
+use ipc::{EpisodeSums, TransitionBatchV1};
+use nn::Mlp;
 
 use crate::rollout::{EpisodeStats, Rollout};
 
@@ -42,7 +42,7 @@ impl ActorCore {
         self.steps
     }
 
-    /// The weights version it acts with (the [`WeightsV1::version`](common::ipc::WeightsV1) of the newest
+    /// The weights version it acts with (the [`WeightsV1::version`](ipc::WeightsV1) of the newest
     /// weights taken).
     pub fn weights_version(&self) -> u64 {
         self.weights_version

@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use actor::process::{ActorArgs, run};
 use clap::Parser;
-use common::process::{ProcessArgs, run_process};
+use ipc::process::{ProcessArgs, run_process};
 
 /// An actor process of an `intentions` run: rollouts with the newest weights, transitions to the learner.
 #[derive(Debug, Parser)]

@@ -10,16 +10,16 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use ::ipc::{self, IpcContext, IpcError, WeightsV1, event};
 use common::checkpoint::{Checkpoint, RolloutRngs, SavedRollout};
 use common::config::ConfigFile;
 use common::config::RunConfig;
 use common::error::CommonError;
-use common::ipc::{self, IpcContext, IpcError, WeightsV1, event};
-use common::nn::Mlp;
 use common::run_dir::RunDir;
 use common::seating::SeatingRule;
 use iceoryx2::port::SendError;
 use iceoryx2::prelude::*;
+use nn::Mlp;
 
 use crate::core::ActorCore;
 use crate::protocol::{Action, ActorProtocol, Event, LearnerGone};
@@ -60,7 +60,7 @@ pub enum ActorExit {
     Interrupted,
 }
 
-impl From<ActorExit> for common::process::ProcessEnd {
+impl From<ActorExit> for ipc::process::ProcessEnd {
     fn from(exit: ActorExit) -> Self {
         match exit {
             ActorExit::Stopped => Self::Finished,
@@ -232,7 +232,7 @@ fn first_core(
         ),
     };
     // a population's frozen partners: loaded once from their checkpoints, never sent
-    let partners = common::population::partner_actors(run)?;
+    let partners = common::population::partner_actors(run, &run_dir.root)?;
     let mut core = ActorCore::new(args.actor_id, rollout, actors, partners);
     core.set_weights(params, header.version);
     Ok(core)
@@ -269,11 +269,11 @@ fn wait(listener: &ipc::Listener, timeout: Duration) -> Event {
     }
 }
 
-fn learner_shapes(run: &common::config::RunConfig) -> common::nn::MlpShape {
-    common::nn::MlpShape {
+fn learner_shapes(run: &common::config::RunConfig) -> nn::MlpShape {
+    nn::MlpShape {
         input: run.env.obs_dim(),
         hidden: run.maddpg.hidden,
-        output: common::env::ACTION_DIM,
+        output: mpe::ACTION_DIM,
     }
 }
 

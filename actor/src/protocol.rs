@@ -24,7 +24,7 @@
 
 use std::time::{Duration, Instant};
 
-use common::ipc::ControlV1;
+use ipc::ControlV1;
 
 /// How long an actor waits for the learner before it checks whether the learner still lives.
 pub const LIVENESS_CHECK: Duration = Duration::from_secs(1);

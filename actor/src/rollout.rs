@@ -10,10 +10,10 @@
 //! which is where [`Rollout::resume`] resets from to continue exactly at an episode boundary.
 
 pub use common::checkpoint::{RolloutRngs, SavedRollout};
-use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::policy::{ActionMode, Policy};
 use common::seating::{Seating, SeatingRule};
 use common::transition::TransitionLayout;
+use mpe::{ACTION_DIM, EnvConfig, SimpleSpread};
 
 /// What one finished episode looked like (for the learning curve).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -232,8 +232,8 @@ fn start_episode(env: &mut SimpleSpread, rngs: &mut RolloutRngs) {
 mod tests {
     use super::*;
     use common::config::{RunConfig, Scheme};
-    use common::rng::{Stream, stream};
     use common::testing::{actor_shape, glorot_actors};
+    use rng::{Stream, stream};
 
     /// A rollout of `scheme` from seed 3 and a tiny random policy.
     fn rollout_and_policy(scheme: Scheme) -> (Rollout, Policy) {

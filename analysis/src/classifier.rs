@@ -22,10 +22,10 @@
 //! Everything runs in f64 like NumPy. Buffers are allocated once per [`Classifier`] (sized for the
 //! largest problem) and reused; the epoch loop does not allocate.
 
-use common::rng::{shuffle, uniform_f64};
 use rand::Rng;
+use rng::{shuffle, uniform_f64};
 
-use crate::kernel::{BatchPass, MAX_OUTPUTS};
+use crate::softmax_minibatch::{BatchPass, MAX_OUTPUTS};
 
 /// sklearn 0.19.1's defaults for `MLPClassifier(solver='adam')`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -361,7 +361,7 @@ impl Fitted {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::rng::{Stream, stream};
+    use rng::{Stream, stream};
 
     /// n samples of d standard-normal-ish features (sum of uniforms) with labels from `label`.
     fn data(
@@ -420,7 +420,7 @@ mod tests {
     fn noise_labels_give_chance_accuracy_on_held_out_data() {
         let mut rng = stream(3, Stream::Readout, 1);
         let (x, _) = data(1200, 8, 3, |_| 0);
-        let y: Vec<usize> = (0..1200).map(|_| common::rng::below(&mut rng, 3)).collect();
+        let y: Vec<usize> = (0..1200).map(|_| rng::below(&mut rng, 3)).collect();
         let (train, test) = (
             Samples {
                 x: &x[..900 * 8],

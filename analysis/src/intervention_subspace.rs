@@ -19,8 +19,8 @@
 //! position) stays; only what this readout reads is set to "j goes to L". The control is a random
 //! direction of the same norm ‖δ‖ ([`random_direction`]).
 
-use common::rng::uniform_f64;
 use rand::Rng;
+use rng::uniform_f64;
 
 use crate::probes::{Feature, Probes};
 use crate::readout::{CellFit, select_episodes};
@@ -168,7 +168,7 @@ pub fn nearest_landmarks(agents: &[[f64; 2]], landmarks: &[[f64; 2]]) -> Vec<usi
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::rng::{Stream, stream};
+    use rng::{Stream, stream};
 
     #[test]
     fn gram_schmidt_gives_an_orthonormal_basis_and_drops_dependent_vectors() {

@@ -16,7 +16,7 @@
 
 use std::path::Path;
 
-use common::env::ACTION_DIM;
+use mpe::ACTION_DIM;
 
 use crate::error::AnalysisError;
 use crate::npz::{ArrayData, NamedArray, NpzFile, write_npz};

@@ -21,7 +21,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use common::rng::{Stream, shuffle, stream};
+use rng::{Stream, shuffle, stream};
 
 use crate::classifier::{Classifier, ClassifierConfig, Fitted, Samples};
 use crate::error::AnalysisError;
@@ -293,7 +293,7 @@ fn fit_one(
     labels: &[usize],
     n_test: usize,
     ws: &mut Workspace,
-    rng: &mut common::rng::ProjectRng,
+    rng: &mut rng::ProjectRng,
 ) -> CellFit {
     let view = probes.feature(cell.feature, cell.reader);
     let dim = view.dim;
@@ -529,7 +529,7 @@ mod tests {
             landmarks: 3,
         };
         let mut rng = stream(11, Stream::Readout, 12345);
-        let mut u = || common::rng::uniform_f64(&mut rng, -1.0, 1.0) as f32;
+        let mut u = || rng::uniform_f64(&mut rng, -1.0, 1.0) as f32;
         let rows = dims.agents * dims.episodes * dims.steps;
         let mut p = Probes {
             dims,

@@ -11,10 +11,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::RunConfig;
 use crate::error::{CommonError, io_error};
-use crate::nn::adam::Adam;
-use crate::nn::{Mlp, MlpShape};
-use crate::rng::ProjectRng;
 use crate::seating::Seating;
+use nn::adam::Adam;
+use nn::{Mlp, MlpShape};
+use rng::ProjectRng;
 
 /// The first 8 bytes of every checkpoint file.
 pub const CHECKPOINT_MAGIC: &[u8; 8] = b"INTCKPT\0";
@@ -44,6 +44,26 @@ pub struct AgentState {
     pub critic_opt: Adam,
 }
 
+/// Why a path given for a run or a checkpoint ([`Checkpoint::file_of`]) names no checkpoint.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointPathError {
+    /// A run directory without any finished checkpoint.
+    #[error("{run_dir}: no checkpoint in {run_dir}/checkpoints")]
+    NoCheckpoint {
+        /// The run directory.
+        run_dir: PathBuf,
+    },
+    /// Neither a run directory nor a file.
+    #[error("{path}: no such checkpoint file or run directory")]
+    NoSuchPath {
+        /// The path as given.
+        path: PathBuf,
+    },
+    /// Its checkpoints could not be listed.
+    #[error(transparent)]
+    Unlistable(#[from] CommonError),
+}
+
 /// Counters of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct Progress {
@@ -54,6 +74,10 @@ pub struct Progress {
     /// Update rounds done (one round updates every trainer once).
     pub update_rounds: u64,
 }
+
+/// Bytes reserved for the serialised rollout random streams of one actor ([`RolloutRngs::to_bytes`],
+/// carried by every transition batch).
+pub const RNG_STATE_BYTES: usize = 128;
 
 /// The random streams of one rollout (one actor).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -75,18 +99,18 @@ impl RolloutRngs {
     /// gets a fresh stream rather than repeating its predecessor's draws).
     pub fn derive(seed: u64, actor: u64, generation: u64) -> Self {
         let index = actor + (generation << 32);
-        let environment = crate::rng::stream(seed, crate::rng::Stream::Environment, index);
+        let environment = rng::stream(seed, rng::Stream::Environment, index);
         Self {
             episode_start_environment: environment.clone(),
             environment,
-            exploration: crate::rng::stream(seed, crate::rng::Stream::Exploration, index),
-            scheme: crate::rng::stream(seed, crate::rng::Stream::Scheme, index),
+            exploration: rng::stream(seed, rng::Stream::Exploration, index),
+            scheme: rng::stream(seed, rng::Stream::Scheme, index),
         }
     }
 
     /// Fixed-width encoding, for the transition header: four PCG states of 32 bytes fill its 128.
-    pub fn to_bytes(&self) -> [u8; crate::ipc::RNG_STATE_BYTES] {
-        let mut out = [0u8; crate::ipc::RNG_STATE_BYTES];
+    pub fn to_bytes(&self) -> [u8; RNG_STATE_BYTES] {
+        let mut out = [0u8; RNG_STATE_BYTES];
         let config = bincode::config::standard().with_fixed_int_encoding();
         bincode::serde::encode_into_slice(self, &mut out, config)
             .expect("four PCG states fit in the header");
@@ -94,7 +118,7 @@ impl RolloutRngs {
     }
 
     /// Decodes [`Self::to_bytes`]; `None` when the bytes are not such an encoding.
-    pub fn from_bytes(bytes: &[u8; crate::ipc::RNG_STATE_BYTES]) -> Option<Self> {
+    pub fn from_bytes(bytes: &[u8; RNG_STATE_BYTES]) -> Option<Self> {
         let config = bincode::config::standard().with_fixed_int_encoding();
         bincode::serde::decode_from_slice(bytes, config)
             .ok()
@@ -188,8 +212,8 @@ mod format2 {
 
     use super::format3::RunConfig;
     use super::{AgentState, Progress};
-    use crate::rng::ProjectRng;
     use crate::seating::Seating;
+    use rng::ProjectRng;
 
     pub const FORMAT: u32 = 2;
 
@@ -253,7 +277,7 @@ mod format3 {
 
     use super::{AgentState, Progress, TrainRngs};
     use crate::config::{MaddpgConfig, SchemeOptions, TrainConfig};
-    use crate::env::EnvConfig;
+    use mpe::EnvConfig;
 
     pub const FORMAT: u32 = 3;
 
@@ -381,7 +405,7 @@ impl Checkpoint {
         let actor = MlpShape {
             input: env.obs_dim(),
             hidden,
-            output: crate::env::ACTION_DIM,
+            output: mpe::ACTION_DIM,
         };
         let critic = MlpShape {
             input: env.critic_input_dim(),
@@ -484,6 +508,22 @@ impl Checkpoint {
         format!("ckpt-{episodes:09}.bin")
     }
 
+    /// The checkpoint file `path` names, as every command takes it: the file itself, or the newest
+    /// checkpoint of a run directory.
+    pub fn file_of(path: &Path) -> Result<PathBuf, CheckpointPathError> {
+        if path.is_dir() {
+            return Self::latest_in(path)?.ok_or_else(|| CheckpointPathError::NoCheckpoint {
+                run_dir: path.to_owned(),
+            });
+        }
+        if path.is_file() {
+            return Ok(path.to_owned());
+        }
+        Err(CheckpointPathError::NoSuchPath {
+            path: path.to_owned(),
+        })
+    }
+
     /// The newest checkpoint in `RUN_DIR/checkpoints`, if any.
     pub fn latest_in(run_dir: &Path) -> Result<Option<PathBuf>, CommonError> {
         Ok(Self::list_in(run_dir)?.pop().map(|c| c.path))
@@ -492,7 +532,7 @@ impl Checkpoint {
     /// Every finished checkpoint in `RUN_DIR/checkpoints`, oldest first (temporary files of a write
     /// in progress are not listed: checkpoints appear by rename).
     pub fn list_in(run_dir: &Path) -> Result<Vec<CheckpointFile>, CommonError> {
-        let dir = run_dir.join("checkpoints");
+        let dir = crate::run_dir::RunDir::new(run_dir).checkpoints();
         if !dir.is_dir() {
             return Ok(Vec::new());
         }
@@ -531,8 +571,8 @@ pub struct CheckpointFile {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::adam::AdamConfig;
-    use crate::rng::{Stream, stream};
+    use nn::adam::AdamConfig;
+    use rng::{Stream, stream};
 
     /// A small checkpoint whose networks fit its configuration (hidden 4).
     fn sample() -> Checkpoint {
@@ -542,7 +582,7 @@ mod tests {
         let actor = MlpShape {
             input: config.env.obs_dim(),
             hidden: 4,
-            output: crate::env::ACTION_DIM,
+            output: mpe::ACTION_DIM,
         };
         let critic = MlpShape {
             input: config.env.critic_input_dim(),
@@ -588,7 +628,7 @@ mod tests {
         let r = RolloutRngs::derive(5, 1, 2);
         let config = bincode::config::standard().with_fixed_int_encoding();
         let len = bincode::serde::encode_to_vec(&r, config).unwrap().len();
-        assert_eq!(len, crate::ipc::RNG_STATE_BYTES);
+        assert_eq!(len, RNG_STATE_BYTES);
         assert_eq!(RolloutRngs::from_bytes(&r.to_bytes()), Some(r));
     }
 

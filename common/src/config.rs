@@ -5,8 +5,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::env::{EPISODE_LEN, EnvConfig};
 use crate::error::{CommonError, io_error};
+use mpe::{EPISODE_LEN, EnvConfig};
 
 /// Version of the run configuration format; bumped when a field changes meaning.
 pub const CONFIG_FORMAT: u32 = 1;
@@ -165,7 +165,7 @@ pub struct PopulationConfig {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PopulationMember {
-    /// The checkpoint file (absolute).
+    /// The checkpoint file, relative to the run directory (runs made before stored it absolute).
     pub checkpoint: std::path::PathBuf,
     /// The FNV-1a hash of its payload (the checkpoint header's checksum): a file replaced since the
     /// run started is refused.
@@ -181,7 +181,7 @@ pub const MAX_POPULATION: usize = 256;
 /// Most agents a run can have (the one bound every fixed-size table of the code uses).
 pub const MAX_AGENTS: usize = 16;
 
-/// Most landmarks a run can have (the readout's classes: `analysis::kernel::MAX_OUTPUTS` holds them).
+/// Most landmarks a run can have (the readout's classes: `analysis::softmax_minibatch::MAX_OUTPUTS` holds them).
 pub const MAX_LANDMARKS: usize = 16;
 
 /// MADDPG hyperparameters (reference §2.1, the intentions fork's defaults).
@@ -340,6 +340,9 @@ impl Default for AnalysisConfig {
 /// The most threads a learner may split its products over.
 pub const MAX_LEARNER_THREADS: usize = 64;
 
+/// Most actor processes a run can have (the iceoryx2 services are sized for it).
+pub const MAX_ACTORS: usize = 16;
+
 fn default_learner_threads() -> usize {
     1
 }
@@ -394,10 +397,10 @@ impl ConfigFile {
         let invalid = |field: &str, problem: &str| {
             Err(CommonError::InvalidConfig(format!("{field}: {problem}")))
         };
-        if d.actors == 0 || d.actors > crate::ipc::MAX_ACTORS {
+        if d.actors == 0 || d.actors > MAX_ACTORS {
             return invalid(
                 "deploy.actors",
-                &format!("must be between 1 and {}", crate::ipc::MAX_ACTORS),
+                &format!("must be between 1 and {}", MAX_ACTORS),
             );
         }
         if d.learner_threads == 0 || d.learner_threads > MAX_LEARNER_THREADS {

@@ -1,28 +1,23 @@
-//! Shared foundation of `intentions`: the paper-era simple_spread environment, the networks with their
-//! forward and backward passes, Adam, seeded random streams, the policies that act with the networks
-//! and the scripted Sheldon partner, the run configuration, the transition layout and the checkpoint
-//! format.
+//! What every process of a run shares: the run configuration, the checkpoint format, the run
+//! directory, the transition layout, the seating of the training schemes, the policies that act with
+//! the networks, the partner zoo and the population, and the files-written-whole helpers.
+//!
+//! The environment is the `mpe` crate, the networks `nn`, the random streams `rng` and the transport
+//! `ipc` (docs/architecture.md).
 
 pub mod checkpoint;
 pub mod config;
-pub mod env;
 pub mod error;
 pub mod fault;
 pub mod fsutil;
-pub mod ipc;
+#[cfg(any(test, feature = "testing"))]
 pub mod mutate;
-pub mod nn;
 pub mod partner;
 pub mod policy;
 pub mod population;
-pub mod process;
-pub mod rng;
 pub mod run_dir;
-pub mod scenario;
 pub mod seating;
-pub mod sheldon_partner;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
 pub mod transition;
-pub mod vec_env;
 pub mod work_sharing;

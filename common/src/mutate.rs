@@ -18,7 +18,7 @@ use std::path::Path;
 
 use rand::{Rng, RngExt};
 
-use crate::rng::{ProjectRng, Stream, stream};
+use rng::{ProjectRng, Stream, stream};
 
 /// What one mutation did (printed when a parser panics on its result).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -236,7 +236,7 @@ pub fn fuzz<T, E: Display>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::{Stream, stream};
+    use rng::{Stream, stream};
 
     #[test]
     fn every_kind_of_mutation_occurs_and_most_change_the_input() {

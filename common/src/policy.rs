@@ -3,10 +3,10 @@
 //! `sample`: a_i = softmax(π_i(o_i) + g), g ~ Gumbel (training, reference §2.3);
 //! `mode`:   a_i = softmax(π_i(o_i))       (deterministic evaluation, the intentions fork's flag).
 
-use crate::env::ACTION_DIM;
-use crate::nn::gumbel::{gumbel_noise, softmax_in_place};
-use crate::nn::{Activations, Mlp};
+use mpe::ACTION_DIM;
 use nalgebra::DMatrix;
+use nn::gumbel::{gumbel_noise, softmax_in_place};
+use nn::{Activations, Mlp};
 use rand::Rng;
 
 /// How actions are drawn from the logits.

@@ -14,8 +14,8 @@ use std::path::{Path, PathBuf};
 use crate::checkpoint::Checkpoint;
 use crate::config::{PopulationConfig, PopulationMember, RunConfig};
 use crate::error::{CommonError, io_error};
-use crate::nn::Mlp;
 use crate::seating::SeatingRule;
+use nn::Mlp;
 
 /// The checkpoints `path` stands for: a checkpoint file itself; for a run directory, the ones at 1/3
 /// and 2/3 of its training (the nearest saved ones) and its final one.
@@ -32,7 +32,7 @@ pub fn checkpoints_of(path: &Path) -> Result<Vec<PathBuf>, CommonError> {
     let saved = Checkpoint::list_in(path)?;
     let Some(last) = saved.last().map(|c| c.episodes) else {
         return Err(CommonError::BadFile {
-            path: path.join("checkpoints"),
+            path: crate::run_dir::RunDir::new(path).checkpoints(),
             problem: "no checkpoint in this run's checkpoints folder".into(),
         });
     };
@@ -65,19 +65,69 @@ pub fn population_of(paths: &[PathBuf], learners: usize) -> Result<PopulationCon
     Ok(PopulationConfig { learners, members })
 }
 
+/// `population` with every member's checkpoint named relative to the run directory `run_dir` (which
+/// exists), as run directories store them: a clone or copy of the results elsewhere still finds its
+/// partners. A member on another branch of the file tree gets a `../..` path; the members of
+/// [`population_of`] are canonical, and so is the run directory here.
+pub fn relative_to(
+    population: &PopulationConfig,
+    run_dir: &Path,
+) -> Result<PopulationConfig, CommonError> {
+    let base = std::fs::canonicalize(run_dir).map_err(|e| io_error(run_dir, e))?;
+    let members = population
+        .members
+        .iter()
+        .map(|m| PopulationMember {
+            checkpoint: relative_path(&base, &m.checkpoint),
+            fingerprint: m.fingerprint,
+        })
+        .collect();
+    Ok(PopulationConfig {
+        learners: population.learners,
+        members,
+    })
+}
+
+/// `target` as seen from `base` (both absolute): the common prefix dropped, one `..` per remaining
+/// component of `base`. A relative `target` is returned unchanged.
+fn relative_path(base: &Path, target: &Path) -> PathBuf {
+    if target.is_relative() {
+        return target.to_owned();
+    }
+    let (b, t): (Vec<_>, Vec<_>) = (base.components().collect(), target.components().collect());
+    let common = b.iter().zip(&t).take_while(|(x, y)| x == y).count();
+    let mut out = PathBuf::new();
+    for _ in common..b.len() {
+        out.push("..");
+    }
+    t[common..].iter().for_each(|c| out.push(c));
+    out
+}
+
+/// Where member `checkpoint` of the run in `run_dir` is: relative paths are the run directory's
+/// (what runs store), absolute ones (runs made before) are taken as they are.
+pub fn member_path(run_dir: &Path, checkpoint: &Path) -> PathBuf {
+    if checkpoint.is_absolute() {
+        checkpoint.to_owned()
+    } else {
+        run_dir.join(checkpoint)
+    }
+}
+
 /// The frozen partner networks of `run`'s population, in policy order (entry e's agent j at
-/// `e·n + j`; none for the other schemes). Each checkpoint must still be the one the run started
-/// with (its fingerprint) and of the run's environment and network width.
-pub fn partner_actors(run: &RunConfig) -> Result<Vec<Mlp>, CommonError> {
+/// `e·n + j`; none for the other schemes), its members found from the run directory `run_dir`
+/// ([`member_path`]). Each checkpoint must still be the one the run started with (its fingerprint)
+/// and of the run's environment and network width.
+pub fn partner_actors(run: &RunConfig, run_dir: &Path) -> Result<Vec<Mlp>, CommonError> {
     let Some(population) = &run.population else {
         return Ok(Vec::new());
     };
     let n = run.env.n_agents;
     let mut actors = Vec::with_capacity(population.members.len() * n);
     for member in &population.members {
-        let path = &member.checkpoint;
+        let path = &member_path(run_dir, &member.checkpoint);
         let bad = |problem: String| CommonError::BadFile {
-            path: path.clone(),
+            path: path.to_owned(),
             problem,
         };
         if Checkpoint::fingerprint(path)? != member.fingerprint {
@@ -143,8 +193,21 @@ mod tests {
         source.save(&path).unwrap();
         let mut run = source.config.clone();
         run.train.scheme = crate::config::Scheme::Population;
-        run.population = Some(population_of(std::slice::from_ref(&path), 1).unwrap());
-        let actors = partner_actors(&run).unwrap();
+        let absolute = population_of(std::slice::from_ref(&path), 1).unwrap();
+        // stored relative to a run directory beside the checkpoint's folder
+        let run_dir = dir.join("runs").join("population-1");
+        std::fs::create_dir_all(&run_dir).unwrap();
+        let relative = relative_to(&absolute, &run_dir).unwrap();
+        assert_eq!(
+            relative.members[0].checkpoint,
+            Path::new("../..").join(Checkpoint::file_name(3))
+        );
+        run.population = Some(relative);
+        let actors = partner_actors(&run, &run_dir).unwrap();
+        // an absolute member (runs made before) is found from anywhere
+        let mut old = run.clone();
+        old.population = Some(absolute);
+        assert_eq!(partner_actors(&old, Path::new("/")).unwrap(), actors);
         assert_eq!(actors.len(), 3);
         for (j, a) in actors.iter().enumerate() {
             assert_eq!(a.params(), source.agents[j].actor.params());
@@ -152,8 +215,34 @@ mod tests {
         let mut other = source.clone();
         other.progress.steps += 1;
         other.save(&path).unwrap();
-        let err = partner_actors(&run).unwrap_err().to_string();
+        let err = partner_actors(&run, &run_dir).unwrap_err().to_string();
         assert!(err.contains("changed since the run started"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_path_relative_to_a_base_climbs_to_the_common_prefix() {
+        let rel = |b: &str, t: &str| relative_path(Path::new(b), Path::new(t));
+        assert_eq!(
+            rel("/r/runs/p-1", "/r/runs/v-6/c/x.bin"),
+            Path::new("../v-6/c/x.bin")
+        );
+        assert_eq!(
+            rel("/r/runs/p-1", "/r/runs/p-1/c/x.bin"),
+            Path::new("c/x.bin")
+        );
+        assert_eq!(rel("/a/b", "/c/x.bin"), Path::new("../../c/x.bin"));
+        assert_eq!(
+            rel("/a/b", "already/relative"),
+            Path::new("already/relative")
+        );
+        assert_eq!(
+            member_path(Path::new("/r/p-1"), Path::new("../v-6")),
+            Path::new("/r/p-1/../v-6")
+        );
+        assert_eq!(
+            member_path(Path::new("/r/p-1"), Path::new("/abs")),
+            Path::new("/abs")
+        );
     }
 }

@@ -50,6 +50,17 @@ impl RunDir {
         self.root.join("eval.csv")
     }
 
+    /// `readout.csv`: the readouts the evaluator fits during training, one row per mark, reader,
+    /// target and step.
+    pub fn readout_csv(&self) -> PathBuf {
+        self.root.join("readout.csv")
+    }
+
+    /// `logs/`: the stdout and stderr of each process of the run.
+    pub fn logs(&self) -> PathBuf {
+        self.root.join("logs")
+    }
+
     /// `eval-final.json`: the final evaluation (metrics, and the Sheldon grid when it ran).
     pub fn final_eval(&self) -> PathBuf {
         self.root.join("eval-final.json")

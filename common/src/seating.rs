@@ -23,7 +23,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{MAX_AGENTS, RunConfig, Scheme, SharedUpdates, SwitchEvery};
-use crate::rng::{below, shuffle};
+use rng::{below, shuffle};
 
 /// The trainer and ensemble member of every slot.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -254,7 +254,7 @@ pub fn n_acting(run: &RunConfig) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::{Stream, stream};
+    use rng::{Stream, stream};
 
     fn run(scheme: Scheme) -> RunConfig {
         let mut run = RunConfig::default();

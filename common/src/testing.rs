@@ -4,10 +4,10 @@
 
 use rand::Rng;
 
-use crate::env::ACTION_DIM;
-use crate::nn::{Mlp, MlpShape};
-use crate::rng::uniform_f64;
 use crate::transition::TransitionLayout;
+use mpe::ACTION_DIM;
+use nn::{Mlp, MlpShape};
+use rng::uniform_f64;
 
 /// Fills `record` with uniform values in (−1, 1), turns each agent's action into a distribution
 /// (|a| / Σ|a|) and clears the done flags. The seating blocks keep their random values: a caller
@@ -26,7 +26,7 @@ pub fn random_record(layout: &TransitionLayout, rng: &mut impl Rng, record: &mut
 /// The actor shape of the default environment with `hidden` units: 18 → hidden → hidden → 5.
 pub fn actor_shape(hidden: usize) -> MlpShape {
     MlpShape {
-        input: crate::env::EnvConfig::default().obs_dim(),
+        input: mpe::EnvConfig::default().obs_dim(),
         hidden,
         output: ACTION_DIM,
     }
@@ -45,9 +45,9 @@ pub fn small_checkpoint(
     seed: u64,
 ) -> crate::checkpoint::Checkpoint {
     use crate::checkpoint::{AgentState, Checkpoint, Progress, RolloutRngs, TrainRngs};
-    use crate::nn::adam::{Adam, AdamConfig};
-    use crate::rng::{Stream, stream};
     use crate::seating::{SeatingRule, n_trainers};
+    use nn::adam::{Adam, AdamConfig};
+    use rng::{Stream, stream};
     config.maddpg.hidden = hidden;
     let env = config.env;
     let actor = MlpShape {

@@ -22,8 +22,8 @@
 use std::ops::Range;
 
 use crate::config::{RunConfig, Scheme};
-use crate::env::{ACTION_DIM, EnvConfig};
 use crate::seating::Seating;
+use mpe::{ACTION_DIM, EnvConfig};
 
 /// Offsets of the blocks of a transition record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

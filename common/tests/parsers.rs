@@ -8,13 +8,13 @@ use std::path::{Path, PathBuf};
 
 use common::checkpoint::{AgentState, Checkpoint, Progress, RolloutRngs, TrainRngs};
 use common::config::{ConfigFile, DeployConfig, RunConfig};
-use common::env::ACTION_DIM;
 use common::mutate::{PeakAllocator, fuzz};
-use common::nn::adam::{Adam, AdamConfig};
-use common::nn::{Mlp, MlpShape};
-use common::rng::{Stream, stream};
-use common::scenario::Scenario;
 use common::seating::{SeatingRule, n_trainers};
+use mpe::ACTION_DIM;
+use mpe::scenario::Scenario;
+use nn::adam::{Adam, AdamConfig};
+use nn::{Mlp, MlpShape};
+use rng::{Stream, stream};
 
 #[global_allocator]
 static ALLOCATOR: PeakAllocator = PeakAllocator;

@@ -10,10 +10,10 @@
 
 use analysis::probes::Feature;
 use analysis::readout::{ReadoutConfig, readout};
-use common::env::EnvConfig;
-use common::nn::{Mlp, MlpShape};
-use common::rng::{Stream, stream};
 use evaluator::probe_recording::{ProbeConfig, record};
+use mpe::EnvConfig;
+use nn::{Mlp, MlpShape};
+use rng::{Stream, stream};
 
 fn main() {
     let episodes: usize = std::env::args()

@@ -1,6 +1,6 @@
 //! A lineup of trained and scripted partners played over many episodes at once: the episodes of a
 //! batch step in lockstep, and each network acts for all its (slot, episode) pairs in one batched
-//! forward pass, one GEMM per layer through the project's kernel (`common::nn::kernel`).
+//! forward pass, one GEMM per layer through the project's kernel (`nn::kernel`).
 //!
 //! The episodes, streams and metrics are those of [`crate::partner_evaluation::evaluate_lineup`]: episode e
 //! starts from the e-th reset of stream `Evaluation` 0 and each run draws its members for episode e
@@ -11,14 +11,14 @@
 //! column would take `Mlp::forward`'s matrix–vector path), so the result does not depend on the
 //! batch size nor on which runs share a batch; per-episode sums are added in episode order.
 
-use common::env::{ACTION_DIM, SimpleSpread};
-use common::nn::gumbel::softmax_in_place;
-use common::nn::{Activations, Mlp};
 use common::partner::{Lineup, Partner, nearest};
-use common::rng::{ProjectRng, Stream, stream};
 use common::seating::Seating;
-use common::sheldon_partner::Sheldon;
+use mpe::sheldon_partner::Sheldon;
+use mpe::{ACTION_DIM, SimpleSpread};
 use nalgebra::DMatrix;
+use nn::gumbel::softmax_in_place;
+use nn::{Activations, Mlp};
+use rng::{ProjectRng, Stream, stream};
 
 use crate::episode_loop::{EpisodeHook, EpisodeLoop};
 use crate::evaluate::{EvalReport, Tally, member_stream};

@@ -19,10 +19,10 @@
 //! other lane count. The hooks draw their own streams (seatings, partner noise) in the same order the
 //! episodes are played.
 
-use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
 use common::policy::{ActionMode, Policy};
-use common::rng::{ProjectRng, Stream, stream};
 use common::seating::{Seating, SeatingRule};
+use mpe::{ACTION_DIM, EnvConfig, SimpleSpread};
+use rng::{ProjectRng, Stream, stream};
 
 /// Who acts and what is recorded, called by [`EpisodeLoop`] at the points of the module's loop.
 /// `lane` is the episode's lane within its batch (always 0 when the loop has one lane).
@@ -191,7 +191,7 @@ impl<'p> OwnAgents<'p> {
     }
 
     /// The activations (h1, h2, logits) of the forward pass that chose slot `slot`'s last action.
-    pub fn activations(&self, slot: usize) -> &common::nn::Activations<f32> {
+    pub fn activations(&self, slot: usize) -> &nn::Activations<f32> {
         self.policy.activations(self.seating.trainer[slot])
     }
 }
@@ -199,7 +199,7 @@ impl<'p> OwnAgents<'p> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::sheldon_partner::Sheldon;
+    use mpe::sheldon_partner::Sheldon;
 
     /// Sheldons heading for landmark (slot + 1) mod 3, recording every episode's start and end
     /// positions in the order the loop reports them.

@@ -15,10 +15,10 @@
 //!                          landmarks are covered
 //! ```
 
-use common::env::{EnvConfig, SimpleSpread, StepOutcome};
 use common::policy::Policy;
-use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
+use mpe::{EnvConfig, SimpleSpread, StepOutcome};
+use rng::{Stream, stream};
 use serde::Serialize;
 
 use crate::episode_loop::{EpisodeHook, EpisodeLoop, OwnAgents};
@@ -58,7 +58,7 @@ pub struct EvalConfig {
 }
 
 /// The stream of the evaluation's ensemble member draws (one per configuration or recording).
-pub fn member_stream(seed: u64) -> common::rng::ProjectRng {
+pub fn member_stream(seed: u64) -> rng::ProjectRng {
     stream(seed, Stream::Evaluation, 2)
 }
 

@@ -14,10 +14,10 @@ use analysis::figures::{figure_path, readout_figure, sheldon_figure};
 use analysis::probes::Probes;
 use analysis::readout::{ReadoutConfig, readout};
 use common::checkpoint::Checkpoint;
-use common::nn::Mlp;
 use common::partner::{OwnRun, PartnerSpec, resolve};
 use common::policy::Policy;
 use common::seating::SeatingRule;
+use nn::Mlp;
 use serde::Serialize;
 
 use crate::error::EvalError;
@@ -365,6 +365,27 @@ impl Outcome {
             s.push_str(&i.text);
         }
         s
+    }
+
+    /// The outcome with the paths of its files relative to `dir` where they are inside it: what a run
+    /// directory's eval-final.json holds, so that the folder can move.
+    pub fn relative_to(mut self, dir: &Path) -> Self {
+        let inside = |p: &mut PathBuf| {
+            if let Ok(rel) = p.strip_prefix(dir) {
+                *p = rel.to_owned();
+            }
+        };
+        self.sheldon_figure.iter_mut().for_each(inside);
+        self.probes.iter_mut().for_each(inside);
+        if let Some(r) = &mut self.readout {
+            inside(&mut r.path);
+            inside(&mut r.figure);
+        }
+        if let Some(i) = &mut self.intervention {
+            inside(&mut i.path);
+            inside(&mut i.figure);
+        }
+        self
     }
 
     /// The files written.

@@ -16,7 +16,7 @@ pub use analysis::intervention_subspace::nearest_landmarks;
 use analysis::intervention_subspace::{ReadoutSubspace, norm, random_direction};
 use analysis::probes::{Feature, Probes};
 use analysis::readout::{CellFit, ReadoutConfig, fit_cells};
-use common::rng::ProjectRng;
+use rng::ProjectRng;
 
 /// The fitted readout of one (reader, target, step) with its subspace.
 #[derive(Debug, Clone, PartialEq)]
@@ -325,8 +325,8 @@ impl EditSpec {
 mod tests {
     use super::*;
     use analysis::readout::fit_readout;
-    use common::rng::{Stream, stream};
     use common::testing::{actor_shape, glorot_actors};
+    use rng::{Stream, stream};
 
     fn probes() -> Probes {
         let actors = glorot_actors(3, actor_shape(16), &mut stream(5, Stream::Init, 0));

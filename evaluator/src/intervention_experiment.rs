@@ -26,11 +26,11 @@
 
 use analysis::readout::ReadoutConfig;
 use analysis::stats::Estimate;
-use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
-use common::nn::Mlp;
 use common::policy::Policy;
-use common::rng::{ProjectRng, Stream, stream};
 use common::seating::SeatingRule;
+use mpe::{ACTION_DIM, EnvConfig, SimpleSpread};
+use nn::Mlp;
+use rng::{ProjectRng, Stream, stream};
 use serde::Serialize;
 
 use crate::episode_loop::{EpisodeHook, EpisodeLoop, H1Edit, OwnAgents};

@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 
 use clap::Parser;
-use common::process::{ProcessArgs, run_process};
+use ipc::process::{ProcessArgs, run_process};
 
 /// The evaluator process of an `intentions` run: periodic and final deterministic evaluations.
 #[derive(Debug, Parser)]

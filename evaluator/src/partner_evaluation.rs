@@ -7,9 +7,9 @@
 //! `NOISE_STREAM + i` the noise of slot i (noisy and random partners). With the run's own agents in
 //! their own slots the result is [`crate::evaluate`]'s, bit for bit.
 
-use common::env::SimpleSpread;
 use common::partner::{Lineup, Table, TableStreams};
-use common::rng::{Stream, stream};
+use mpe::SimpleSpread;
+use rng::{Stream, stream};
 
 use crate::episode_loop::{EpisodeHook, EpisodeLoop};
 use crate::evaluate::{EvalReport, Tally, member_stream};
@@ -69,8 +69,8 @@ mod tests {
     use common::config::Scheme;
     use common::partner::{Partner, SeatedRun, TrainedSeat};
     use common::policy::Policy;
-    use common::sheldon_partner::Sheldon;
     use common::testing::small_seated_run;
+    use mpe::sheldon_partner::Sheldon;
 
     use crate::evaluate::{EvalConfig, evaluate};
 

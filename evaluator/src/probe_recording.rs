@@ -8,11 +8,11 @@
 //! keeps), not from a second pass.
 
 use analysis::probes::{ProbeDims, Probes};
-use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
-use common::nn::{Activations, Mlp};
 use common::policy::Policy;
-use common::rng::{Stream, stream};
 use common::seating::{Seating, SeatingRule};
+use mpe::{ACTION_DIM, EnvConfig, SimpleSpread};
+use nn::{Activations, Mlp};
+use rng::{Stream, stream};
 
 use crate::episode_loop::{EpisodeHook, EpisodeLoop, OwnAgents};
 use crate::evaluate::member_stream;
@@ -201,10 +201,10 @@ mod tests {
     use super::*;
     use analysis::npz::{ArrayData, NamedArray, write_npz};
     use analysis::probes::Feature;
-    use common::nn::Activations;
-    use common::nn::gumbel::softmax_in_place;
     use common::testing::{actor_shape, glorot_actors};
     use nalgebra::DMatrix;
+    use nn::Activations;
+    use nn::gumbel::softmax_in_place;
 
     fn tiny_actors() -> Vec<Mlp> {
         glorot_actors(3, actor_shape(16), &mut stream(9, Stream::Init, 0))

@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 use common::checkpoint::Checkpoint;
 use common::config::ConfigFile;
 use common::error::CommonError;
-use common::ipc::{self, ControlV1, IpcContext, IpcError};
 use common::run_dir::RunDir;
+use ipc::{self, ControlV1, IpcContext, IpcError};
 use serde::{Deserialize, Serialize};
 
 use crate::error::EvalError;
@@ -45,7 +45,7 @@ pub enum EvaluatorExit {
     Interrupted,
 }
 
-impl From<EvaluatorExit> for common::process::ProcessEnd {
+impl From<EvaluatorExit> for ipc::process::ProcessEnd {
     fn from(exit: EvaluatorExit) -> Self {
         match exit {
             EvaluatorExit::Finished => Self::Finished,
@@ -201,10 +201,10 @@ fn final_analysis(
         partners: None,
         out: run_dir.root.clone(),
     };
-    let outcome = crate::evaluate_command::run(&request)?;
+    let outcome = crate::evaluate_command::run(&request)?.relative_to(&run_dir.root);
     let json = serde_json::to_string_pretty(&outcome).expect("an outcome always serialises");
     common::fsutil::write_atomic(&run_dir.final_eval(), json.as_bytes())?;
-    let csv = run_dir.root.join("readout.csv");
+    let csv = run_dir.readout_csv();
     if csv.is_file() {
         let figure = analysis::figures::figure_path(&run_dir.root, "readout-training.png")
             .map_err(EvalError::from)?;

@@ -15,12 +15,12 @@
 //! the n − 1 non-free landmarks in increasing order. Every configuration replays the same seeded
 //! resets as [`crate::evaluate`] (stream `Evaluation`, index 0), so the cells differ only by who acts.
 
-use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
-use common::nn::Mlp;
 use common::policy::Policy;
-use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
-use common::sheldon_partner::Sheldon;
+use mpe::sheldon_partner::Sheldon;
+use mpe::{ACTION_DIM, EnvConfig, SimpleSpread};
+use nn::Mlp;
+use rng::{Stream, stream};
 
 pub use analysis::sheldon_table::SheldonTable;
 

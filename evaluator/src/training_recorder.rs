@@ -16,11 +16,12 @@
 //! t = 0, 12, 24) on `probe_episodes` episodes, with the final readout's classifier and seed.
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use common::checkpoint::{Checkpoint, CheckpointFile};
 use common::config::ConfigFile;
 use common::error::{CommonError, io_error};
+use common::run_dir::RunDir;
 use common::seating::SeatingRule;
 
 use analysis::probes::Feature;
@@ -75,7 +76,7 @@ impl MarkSchedule {
 #[derive(Debug)]
 pub struct TrainingRecorder {
     config: ConfigFile,
-    run_dir: PathBuf,
+    run_dir: RunDir,
     evals: MarkSchedule,
     probes: MarkSchedule,
     /// The newest checkpoint looked at (each is looked at once).
@@ -90,15 +91,16 @@ impl TrainingRecorder {
     /// Continues after whatever eval.csv and readout.csv of `run_dir` already hold (a resumed run
     /// does not repeat a mark).
     pub fn new(config: ConfigFile, run_dir: &Path) -> Result<Self, CommonError> {
-        let eval_done = last_episodes(&run_dir.join("eval.csv"))?;
-        let probe_done = last_episodes(&run_dir.join("readout.csv"))?;
+        let dir = RunDir::new(run_dir);
+        let eval_done = last_episodes(&dir.eval_csv())?;
+        let probe_done = last_episodes(&dir.readout_csv())?;
         let d = &config.deploy;
         Ok(Self {
             evals: MarkSchedule::after(d.eval_every, eval_done),
             probes: MarkSchedule::after(d.analysis.probe_every, probe_done),
             seen: eval_done.min(probe_done),
             config,
-            run_dir: run_dir.to_owned(),
+            run_dir: dir,
             eval_seconds: 0.0,
             probe_seconds: 0.0,
         })
@@ -106,7 +108,7 @@ impl TrainingRecorder {
 
     /// Evaluates every new checkpoint that is due, oldest first. Returns how many were looked at.
     pub fn poll(&mut self) -> Result<usize, EvalError> {
-        let files: Vec<CheckpointFile> = Checkpoint::list_in(&self.run_dir)?
+        let files: Vec<CheckpointFile> = Checkpoint::list_in(&self.run_dir.root)?
             .into_iter()
             .filter(|c| c.episodes > self.seen)
             .collect();
@@ -144,7 +146,7 @@ impl TrainingRecorder {
         let report = evaluate(&mut Policy::new(acting_actors(checkpoint)), &config);
         let p = &checkpoint.progress;
         append_rows(
-            &self.run_dir.join("eval.csv"),
+            &self.run_dir.eval_csv(),
             EVAL_CSV_HEADER,
             &[eval_row(p.episodes, p.steps, p.update_rounds, &report)],
         )
@@ -171,7 +173,7 @@ impl TrainingRecorder {
         );
         // A mark with no fit (no episode in which the target covers exactly one landmark) adds no row.
         let rows = readout_rows(checkpoint.progress.episodes, &result);
-        append_rows(&self.run_dir.join("readout.csv"), READOUT_CSV_HEADER, &rows)
+        append_rows(&self.run_dir.readout_csv(), READOUT_CSV_HEADER, &rows)
     }
 }
 

@@ -35,12 +35,12 @@ use analysis::viewer::{
 };
 use common::checkpoint::Checkpoint;
 use common::config::{AnalysisConfig, Scheme};
-use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
-use common::nn::Mlp;
 use common::partner::{Lineup, Partner, PartnerSpec, Table, TrainedSeat};
 use common::policy::Policy;
-use common::rng::{ProjectRng, Stream, stream};
 use common::seating::SeatingRule;
+use mpe::{ACTION_DIM, EnvConfig, SimpleSpread};
+use nn::Mlp;
+use rng::{ProjectRng, Stream, stream};
 
 use crate::episode_loop::{EpisodeHook, EpisodeLoop, H1Edit, OwnAgents};
 use crate::error::EvalError;
@@ -638,9 +638,9 @@ mod tests {
     use super::*;
     use analysis::probes::Feature;
     use analysis::readout::ReadoutConfig;
-    use common::nn::Activations;
     use common::testing::{actor_shape, glorot_actors};
     use nalgebra::DMatrix;
+    use nn::Activations;
 
     /// A vanilla run of `actors` with `seats` (parsed as `--partners`), resolved as the viewer does.
     fn resolved(actors: &[Mlp], seats: &str) -> (Lineup, Vec<PartnerSpec>) {
@@ -663,7 +663,7 @@ mod tests {
                     member: a.member,
                 }),
                 PartnerSpec::Sheldon { landmark } => {
-                    Partner::Sheldon(common::sheldon_partner::Sheldon::new(*landmark))
+                    Partner::Sheldon(mpe::sheldon_partner::Sheldon::new(*landmark))
                 }
                 PartnerSpec::Nearest => Partner::Nearest { landmarks: 3 },
                 PartnerSpec::Random => Partner::Random,

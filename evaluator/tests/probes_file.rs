@@ -3,12 +3,12 @@
 //! `common::mutate`) each get an error that names the file, never a panic, never a huge allocation.
 
 use analysis::probes::Probes;
-use common::env::EnvConfig;
 use common::mutate::{PeakAllocator, fuzz};
-use common::nn::{Mlp, MlpShape};
-use common::rng::{Stream, stream};
 use common::seating::SeatingRule;
 use evaluator::probe_recording::{ProbeConfig, record};
+use mpe::EnvConfig;
+use nn::{Mlp, MlpShape};
+use rng::{Stream, stream};
 
 #[global_allocator]
 static ALLOCATOR: PeakAllocator = PeakAllocator;

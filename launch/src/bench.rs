@@ -7,14 +7,14 @@ use std::time::Instant;
 
 use anyhow::Result;
 use common::config::{MAX_LEARNER_THREADS, RunConfig, Scheme};
-use common::env::{ACTION_DIM, EnvConfig, SimpleSpread};
-use common::rng::{Stream, open_unit_f32, stream, uniform_f64};
 use common::seating::SeatingRule;
 use learner::Learner;
 use learner::maddpg::{NetShapes, round_flops};
+use mpe::{ACTION_DIM, EnvConfig, SimpleSpread};
+use rng::{Stream, open_unit_f32, stream, uniform_f64};
 use serde::Serialize;
 
-use common::nn::kernel::{Isa, force_isa};
+use nn::kernel::{Isa, force_isa};
 
 use crate::cli::{BenchArgs, BenchTarget};
 use crate::fma_peak::fma_chains;
@@ -166,11 +166,11 @@ fn bench_update(repeats: usize, scheme: Scheme, threads: usize) -> UpdateBench {
 }
 
 /// `C[m,n] = A[m,k] · B[k,n]` (A stored `k×m` when `transposed_a`), the shapes of
-/// bench/reference/sgemm_rate.py, through `common::nn::gemm`; each the median of 30 samples of 100.
+/// bench/reference/sgemm_rate.py, through `nn::gemm`; each the median of 30 samples of 100.
 fn bench_gemm(threads: usize) -> GemmBench {
-    use common::nn::kernel::Pool;
-    use common::nn::{Op, gemm};
     use nalgebra::DMatrix;
+    use nn::thread_pool::Pool;
+    use nn::{Op, gemm};
     const SHAPES: [(&str, usize, usize, usize, bool); 6] = [
         ("fwd 1024x69 . 69x128", 1024, 69, 128, false),
         ("fwd 1024x128 . 128x128", 1024, 128, 128, false),

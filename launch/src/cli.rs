@@ -6,11 +6,11 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use common::config::{
     AnalysisConfig, DeployConfig, Scheme, SchemeOptions, SwitchEvery, TrainConfig,
 };
-use common::env::EnvConfig;
 use common::partner::PartnerSpec;
 use evaluator::crossplay::CrossplayConfig;
 use evaluator::evaluate_command::InterveneRequest;
 use evaluator::view::ViewOptions;
+use mpe::EnvConfig;
 
 /// The parsed command line of `intentions`.
 #[derive(Debug, Parser)]
@@ -557,7 +557,7 @@ pub enum BenchTarget {
     All,
 }
 
-/// `intentions bench --isa`: a path of `common::nn::kernel::Isa`.
+/// `intentions bench --isa`: a path of `nn::kernel::Isa`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum IsaArg {
     /// matrixmultiply's AVX-512 kernel (`avx512f`).
@@ -570,9 +570,9 @@ pub enum IsaArg {
     Scalar,
 }
 
-impl From<IsaArg> for common::nn::kernel::Isa {
+impl From<IsaArg> for nn::kernel::Isa {
     fn from(arg: IsaArg) -> Self {
-        use common::nn::kernel::Isa;
+        use nn::kernel::Isa;
         match arg {
             IsaArg::Avx512 => Isa::Avx512,
             IsaArg::Avx512Tiles => Isa::Avx512Tiles,

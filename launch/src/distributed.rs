@@ -18,10 +18,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use common::config::ConfigFile;
-use common::ipc::{self, IpcContext, StatusV1};
 use common::run_dir::RunDir;
 use iceoryx2::port::ReceiveError;
 use iceoryx2::port::subscriber::Subscriber;
+use ipc::{self, IpcContext, StatusV1};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
@@ -228,7 +228,7 @@ impl Children {
     /// Spawns the learner, the evaluator and the actors, and lists their pids.
     fn spawn(file: &ConfigFile, run_dir: &RunDir, resume: bool) -> Result<Self> {
         let deploy = &file.deploy;
-        let logs = run_dir.root.join("logs");
+        let logs = run_dir.logs();
         std::fs::create_dir_all(&logs)
             .with_context(|| format!("cannot create {}", logs.display()))?;
         let spawner = Spawner {

@@ -1,11 +1,11 @@
 //! The core's fused-multiply-add ceiling for `intentions bench peak`: independent fma chains in
-//! vector registers, with no loads or stores, on one path of `common::nn::kernel`.
+//! vector registers, with no loads or stores, on one path of `nn::kernel`.
 #![allow(unsafe_code)]
 
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
 
-use common::nn::kernel::Isa;
+use nn::kernel::Isa;
 
 /// What [`fma_chains`] did: the sum of its accumulators' lanes and the flops it took.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,7 +19,7 @@ pub struct FmaChains {
 }
 
 /// Independent fused-multiply-add chains in registers, with no loads or stores: the core's ceiling for
-/// any product of `common::nn::kernel` (`intentions bench peak`). Each of the accumulators, one vector register
+/// any product of `nn::kernel` (`intentions bench peak`). Each of the accumulators, one vector register
 /// each (12 ymm with AVX2, as many as the two-vector tile's; 24 zmm with AVX-512, as the tile's; 12
 /// floats in the scalar path), every lane starting at +0, runs `acc ← fma(x, y, acc)` `steps` times;
 /// with 4-cycle fma latency and two fma units, 8 or more chains keep both units busy.

@@ -38,7 +38,7 @@ pub fn train(
             None,
         ),
     };
-    let partners = common::population::partner_actors(&config)?;
+    let partners = common::population::partner_actors(&config, &core.run_dir().root)?;
     let mut actor = ActorCore::new(
         0,
         rollout,

@@ -1,9 +1,9 @@
 //! The `intentions` command line: every subcommand as a function over the component libraries.
 
 pub mod bench;
-pub mod beyond;
+pub mod beyond_command;
 pub mod cli;
-pub mod crossplay;
+pub mod crossplay_command;
 pub mod distributed;
 pub mod fma_peak;
 pub mod inproc;
@@ -12,15 +12,15 @@ pub mod reproduce;
 pub mod summary;
 pub mod supervisor;
 pub mod train;
-pub mod view;
+pub mod view_command;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Result, bail};
 use common::checkpoint::Checkpoint;
-use common::scenario::Scenario;
 use evaluator::evaluate_command::{self, InterveneRequest, Request, Source};
+use mpe::scenario::Scenario;
 
 use crate::cli::{Cli, Command, EvaluateArgs};
 
@@ -32,8 +32,8 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Evaluate(args) => evaluate_command(args),
         Command::Bench(args) => bench::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
-        Command::View(args) => view::run(&args),
-        Command::Crossplay(args) => crossplay::run(&args),
+        Command::View(args) => view_command::run(&args),
+        Command::Crossplay(args) => crossplay_command::run(&args),
     }
 }
 
@@ -46,29 +46,7 @@ fn replay(path: &Path) -> Result<ExitCode> {
 
 /// The checkpoint a path names: the file itself, or the newest in a run directory.
 pub fn resolve_checkpoint(path: &Path) -> Result<Checkpoint> {
-    Ok(Checkpoint::load(&checkpoint_file(path)?)?)
-}
-
-/// The checkpoint file a path names: the file itself, or the newest in a run directory.
-pub fn checkpoint_file(path: &Path) -> Result<PathBuf> {
-    let file = if path.is_dir() {
-        match Checkpoint::latest_in(path)? {
-            Some(p) => p,
-            None => bail!(
-                "{}: no checkpoint in {}",
-                path.display(),
-                path.join("checkpoints").display()
-            ),
-        }
-    } else if path.exists() {
-        path.to_owned()
-    } else {
-        bail!(
-            "{}: no such checkpoint file or run directory",
-            path.display()
-        );
-    };
-    Ok(file)
+    Ok(Checkpoint::load(&Checkpoint::file_of(path)?)?)
 }
 
 /// The folder a run's files go to: the run directory itself, or the one holding `checkpoints/FILE`.

@@ -1,6 +1,7 @@
 //! `intentions train`: resolve and validate the configuration, prepare the run directory, then run
 //! the chosen transport.
 
+use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -10,9 +11,9 @@ use common::config::{
     AnalysisConfig, ConfigFile, DeployConfig, RunConfig, Scheme, SchemeOptions, SharedUpdates,
     ShuffleOrdering, TransportKind,
 };
-use common::env::{EnvConfig, ObservationLayout};
 use common::run_dir::{RunDir, RunLock, default_run_dir};
 use learner::core::{CoreOptions, LearnerCore};
+use mpe::{EnvConfig, ObservationLayout};
 
 use crate::cli::{OrderingArg, SharedUpdatesArg, TrainArgs, Transport};
 use crate::progress::{Progress, Signals};
@@ -102,7 +103,7 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
         },
     };
     // the partners must be able to act beside the learners: checked before anything is written
-    common::population::partner_actors(&run).context("--population")?;
+    common::population::partner_actors(&run, Path::new("/")).context("--population")?;
     let file = ConfigFile { run, deploy };
     file.validate()
         .context("the flags describe an invalid run")?;
@@ -173,6 +174,11 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
                     .unwrap_or_else(|| default_run_dir(file.run.train.scheme.name(), args.seed)),
             );
             let lock = run_dir.create(args.force)?;
+            let mut file = file;
+            if let Some(population) = &file.run.population {
+                file.run.population =
+                    Some(common::population::relative_to(population, &run_dir.root)?);
+            }
             file.save(&run_dir.config())?;
             (file, run_dir, lock, false)
         }

@@ -20,15 +20,15 @@ use std::time::Instant;
 use common::checkpoint::{Checkpoint, RolloutRngs, SavedRollout};
 use common::config::RunConfig;
 use common::error::{CommonError, io_error};
-use common::ipc::TransitionBatchV1;
 use common::run_dir::{Resume, RunDir};
 use common::seating::{Seating, SeatingRule};
 use common::transition::TransitionLayout;
+use ipc::TransitionBatchV1;
 
-use crate::learner::Learner;
 use crate::metrics::{MetricsWriter, RowStamp, Window};
 use crate::receipts::Receipts;
 use crate::replay::Replay;
+use crate::update_schedule::Learner;
 
 /// Options of the learner that do not change what it computes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -229,6 +229,11 @@ impl LearnerCore {
     /// The learner: networks, optimisers, replay and counters.
     pub fn learner(&self) -> &Learner {
         &self.learner
+    }
+
+    /// The run directory it writes to.
+    pub fn run_dir(&self) -> &RunDir {
+        &self.run_dir
     }
 
     /// The run's configuration.

@@ -2,12 +2,12 @@
 //! (metrics, checkpoints), and the learner process.
 
 pub mod core;
-pub mod learner;
 pub mod maddpg;
 pub mod metrics;
 pub mod process;
 pub mod protocol;
 pub mod receipts;
 pub mod replay;
+pub mod update_schedule;
 
-pub use learner::{Learner, RoundStats};
+pub use update_schedule::{Learner, RoundStats};

@@ -17,13 +17,13 @@ use std::ops::Range;
 
 use common::checkpoint::AgentState;
 use common::config::{MAX_AGENTS, MAX_ENSEMBLE_SIZE, MaddpgConfig};
-use common::env::{ACTION_DIM, EnvConfig};
-use common::nn::adam::{Adam, AdamConfig, clip_per_tensor, polyak};
-use common::nn::gumbel::{gumbel_softmax, softmax_backward};
-use common::nn::{Activations, Backward, BackwardScratch, InputGrad, Mlp, MlpShape};
-use common::rng::{Stream, stream};
+use mpe::{ACTION_DIM, EnvConfig};
 use nalgebra::DMatrix;
+use nn::adam::{Adam, AdamConfig, clip_per_tensor, polyak};
+use nn::gumbel::{gumbel_softmax, softmax_backward};
+use nn::{Activations, Backward, BackwardScratch, InputGrad, Mlp, MlpShape};
 use rand::Rng;
+use rng::{Stream, stream};
 
 use crate::replay::Replay;
 
@@ -544,9 +544,9 @@ pub fn round_flops(shapes: NetShapes, n_agents: usize, batch: usize) -> f64 {
 mod tests {
     use super::*;
     use common::config::{RunConfig, Scheme};
-    use common::rng::{Stream, stream};
     use common::seating::Seating;
     use common::transition::TransitionLayout;
+    use rng::{Stream, stream};
 
     /// A population record whose every float names its block, slot and position: obs 1000·s + k,
     /// action 2000·s + k, next obs 3000·s + k, partner action 4000·s + k, reward 10·s; learner 0 in

@@ -3,7 +3,7 @@
 use std::process::ExitCode;
 
 use clap::Parser;
-use common::process::{ProcessArgs, run_process};
+use ipc::process::{ProcessArgs, run_process};
 
 /// The learner process of an `intentions` run: replay, MADDPG updates, weights broadcast.
 #[derive(Debug, Parser)]

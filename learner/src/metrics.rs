@@ -11,9 +11,9 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use common::error::{CommonError, io_error};
-use common::ipc::EpisodeSums;
+use ipc::EpisodeSums;
 
-use crate::learner::RoundStats;
+use crate::update_schedule::RoundStats;
 
 /// The first line of metrics.csv: the columns of the module docs, in order.
 pub const HEADER: &str = "episodes,steps,update_rounds,mean_agent_reward,all_covered,collisions_per_episode,mean_min_dist,critic_loss,actor_loss,steps_per_round,lag_mean,lag_max,wall_seconds";

@@ -10,12 +10,12 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use common::config::ConfigFile;
-use common::error::CommonError;
-use common::ipc::{
+use ::ipc::{
     self, ControlV1, IpcContext, IpcError, MAX_ACTORS, StatusV1, TransitionBatchV1, WeightsV1,
     event,
 };
+use common::config::ConfigFile;
+use common::error::CommonError;
 use common::run_dir::RunDir;
 use common::transition::TransitionLayout;
 use iceoryx2::port::notifier::Notifier;

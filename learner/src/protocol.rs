@@ -35,7 +35,7 @@
 
 use std::time::{Duration, Instant};
 
-use common::ipc::{ControlV1, MAX_ACTORS};
+use ipc::{ControlV1, MAX_ACTORS};
 
 /// How often the learner reports its status (its heartbeat).
 pub const STATUS_PERIOD: Duration = Duration::from_millis(250);
@@ -49,7 +49,7 @@ pub enum LearnerExit {
     Interrupted,
 }
 
-impl From<LearnerExit> for common::process::ProcessEnd {
+impl From<LearnerExit> for ipc::process::ProcessEnd {
     fn from(exit: LearnerExit) -> Self {
         match exit {
             LearnerExit::Finished => Self::Finished,
@@ -167,7 +167,7 @@ pub struct LearnerProgress {
 pub enum Event {
     /// Actor `actor` said HELLO: its publisher exists.
     Hello {
-        /// The actor's id (the event id minus [`event::HELLO`](common::ipc::event::HELLO)).
+        /// The actor's id (the event id minus [`event::HELLO`](ipc::event::HELLO)).
         actor: usize,
     },
     /// A batch of `actor` was consumed; `actor_steps` is the actor's running count, `progress` the

@@ -5,7 +5,7 @@
 
 use std::fmt;
 
-use common::ipc::TransitionBatchV1;
+use ipc::TransitionBatchV1;
 
 /// One life of one actor slot, as the learner saw it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

@@ -11,9 +11,9 @@ use std::io::{Read, Write};
 use std::path::Path;
 
 use common::error::{CommonError, io_error};
-use common::rng::below;
 use common::transition::TransitionLayout;
 use rand::Rng;
+use rng::below;
 
 const REPLAY_MAGIC: &[u8; 8] = b"INTRPLY1";
 /// Magic and the five u64 fields of [`Replay::save`].
@@ -193,8 +193,8 @@ impl Replay {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::env::EnvConfig;
-    use common::rng::{Stream, stream};
+    use mpe::EnvConfig;
+    use rng::{Stream, stream};
 
     #[test]
     fn the_ring_overwrites_the_oldest_record_once_full() {

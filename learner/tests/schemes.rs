@@ -1,11 +1,11 @@
 //! The update rounds of the training schemes (reference §3.2–3.4) on random data.
 
 use common::config::{RunConfig, Scheme, SharedUpdates, ShuffleOrdering};
-use common::rng::{Stream, below, shuffle, stream};
 use common::seating::Seating;
 use common::testing::random_record;
 use common::transition::TransitionLayout;
 use learner::Learner;
+use rng::{Stream, below, shuffle, stream};
 
 fn config(scheme: Scheme) -> RunConfig {
     let mut config = RunConfig::default();

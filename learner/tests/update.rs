@@ -1,10 +1,10 @@
 //! The MADDPG update on random data: finite, deterministic, and the critic fits a fixed batch.
 
 use common::config::RunConfig;
-use common::rng::{Stream, stream};
 use common::testing::random_record;
 use common::transition::TransitionLayout;
 use learner::Learner;
+use rng::{Stream, stream};
 
 fn filled_learner(seed: u64, transitions: usize) -> Learner {
     filled_learner_with_batch(seed, transitions, 256)

@@ -11,18 +11,18 @@
 
 use std::path::{Path, PathBuf};
 
-use common::checkpoint::Checkpoint;
+use common::checkpoint::{Checkpoint, CheckpointPathError};
 use common::config::RunConfig;
-use common::env::ACTION_DIM;
 use common::policy::{ActionMode, Policy};
-use common::rng::{ProjectRng, Stream, stream};
 use common::seating::SeatingRule;
 use evaluator::evaluate::{EvalConfig, evaluate, member_stream};
 use evaluator::evaluate_command::acting_actors;
+use mpe::ACTION_DIM;
 use numpy::{PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::exceptions::PyFileNotFoundError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use rng::{ProjectRng, Stream, stream};
 
 use crate::errors::{common_error, value_error};
 
@@ -61,23 +61,10 @@ impl Seatings {
 
 /// The checkpoint file `path` names: the file itself, or the newest in a run directory.
 fn checkpoint_file(path: &Path) -> PyResult<PathBuf> {
-    if path.is_dir() {
-        return match Checkpoint::latest_in(path).map_err(common_error)? {
-            Some(file) => Ok(file),
-            None => Err(PyFileNotFoundError::new_err(format!(
-                "{}: no checkpoint in {}",
-                path.display(),
-                path.join("checkpoints").display()
-            ))),
-        };
-    }
-    if path.exists() {
-        return Ok(path.to_owned());
-    }
-    Err(PyFileNotFoundError::new_err(format!(
-        "{}: no such checkpoint file or run directory",
-        path.display()
-    )))
+    Checkpoint::file_of(path).map_err(|e| match e {
+        CheckpointPathError::Unlistable(e) => common_error(e),
+        missing => PyFileNotFoundError::new_err(missing.to_string()),
+    })
 }
 
 impl Agents {
@@ -318,7 +305,7 @@ impl Agents {
         Ok(serde_json::to_string(&report).expect("a report always serialises"))
     }
 
-    /// Network `network`'s parameters, flat, in the layout of `common::nn` (W1, b1, W2, b2, W3, b3;
+    /// Network `network`'s parameters, flat, in the layout of `nn` (W1, b1, W2, b2, W3, b3;
     /// each W column-major out × in), and its widths (input, hidden, output).
     fn params<'py>(
         &self,

@@ -3,7 +3,7 @@
 //! message names the file or the argument.
 
 use common::error::CommonError;
-use common::vec_env::LaneError;
+use mpe::vec_env::LaneError;
 use pyo3::PyErr;
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
 

@@ -1,8 +1,8 @@
-//! `VecEnv`: the Python class over [`common::vec_env::Lanes`]. It turns numpy arrays into slices,
+//! `VecEnv`: the Python class over [`mpe::vec_env::Lanes`]. It turns numpy arrays into slices,
 //! allocates the output arrays, and steps every lane with the GIL released.
 
-use common::env::{ACTION_DIM, EnvConfig, ObsScalar, ObservationLayout};
-use common::vec_env::{Actions, Autoreset, Lanes, LanesConfig, StepBuffers};
+use mpe::vec_env::{Actions, Autoreset, Lanes, LanesConfig, StepBuffers};
+use mpe::{ACTION_DIM, EnvConfig, ObsScalar, ObservationLayout};
 use numpy::{
     Element, PyArray1, PyArray2, PyArray3, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn,
     PyUntypedArrayMethods,
@@ -234,7 +234,7 @@ impl VecEnv {
     /// Positions and velocities of the agents, `(E, n, 2)` each, and the landmarks, `(E, m, 2)`.
     fn world<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let worlds = self.lanes.worlds();
-        let flat = |f: &dyn Fn(&common::env::SimpleSpread) -> Vec<f64>| {
+        let flat = |f: &dyn Fn(&mpe::SimpleSpread) -> Vec<f64>| {
             worlds.iter().flat_map(f).collect::<Vec<f64>>()
         };
         let (e, n, m) = (worlds.len(), self.n_agents(), self.n_landmarks());
@@ -306,7 +306,7 @@ fn observe_as<'py, T: Element + ObsScalar>(
     Ok(obs.into_any())
 }
 
-/// The fresh numpy arrays one step fills (shapes in `common::vec_env`).
+/// The fresh numpy arrays one step fills (shapes in `mpe::vec_env`).
 struct StepArrays<'py, T: Element> {
     obs: Bound<'py, PyArray3<T>>,
     rewards: Bound<'py, PyArray2<f64>>,

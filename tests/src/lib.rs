@@ -146,7 +146,7 @@ pub fn run_id(run_dir: &Path) -> String {
 
 /// Files of a run's iceoryx2 domain left in /dev/shm or /tmp/iceoryx2.
 pub fn leftover_ipc_files(run_id: &str) -> Vec<String> {
-    common::ipc::run_files(run_id)
+    ipc::run_files(run_id)
 }
 
 /// Asserts that the run in `run` left no files of its iceoryx2 domain behind.

@@ -329,3 +329,88 @@ fn reproduce_trains_the_partners_then_the_population_and_reports_it_against_held
     let ignore = std::fs::read_to_string(beyond.join(".gitignore")).unwrap();
     assert!(ignore.contains("!runs/vanilla-*/checkpoints/"), "{ignore}");
 }
+
+/// The repository's committed results.
+fn results() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../results")
+}
+
+#[test]
+fn committed_run_directories_name_their_files_relative_to_themselves() {
+    let mut checked = 0;
+    for grid in std::fs::read_dir(results()).unwrap() {
+        let runs = grid.unwrap().path().join("runs");
+        let Ok(entries) = std::fs::read_dir(&runs) else {
+            continue;
+        };
+        for run in entries {
+            let run = run.unwrap().path();
+            if let Ok(file) = common::config::ConfigFile::load(&run.join("config.toml")) {
+                for m in file.run.population.iter().flat_map(|p| &p.members) {
+                    assert!(m.checkpoint.is_relative(), "{}: {m:?}", run.display());
+                    checked += 1;
+                }
+            }
+            let Ok(text) = std::fs::read_to_string(run.join("eval-final.json")) else {
+                continue;
+            };
+            let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+            let paths = [
+                &json["sheldon_figure"],
+                &json["probes"],
+                &json["readout"]["path"],
+                &json["readout"]["figure"],
+            ];
+            for p in paths.into_iter().filter_map(serde_json::Value::as_str) {
+                assert!(
+                    Path::new(p).is_relative() && !p.starts_with(".."),
+                    "{}: {p}",
+                    run.display()
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(
+        checked > 100,
+        "only {checked} paths found under {}",
+        results().display()
+    );
+}
+
+#[test]
+fn a_copy_of_a_committed_population_run_elsewhere_finds_its_partners() {
+    let tmp = TempDir::new("population-moved");
+    let runs = results().join("beyond/runs");
+    let copy = tmp.path.join("elsewhere/runs");
+    let run = copy.join("population-1");
+    std::fs::create_dir_all(run.join("checkpoints")).unwrap();
+    std::fs::copy(
+        runs.join("population-1/config.toml"),
+        run.join("config.toml"),
+    )
+    .unwrap();
+    let final_ckpt = Checkpoint::file_name(100_000);
+    std::fs::copy(
+        runs.join("population-1/checkpoints").join(&final_ckpt),
+        run.join("checkpoints").join(&final_ckpt),
+    )
+    .unwrap();
+    let file = common::config::ConfigFile::load(&run.join("config.toml")).unwrap();
+    let members = &file.run.population.as_ref().unwrap().members;
+    for m in members {
+        let from = runs.join("population-1").join(&m.checkpoint);
+        let to = run.join(&m.checkpoint);
+        std::fs::create_dir_all(to.parent().unwrap()).unwrap();
+        std::fs::copy(&from, &to).unwrap();
+    }
+    let partners = common::population::partner_actors(&file.run, &run).unwrap();
+    assert_eq!(partners.len(), members.len() * file.run.env.n_agents);
+    // the checkpoint's own configuration names them the same way
+    let checkpoint = Checkpoint::load(&run.join("checkpoints").join(&final_ckpt)).unwrap();
+    assert_eq!(checkpoint.config.population, file.run.population);
+    assert_eq!(
+        common::population::partner_actors(&checkpoint.config, &run).unwrap(),
+        partners
+    );
+}

@@ -229,7 +229,12 @@ fn a_per_step_shuffle_grid_trains_with_step_and_refuses_to_continue_as_another_v
     let tmp = TempDir::new("reproduce-shuffle-step");
     let out = tmp.path.join("grid");
     let mut args = tiny_grid(&out, "shuffle", "1", "200", "0");
-    args.extend(["--shuffle-every".into(), "step".into(), "--jobs".into(), "1".into()]);
+    args.extend([
+        "--shuffle-every".into(),
+        "step".into(),
+        "--jobs".into(),
+        "1".into(),
+    ]);
     let plan = std::process::Command::new(binary("intentions"))
         .args(args.iter().chain(&["--plan".to_owned()]))
         .output()
@@ -237,7 +242,10 @@ fn a_per_step_shuffle_grid_trains_with_step_and_refuses_to_continue_as_another_v
     assert!(plan.status.success(), "{}", stderr(&plan));
     let cell = String::from_utf8_lossy(&plan.stdout).into_owned();
     assert!(
-        cell.lines().next().unwrap().contains("--shuffle-every step"),
+        cell.lines()
+            .next()
+            .unwrap()
+            .contains("--shuffle-every step"),
         "a cluster task trains the same variant: {cell}"
     );
     let run = std::process::Command::new(binary("intentions"))
@@ -260,7 +268,14 @@ fn a_per_step_shuffle_grid_trains_with_step_and_refuses_to_continue_as_another_v
         &refused,
         "trained with --shuffle-every step, this grid asks for --shuffle-every episode",
     );
-    assert!(stderr(&refused).contains("runs/shuffle-1"), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains("runs/shuffle-1"),
+        "{}",
+        stderr(&refused)
+    );
     assert_eq!(std::fs::read_to_string(&config_path).unwrap(), config);
-    assert_eq!(std::fs::read(out.join("runs/shuffle-1/summary.json")).unwrap(), summary);
+    assert_eq!(
+        std::fs::read(out.join("runs/shuffle-1/summary.json")).unwrap(),
+        summary
+    );
 }

@@ -204,7 +204,7 @@ struct CurvePoint {
 
 /// Reads `metrics.csv` of a run: one point per row (none when the file is missing or foreign).
 fn learning_curve(run_dir: &Path) -> Vec<CurvePoint> {
-    let Ok(text) = std::fs::read_to_string(run_dir.join("metrics.csv")) else {
+    let Ok(text) = std::fs::read_to_string(common::run_dir::RunDir::new(run_dir).metrics()) else {
         return Vec::new();
     };
     let mut lines = text.lines();

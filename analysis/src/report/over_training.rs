@@ -40,8 +40,9 @@ impl TrainingCurves {
     /// The curves of the run in `run_dir`; empty curves when its files are missing (runs made before
     /// the evaluator recorded them).
     pub fn read(run_dir: &Path) -> Result<Self, AnalysisError> {
-        let coverage = smooth3(&eval_coverage(&run_dir.join("eval.csv"))?);
-        let csv = run_dir.join("readout.csv");
+        let dir = common::run_dir::RunDir::new(run_dir);
+        let coverage = smooth3(&eval_coverage(&dir.eval_csv())?);
+        let csv = dir.readout_csv();
         let reading = if csv.is_file() {
             training_readout_points(&csv)?
                 .into_iter()

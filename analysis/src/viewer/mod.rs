@@ -258,7 +258,7 @@ mod tests {
     use super::*;
     use crate::probes::ProbeDims;
     use crate::readout::{Split, readout};
-    use common::rng::{Stream, stream, uniform_f64};
+    use rng::{Stream, stream, uniform_f64};
 
     /// 2 agents, 3 landmarks, 2 steps: agent 0's final landmark is one-hot in both agents' h1 at step 1.
     fn probes(episodes: usize, seed: u64) -> Probes {

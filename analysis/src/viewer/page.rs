@@ -14,7 +14,7 @@ use super::{
 };
 use crate::intervention_subspace::nearest_landmarks;
 use crate::probes::Probes;
-use common::env::{AGENT_SIZE, OCCUPIED_RADIUS};
+use mpe::{AGENT_SIZE, OCCUPIED_RADIUS};
 
 const TEMPLATE: &str = include_str!("page.html");
 const STYLE: &str = include_str!("page.css");

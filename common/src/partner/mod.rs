@@ -6,7 +6,7 @@
 //! ```text
 //! trained  a = softmax(π(o))                      (the evaluation's deterministic action)
 //! noisy    a = softmax((π(o) + g) / τ),  g_k ~ Gumbel(0, 1)    (τ = 1: the training's exploration)
-//! sheldon  a = Sheldon(L)(o)                       (common::sheldon_partner)
+//! sheldon  a = Sheldon(L)(o)                       (mpe::sheldon_partner)
 //! nearest  a = Sheldon(l*)(o),  l* = argmin_l ‖o[4+2l .. 6+2l]‖  (re-chosen every step, lowest l on ties)
 //! random   a_k = e_k / Σ_j e_j,  e_k = −ln u_k     (uniform on the simplex, i.e. Dirichlet(1, …, 1))
 //! ```
@@ -28,19 +28,17 @@ pub mod spec;
 use rand::Rng;
 
 use crate::config::Scheme;
-use crate::env::{ACTION_DIM, EnvConfig};
-use crate::nn::Mlp;
-use crate::nn::gumbel::{gumbel_noise, softmax_in_place};
 use crate::policy::{ActionMode, Policy};
-use crate::rng::{ProjectRng, open_unit_f32};
 use crate::seating::{Seating, SeatingRule};
-use crate::sheldon_partner::Sheldon;
+use mpe::sheldon_partner::Sheldon;
+use mpe::{ACTION_DIM, EnvConfig};
+use nn::Mlp;
+use nn::gumbel::{gumbel_noise, softmax_in_place};
+use rng::{ProjectRng, open_unit_f32};
 
+pub use mpe::sheldon_partner::nearest;
 pub use resolve::{OwnRun, ResolveError, resolve};
 pub use spec::{AgentRef, PartnerSpec, RunRef, SpecError, parse_list};
-
-/// Index of the first landmark offset in an observation (after velocity and position).
-const LANDMARK_OFFSET: usize = 4;
 
 /// A trained run as partners use it: its acting networks and its evaluation seating rule.
 #[derive(Debug, Clone)]
@@ -107,7 +105,7 @@ pub struct Lineup {
     /// The environment the lineup plays: that of run 0, or, without runs, the default with one agent
     /// and one landmark per slot.
     pub env: EnvConfig,
-    /// Steps per episode: run 0's, or `common::env::EPISODE_LEN` without runs.
+    /// Steps per episode: run 0's, or `mpe::EPISODE_LEN` without runs.
     pub episode_len: usize,
 }
 
@@ -229,20 +227,6 @@ impl Table {
             }
         }
     }
-}
-
-/// The landmark whose offset in `obs` is shortest (the first of equals).
-pub fn nearest(obs: &[f32], landmarks: usize) -> usize {
-    let mut best = (0, f32::INFINITY);
-    for l in 0..landmarks {
-        let dx = obs[LANDMARK_OFFSET + 2 * l];
-        let dy = obs[LANDMARK_OFFSET + 2 * l + 1];
-        let d = dx * dx + dy * dy;
-        if d < best.1 {
-            best = (l, d);
-        }
-    }
-    best.0
 }
 
 /// A uniform point of the simplex: normalised standard exponentials.

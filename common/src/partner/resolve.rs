@@ -5,12 +5,12 @@ use std::path::{Path, PathBuf};
 
 use super::spec::{AgentRef, PartnerSpec, RunRef};
 use super::{Lineup, Partner, SeatedRun, TrainedSeat};
-use crate::checkpoint::Checkpoint;
+use crate::checkpoint::{Checkpoint, CheckpointPathError};
 use crate::config::Scheme;
-use crate::env::{EPISODE_LEN, EnvConfig};
 use crate::error::CommonError;
 use crate::seating::{SeatingRule, n_acting};
-use crate::sheldon_partner::Sheldon;
+use mpe::sheldon_partner::Sheldon;
+use mpe::{EPISODE_LEN, EnvConfig};
 
 /// The run being evaluated, which `self` names.
 #[derive(Debug, Clone, Copy)]
@@ -147,28 +147,23 @@ impl SeatedRun {
 /// The checkpoint file `path` names: the file itself, or the newest in a run directory. `spec` is the
 /// text the path came from, for the errors.
 pub fn checkpoint_file(path: &Path, spec: &str) -> Result<PathBuf, ResolveError> {
-    if path.is_dir() {
-        return Checkpoint::latest_in(path)
-            .map_err(|source| ResolveError::BadCheckpoint {
-                spec: spec.into(),
-                source,
-            })?
-            .ok_or_else(|| ResolveError::NoCheckpoint {
-                spec: spec.into(),
-                path: path.to_owned(),
-            });
-    }
-    if path.is_file() {
-        return Ok(path.to_owned());
-    }
-    let bare = !path.to_string_lossy().contains('/');
-    Err(ResolveError::NoSuchRun {
-        spec: spec.into(),
-        path: path.to_owned(),
-        hint: if bare {
-            " (partners are self, RUN[:AGENT], noisy:RUN:AGENT:TAU, sheldon:L, nearest, random)"
-        } else {
-            ""
+    Checkpoint::file_of(path).map_err(|e| match e {
+        CheckpointPathError::NoCheckpoint { run_dir } => ResolveError::NoCheckpoint {
+            spec: spec.into(),
+            path: run_dir,
+        },
+        CheckpointPathError::NoSuchPath { path } => ResolveError::NoSuchRun {
+            spec: spec.into(),
+            hint: if path.to_string_lossy().contains('/') {
+                ""
+            } else {
+                " (partners are self, RUN[:AGENT], noisy:RUN:AGENT:TAU, sheldon:L, nearest, random)"
+            },
+            path,
+        },
+        CheckpointPathError::Unlistable(source) => ResolveError::BadCheckpoint {
+            spec: spec.into(),
+            source,
         },
     })
 }

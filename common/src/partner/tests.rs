@@ -3,9 +3,9 @@ use std::path::PathBuf;
 use super::*;
 use crate::checkpoint::Checkpoint;
 use crate::config::{RunConfig, Scheme};
-use crate::env::SimpleSpread;
-use crate::rng::{Stream, stream};
 use crate::testing::small_checkpoint;
+use mpe::SimpleSpread;
+use rng::{Stream, stream};
 
 fn run_config(scheme: Scheme) -> RunConfig {
     let mut config = RunConfig::default();

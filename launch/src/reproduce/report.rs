@@ -45,7 +45,7 @@ pub fn write(
             "the population runs are trained; --held-out DIR (a grid of the paper's schemes, e.g. results/paper) names the partners its report tests them with"
         );
     };
-    crate::beyond::write_beyond(&crate::beyond::BeyondInput {
+    crate::beyond_command::write_beyond(&crate::beyond_command::BeyondInput {
         out: &args.out,
         population: &population,
         held_out,

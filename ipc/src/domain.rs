@@ -167,6 +167,6 @@ pub fn remove_run_files_if_unused(run_id: &str) -> usize {
 
 /// [`remove_run_files_if_unused`] for the run of `run_dir` (nothing when its config.toml is gone).
 pub fn remove_run_files_if_last(run_dir: &Path) -> usize {
-    crate::config::ConfigFile::load(&run_dir.join("config.toml"))
+    common::config::ConfigFile::load(&common::run_dir::RunDir::new(run_dir).config())
         .map_or(0, |f| remove_run_files_if_unused(&f.deploy.run_id))
 }

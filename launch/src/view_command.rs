@@ -5,11 +5,12 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
 use common::partner::{OwnRun, PartnerSpec, RunRef, resolve};
+use common::run_dir::RunDir;
 use evaluator::intervention_edit::EditSpec;
 use evaluator::view::{ViewRequest, seat_labels, view};
 
 use crate::cli::ViewArgs;
-use crate::{checkpoint_file, run_dir_of};
+use crate::run_dir_of;
 
 /// `intentions view`: checks the flags, loads the run, writes the page atomically.
 pub fn run(args: &ViewArgs) -> Result<ExitCode> {
@@ -33,7 +34,7 @@ pub fn run(args: &ViewArgs) -> Result<ExitCode> {
         })
         .transpose()?;
     check_out(&args.out)?;
-    let file = checkpoint_file(&args.run)?;
+    let file = Checkpoint::file_of(&args.run)?;
     let checkpoint = Checkpoint::load(&file)?;
     // the partners were parsed by clap (common::partner::parse_list); absent: `self` in every slot
     let specs = match &args.partners {
@@ -66,7 +67,7 @@ pub fn run(args: &ViewArgs) -> Result<ExitCode> {
         spec.check_for_run(&seats, checkpoint.config.train.episode_len)
             .with_context(|| intervene_flag(text))?;
     }
-    let probes = run_dir_of(&args.run).join("probes.npz");
+    let probes = RunDir::new(run_dir_of(&args.run)).probes();
     let request = ViewRequest {
         seed: args.seed.unwrap_or(checkpoint.config.train.seed),
         checkpoint_name: file

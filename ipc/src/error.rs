@@ -104,7 +104,7 @@ impl<T, E: Into<IpcFailure>> IpcContext<T> for Result<T, E> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ipc::{node, run_config};
+    use crate::{node, run_config};
 
     #[test]
     fn a_run_id_with_a_slash_is_a_name_failure_that_says_what_was_being_done() {

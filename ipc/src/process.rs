@@ -34,12 +34,12 @@ pub fn run_process<X: Into<ProcessEnd>, E: std::fmt::Display>(
     work: impl FnOnce(&Path) -> Result<X, E>,
 ) -> ExitCode {
     let run_dir = args.run_dir.as_path();
-    let result = match args.core.map(crate::fsutil::pin_to_core) {
+    let result = match args.core.map(common::fsutil::pin_to_core) {
         Some(Err(e)) => Err(e.to_string()),
         _ => work(run_dir).map(Into::into).map_err(|e| e.to_string()),
     };
     // the last process of a run whose launch was killed cleans the shared memory up
-    crate::ipc::remove_run_files_if_last(run_dir);
+    crate::remove_run_files_if_last(run_dir);
     match result {
         Ok(ProcessEnd::Finished) => ExitCode::SUCCESS,
         Ok(ProcessEnd::Interrupted) => ExitCode::from(130),

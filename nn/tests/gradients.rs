@@ -1,10 +1,10 @@
 //! Finite-difference checks of every gradient of the MLP (weights, biases, inputs), alone and through a
 //! Gumbel-softmax with its noise held fixed, in f64 so the check is tight.
 
-use common::nn::gumbel::{gumbel_noise, softmax, softmax_backward};
-use common::nn::{Activations, Backward, BackwardScratch, InputGrad, Mlp, MlpShape};
-use common::rng::{Stream, stream, uniform_f64};
 use nalgebra::DMatrix;
+use nn::gumbel::{gumbel_noise, softmax, softmax_backward};
+use nn::{Activations, Backward, BackwardScratch, InputGrad, Mlp, MlpShape};
+use rng::{Stream, stream, uniform_f64};
 
 const SHAPE: MlpShape = MlpShape {
     input: 7,

@@ -12,7 +12,7 @@ use nalgebra::DMatrix;
 use rand::Rng;
 
 use super::Real;
-use crate::rng::open_unit_f32;
+use rng::open_unit_f32;
 
 /// Softmax of one column in place, shifted by its maximum for stability.
 #[inline]
@@ -48,7 +48,7 @@ fn gumbel_of<T: Real>(u: T) -> T {
 /// `out ← softmax(logits + g)` column by column, with fresh Gumbel noise from `rng`.
 ///
 /// The uniform draws are taken from `rng` in order, element by element; inside a
-/// [`kernel::Pool`](super::kernel::Pool)'s `install`, the logarithms and the softmax then run on one
+/// [`Pool`](crate::thread_pool::Pool)'s `install`, the logarithms and the softmax then run on one
 /// range of columns per thread (the same operations on every element, so the same bits).
 pub fn gumbel_softmax<T: Real>(logits: &DMatrix<T>, rng: &mut impl Rng, out: &mut DMatrix<T>) {
     assert_eq!(logits.shape(), out.shape());
@@ -66,7 +66,7 @@ pub fn gumbel_softmax<T: Real>(logits: &DMatrix<T>, rng: &mut impl Rng, out: &mu
         }
     };
     let n = logits.ncols();
-    super::kernel::with_installed(|pool| {
+    crate::thread_pool::with_installed(|pool| {
         match pool.filter(|p| p.threads() > 1 && n >= 2 * super::kernel::NR) {
             Some(pool) => pool.split_columns(n, [out], |cols, [mut part]| {
                 finish(cols, part.as_mut_slice())

@@ -11,10 +11,25 @@
 //! a proportional controller whose force is neither normalised nor clipped (up to ≈ 14 at the start,
 //! where learned agents can push at most 5 per axis). It ignores the other agents.
 
-use crate::env::ACTION_DIM;
+use crate::ACTION_DIM;
 
 /// Index of the first relative landmark position in an observation (after velocity and position).
-const LANDMARK_OFFSET: usize = 4;
+pub const LANDMARK_OFFSET: usize = 4;
+
+/// The landmark whose offset in `obs` is shortest (the first of equals): the one a `nearest`
+/// partner heads for.
+pub fn nearest(obs: &[f32], landmarks: usize) -> usize {
+    let mut best = (0, f32::INFINITY);
+    for l in 0..landmarks {
+        let dx = obs[LANDMARK_OFFSET + 2 * l];
+        let dy = obs[LANDMARK_OFFSET + 2 * l + 1];
+        let d = dx * dx + dy * dy;
+        if d < best.1 {
+            best = (l, d);
+        }
+    }
+    best.0
+}
 
 /// A scripted agent that heads for one landmark.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,7 +62,7 @@ impl Sheldon {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::{EnvConfig, SimpleSpread};
+    use crate::{EnvConfig, SimpleSpread};
 
     #[test]
     fn a_sheldon_splits_the_landmark_offset_into_the_positive_and_negative_action_slots() {

@@ -13,8 +13,8 @@
 //! min_dists E            occupied E          terminated E (never) truncated E
 //! ```
 
-use crate::env::{ACTION_DIM, EnvConfig, ObsScalar, SimpleSpread};
-use crate::rng::{ProjectRng, Stream, stream};
+use crate::{ACTION_DIM, EnvConfig, ObsScalar, SimpleSpread};
+use rng::{ProjectRng, Stream, stream};
 
 /// What happens to a lane whose episode ended (Gymnasium's `AutoresetMode`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

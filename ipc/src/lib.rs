@@ -1,5 +1,6 @@
-//! The iceoryx2 side shared by every process: nodes, service names and QoS, and the `#[repr(C)]`
-//! message headers (see `shared/design/iceoryx2.md` for the recipe and its traps).
+//! The transport: the iceoryx2 side shared by every process (nodes, service names and QoS, the
+//! `#[repr(C)]` message headers) and what the `main` of every process does around its work
+//! ([`process`]) (see `shared/design/iceoryx2.md` for the recipe and its traps).
 //!
 //! Every run is its own iceoryx2 *domain*: the config prefix `intentions_<run id>_` starts every file
 //! iceoryx2 creates in `/dev/shm` and `/tmp/iceoryx2`, so two runs on one machine never see each other,
@@ -21,11 +22,12 @@
 //! The module is split by what changes together: [`messages`] (the `#[repr(C)]` layouts and event
 //! ids), [`services`] (one opener per service, with its QoS), [`domain`] (nodes, the run's domain and
 //! its files), [`error`] (the typed iceoryx2 failures). Everything is re-exported here, so
-//! `common::ipc::X` names every item.
+//! `ipc::X` names every item.
 
 pub mod domain;
 pub mod error;
 pub mod messages;
+pub mod process;
 pub mod services;
 
 pub use domain::*;

@@ -21,8 +21,9 @@ pub mod adam;
 pub mod gemm;
 pub mod gumbel;
 pub mod kernel;
+pub mod thread_pool;
 
-use kernel::ColumnPart;
+use thread_pool::ColumnPart;
 
 use std::ops::Range;
 
@@ -32,7 +33,7 @@ use serde::{Deserialize, Serialize};
 
 pub use gemm::{Op, Real, gemm};
 
-use crate::rng::uniform_f64;
+use rng::uniform_f64;
 
 /// Widths of an `in → H → H → out` network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -242,15 +243,15 @@ impl<T: Real> Mlp<T> {
 
     /// Forward pass over the batch `x` (`in × B`), keeping `h₁`, `h₂` (post-ReLU) and the output in `act`.
     ///
-    /// Inside a [`kernel::Pool`]'s `install`, the batch is cut into one column range per thread
-    /// ([`kernel::thread_part`]) and each thread runs the whole pass on its range: every column is
+    /// Inside a [`thread_pool::Pool`]'s `install`, the batch is cut into one column range per thread
+    /// ([`thread_pool::thread_part`]) and each thread runs the whole pass on its range: every column is
     /// computed by the same operations as on one thread, so the bits do not depend on the split.
     pub fn forward<S: RawStorage<T, Dyn, Dyn> + Sync>(
         &self,
         x: &Matrix<T, Dyn, Dyn, S>,
         act: &mut Activations<T>,
     ) {
-        let split = kernel::with_installed(|pool| {
+        let split = thread_pool::with_installed(|pool| {
             let pool = pool.filter(|p| p.threads() > 1 && x.ncols() >= 2 * kernel::NR)?;
             self.check_input(x, act);
             let [l1, l2, l3] = self.shape.layers();
@@ -321,7 +322,7 @@ impl<T: Real> Mlp<T> {
     /// Parameter gradients are written (not added) into `request.grads` when given; the input
     /// gradient only for the rows `request.input_grad` asks for.
     ///
-    /// Inside a [`kernel::Pool`]'s `install`, the independent products run side by side: each
+    /// Inside a [`thread_pool::Pool`]'s `install`, the independent products run side by side: each
     /// layer's weight gradient on this thread and the gradient it passes down on a worker, or, with no
     /// parameter gradients wanted, the chain down to ∂x on one range of the batch per thread. Each
     /// element is computed by the same operations as on one thread (a bias gradient is summed over the
@@ -357,7 +358,7 @@ impl<T: Real> Mlp<T> {
             gemm::gemm_relu_grad(w, Op::T, d, Op::N, h, out);
         };
         let batch = d_out.ncols();
-        kernel::with_installed(|pool| {
+        thread_pool::with_installed(|pool| {
             let threads = Threads(pool.filter(|p| p.threads() > 1 && batch >= 2 * kernel::NR));
             match grads {
                 // ∂W of each layer beside the ∂z it passes down (the next layer's ∂W needs that ∂z)
@@ -434,7 +435,7 @@ impl<T: Real> Mlp<T> {
 
 /// Where the independent work of a pass runs: on this thread alone, or over a pool.
 #[derive(Clone, Copy)]
-struct Threads<'p>(Option<&'p kernel::Pool>);
+struct Threads<'p>(Option<&'p thread_pool::Pool>);
 
 impl Threads<'_> {
     /// `a` and `b`, side by side over the pool, or one after the other.

@@ -20,7 +20,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::rng::uniform_f64;
+use rng::uniform_f64;
 
 /// Agent radius (§1.1). Two agents collide when their centres are closer than `2 · AGENT_SIZE`.
 pub const AGENT_SIZE: f64 = 0.15;
@@ -435,7 +435,7 @@ mod tests {
         };
         assert_eq!(cfg.obs_dim(), 4 + 10 + 6 + 6);
         let mut env = SimpleSpread::new(cfg);
-        let mut rng = crate::rng::stream(7, crate::rng::Stream::Environment, 0);
+        let mut rng = rng::stream(7, rng::Stream::Environment, 0);
         env.reset(&mut rng);
         env.step(&[0.1f32; 20]);
         let mut obs = vec![0.0f32; 4 * cfg.obs_dim()];

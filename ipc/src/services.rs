@@ -1,5 +1,5 @@
 //! One function per service, opening it with the same QoS in every process (the table in the module
-//! docs of [`crate::ipc`]).
+//! docs of [`crate`]).
 
 use std::time::Duration;
 

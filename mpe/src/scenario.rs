@@ -7,7 +7,7 @@
 use serde::Serialize;
 use serde_json::Value;
 
-use crate::env::{ACTION_DIM, EnvConfig, SimpleSpread};
+use crate::{ACTION_DIM, EnvConfig, SimpleSpread};
 
 /// What is wrong with a scenario file.
 #[derive(Debug, thiserror::Error)]
@@ -22,6 +22,29 @@ pub enum ScenarioError {
         field: String,
         /// What is wrong with it (`expected 5 numbers, found 4`).
         problem: String,
+    },
+}
+
+/// A scenario file that cannot be read or is not a valid scenario; the message names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioFileError {
+    /// Reading the file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The scenario file.
+        path: std::path::PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file was read but is not a valid scenario.
+    #[error("{path}: invalid scenario: {source}")]
+    Invalid {
+        /// The scenario file.
+        path: std::path::PathBuf,
+        /// What is wrong, and in which field.
+        #[source]
+        source: ScenarioError,
     },
 }
 
@@ -116,11 +139,14 @@ fn points(v: &Value, field: &str) -> Result<Vec<[f64; 2]>, ScenarioError> {
 
 impl Scenario {
     /// Reads and validates a scenario file; every error names the file (and the field at fault).
-    pub fn load(path: &std::path::Path) -> Result<Self, crate::error::CommonError> {
-        let text = std::fs::read_to_string(path).map_err(|e| crate::error::io_error(path, e))?;
-        Self::from_json(&text).map_err(|e| crate::error::CommonError::BadFile {
+    pub fn load(path: &std::path::Path) -> Result<Self, ScenarioFileError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioFileError::Io {
             path: path.to_owned(),
-            problem: format!("invalid scenario: {e}"),
+            source,
+        })?;
+        Self::from_json(&text).map_err(|source| ScenarioFileError::Invalid {
+            path: path.to_owned(),
+            source,
         })
     }
 

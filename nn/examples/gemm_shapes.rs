@@ -14,7 +14,8 @@ fn cpu_now() -> f64 {
     ns * 1e-9
 }
 
-use common::nn::kernel::{Isa, Pool, Product};
+use nn::kernel::{Isa, Product};
+use nn::thread_pool::Pool;
 
 struct Shape {
     name: &'static str,

@@ -11,7 +11,6 @@ use common::partner::SeatedRun;
 use evaluator::crossplay::{CrossplayConfig, check_out, crossplay};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::checkpoint_file;
 use crate::cli::CrossplayArgs;
 
 /// `intentions crossplay`: checks the flags and `--out` before loading anything, computes every
@@ -81,7 +80,7 @@ fn load_runs(paths: &[PathBuf]) -> Result<Vec<SeatedRun>> {
     let mut files: Vec<PathBuf> = Vec::new();
     let mut runs = Vec::new();
     for path in paths {
-        let file = checkpoint_file(path)?;
+        let file = Checkpoint::file_of(path)?;
         let canonical = file.canonicalize().unwrap_or(file);
         if let Some(i) = files.iter().position(|f| f == &canonical) {
             bail!(

@@ -19,12 +19,13 @@
 
 use common::checkpoint::{AgentState, Checkpoint, Progress, SavedRollout, TrainRngs};
 use common::config::{RunConfig, Scheme, SharedUpdates, ShuffleOrdering};
-use common::nn::Mlp;
-use common::nn::adam::AdamConfig;
-use common::nn::kernel::{Isa, Pool};
-use common::rng::{ProjectRng, Stream, below, stream};
 use common::seating::{n_acting, n_trainers};
 use common::transition::TransitionLayout;
+use nn::Mlp;
+use nn::adam::AdamConfig;
+use nn::kernel::Isa;
+use nn::thread_pool::Pool;
+use rng::{ProjectRng, Stream, below, stream};
 
 use crate::maddpg::{
     NetShapes, SlotData, UpdateRngs, UpdateRoles, UpdateStats, UpdateWorkspace, new_agent,
@@ -267,8 +268,8 @@ impl Learner {
 
     /// Splits the forward and backward passes and the matrix products of every update over
     /// `threads` threads (this one and `threads − 1` workers, worker t pinned to `cores[t]` when
-    /// given). The results are bit-identical for every thread count (`common::nn::kernel`,
-    /// `common::nn::Mlp::forward`).
+    /// given). The results are bit-identical for every thread count (`nn::kernel`,
+    /// `nn::Mlp::forward`).
     pub fn set_threads(&mut self, threads: usize, cores: &[usize]) {
         self.pool = (threads > 1).then(|| Pool::new(threads, cores, Isa::selected()));
     }

@@ -4,10 +4,8 @@
 
 use iceoryx2::prelude::*;
 
-/// Most actor processes a run can have.
-pub const MAX_ACTORS: usize = 16;
-/// Bytes reserved for the serialised rollout random streams of one actor.
-pub const RNG_STATE_BYTES: usize = 128;
+pub use common::checkpoint::RNG_STATE_BYTES;
+pub use common::config::MAX_ACTORS;
 
 /// Event ids.
 pub mod event {
@@ -81,7 +79,7 @@ impl Default for TransitionBatchV1 {
 }
 
 /// Header of the actor weights: all actors' parameters concatenated, agent after agent, each in the
-/// layout of `common::nn` (W₁, b₁, W₂, b₂, W₃, b₃; each W column-major out × in).
+/// layout of `nn` (W₁, b₁, W₂, b₂, W₃, b₃; each W column-major out × in).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("intentions::WeightsV1")]

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use common::scenario::Scenario;
+use mpe::scenario::Scenario;
 use serde_json::Value;
 
 fn fixture_dir() -> PathBuf {

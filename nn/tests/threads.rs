@@ -2,10 +2,11 @@
 //! independent products side by side) give every bit that one thread gives, for every request kind,
 //! thread count and batch size, on every instruction set the CPU has.
 
-use common::nn::kernel::{Isa, Pool};
-use common::nn::{Activations, Backward, BackwardScratch, InputGrad, Mlp, MlpShape};
-use common::rng::{Stream, stream, uniform_f64};
 use nalgebra::DMatrix;
+use nn::kernel::Isa;
+use nn::thread_pool::Pool;
+use nn::{Activations, Backward, BackwardScratch, InputGrad, Mlp, MlpShape};
+use rng::{Stream, stream, uniform_f64};
 
 /// Everything one forward and backward pass writes, as bits.
 #[derive(Debug, PartialEq, Eq)]
