@@ -18,6 +18,10 @@ use common::error::CommonError;
 use common::run_dir::RunDir;
 use common::seating::SeatingRule;
 use iceoryx2::port::SendError;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use nn::Mlp;
 
@@ -77,33 +81,8 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
     let (run, deploy) = (&file.run, &file.deploy);
     let id = args.actor_id as usize;
     let node = ipc::node(&deploy.run_id, &format!("actor-{id}"))?;
-    let record_len = common::transition::TransitionLayout::for_run(run).len();
     let max_batch = deploy.max_ahead_steps(run);
-    let publisher = ipc::open_transitions(&node)?
-        .publisher_builder()
-        .initial_max_slice_len(max_batch as usize * record_len)
-        .allocation_strategy(AllocationStrategy::PowerOfTwo)
-        .backpressure_strategy(ipc::TRANSITION_BACKPRESSURE)
-        .set_backpressure_handler(ipc::bounded_backpressure)
-        .create()
-        .ipc("transitions publisher")?;
-    let weights = ipc::open_weights(&node)?
-        .subscriber_builder()
-        .create()
-        .ipc("weights subscriber")?;
-    let control = ipc::open_control(&node)?
-        .subscriber_builder()
-        .create()
-        .ipc("control subscriber")?;
-    let notifier = ipc::open_actor_events(&node)?
-        .notifier_builder()
-        .create()
-        .ipc("actor-events notifier")?;
-    let listener = ipc::open_learner_events(&node)?
-        .listener_builder()
-        .create()
-        .ipc("learner-events listener")?;
-
+    let ports = Ports::open(&node, run, max_batch)?;
     let mut protocol = ActorProtocol::new(id, max_batch, Instant::now());
     // Built from the first weights (history 1: the learner's newest).
     let mut core: Option<ActorCore> = None;
@@ -112,7 +91,7 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
         if node.wait(Duration::ZERO).is_err() {
             return Ok(ActorExit::Interrupted);
         }
-        while let Some(sample) = weights.receive().ipc("receive weights")? {
+        while let Some(sample) = ports.weights.receive().ipc("receive weights")? {
             let header = *sample.user_header();
             match &mut core {
                 None => core = Some(first_core(&run_dir, run, args, &header, sample.payload())?),
@@ -123,77 +102,154 @@ pub fn run(run_dir: &Path, args: ActorArgs) -> Result<ActorExit, ActorError> {
             }
             protocol.on_event(Instant::now(), Event::Weights);
         }
-        while let Some(sample) = control.receive().ipc("receive control")? {
+        while let Some(sample) = ports.control.receive().ipc("receive control")? {
             protocol.on_event(Instant::now(), Event::Control(*sample.payload()));
         }
         let sent = core.as_ref().map_or(0, ActorCore::steps);
         match protocol.poll(Instant::now(), sent) {
-            Action::Wait(timeout) => {
-                let waited = wait(&listener, timeout);
-                protocol.on_event(Instant::now(), waited);
-            }
-            Action::ForgetEvents => {
-                let _ = listener.try_wait(|_| {});
-            }
-            Action::SayHello { wait: timeout } => {
-                notifier
-                    .notify_with_custom_event_id(EventId::new(event::HELLO + id))
-                    .ipc("hello")?;
-                let waited = wait(&listener, timeout);
-                protocol.on_event(Instant::now(), waited);
-            }
-            Action::CheckLearner => {
-                let alive = ipc::node_alive(&deploy.run_id, "learner");
-                protocol.on_event(Instant::now(), Event::LearnerAlive(alive));
-            }
             Action::Produce { steps } => {
                 let core = core
                     .as_mut()
                     .expect("streaming begins after the first weights");
-                // New weights may have arrived together with the credit: the control message is sent
-                // after the weights, so draining them again here makes a lockstep actor act on the
-                // newest ones.
-                while let Some(sample) = weights.receive().ipc("receive weights")? {
-                    let header = *sample.user_header();
-                    if header.version > core.weights_version() {
-                        core.set_weights(sample.payload(), header.version);
-                    }
-                }
-                // Zero-copy: the rollout writes its records straight into the loaned slice.
-                let t0 = Instant::now();
-                let mut sample = publisher
-                    .loan_slice(steps as usize * record_len)
-                    .ipc("loan transitions")?;
-                let t1 = Instant::now();
-                let header = core.produce(sample.payload_mut());
-                let t2 = Instant::now();
-                *sample.user_header_mut() = header;
-                let sent = sample.send();
-                // A batch the bounded backpressure gave up on, or a broken connection, is the
-                // learner's death when its node is gone; any other send error is this actor's own.
-                if let Err(
-                    SendError::UnableToDeliver
-                    | SendError::ConnectionCorrupted
-                    | SendError::ConnectionError(_),
-                ) = sent
-                    && !ipc::node_alive(&deploy.run_id, "learner")
-                {
-                    return Err(ActorError::LearnerGone(LearnerGone::Undeliverable));
-                }
-                sent.ipc("send transitions")?;
-                notifier
-                    .notify_with_custom_event_id(EventId::new(event::DATA))
-                    .ipc("notify data")?;
-                stats.batches += 1;
-                stats.producing += t2 - t1;
-                stats.transport += (t1 - t0) + t2.elapsed();
+                ports.send_batch(core, steps, &deploy.run_id, &mut stats)?;
             }
             Action::Stop => {
                 stats.report(id, sent);
                 return Ok(ActorExit::Stopped);
             }
             Action::Fail(gone) => return Err(ActorError::LearnerGone(gone)),
+            other => ports.perform(other, id, &deploy.run_id, &mut protocol)?,
         }
+    }
+}
+
+type Ipc = iceoryx2::service::ipc::Service;
+
+/// The actor's iceoryx2 ports, which perform the protocol's actions.
+struct Ports {
+    publisher: Publisher<Ipc, [f32], ipc::TransitionBatchV1>,
+    weights: Subscriber<Ipc, [f32], WeightsV1>,
+    control: Subscriber<Ipc, ipc::ControlV1, ()>,
+    notifier: Notifier<Ipc>,
+    listener: Listener<Ipc>,
+    /// Floats per transition record.
+    record_len: usize,
+}
+
+impl Ports {
+    /// The ports of an actor of `run` that sends at most `max_batch` steps at a time.
+    fn open(node: &ipc::IpcNode, run: &RunConfig, max_batch: u64) -> Result<Self, IpcError> {
+        let record_len = common::transition::TransitionLayout::for_run(run).len();
+        Ok(Self {
+            publisher: ipc::open_transitions(node)?
+                .publisher_builder()
+                .initial_max_slice_len(max_batch as usize * record_len)
+                .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                .backpressure_strategy(ipc::TRANSITION_BACKPRESSURE)
+                .set_backpressure_handler(ipc::bounded_backpressure)
+                .create()
+                .ipc("transitions publisher")?,
+            weights: ipc::open_weights(node)?
+                .subscriber_builder()
+                .create()
+                .ipc("weights subscriber")?,
+            control: ipc::open_control(node)?
+                .subscriber_builder()
+                .create()
+                .ipc("control subscriber")?,
+            notifier: ipc::open_actor_events(node)?
+                .notifier_builder()
+                .create()
+                .ipc("actor-events notifier")?,
+            listener: ipc::open_learner_events(node)?
+                .listener_builder()
+                .create()
+                .ipc("learner-events listener")?,
+            record_len,
+        })
+    }
+
+    /// Performs a wait, a HELLO, forgetting events or a liveness check, and tells `protocol` what
+    /// came of it.
+    fn perform(
+        &self,
+        action: Action,
+        id: usize,
+        run_id: &str,
+        protocol: &mut ActorProtocol,
+    ) -> Result<(), IpcError> {
+        match action {
+            Action::Wait(timeout) => {
+                let waited = wait(&self.listener, timeout);
+                protocol.on_event(Instant::now(), waited);
+            }
+            Action::ForgetEvents => {
+                let _ = self.listener.try_wait(|_| {});
+            }
+            Action::SayHello { wait: timeout } => {
+                self.notifier
+                    .notify_with_custom_event_id(EventId::new(event::HELLO + id))
+                    .ipc("hello")?;
+                let waited = wait(&self.listener, timeout);
+                protocol.on_event(Instant::now(), waited);
+            }
+            Action::CheckLearner => {
+                let alive = ipc::node_alive(run_id, "learner");
+                protocol.on_event(Instant::now(), Event::LearnerAlive(alive));
+            }
+            Action::Produce { .. } | Action::Stop | Action::Fail(_) => {
+                unreachable!("the actor's loop handles {action:?}")
+            }
+        }
+        Ok(())
+    }
+
+    /// Produces `steps` steps with the newest weights straight into a loaned slice and sends them
+    /// (lossless; a batch that cannot be delivered while the learner's node is gone ends the actor).
+    fn send_batch(
+        &self,
+        core: &mut ActorCore,
+        steps: u64,
+        run_id: &str,
+        stats: &mut TransportStats,
+    ) -> Result<(), ActorError> {
+        // New weights may have arrived together with the credit: the control message is sent after
+        // the weights, so draining them again here makes a lockstep actor act on the newest ones.
+        while let Some(sample) = self.weights.receive().ipc("receive weights")? {
+            let header = *sample.user_header();
+            if header.version > core.weights_version() {
+                core.set_weights(sample.payload(), header.version);
+            }
+        }
+        let t0 = Instant::now();
+        let mut sample = self
+            .publisher
+            .loan_slice(steps as usize * self.record_len)
+            .ipc("loan transitions")?;
+        let t1 = Instant::now();
+        let header = core.produce(sample.payload_mut());
+        let t2 = Instant::now();
+        *sample.user_header_mut() = header;
+        let sent = sample.send();
+        // A batch the bounded backpressure gave up on, or a broken connection, is the learner's death
+        // when its node is gone; any other send error is this actor's own.
+        if let Err(
+            SendError::UnableToDeliver
+            | SendError::ConnectionCorrupted
+            | SendError::ConnectionError(_),
+        ) = sent
+            && !ipc::node_alive(run_id, "learner")
+        {
+            return Err(ActorError::LearnerGone(LearnerGone::Undeliverable));
+        }
+        sent.ipc("send transitions")?;
+        self.notifier
+            .notify_with_custom_event_id(EventId::new(event::DATA))
+            .ipc("notify data")?;
+        stats.batches += 1;
+        stats.producing += t2 - t1;
+        stats.transport += (t1 - t0) + t2.elapsed();
+        Ok(())
     }
 }
 
@@ -260,7 +316,7 @@ impl TransportStats {
 }
 
 /// Waits up to `timeout` for learner events (none when interrupted: the caller's `node.wait` sees it).
-fn wait(listener: &ipc::Listener, timeout: Duration) -> Event {
+fn wait(listener: &Listener<Ipc>, timeout: Duration) -> Event {
     let mut ids = Vec::new();
     let _ = listener.timed_wait(|activation| ids.push(activation.id.as_value()), timeout);
     Event::Waited {

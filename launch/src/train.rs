@@ -8,8 +8,8 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
 use common::config::{
-    AnalysisConfig, ConfigFile, DeployConfig, RunConfig, Scheme, SchemeOptions, SharedUpdates,
-    ShuffleOrdering, TransportKind,
+    AnalysisConfig, ConfigFile, DeployConfig, PopulationConfig, RunConfig, Scheme, SchemeOptions,
+    SharedUpdates, ShuffleOrdering, TransportKind,
 };
 use common::run_dir::{RunDir, RunLock, default_run_dir};
 use learner::core::{CoreOptions, LearnerCore};
@@ -17,6 +17,7 @@ use mpe::{EnvConfig, ObservationLayout};
 
 use crate::cli::{OrderingArg, SharedUpdatesArg, TrainArgs, Transport};
 use crate::progress::{Progress, Signals};
+use crate::summary::TrainSummary;
 
 /// The run configuration the flags describe, validated.
 pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
@@ -35,20 +36,50 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
         ..RunConfig::default()
     };
     run.train.scheme = args.scheme.into();
-    run.population = match (run.train.scheme, &args.population) {
+    run.population = population(args, run.train.scheme)?;
+    run.scheme_options = scheme_options(args);
+    run.train.seed = args.seed;
+    run.train.episodes = args.episodes;
+    run.train.save_every = args.save_every;
+    run.train.metrics_every = args.metrics_every;
+    let sizes = &args.sizes;
+    run.maddpg.batch_size = sizes.batch_size.unwrap_or(run.maddpg.batch_size);
+    run.maddpg.hidden = sizes.hidden.unwrap_or(run.maddpg.hidden);
+    run.maddpg.min_replay = sizes
+        .min_replay
+        .unwrap_or(run.maddpg.batch_size * run.train.episode_len);
+    // the partners must be able to act beside the learners: checked before anything is written
+    common::population::partner_actors(&run, Path::new("/")).context("--population")?;
+    let file = ConfigFile {
+        run,
+        deploy: deploy_config(args),
+    };
+    file.validate()
+        .context("the flags describe an invalid run")?;
+    check_cores(&file.deploy.cores)?;
+    Ok(file)
+}
+
+/// `--population` for `--scheme population` (required there, refused elsewhere).
+fn population(args: &TrainArgs, scheme: Scheme) -> Result<Option<PopulationConfig>> {
+    match (scheme, &args.population) {
         (Scheme::Population, None) => {
             bail!(
                 "--scheme population needs --population RUN,… (the frozen partners' runs or checkpoints)"
             )
         }
-        (Scheme::Population, Some(paths)) => Some(
+        (Scheme::Population, Some(paths)) => Ok(Some(
             common::population::population_of(paths, args.population_learners)
                 .context("--population")?,
-        ),
+        )),
         (_, Some(_)) => bail!("--population is only for --scheme population"),
-        (_, None) => None,
-    };
-    run.scheme_options = SchemeOptions {
+        (_, None) => Ok(None),
+    }
+}
+
+/// The schemes' options of the flags.
+fn scheme_options(args: &TrainArgs) -> SchemeOptions {
+    SchemeOptions {
         shuffle_every: args.shuffle_every.into(),
         shuffle_ordering: match args.shuffle_ordering {
             OrderingArg::Published => ShuffleOrdering::Published,
@@ -60,22 +91,16 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
         },
         ensemble_every: args.ensemble_every.into(),
         ensemble_size: args.ensemble_size,
-    };
-    run.train.seed = args.seed;
-    run.train.episodes = args.episodes;
-    run.train.save_every = args.save_every;
-    run.train.metrics_every = args.metrics_every;
-    let sizes = &args.sizes;
-    run.maddpg.batch_size = sizes.batch_size.unwrap_or(run.maddpg.batch_size);
-    run.maddpg.hidden = sizes.hidden.unwrap_or(run.maddpg.hidden);
-    run.maddpg.min_replay = sizes
-        .min_replay
-        .unwrap_or(run.maddpg.batch_size * run.train.episode_len);
+    }
+}
+
+/// How the run is deployed: processes, cores, evaluation and analysis, with a new run id.
+fn deploy_config(args: &TrainArgs) -> DeployConfig {
     let transport = match args.transport {
         Transport::Iceoryx2 => TransportKind::Iceoryx2,
         Transport::Inproc => TransportKind::Inproc,
     };
-    let deploy = DeployConfig {
+    DeployConfig {
         transport,
         actors: if transport == TransportKind::Inproc {
             1
@@ -101,14 +126,7 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
             probe_episodes: args.probe_episodes,
             ..AnalysisConfig::default()
         },
-    };
-    // the partners must be able to act beside the learners: checked before anything is written
-    common::population::partner_actors(&run, Path::new("/")).context("--population")?;
-    let file = ConfigFile { run, deploy };
-    file.validate()
-        .context("the flags describe an invalid run")?;
-    check_cores(&file.deploy.cores)?;
-    Ok(file)
+    }
 }
 
 fn check_cores(cores: &[usize]) -> Result<()> {
@@ -146,42 +164,14 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
     let signals = Signals::install().context("cannot install the signal handlers")?;
     // `lock` claims the run directory until this function returns; the children inherit it, so
     // that it stays claimed while any of them lives even if launch itself is killed.
-    let (file, run_dir, lock, resume) = match &args.resume {
-        Some(dir) => {
-            let run_dir = RunDir::new(dir);
-            let mut file = ConfigFile::load(&run_dir.config()).context("cannot resume")?;
-            let lock = run_dir.lock()?;
-            if Checkpoint::latest_in(&run_dir.root)?.is_none() {
-                bail!(
-                    "{}: no checkpoint to resume from",
-                    run_dir.checkpoints().display()
-                );
-            }
-            // a fresh iceoryx2 domain: the crashed run's files may still be there
-            file.deploy.run_id = new_run_id();
-            if let Some(cores) = &args.cores {
-                file.deploy.cores = cores.clone();
-                check_cores(&file.deploy.cores)?;
-            }
-            file.save(&run_dir.config())?;
-            (file, run_dir, lock, true)
-        }
-        None => {
-            let file = config_from_args(&args)?;
-            let run_dir = RunDir::new(
-                args.run_dir
-                    .clone()
-                    .unwrap_or_else(|| default_run_dir(file.run.train.scheme.name(), args.seed)),
-            );
-            let lock = run_dir.create(args.force)?;
-            let mut file = file;
-            if let Some(population) = &file.run.population {
-                file.run.population =
-                    Some(common::population::relative_to(population, &run_dir.root)?);
-            }
-            file.save(&run_dir.config())?;
-            (file, run_dir, lock, false)
-        }
+    let OpenedRun {
+        file,
+        run_dir,
+        lock,
+        resume,
+    } = match &args.resume {
+        Some(dir) => open_resume(&args, RunDir::new(dir))?,
+        None => open_new(&args)?,
     };
     inherited_by_children(&lock)?;
     run_dir.remove_partial_writes();
@@ -206,7 +196,74 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
             eprintln!("{}: {}", run_dir.root.display(), r.describe());
         }
     }
-    let secs = started.elapsed().as_secs_f64();
+    final_line(&run_dir, &summary, started.elapsed().as_secs_f64());
+    Ok(match summary.interrupted {
+        Some(signal) => ExitCode::from(signal.exit_code()),
+        None => ExitCode::SUCCESS,
+    })
+}
+
+/// A run directory claimed for training, with its configuration.
+struct OpenedRun {
+    /// The configuration, as written to `config.toml`.
+    file: ConfigFile,
+    /// Where the run goes.
+    run_dir: RunDir,
+    /// The run directory's lock, held while the run trains.
+    lock: RunLock,
+    /// Whether the run continues from its newest checkpoint.
+    resume: bool,
+}
+
+/// `--resume RUN_DIR`: its config.toml with a fresh run id (and `--cores`, if given), rewritten.
+fn open_resume(args: &TrainArgs, run_dir: RunDir) -> Result<OpenedRun> {
+    let mut file = ConfigFile::load(&run_dir.config()).context("cannot resume")?;
+    let lock = run_dir.lock()?;
+    if Checkpoint::latest_in(&run_dir.root)?.is_none() {
+        bail!(
+            "{}: no checkpoint to resume from",
+            run_dir.checkpoints().display()
+        );
+    }
+    // a fresh iceoryx2 domain: the crashed run's files may still be there
+    file.deploy.run_id = new_run_id();
+    if let Some(cores) = &args.cores {
+        file.deploy.cores = cores.clone();
+        check_cores(&file.deploy.cores)?;
+    }
+    file.save(&run_dir.config())?;
+    Ok(OpenedRun {
+        file,
+        run_dir,
+        lock,
+        resume: true,
+    })
+}
+
+/// A new run: the flags' configuration in a new run directory (`--run-dir`, or the default one),
+/// its population named relative to it.
+fn open_new(args: &TrainArgs) -> Result<OpenedRun> {
+    let mut file = config_from_args(args)?;
+    let run_dir = RunDir::new(
+        args.run_dir
+            .clone()
+            .unwrap_or_else(|| default_run_dir(file.run.train.scheme.name(), args.seed)),
+    );
+    let lock = run_dir.create(args.force)?;
+    if let Some(population) = &file.run.population {
+        file.run.population = Some(common::population::relative_to(population, &run_dir.root)?);
+    }
+    file.save(&run_dir.config())?;
+    Ok(OpenedRun {
+        file,
+        run_dir,
+        lock,
+        resume: false,
+    })
+}
+
+/// The run's last line on stderr: counters, the policy lag and the time.
+fn final_line(run_dir: &RunDir, summary: &TrainSummary, secs: f64) {
     eprintln!(
         "{}: {} episodes, {} steps, {} update rounds (ratio {:.1} steps/round), policy lag mean {:.2} max {}, in {:.1} s{}",
         run_dir.root.display(),
@@ -223,10 +280,6 @@ pub fn train(args: TrainArgs) -> Result<ExitCode> {
             ""
         }
     );
-    Ok(match summary.interrupted {
-        Some(signal) => ExitCode::from(signal.exit_code()),
-        None => ExitCode::SUCCESS,
-    })
 }
 
 /// Lets the child processes inherit the run directory's lock (Rust opens files close-on-exec).

@@ -2,12 +2,13 @@
 
 use std::process::ExitCode;
 
+use analysis::viewer::SeatInfo;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
-use common::partner::{OwnRun, PartnerSpec, RunRef, resolve};
+use common::partner::{Lineup, OwnRun, PartnerSpec, RunRef, resolve};
 use common::run_dir::RunDir;
 use evaluator::intervention_edit::EditSpec;
-use evaluator::view::{ViewRequest, seat_labels, view};
+use evaluator::view::{ViewOutcome, ViewRequest, seat_labels, view};
 
 use crate::cli::ViewArgs;
 use crate::run_dir_of;
@@ -20,49 +21,15 @@ pub fn run(args: &ViewArgs) -> Result<ExitCode> {
     if args.readout_episodes < 2 {
         bail!("--readout-episodes must be at least 2 (the readout holds a quarter out)");
     }
-    let intervene_flag = |text: &str| format!("--intervene {text}");
-    let intervene = args
-        .intervene
-        .as_deref()
-        .map(|text| {
-            EditSpec::parse(text)
-                .map(|spec| EditSpec {
-                    control: args.intervene_control,
-                    ..spec
-                })
-                .with_context(|| intervene_flag(text))
-        })
-        .transpose()?;
+    let intervene = edit_spec(args)?;
     check_out(&args.out)?;
     let file = Checkpoint::file_of(&args.run)?;
     let checkpoint = Checkpoint::load(&file)?;
-    // the partners were parsed by clap (common::partner::parse_list); absent: `self` in every slot
-    let specs = match &args.partners {
-        Some(list) => list.0.clone(),
-        None => {
-            let own = PartnerSpec::Trained {
-                run: RunRef::Own,
-                agent: None,
-            };
-            vec![own; checkpoint.config.env.n_agents]
-        }
-    };
-    let flag = || {
-        let text: Vec<String> = specs.iter().map(ToString::to_string).collect();
-        format!("--partners {}", text.join(","))
-    };
-    let own = OwnRun {
-        label: "self",
-        checkpoint: &checkpoint,
-    };
-    let lineup = resolve(&specs, Some(own)).with_context(flag)?;
-    let seats = seat_labels(&lineup, &specs);
-    if !seats.iter().any(|s| s.reader) {
-        bail!(
-            "{}: no reader: at least one slot must be `self` (the run's own agent of that slot), whose hidden layers the page reads out",
-            flag()
-        );
-    }
+    let ViewLineup {
+        lineup,
+        specs,
+        seats,
+    } = lineup_of(args, &checkpoint)?;
     if let (Some(spec), Some(text)) = (&intervene, &args.intervene) {
         spec.check_for_run(&seats, checkpoint.config.train.episode_len)
             .with_context(|| intervene_flag(text))?;
@@ -86,6 +53,79 @@ pub fn run(args: &ViewArgs) -> Result<ExitCode> {
     let outcome = view(&request)?;
     common::fsutil::write_atomic(&args.out, outcome.html.as_bytes())
         .with_context(|| format!("--out {}", args.out.display()))?;
+    report(args, &outcome);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--intervene TEXT` in the errors that name it.
+fn intervene_flag(text: &str) -> String {
+    format!("--intervene {text}")
+}
+
+/// `--intervene`, parsed, with `--intervene-control`.
+fn edit_spec(args: &ViewArgs) -> Result<Option<EditSpec>> {
+    args.intervene
+        .as_deref()
+        .map(|text| {
+            EditSpec::parse(text)
+                .map(|spec| EditSpec {
+                    control: args.intervene_control,
+                    ..spec
+                })
+                .with_context(|| intervene_flag(text))
+        })
+        .transpose()
+}
+
+/// Who plays on the page.
+struct ViewLineup {
+    /// The resolved lineup, one partner per slot.
+    lineup: Lineup,
+    /// The partners as given (or `self` in every slot).
+    specs: Vec<PartnerSpec>,
+    /// Each slot's label and whether the page reads it out.
+    seats: Vec<SeatInfo>,
+}
+
+/// The lineup of `--partners` (absent: `self` in every slot); refused without a reader (a `self`
+/// slot).
+fn lineup_of(args: &ViewArgs, checkpoint: &Checkpoint) -> Result<ViewLineup> {
+    // the partners were parsed by clap (common::partner::parse_list)
+    let specs = match &args.partners {
+        Some(list) => list.0.clone(),
+        None => {
+            let own = PartnerSpec::Trained {
+                run: RunRef::Own,
+                agent: None,
+            };
+            vec![own; checkpoint.config.env.n_agents]
+        }
+    };
+    let flag = || {
+        let text: Vec<String> = specs.iter().map(ToString::to_string).collect();
+        format!("--partners {}", text.join(","))
+    };
+    let own = OwnRun {
+        label: "self",
+        checkpoint,
+    };
+    let lineup = resolve(&specs, Some(own)).with_context(flag)?;
+    let seats = seat_labels(&lineup, &specs);
+    if !seats.iter().any(|s| s.reader) {
+        bail!(
+            "{}: no reader: at least one slot must be `self` (the run's own agent of that slot), whose hidden layers the page reads out",
+            flag()
+        );
+    }
+    Ok(ViewLineup {
+        lineup,
+        specs,
+        seats,
+    })
+}
+
+/// What was written, on stderr.
+fn report(args: &ViewArgs, outcome: &ViewOutcome) {
     eprintln!(
         "wrote {} ({} KB): {} episodes; readout fitted on {} self-play episodes ({}{}) in {:.1} s",
         args.out.display(),
@@ -110,7 +150,6 @@ pub fn run(args: &ViewArgs) -> Result<ExitCode> {
             }
         );
     }
-    Ok(ExitCode::SUCCESS)
 }
 
 /// Refuses an --out that cannot be a file before any work is done.

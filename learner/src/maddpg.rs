@@ -351,46 +351,79 @@ pub fn update_trainer(
     rngs: &mut UpdateRngs<'_, impl Rng>,
 ) -> UpdateStats {
     let batch = ws.batch;
-    let scale = 1.0 / batch as f32;
     replay.sample_indices(rngs.replay, &mut ws.indices, batch);
     ws.gather(replay, roles);
-
-    // Target actions a'_j = GumbelSoftmax(π'_j(o'_j)), sampled with fresh noise.
-    if let SlotData::Ego { learner, learners } = roles.data {
-        ego_target_actions(agents, learner, learners, ws, rngs.noise);
-    } else {
-        for j in 0..ws.n_agents {
-            let target_actor = &agents[roles.target_actor_of[j]].target_actor;
-            target_actor.forward(
-                &ws.x_next.rows(ws.obs_rows(j).start, ws.obs_dim),
-                &mut ws.actor_act,
-            );
-            gumbel_softmax(&ws.actor_act.out, rngs.noise, &mut ws.a_hat);
-            let rows = ws.action_rows(j);
-            ws.x_next
-                .rows_mut(rows.start, ACTION_DIM)
-                .copy_from(&ws.a_hat);
-        }
-    }
-
+    target_actions(agents, roles, ws, rngs.noise);
     let agent = &mut agents[k];
-    // y = r + γ (1 − d) Q'_k(o', a')
+    let critic = critic_step(agent, config, ws);
+    let actor_loss = actor_step(agent, roles, config, ws, rngs.noise);
+    soft_update_targets(agent, config.tau);
+    UpdateStats {
+        critic_loss: critic.loss_sum / batch as f64,
+        actor_loss,
+        mean_q: critic.q_sum / batch as f64,
+    }
+}
+
+/// Target actions a'_j = GumbelSoftmax(π'_j(o'_j)) into the action rows of `ws.x_next`, sampled with
+/// fresh noise (the population's partners keep their recorded ones).
+fn target_actions(
+    agents: &[AgentState],
+    roles: &UpdateRoles,
+    ws: &mut UpdateWorkspace,
+    noise: &mut impl Rng,
+) {
+    if let SlotData::Ego { learner, learners } = roles.data {
+        ego_target_actions(agents, learner, learners, ws, noise);
+        return;
+    }
+    for j in 0..ws.n_agents {
+        let target_actor = &agents[roles.target_actor_of[j]].target_actor;
+        target_actor.forward(
+            &ws.x_next.rows(ws.obs_rows(j).start, ws.obs_dim),
+            &mut ws.actor_act,
+        );
+        gumbel_softmax(&ws.actor_act.out, noise, &mut ws.a_hat);
+        let rows = ws.action_rows(j);
+        ws.x_next
+            .rows_mut(rows.start, ACTION_DIM)
+            .copy_from(&ws.a_hat);
+    }
+}
+
+/// Sums over the batch of one critic step, in f64.
+struct CriticSums {
+    /// Σ_b (Q_b − y_b)².
+    loss_sum: f64,
+    /// Σ_b Q_b.
+    q_sum: f64,
+}
+
+/// The critic's step: y = r + γ (1 − d) Q'_k(o', a'), then L_Q = mean (Q − y)² with
+/// ∂L/∂Q = 2 (Q − y) / B, clipped per tensor, one Adam step.
+fn critic_step(
+    agent: &mut AgentState,
+    config: &MaddpgConfig,
+    ws: &mut UpdateWorkspace,
+) -> CriticSums {
+    let batch = ws.batch;
+    let scale = 1.0 / batch as f32;
     agent.target_critic.forward(&ws.x_next, &mut ws.critic_act);
     let gamma = config.gamma as f32;
     for b in 0..batch {
         let target_q = ws.critic_act.out[(0, b)];
         ws.y[b] = ws.reward[b] + gamma * (1.0 - ws.done[b]) * target_q;
     }
-
-    // Critic: L_Q = mean (Q − y)², ∂L/∂Q = 2 (Q − y) / B.
     agent.critic.forward(&ws.x, &mut ws.critic_act);
-    let mut critic_loss = 0.0f64;
-    let mut q_sum = 0.0f64;
+    let mut sums = CriticSums {
+        loss_sum: 0.0,
+        q_sum: 0.0,
+    };
     for b in 0..batch {
         let q = ws.critic_act.out[(0, b)];
         let err = q - ws.y[b];
-        critic_loss += f64::from(err * err);
-        q_sum += f64::from(q);
+        sums.loss_sum += f64::from(err * err);
+        sums.q_sum += f64::from(q);
         ws.d_q[(0, b)] = 2.0 * err * scale;
     }
     agent.critic.backward(
@@ -411,19 +444,31 @@ pub fn update_trainer(
     agent
         .critic_opt
         .step(agent.critic.params_mut(), &ws.critic_grads);
+    sums
+}
 
-    // Actor: â = GumbelSoftmax(π_k(o_own)), L_π = −mean Q_k(o, a | own slot ← â) + reg · mean(ℓ²).
+/// The actor's step: â = GumbelSoftmax(π_k(o_own)), L_π = −mean Q_k(o, a | own slot ← â) + reg ·
+/// mean(ℓ²), the gradient through the critic's input and the softmax, clipped per tensor, one Adam
+/// step. Returns L_π.
+fn actor_step(
+    agent: &mut AgentState,
+    roles: &UpdateRoles,
+    config: &MaddpgConfig,
+    ws: &mut UpdateWorkspace,
+    noise: &mut impl Rng,
+) -> f64 {
+    let batch = ws.batch;
     let own_obs = ws.obs_rows(roles.own_slot);
     let own_action = ws.action_rows(roles.own_slot);
     agent
         .actor
         .forward(&ws.x.rows(own_obs.start, ws.obs_dim), &mut ws.actor_act);
-    gumbel_softmax(&ws.actor_act.out, rngs.noise, &mut ws.a_hat);
+    gumbel_softmax(&ws.actor_act.out, noise, &mut ws.a_hat);
     ws.x.rows_mut(own_action.start, ACTION_DIM)
         .copy_from(&ws.a_hat);
     agent.critic.forward(&ws.x, &mut ws.critic_act);
     let mean_q_hat = ws.critic_act.out.iter().map(|&q| f64::from(q)).sum::<f64>() / batch as f64;
-    ws.d_q.fill(-scale);
+    ws.d_q.fill(-1.0 / batch as f32);
     agent.critic.backward(
         Backward {
             x: &ws.x,
@@ -438,14 +483,7 @@ pub fn update_trainer(
         &mut ws.critic_scratch,
     );
     softmax_backward(&ws.a_hat, &ws.d_a, &mut ws.d_logits);
-    let reg = config.actor_reg as f32;
-    let reg_grad = 2.0 * reg / (batch * ACTION_DIM) as f32;
-    let mut reg_loss = 0.0f64;
-    for (d, &l) in ws.d_logits.iter_mut().zip(ws.actor_act.out.iter()) {
-        *d += reg_grad * l;
-        reg_loss += f64::from(l * l);
-    }
-    let actor_loss = -mean_q_hat + f64::from(reg) * reg_loss / (batch * ACTION_DIM) as f64;
+    let reg_loss = add_logit_regulariser(config, ws);
     agent.actor.backward(
         Backward {
             x: &ws.x.rows(own_obs.start, ws.obs_dim),
@@ -464,24 +502,27 @@ pub fn update_trainer(
     agent
         .actor_opt
         .step(agent.actor.params_mut(), &ws.actor_grads);
+    -mean_q_hat + reg_loss
+}
 
-    // Targets follow the online networks.
-    polyak(
-        agent.target_actor.params_mut(),
-        agent.actor.params(),
-        config.tau,
-    );
-    polyak(
-        agent.target_critic.params_mut(),
-        agent.critic.params(),
-        config.tau,
-    );
-
-    UpdateStats {
-        critic_loss: critic_loss / batch as f64,
-        actor_loss,
-        mean_q: q_sum / batch as f64,
+/// The logits' regulariser reg · mean(ℓ²) (reference §2.6): adds its gradient 2·reg·ℓ / (B·5) to
+/// `ws.d_logits` and returns its value.
+fn add_logit_regulariser(config: &MaddpgConfig, ws: &mut UpdateWorkspace) -> f64 {
+    let n = (ws.batch * ACTION_DIM) as f32;
+    let reg = config.actor_reg as f32;
+    let reg_grad = 2.0 * reg / n;
+    let mut sum = 0.0f64;
+    for (d, &l) in ws.d_logits.iter_mut().zip(ws.actor_act.out.iter()) {
+        *d += reg_grad * l;
+        sum += f64::from(l * l);
     }
+    f64::from(reg) * sum / (ws.batch * ACTION_DIM) as f64
+}
+
+/// θ' ← τ θ + (1 − τ) θ' for the target actor and the target critic.
+fn soft_update_targets(agent: &mut AgentState, tau: f64) {
+    polyak(agent.target_actor.params_mut(), agent.actor.params(), tau);
+    polyak(agent.target_critic.params_mut(), agent.critic.params(), tau);
 }
 
 /// The population's target actions (after [`UpdateWorkspace::gather_ego`]): slot 0 from `learner`'s

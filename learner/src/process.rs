@@ -91,29 +91,7 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
                 });
             }
         }
-        while protocol.exit().is_none()
-            && let Some(sample) = ports.subscriber.receive().ipc("receive transitions")?
-        {
-            let header: TransitionBatchV1 = *sample.user_header();
-            let actor = header.actor_id as usize;
-            if actor >= MAX_ACTORS
-                || header.record_len as usize != TransitionLayout::for_run(core.config()).len()
-            {
-                return Err(LearnerError::Protocol(format!(
-                    "a batch from actor {actor} with records of {} floats does not match this run",
-                    header.record_len
-                )));
-            }
-            let outcome = core.consume(&header, sample.payload())?;
-            drop(sample);
-            let actions = protocol.on_event(Event::Consumed {
-                actor,
-                actor_steps: header.actor_steps,
-                progress: progress_of(&core),
-                finished: outcome.finished,
-            });
-            ports.perform(&core, actions)?;
-        }
+        drain_transitions(&mut core, &mut protocol, &mut ports)?;
         if let Some(exit) = protocol.exit() {
             break exit;
         }
@@ -126,6 +104,39 @@ pub fn run(run_dir: &Path, resume: bool) -> Result<LearnerExit, LearnerError> {
     // Give subscribers a moment to read the final values before the services go away.
     std::thread::sleep(Duration::from_millis(200));
     Ok(exit)
+}
+
+/// Consumes the batches that have arrived (until the protocol says the run ends) and performs
+/// what the protocol answers to each.
+fn drain_transitions(
+    core: &mut LearnerCore,
+    protocol: &mut LearnerProtocol,
+    ports: &mut Ports,
+) -> Result<(), LearnerError> {
+    while protocol.exit().is_none()
+        && let Some(sample) = ports.subscriber.receive().ipc("receive transitions")?
+    {
+        let header: TransitionBatchV1 = *sample.user_header();
+        let actor = header.actor_id as usize;
+        if actor >= MAX_ACTORS
+            || header.record_len as usize != TransitionLayout::for_run(core.config()).len()
+        {
+            return Err(LearnerError::Protocol(format!(
+                "a batch from actor {actor} with records of {} floats does not match this run",
+                header.record_len
+            )));
+        }
+        let outcome = core.consume(&header, sample.payload())?;
+        drop(sample);
+        let actions = protocol.on_event(Event::Consumed {
+            actor,
+            actor_steps: header.actor_steps,
+            progress: progress_of(core),
+            finished: outcome.finished,
+        });
+        ports.perform(core, actions)?;
+    }
+    Ok(())
 }
 
 /// The run's learner core: new, or resumed from the newest checkpoint (and the saved replay buffer).

@@ -339,7 +339,7 @@ impl<T: Real> Mlp<T> {
             grads,
             input_grad,
         } = request;
-        let [l1, l2, l3] = self.shape.layers();
+        let [l1, ..] = self.shape.layers();
         assert_eq!(d_out.shape(), act.out.shape(), "output gradient shape");
         if let Some(g) = grads.as_deref() {
             assert_eq!(g.len(), self.params.len(), "gradient buffer length");
@@ -351,86 +351,126 @@ impl<T: Real> Mlp<T> {
                 [l1.weight.start + rows.start * l1.rows..l1.weight.start + rows.end * l1.rows];
             (DMatrixView::from_slice(w1, l1.rows, rows.len()), out)
         });
-        let BackwardScratch { d_z2, d_z1 } = scratch;
-        let (w2, w3) = (self.weight(1), self.weight(2));
-        // ∂z = (Wᵀ ∂y) ⊙ [h > 0] on columns: one step down (the mask in the product's epilogue).
-        let down = |w: &DMatrixView<'_, T>, d: &DMatrixView<'_, T>, h: &[T], out: &mut [T]| {
-            gemm::gemm_relu_grad(w, Op::T, d, Op::N, h, out);
-        };
         let batch = d_out.ncols();
         thread_pool::with_installed(|pool| {
             let threads = Threads(pool.filter(|p| p.threads() > 1 && batch >= 2 * kernel::NR));
+            let pass = DownPass {
+                threads,
+                act,
+                d_out,
+                input_grad,
+            };
             match grads {
-                // ∂W of each layer beside the ∂z it passes down (the next layer's ∂W needs that ∂z)
-                Some(g) => {
-                    let (g1, g2, g3) = split_layers(g, &l1, &l2, &l3);
-                    threads.join(
-                        || weight_grad(g3, &l3, d_out.as_slice(), &act.h2),
-                        || {
-                            down(
-                                &w3,
-                                &d_out.as_view(),
-                                act.h2.as_slice(),
-                                d_z2.as_mut_slice(),
-                            )
-                        },
-                    );
-                    threads.join(
-                        || weight_grad(g2, &l2, d_z2.as_slice(), &act.h1),
-                        || down(&w2, &d_z2.as_view(), act.h1.as_slice(), d_z1.as_mut_slice()),
-                    );
-                    match input_grad {
-                        Some((w1, out)) => threads.join(
-                            || weight_grad(g1, &l1, d_z1.as_slice(), x),
-                            || gemm(T::one(), &w1, Op::T, &*d_z1, Op::N, T::zero(), out),
-                        ),
-                        // alone: its product's columns split over the pool
-                        None => weight_grad(g1, &l1, d_z1.as_slice(), x),
-                    }
-                }
-                // only the chain ∂z₂ → ∂z₁ (→ the wanted rows of ∂x): one range of the batch per thread
-                None => {
-                    let (h1, h2) = (act.h1.as_slice(), act.h2.as_slice());
-                    let rows = self.shape.hidden;
-                    let chain = |cols: Range<usize>,
-                                 z2: &mut ColumnPart<'_, T>,
-                                 z1: &mut ColumnPart<'_, T>| {
-                        let own = rows * cols.start..rows * cols.end;
-                        down(
-                            &w3,
-                            &d_out.columns(cols.start, cols.len()),
-                            &h2[own.clone()],
-                            z2.as_mut_slice(),
-                        );
-                        down(&w2, &z2.view(), &h1[own], z1.as_mut_slice());
-                    };
-                    match input_grad {
-                        Some((w1, out)) => threads.split_columns(
-                            batch,
-                            [d_z2, d_z1, out],
-                            |cols, [mut z2, mut z1, mut out]| {
-                                chain(cols, &mut z2, &mut z1);
-                                gemm(
-                                    T::one(),
-                                    &w1,
-                                    Op::T,
-                                    &z1.view(),
-                                    Op::N,
-                                    T::zero(),
-                                    &mut out.view_mut(),
-                                );
-                            },
-                        ),
-                        None => {
-                            threads.split_columns(batch, [d_z2, d_z1], |cols, [mut z2, mut z1]| {
-                                chain(cols, &mut z2, &mut z1)
-                            })
-                        }
-                    }
-                }
+                Some(g) => self.backward_with_grads(pass, x, g, scratch),
+                None => self.backward_chain(pass, scratch),
             }
         });
     }
+
+    /// [`Self::backward`] with parameter gradients: ∂W of each layer beside the ∂z it passes down
+    /// (the next layer's ∂W needs that ∂z).
+    fn backward_with_grads<S: RawStorage<T, Dyn, Dyn> + Sync>(
+        &self,
+        pass: DownPass<'_, '_, T>,
+        x: &Matrix<T, Dyn, Dyn, S>,
+        g: &mut [T],
+        scratch: &mut BackwardScratch<T>,
+    ) {
+        let [l1, l2, l3] = self.shape.layers();
+        let (w2, w3) = (self.weight(1), self.weight(2));
+        let BackwardScratch { d_z2, d_z1 } = scratch;
+        let DownPass {
+            threads,
+            act,
+            d_out,
+            input_grad,
+        } = pass;
+        let (g1, g2, g3) = split_layers(g, &l1, &l2, &l3);
+        threads.join(
+            || weight_grad(g3, &l3, d_out.as_slice(), &act.h2),
+            || {
+                down(
+                    &w3,
+                    &d_out.as_view(),
+                    act.h2.as_slice(),
+                    d_z2.as_mut_slice(),
+                )
+            },
+        );
+        threads.join(
+            || weight_grad(g2, &l2, d_z2.as_slice(), &act.h1),
+            || down(&w2, &d_z2.as_view(), act.h1.as_slice(), d_z1.as_mut_slice()),
+        );
+        match input_grad {
+            Some((w1, out)) => threads.join(
+                || weight_grad(g1, &l1, d_z1.as_slice(), x),
+                || gemm(T::one(), &w1, Op::T, &*d_z1, Op::N, T::zero(), out),
+            ),
+            // alone: its product's columns split over the pool
+            None => weight_grad(g1, &l1, d_z1.as_slice(), x),
+        }
+    }
+
+    /// [`Self::backward`] without parameter gradients: only the chain ∂z₂ → ∂z₁ (→ the wanted rows
+    /// of ∂x), one range of the batch per thread.
+    fn backward_chain(&self, pass: DownPass<'_, '_, T>, scratch: &mut BackwardScratch<T>) {
+        let (w2, w3) = (self.weight(1), self.weight(2));
+        let BackwardScratch { d_z2, d_z1 } = scratch;
+        let DownPass {
+            threads,
+            act,
+            d_out,
+            input_grad,
+        } = pass;
+        let (h1, h2) = (act.h1.as_slice(), act.h2.as_slice());
+        let rows = self.shape.hidden;
+        let batch = d_out.ncols();
+        let chain = |cols: Range<usize>, z2: &mut ColumnPart<'_, T>, z1: &mut ColumnPart<'_, T>| {
+            let own = rows * cols.start..rows * cols.end;
+            down(
+                &w3,
+                &d_out.columns(cols.start, cols.len()),
+                &h2[own.clone()],
+                z2.as_mut_slice(),
+            );
+            down(&w2, &z2.view(), &h1[own], z1.as_mut_slice());
+        };
+        match input_grad {
+            Some((w1, out)) => threads.split_columns(
+                batch,
+                [d_z2, d_z1, out],
+                |cols, [mut z2, mut z1, mut out]| {
+                    chain(cols, &mut z2, &mut z1);
+                    gemm(
+                        T::one(),
+                        &w1,
+                        Op::T,
+                        &z1.view(),
+                        Op::N,
+                        T::zero(),
+                        &mut out.view_mut(),
+                    );
+                },
+            ),
+            None => threads.split_columns(batch, [d_z2, d_z1], |cols, [mut z2, mut z1]| {
+                chain(cols, &mut z2, &mut z1)
+            }),
+        }
+    }
+}
+
+/// What both halves of [`Mlp::backward`] read: where the work runs, the forward pass's activations,
+/// ∂L/∂y, and the columns of W₁ and the buffer of the wanted rows of ∂x.
+struct DownPass<'a, 'b, T: Real> {
+    threads: Threads<'b>,
+    act: &'a Activations<T>,
+    d_out: &'a DMatrix<T>,
+    input_grad: Option<(DMatrixView<'a, T>, &'a mut DMatrix<T>)>,
+}
+
+/// ∂z = (Wᵀ ∂y) ⊙ [h > 0] on columns: one step down (the mask in the product's epilogue).
+fn down<T: Real>(w: &DMatrixView<'_, T>, d: &DMatrixView<'_, T>, h: &[T], out: &mut [T]) {
+    gemm::gemm_relu_grad(w, Op::T, d, Op::N, h, out);
 }
 
 /// Where the independent work of a pass runs: on this thread alone, or over a pool.
