@@ -185,48 +185,9 @@ pub fn load_run(path: &Path, spec: &str) -> Result<SeatedRun, ResolveError> {
 /// `own` if given, else of the first run named, else the default environment with one agent and one
 /// landmark per partner.
 pub fn resolve(specs: &[PartnerSpec], own: Option<OwnRun<'_>>) -> Result<Lineup, ResolveError> {
-    let mut runs: Vec<SeatedRun> = Vec::new();
-    // The checkpoint file of every loaded run but the own one, to load each only once.
-    let mut files: Vec<Option<PathBuf>> = Vec::new();
-    if let Some(own) = own {
-        runs.push(SeatedRun::from_checkpoint(own.label, own.checkpoint));
-        files.push(None);
-    }
-    let mut trained: Vec<Option<(usize, String)>> = Vec::with_capacity(specs.len());
-    for spec in specs {
-        let text = spec.to_string();
-        let run = match spec {
-            PartnerSpec::Trained { run, .. } | PartnerSpec::Noisy { run, .. } => run,
-            _ => {
-                trained.push(None);
-                continue;
-            }
-        };
-        let index = match run {
-            RunRef::Own if own.is_some() => 0,
-            RunRef::Own => return Err(ResolveError::NoOwnRun { spec: text }),
-            RunRef::Path(path) => {
-                let file = checkpoint_file(path, &text)?;
-                let canonical = file.canonicalize().unwrap_or(file);
-                match files.iter().position(|f| f.as_ref() == Some(&canonical)) {
-                    Some(i) => i,
-                    None => {
-                        let checkpoint = Checkpoint::load(&canonical).map_err(|source| {
-                            ResolveError::BadCheckpoint {
-                                spec: text.clone(),
-                                source,
-                            }
-                        })?;
-                        let label = path.display().to_string();
-                        runs.push(SeatedRun::from_checkpoint(label, &checkpoint));
-                        files.push(Some(canonical));
-                        runs.len() - 1
-                    }
-                }
-            }
-        };
-        trained.push(Some((index, text)));
-    }
+    let mut loaded = LoadedRuns::new(own);
+    let trained = index_runs(specs, own.is_some(), &mut loaded)?;
+    let runs = loaded.runs;
     let (env, episode_len) = match runs.first() {
         Some(r) => (r.env, r.episode_len),
         None => (
@@ -245,39 +206,8 @@ pub fn resolve(specs: &[PartnerSpec], own: Option<OwnRun<'_>>) -> Result<Lineup,
         });
     }
     let mut seats = Vec::with_capacity(specs.len());
-    for (slot, (spec, trained)) in specs.iter().zip(&trained).enumerate() {
-        let text = spec.to_string();
-        let partner = match (spec, trained) {
-            (PartnerSpec::Trained { agent, .. }, Some((run, _))) => {
-                let agent = agent.unwrap_or(AgentRef {
-                    agent: slot,
-                    member: None,
-                });
-                Partner::Trained(seat(&runs, *run, agent, &env, &text)?)
-            }
-            (PartnerSpec::Noisy { agent, tau, .. }, Some((run, _))) => Partner::Noisy {
-                seat: seat(&runs, *run, *agent, &env, &text)?,
-                tau: *tau,
-            },
-            (PartnerSpec::Sheldon { landmark }, _) => {
-                if *landmark >= env.n_landmarks {
-                    return Err(ResolveError::LandmarkOutOfRange {
-                        spec: text,
-                        landmark: *landmark,
-                        landmarks: env.n_landmarks,
-                    });
-                }
-                Partner::Sheldon(Sheldon::new(*landmark))
-            }
-            (PartnerSpec::Nearest, _) => Partner::Nearest {
-                landmarks: env.n_landmarks,
-            },
-            (PartnerSpec::Random, _) => Partner::Random,
-            (PartnerSpec::Trained { .. } | PartnerSpec::Noisy { .. }, None) => {
-                unreachable!("every trained partner has a run")
-            }
-        };
-        seats.push(partner);
+    for (slot, (spec, run)) in specs.iter().zip(&trained).enumerate() {
+        seats.push(seat_partner(spec, *run, slot, &runs, &env)?);
     }
     Ok(Lineup {
         runs,
@@ -285,6 +215,132 @@ pub fn resolve(specs: &[PartnerSpec], own: Option<OwnRun<'_>>) -> Result<Lineup,
         env,
         episode_len,
     })
+}
+
+/// The runs the partners name, each loaded once, in the order they are first named (the own run,
+/// if any, first).
+#[derive(Debug)]
+struct LoadedRuns {
+    /// The runs, as the lineup holds them.
+    runs: Vec<SeatedRun>,
+    /// The checkpoint file of every loaded run but the own one (`None`), to load each only once.
+    files: Vec<Option<PathBuf>>,
+}
+
+impl LoadedRuns {
+    /// The own run alone, if given; else no run.
+    fn new(own: Option<OwnRun<'_>>) -> Self {
+        let mut loaded = Self {
+            runs: Vec::new(),
+            files: Vec::new(),
+        };
+        if let Some(own) = own {
+            loaded
+                .runs
+                .push(SeatedRun::from_checkpoint(own.label, own.checkpoint));
+            loaded.files.push(None);
+        }
+        loaded
+    }
+
+    /// The index of the run `run` names, loading it on its first mention. `has_own` says whether
+    /// run 0 is the own run; `text` is the partner's text, for the errors.
+    fn index_of(&mut self, run: &RunRef, has_own: bool, text: &str) -> Result<usize, ResolveError> {
+        match run {
+            RunRef::Own if has_own => Ok(0),
+            RunRef::Own => Err(ResolveError::NoOwnRun { spec: text.into() }),
+            RunRef::Path(path) => self.index_of_path(path, text),
+        }
+    }
+
+    /// The index of the run at `path` (directory or checkpoint file), loading its checkpoint unless
+    /// the same file (canonical path) is loaded already.
+    fn index_of_path(&mut self, path: &Path, text: &str) -> Result<usize, ResolveError> {
+        let file = checkpoint_file(path, text)?;
+        let canonical = file.canonicalize().unwrap_or(file);
+        if let Some(i) = self
+            .files
+            .iter()
+            .position(|f| f.as_ref() == Some(&canonical))
+        {
+            return Ok(i);
+        }
+        let checkpoint =
+            Checkpoint::load(&canonical).map_err(|source| ResolveError::BadCheckpoint {
+                spec: text.into(),
+                source,
+            })?;
+        let label = path.display().to_string();
+        self.runs
+            .push(SeatedRun::from_checkpoint(label, &checkpoint));
+        self.files.push(Some(canonical));
+        Ok(self.runs.len() - 1)
+    }
+}
+
+/// For each of `specs`, the index in `loaded` of the run it names (`None` for a partner without a
+/// run), loading the runs in the order they are named. `has_own` says whether run 0 is the own run.
+fn index_runs(
+    specs: &[PartnerSpec],
+    has_own: bool,
+    loaded: &mut LoadedRuns,
+) -> Result<Vec<Option<usize>>, ResolveError> {
+    let mut trained = Vec::with_capacity(specs.len());
+    for spec in specs {
+        let text = spec.to_string();
+        let run = match spec {
+            PartnerSpec::Trained { run, .. } | PartnerSpec::Noisy { run, .. } => run,
+            _ => {
+                trained.push(None);
+                continue;
+            }
+        };
+        trained.push(Some(loaded.index_of(run, has_own, &text)?));
+    }
+    Ok(trained)
+}
+
+/// The partner `spec` seated in slot `slot` of a lineup that plays `env`; `run` is the index in
+/// `runs` of the run a trained or noisy partner names.
+fn seat_partner(
+    spec: &PartnerSpec,
+    run: Option<usize>,
+    slot: usize,
+    runs: &[SeatedRun],
+    env: &EnvConfig,
+) -> Result<Partner, ResolveError> {
+    let text = spec.to_string();
+    let partner = match (spec, run) {
+        (PartnerSpec::Trained { agent, .. }, Some(run)) => {
+            let agent = agent.unwrap_or(AgentRef {
+                agent: slot,
+                member: None,
+            });
+            Partner::Trained(seat(runs, run, agent, env, &text)?)
+        }
+        (PartnerSpec::Noisy { agent, tau, .. }, Some(run)) => Partner::Noisy {
+            seat: seat(runs, run, *agent, env, &text)?,
+            tau: *tau,
+        },
+        (PartnerSpec::Sheldon { landmark }, _) => {
+            if *landmark >= env.n_landmarks {
+                return Err(ResolveError::LandmarkOutOfRange {
+                    spec: text,
+                    landmark: *landmark,
+                    landmarks: env.n_landmarks,
+                });
+            }
+            Partner::Sheldon(Sheldon::new(*landmark))
+        }
+        (PartnerSpec::Nearest, _) => Partner::Nearest {
+            landmarks: env.n_landmarks,
+        },
+        (PartnerSpec::Random, _) => Partner::Random,
+        (PartnerSpec::Trained { .. } | PartnerSpec::Noisy { .. }, None) => {
+            unreachable!("every trained partner has a run")
+        }
+    };
+    Ok(partner)
 }
 
 /// Checks `agent` against run `run` and the run's environment against the lineup's.
