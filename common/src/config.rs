@@ -493,97 +493,131 @@ impl Default for RunConfig {
 impl RunConfig {
     /// Checks the values that no type can: a run that would fail later fails here, before anything starts.
     pub fn validate(&self) -> Result<(), CommonError> {
-        let invalid = |field: &str, problem: &str| {
-            Err(CommonError::InvalidConfig(format!("{field}: {problem}")))
-        };
         if self.format != CONFIG_FORMAT {
             return invalid(
                 "format",
                 &format!("is {}, this build reads {CONFIG_FORMAT}", self.format),
             );
         }
-        if self.env.n_agents == 0 || self.env.n_agents > MAX_AGENTS {
-            return invalid(
-                "env.n_agents",
-                &format!("must be between 1 and {MAX_AGENTS}"),
-            );
-        }
-        if self.env.n_landmarks == 0 || self.env.n_landmarks > MAX_LANDMARKS {
-            return invalid(
-                "env.n_landmarks",
-                &format!("must be between 1 and {MAX_LANDMARKS}"),
-            );
-        }
-        let m = &self.maddpg;
-        if m.hidden == 0 {
-            return invalid("maddpg.hidden", "must be positive");
-        }
-        if m.batch_size == 0 {
-            return invalid("maddpg.batch_size", "must be positive");
-        }
-        if m.replay_capacity < m.batch_size {
-            return invalid("maddpg.replay_capacity", "must hold at least one batch");
-        }
-        if m.update_every == 0 {
-            return invalid("maddpg.update_every", "must be positive");
-        }
-        if !(m.lr > 0.0 && m.lr.is_finite()) {
-            return invalid("maddpg.lr", "must be a positive number");
-        }
-        if !(0.0..=1.0).contains(&m.gamma) {
-            return invalid("maddpg.gamma", "must be in [0, 1]");
-        }
-        if !(0.0..=1.0).contains(&m.tau) {
-            return invalid("maddpg.tau", "must be in [0, 1]");
-        }
-        if m.grad_clip.is_nan() || m.grad_clip <= 0.0 {
-            return invalid("maddpg.grad_clip", "must be positive");
-        }
-        let t = &self.train;
-        if t.episodes == 0 {
-            return invalid("train.episodes", "must be positive");
-        }
-        if t.episode_len == 0 {
-            return invalid("train.episode_len", "must be positive");
-        }
-        if t.save_every == 0 || t.metrics_every == 0 {
-            return invalid("train.save_every / train.metrics_every", "must be positive");
-        }
-        let k = self.scheme_options.ensemble_size;
-        if k == 0 || k > MAX_ENSEMBLE_SIZE {
-            return invalid(
-                "scheme_options.ensemble_size",
-                &format!("must be between 1 and {MAX_ENSEMBLE_SIZE}"),
-            );
-        }
-        match (&self.population, t.scheme) {
-            (None, Scheme::Population) => {
-                return invalid("population", "the population scheme needs its partners");
-            }
-            (Some(_), s) if s != Scheme::Population => {
-                return invalid("population", "partners are only for the population scheme");
-            }
-            (Some(p), _) => {
-                if p.members.is_empty() {
-                    return invalid("population.members", "at least one partner checkpoint");
-                }
-                if p.members.len() > MAX_POPULATION {
-                    return invalid(
-                        "population.members",
-                        &format!("at most {MAX_POPULATION} checkpoints"),
-                    );
-                }
-                if p.learners == 0 || p.learners >= self.env.n_agents {
-                    return invalid(
-                        "population.learners",
-                        &format!("must be between 1 and {}", self.env.n_agents - 1),
-                    );
-                }
-            }
-            (None, _) => {}
-        }
-        Ok(())
+        validate_env(&self.env)?;
+        validate_maddpg(&self.maddpg)?;
+        validate_train(&self.train)?;
+        validate_scheme_options(&self.scheme_options)?;
+        validate_population(self.population.as_ref(), self.train.scheme, &self.env)
     }
+}
+
+/// The [`CommonError::InvalidConfig`] that names `field` and its `problem`.
+fn invalid(field: &str, problem: &str) -> Result<(), CommonError> {
+    Err(CommonError::InvalidConfig(format!("{field}: {problem}")))
+}
+
+/// Checks `env`'s agent and landmark counts.
+fn validate_env(env: &EnvConfig) -> Result<(), CommonError> {
+    if env.n_agents == 0 || env.n_agents > MAX_AGENTS {
+        return invalid(
+            "env.n_agents",
+            &format!("must be between 1 and {MAX_AGENTS}"),
+        );
+    }
+    if env.n_landmarks == 0 || env.n_landmarks > MAX_LANDMARKS {
+        return invalid(
+            "env.n_landmarks",
+            &format!("must be between 1 and {MAX_LANDMARKS}"),
+        );
+    }
+    Ok(())
+}
+
+/// Checks MADDPG's sizes and rates.
+fn validate_maddpg(m: &MaddpgConfig) -> Result<(), CommonError> {
+    if m.hidden == 0 {
+        return invalid("maddpg.hidden", "must be positive");
+    }
+    if m.batch_size == 0 {
+        return invalid("maddpg.batch_size", "must be positive");
+    }
+    if m.replay_capacity < m.batch_size {
+        return invalid("maddpg.replay_capacity", "must hold at least one batch");
+    }
+    if m.update_every == 0 {
+        return invalid("maddpg.update_every", "must be positive");
+    }
+    if !(m.lr > 0.0 && m.lr.is_finite()) {
+        return invalid("maddpg.lr", "must be a positive number");
+    }
+    if !(0.0..=1.0).contains(&m.gamma) {
+        return invalid("maddpg.gamma", "must be in [0, 1]");
+    }
+    if !(0.0..=1.0).contains(&m.tau) {
+        return invalid("maddpg.tau", "must be in [0, 1]");
+    }
+    if m.grad_clip.is_nan() || m.grad_clip <= 0.0 {
+        return invalid("maddpg.grad_clip", "must be positive");
+    }
+    Ok(())
+}
+
+/// Checks the training budgets and intervals.
+fn validate_train(t: &TrainConfig) -> Result<(), CommonError> {
+    if t.episodes == 0 {
+        return invalid("train.episodes", "must be positive");
+    }
+    if t.episode_len == 0 {
+        return invalid("train.episode_len", "must be positive");
+    }
+    if t.save_every == 0 || t.metrics_every == 0 {
+        return invalid("train.save_every / train.metrics_every", "must be positive");
+    }
+    Ok(())
+}
+
+/// Checks the ensemble size of the scheme options.
+fn validate_scheme_options(options: &SchemeOptions) -> Result<(), CommonError> {
+    let k = options.ensemble_size;
+    if k == 0 || k > MAX_ENSEMBLE_SIZE {
+        return invalid(
+            "scheme_options.ensemble_size",
+            &format!("must be between 1 and {MAX_ENSEMBLE_SIZE}"),
+        );
+    }
+    Ok(())
+}
+
+/// Checks that `population` is given exactly for the population `scheme`, and its member and
+/// learner counts (the learners leave at least one of `env`'s agents to the partners).
+fn validate_population(
+    population: Option<&PopulationConfig>,
+    scheme: Scheme,
+    env: &EnvConfig,
+) -> Result<(), CommonError> {
+    match (population, scheme) {
+        (None, Scheme::Population) => {
+            return invalid("population", "the population scheme needs its partners");
+        }
+        (Some(_), s) if s != Scheme::Population => {
+            return invalid("population", "partners are only for the population scheme");
+        }
+        (Some(p), _) => {
+            if p.members.is_empty() {
+                return invalid("population.members", "at least one partner checkpoint");
+            }
+            if p.members.len() > MAX_POPULATION {
+                return invalid(
+                    "population.members",
+                    &format!("at most {MAX_POPULATION} checkpoints"),
+                );
+            }
+            if p.learners == 0 || p.learners >= env.n_agents {
+                return invalid(
+                    "population.learners",
+                    &format!("must be between 1 and {}", env.n_agents - 1),
+                );
+            }
+        }
+        (None, _) => {}
+    }
+    Ok(())
 }
 
 #[cfg(test)]
