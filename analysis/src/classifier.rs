@@ -173,32 +173,24 @@ impl Classifier {
     pub fn fit(&mut self, train: &Samples<'_>, rng: &mut impl Rng) -> Fitted {
         assert!(!train.is_empty(), "cannot fit on no samples");
         let d = train.dim;
-        let mut classes: Vec<usize> = train.labels.to_vec();
-        classes.sort_unstable();
-        classes.dedup();
+        let classes = classes_of(train.labels);
         let k = classes.len();
         let outputs = if k <= 2 { 1 } else { k };
         assert!(outputs <= MAX_OUTPUTS, "at most {MAX_OUTPUTS} classes");
-        // Initialisation (sklearn `_init_coef`): weights first, then biases.
-        let bound = (6.0 / (d + outputs) as f64).sqrt();
-        let mut w: Vec<f64> = (0..d * outputs)
-            .map(|_| uniform_f64(rng, -bound, bound))
-            .collect();
-        let mut b: Vec<f64> = (0..outputs)
-            .map(|_| uniform_f64(rng, -bound, bound))
-            .collect();
+        let mut params = Parameters::init(rng, d, outputs);
         if k == 1 {
-            return Fitted {
-                classes,
-                weights: w,
-                bias: b,
-                epochs: 0,
-                loss_curve: Vec::new(),
-            };
+            return params.fitted(classes, Vec::new());
         }
+        self.reset_buffers(train, &classes, outputs);
+        let loss_curve = self.train_epochs(train, &mut params, rng);
+        params.fitted(classes, loss_curve)
+    }
+
+    /// Readies the buffers for a fit on `train` with `classes` and `outputs` outputs: the sample
+    /// order 0..n, every sample's class index, the gradients sized, Adam's moments zeroed.
+    fn reset_buffers(&mut self, train: &Samples<'_>, classes: &[usize], outputs: usize) {
         let n = train.len();
-        let batch = self.config.batch_size.min(n);
-        let c = &self.config;
+        let d = train.dim;
         self.order.clear();
         self.order.extend(0..n);
         self.class.clear();
@@ -214,55 +206,136 @@ impl Classifier {
         self.m.resize(d * outputs + outputs, 0.0);
         self.v.clear();
         self.v.resize(d * outputs + outputs, 0.0);
-        let mut stopping = StoppingRule::new(c.tol, c.patience);
-        let mut loss_curve = Vec::with_capacity(c.max_epochs);
+    }
+
+    /// Trains `params` epoch after epoch until the stopping rule or the epoch limit ends it; the
+    /// mean loss of each epoch run.
+    fn train_epochs(
+        &mut self,
+        train: &Samples<'_>,
+        params: &mut Parameters,
+        rng: &mut impl Rng,
+    ) -> Vec<f64> {
+        let batch = self.config.batch_size.min(train.len());
+        let mut stopping = StoppingRule::new(self.config.tol, self.config.patience);
+        let mut loss_curve = Vec::with_capacity(self.config.max_epochs);
         let mut step = 0i32;
-        for _ in 0..c.max_epochs {
-            shuffle(rng, &mut self.order);
-            let mut accumulated = 0.0;
-            for start in (0..n).step_by(batch) {
-                let size = batch.min(n - start);
-                let data_loss = BatchPass {
-                    x: train.x,
-                    dim: d,
-                    class: &self.class,
-                    rows: &self.order[start..start + size],
-                    w: &w,
-                    b: &b,
-                    grad_w: &mut self.grad_w,
-                    grad_b: &mut self.grad_b,
-                }
-                .run();
-                let w_sq: f64 = w.iter().map(|x| x * x).sum();
-                let batch_loss = data_loss / size as f64 + 0.5 * c.alpha * w_sq / size as f64;
-                accumulated += batch_loss * size as f64;
-                // ∂W = (X Δᵀ + α W) / B, ∂b = mean Δ
-                let inv = 1.0 / size as f64;
-                for (g, &wi) in self.grad_w.iter_mut().zip(&w) {
-                    *g = (*g + c.alpha * wi) * inv;
-                }
-                for g in &mut self.grad_b {
-                    *g *= inv;
-                }
-                // Adam with the bias correction folded into the step size.
-                step += 1;
-                let lr = c.learning_rate * (1.0 - c.beta2.powi(step)).sqrt()
-                    / (1.0 - c.beta1.powi(step));
-                let (mw, mb) = self.m.split_at_mut(d * outputs);
-                let (vw, vb) = self.v.split_at_mut(d * outputs);
-                adam(&mut w, &self.grad_w, mw, vw, lr, c);
-                adam(&mut b, &self.grad_b, mb, vb, lr, c);
-            }
-            let loss = accumulated / n as f64;
+        for _ in 0..self.config.max_epochs {
+            let loss = self.epoch(train, params, batch, &mut step, rng);
             loss_curve.push(loss);
             if stopping.should_stop(loss) {
                 break;
             }
         }
+        loss_curve
+    }
+
+    /// One epoch: reshuffles the sample order, then one Adam step per batch of `batch` samples (the
+    /// last holds the remainder), counting the steps in `step`; the epoch's mean loss.
+    fn epoch(
+        &mut self,
+        train: &Samples<'_>,
+        params: &mut Parameters,
+        batch: usize,
+        step: &mut i32,
+        rng: &mut impl Rng,
+    ) -> f64 {
+        let n = train.len();
+        shuffle(rng, &mut self.order);
+        let mut accumulated = 0.0;
+        for start in (0..n).step_by(batch) {
+            let size = batch.min(n - start);
+            let batch_loss = self.batch_pass(train, params, start, size);
+            accumulated += batch_loss * size as f64;
+            self.descend(params, size, step);
+        }
+        accumulated / n as f64
+    }
+
+    /// The forward and backward pass over the `size` samples from position `start` of the order:
+    /// fills the gradient buffers with the batch's summed gradients and returns its loss with the L2
+    /// penalty.
+    fn batch_pass(
+        &mut self,
+        train: &Samples<'_>,
+        params: &Parameters,
+        start: usize,
+        size: usize,
+    ) -> f64 {
+        let data_loss = BatchPass {
+            x: train.x,
+            dim: train.dim,
+            class: &self.class,
+            rows: &self.order[start..start + size],
+            w: &params.w,
+            b: &params.b,
+            grad_w: &mut self.grad_w,
+            grad_b: &mut self.grad_b,
+        }
+        .run();
+        let w_sq: f64 = params.w.iter().map(|x| x * x).sum();
+        data_loss / size as f64 + 0.5 * self.config.alpha * w_sq / size as f64
+    }
+
+    /// Turns the summed gradients of a batch of `size` into the mean gradients with the L2 term,
+    /// then takes Adam step `step + 1` on `params` (and counts it in `step`).
+    fn descend(&mut self, params: &mut Parameters, size: usize, step: &mut i32) {
+        let c = &self.config;
+        // ∂W = (X Δᵀ + α W) / B, ∂b = mean Δ
+        let inv = 1.0 / size as f64;
+        for (g, &wi) in self.grad_w.iter_mut().zip(&params.w) {
+            *g = (*g + c.alpha * wi) * inv;
+        }
+        for g in &mut self.grad_b {
+            *g *= inv;
+        }
+        // Adam with the bias correction folded into the step size.
+        *step += 1;
+        let lr = c.learning_rate * (1.0 - c.beta2.powi(*step)).sqrt() / (1.0 - c.beta1.powi(*step));
+        let (mw, mb) = self.m.split_at_mut(params.w.len());
+        let (vw, vb) = self.v.split_at_mut(params.w.len());
+        adam(&mut params.w, &self.grad_w, mw, vw, lr, c);
+        adam(&mut params.b, &self.grad_b, mb, vb, lr, c);
+    }
+}
+
+/// The classes present in `labels`, increasing.
+fn classes_of(labels: &[usize]) -> Vec<usize> {
+    let mut classes: Vec<usize> = labels.to_vec();
+    classes.sort_unstable();
+    classes.dedup();
+    classes
+}
+
+/// The parameters being fitted: W (d × K', column-major) and b (K').
+#[derive(Debug)]
+struct Parameters {
+    /// The weights W.
+    w: Vec<f64>,
+    /// The biases b.
+    b: Vec<f64>,
+}
+
+impl Parameters {
+    /// sklearn's `_init_coef` for `d` features and `outputs` outputs: every weight, then every bias,
+    /// drawn from U(−s, s) with s = √(6 / (d + outputs)).
+    fn init(rng: &mut impl Rng, d: usize, outputs: usize) -> Self {
+        let bound = (6.0 / (d + outputs) as f64).sqrt();
+        let w: Vec<f64> = (0..d * outputs)
+            .map(|_| uniform_f64(rng, -bound, bound))
+            .collect();
+        let b: Vec<f64> = (0..outputs)
+            .map(|_| uniform_f64(rng, -bound, bound))
+            .collect();
+        Self { w, b }
+    }
+
+    /// The outcome of a fit to `classes` that ran one epoch per entry of `loss_curve`.
+    fn fitted(self, classes: Vec<usize>, loss_curve: Vec<f64>) -> Fitted {
         Fitted {
             classes,
-            weights: w,
-            bias: b,
+            weights: self.w,
+            bias: self.b,
             epochs: loss_curve.len(),
             loss_curve,
         }
