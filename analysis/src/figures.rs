@@ -11,6 +11,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{FontStyle, FontTransform, register_font};
@@ -25,6 +27,12 @@ const FONT_CANDIDATES: [&str; 3] = [
     "/usr/share/fonts/dejavu/DejaVuSans.ttf",
     "/usr/share/fonts/TTF/DejaVuSans.ttf",
 ];
+/// A drawing area of a bitmap, in pixels.
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+/// A chart with two `f64` axes on a bitmap.
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
 const FEATURE_COLORS: [RGBColor; 4] = [
     RGBColor(120, 120, 120),
     RGBColor(31, 119, 180),
@@ -87,49 +95,76 @@ fn draw_readout(readout: &Readout, path: &Path) -> Result<(), String> {
     let panels = body.margin(0, 0, 10, 30).split_evenly((n, n));
     let last = readout.steps.saturating_sub(1) as f64;
     for (k, area) in panels.iter().enumerate() {
-        let (i, j) = (k / n, k % n);
-        let relation = if i == j { "own" } else { "other" };
-        let mut chart = ChartBuilder::on(area)
-            .caption(
-                format!("agent {} reads agent {} ({relation})", i + 1, j + 1),
-                ("sans-serif", 18),
-            )
-            .margin(8)
-            .x_label_area_size(34)
-            .y_label_area_size(44)
-            .build_cartesian_2d(0.0..last.max(1.0), 0.0..1.0)
-            .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .x_desc("timestep")
-            .y_desc("test accuracy")
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .label_style(("sans-serif", 13))
-            .axis_desc_style(("sans-serif", 14))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(draw_err)?;
-        for (f, color) in Feature::ALL.iter().zip(FEATURE_COLORS) {
-            let points: Vec<(f64, f64)> = (0..readout.steps)
-                .map(|t| (t as f64, readout.get(i, j, t, *f, Split::Test)))
-                .filter(|(_, a)| a.is_finite())
-                .collect();
-            chart
-                .draw_series(LineSeries::new(points, color.stroke_width(2)))
-                .map_err(draw_err)?;
-        }
-        let chance = readout.chance[j];
-        if chance.is_finite() {
-            let dashes = (0..readout.steps.max(2) - 1).step_by(2).map(|t| {
-                PathElement::new(
-                    vec![(t as f64, chance), ((t as f64 + 1.0).min(last), chance)],
-                    BLACK.stroke_width(1),
-                )
-            });
-            chart.draw_series(dashes).map_err(draw_err)?;
-        }
+        draw_readout_panel(readout, k / n, k % n, last, area)?;
     }
-    // legend: one swatch per feature, and chance
+    draw_readout_legend(&legend)?;
+    root.present().map_err(draw_err)
+}
+
+/// Panel (`i`, `j`) of the readout grid into `area`: agent `i` reading agent `j`'s target, test
+/// accuracy against the timestep (0 to `last`) for each feature set, and chance dashed.
+fn draw_readout_panel(
+    readout: &Readout,
+    i: usize,
+    j: usize,
+    last: f64,
+    area: &Area<'_>,
+) -> Result<(), String> {
+    let relation = if i == j { "own" } else { "other" };
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            format!("agent {} reads agent {} ({relation})", i + 1, j + 1),
+            ("sans-serif", 18),
+        )
+        .margin(8)
+        .x_label_area_size(34)
+        .y_label_area_size(44)
+        .build_cartesian_2d(0.0..last.max(1.0), 0.0..1.0)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("timestep")
+        .y_desc("test accuracy")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(draw_err)?;
+    for (f, color) in Feature::ALL.iter().zip(FEATURE_COLORS) {
+        let points: Vec<(f64, f64)> = (0..readout.steps)
+            .map(|t| (t as f64, readout.get(i, j, t, *f, Split::Test)))
+            .filter(|(_, a)| a.is_finite())
+            .collect();
+        chart
+            .draw_series(LineSeries::new(points, color.stroke_width(2)))
+            .map_err(draw_err)?;
+    }
+    draw_chance_dashes(&mut chart, readout.chance[j], readout.steps, last)
+}
+
+/// The chance level `chance` (if finite) as a dashed line over the `steps` timesteps of `chart`, one
+/// dash every other step, cut at `last`.
+fn draw_chance_dashes(
+    chart: &mut Chart<'_, '_>,
+    chance: f64,
+    steps: usize,
+    last: f64,
+) -> Result<(), String> {
+    if chance.is_finite() {
+        let dashes = (0..steps.max(2) - 1).step_by(2).map(|t| {
+            PathElement::new(
+                vec![(t as f64, chance), ((t as f64 + 1.0).min(last), chance)],
+                BLACK.stroke_width(1),
+            )
+        });
+        chart.draw_series(dashes).map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// The readout grid's legend into `legend`: one swatch per feature set, and chance.
+fn draw_readout_legend(legend: &Area<'_>) -> Result<(), String> {
     let items: Vec<(String, RGBColor)> = Feature::ALL
         .iter()
         .zip(FEATURE_COLORS)
@@ -152,7 +187,7 @@ fn draw_readout(readout: &Readout, path: &Path) -> Result<(), String> {
             .map_err(draw_err)?;
         x += 60 + 11 * label.len() as i32;
     }
-    root.present().map_err(draw_err)
+    Ok(())
 }
 
 /// Draws the Sheldon table as a heatmap into `path`.
