@@ -294,17 +294,66 @@ fn draw_crossplay(
     episodes: u64,
     path: &Path,
 ) -> Result<(), String> {
-    let n = matrix.len();
-    let cell = if n <= 6 { 90i32 } else { 44 };
-    let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as i32;
-    let margin = 20 + 8 * longest.min(40);
-    let (left, top) = (margin, 70 + margin);
-    let size = (
-        (left + cell * n as i32 + 30) as u32,
-        (top + cell * n as i32 + 30) as u32,
-    );
-    let root = BitMapBackend::new(path, size).into_drawing_area();
+    let layout = CrossplayLayout::new(labels, matrix.len());
+    let root = BitMapBackend::new(path, layout.size()).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
+    draw_crossplay_titles(&root, episodes)?;
+    let label_font = ("sans-serif", 13).into_font();
+    for (a, row) in matrix.iter().enumerate() {
+        draw_crossplay_labels(&root, &layout, a, &labels[a], &label_font)?;
+        for (b, &v) in row.iter().enumerate() {
+            draw_crossplay_cell(&root, &layout, a, b, v)?;
+        }
+    }
+    draw_scheme_boundaries(&root, &layout, groups)?;
+    root.present().map_err(draw_err)
+}
+
+/// Where the cross-play heatmap's parts go, in pixels.
+#[derive(Debug, Clone, Copy)]
+struct CrossplayLayout {
+    /// Runs: rows and columns of the matrix.
+    n: usize,
+    /// The side of a cell.
+    cell: i32,
+    /// The x of the first column (room for the row labels).
+    left: i32,
+    /// The y of the first row (room for the titles and the column labels).
+    top: i32,
+    /// The font size of the values written in the cells.
+    value_size: i32,
+}
+
+impl CrossplayLayout {
+    /// The layout of `n` runs labelled by `labels`: large cells for up to 6 runs, margins for the
+    /// longest label (up to 40 characters).
+    fn new(labels: &[String], n: usize) -> Self {
+        let cell = if n <= 6 { 90i32 } else { 44 };
+        let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as i32;
+        let margin = 20 + 8 * longest.min(40);
+        let (left, top) = (margin, 70 + margin);
+        let value_size = if cell >= 80 { 22 } else { 13 };
+        Self {
+            n,
+            cell,
+            left,
+            top,
+            value_size,
+        }
+    }
+
+    /// The picture's width and height.
+    fn size(&self) -> (u32, u32) {
+        (
+            (self.left + self.cell * self.n as i32 + 30) as u32,
+            (self.top + self.cell * self.n as i32 + 30) as u32,
+        )
+    }
+}
+
+/// The cross-play heatmap's title (with the `episodes` per cell) and the line that explains rows and
+/// columns.
+fn draw_crossplay_titles(root: &Area<'_>, episodes: u64) -> Result<(), String> {
     let title = format!(
         "Cross-play: % of {episodes} episodes fully covered (row agent with the column's partners)"
     );
@@ -316,51 +365,91 @@ fn draw_crossplay(
         ("sans-serif", 13),
     ))
     .map_err(draw_err)?;
-    let label_font = ("sans-serif", 13).into_font();
-    let value_size = if cell >= 80 { 22 } else { 13 };
-    for (a, row) in matrix.iter().enumerate() {
-        let y = top + cell * a as i32;
-        root.draw(&Text::new(
-            labels[a].clone(),
-            (10, y + cell / 2 - 7),
-            label_font.clone(),
+    Ok(())
+}
+
+/// Run `a`'s `label` in `font`, left of its row and (rotated) above its column.
+fn draw_crossplay_labels(
+    root: &Area<'_>,
+    layout: &CrossplayLayout,
+    a: usize,
+    label: &str,
+    font: &FontDesc<'_>,
+) -> Result<(), String> {
+    let CrossplayLayout {
+        cell, left, top, ..
+    } = *layout;
+    let y = top + cell * a as i32;
+    root.draw(&Text::new(
+        label.to_owned(),
+        (10, y + cell / 2 - 7),
+        font.clone(),
+    ))
+    .map_err(draw_err)?;
+    root.draw(&Text::new(
+        label.to_owned(),
+        (left + cell * a as i32 + cell / 2 - 7, top - 8),
+        font.clone().transform(FontTransform::Rotate270),
+    ))
+    .map_err(draw_err)?;
+    Ok(())
+}
+
+/// The cell of row `a` and column `b`: shaded by the fraction `v` (white to dark blue), outlined in
+/// red on the diagonal, with the percentage written in.
+fn draw_crossplay_cell(
+    root: &Area<'_>,
+    layout: &CrossplayLayout,
+    a: usize,
+    b: usize,
+    v: f64,
+) -> Result<(), String> {
+    let CrossplayLayout {
+        cell,
+        left,
+        top,
+        value_size,
+        ..
+    } = *layout;
+    let y = top + cell * a as i32;
+    let x = left + cell * b as i32;
+    let shade = |white: f64, full: f64| (white + (full - white) * v.clamp(0.0, 1.0)) as u8;
+    let fill = RGBColor(shade(255.0, 8.0), shade(255.0, 48.0), shade(255.0, 107.0));
+    root.draw(&Rectangle::new(
+        [(x, y), (x + cell - 1, y + cell - 1)],
+        fill.filled(),
+    ))
+    .map_err(draw_err)?;
+    if a == b {
+        root.draw(&Rectangle::new(
+            [(x, y), (x + cell - 1, y + cell - 1)],
+            RGBColor(214, 39, 40).stroke_width(2),
         ))
         .map_err(draw_err)?;
-        root.draw(&Text::new(
-            labels[a].clone(),
-            (left + cell * a as i32 + cell / 2 - 7, top - 8),
-            label_font.clone().transform(FontTransform::Rotate270),
-        ))
-        .map_err(draw_err)?;
-        for (b, &v) in row.iter().enumerate() {
-            let x = left + cell * b as i32;
-            let shade = |white: f64, full: f64| (white + (full - white) * v.clamp(0.0, 1.0)) as u8;
-            let fill = RGBColor(shade(255.0, 8.0), shade(255.0, 48.0), shade(255.0, 107.0));
-            root.draw(&Rectangle::new(
-                [(x, y), (x + cell - 1, y + cell - 1)],
-                fill.filled(),
-            ))
-            .map_err(draw_err)?;
-            if a == b {
-                root.draw(&Rectangle::new(
-                    [(x, y), (x + cell - 1, y + cell - 1)],
-                    RGBColor(214, 39, 40).stroke_width(2),
-                ))
-                .map_err(draw_err)?;
-            }
-            let text_color = if v > 0.5 { WHITE } else { BLACK };
-            let style = TextStyle::from(("sans-serif", value_size).into_font()).color(&text_color);
-            let label = format!("{:.0}", 100.0 * v);
-            let width = value_size * label.len() as i32 / 2;
-            root.draw(&Text::new(
-                label,
-                (x + cell / 2 - width / 2, y + cell / 2 - value_size / 2),
-                style,
-            ))
-            .map_err(draw_err)?;
-        }
     }
-    // Scheme boundaries: a line before every run whose group differs from the previous one.
+    let text_color = if v > 0.5 { WHITE } else { BLACK };
+    let style = TextStyle::from(("sans-serif", value_size).into_font()).color(&text_color);
+    let label = format!("{:.0}", 100.0 * v);
+    let width = value_size * label.len() as i32 / 2;
+    root.draw(&Text::new(
+        label,
+        (x + cell / 2 - width / 2, y + cell / 2 - value_size / 2),
+        style,
+    ))
+    .map_err(draw_err)?;
+    Ok(())
+}
+
+/// Scheme boundaries: a line before every run whose group (in `groups`) differs from the previous
+/// one, across the rows and across the columns.
+fn draw_scheme_boundaries(
+    root: &Area<'_>,
+    layout: &CrossplayLayout,
+    groups: &[&str],
+) -> Result<(), String> {
+    let CrossplayLayout {
+        n, cell, left, top, ..
+    } = *layout;
     let end = cell * n as i32;
     for k in 1..n {
         if groups.get(k) != groups.get(k - 1) {
@@ -378,7 +467,7 @@ fn draw_crossplay(
             .map_err(draw_err)?;
         }
     }
-    root.present().map_err(draw_err)
+    Ok(())
 }
 
 /// One bar of [`bar_chart`]: a mean and the half-length of its error bar (a standard deviation).
