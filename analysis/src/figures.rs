@@ -563,39 +563,58 @@ fn draw_bars(
         .map_err(draw_err)?;
     let width = 0.8 / n_series as f64;
     for (g, group) in groups.iter().enumerate() {
-        for (k, bar) in group.bars.iter().enumerate() {
-            let x0 = g as f64 + 0.1 + width * k as f64;
-            let (fill, outline) = bar_style(k);
-            chart
-                .draw_series([
-                    Rectangle::new([(x0, 0.0), (x0 + width * 0.9, bar.mean)], fill),
-                    Rectangle::new(
-                        [(x0, 0.0), (x0 + width * 0.9, bar.mean)],
-                        outline.stroke_width(1),
-                    ),
-                ])
-                .map_err(draw_err)?;
-            let xc = x0 + width * 0.45;
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![
-                        (xc, (bar.mean - bar.std).max(0.0)),
-                        (xc, (bar.mean + bar.std).min(1.0)),
-                    ],
-                    BLACK.stroke_width(2),
-                )))
-                .map_err(draw_err)?;
-        }
-        // the label under the axis, centred on the group (pixel coordinates of the plot area)
-        let (px, py) = chart.backend_coord(&(g as f64 + 0.5, 0.0));
-        let style = ("sans-serif", 18)
-            .into_font()
-            .into_text_style(&plot)
-            .pos(Pos::new(HPos::Center, VPos::Top));
-        plot.draw(&Text::new(group.label.clone(), (px, py + 8), style))
+        draw_bar_group(&mut chart, &plot, g, group, width)?;
+    }
+    draw_bar_legend(&legend, series)?;
+    root.present().map_err(draw_err)
+}
+
+/// Group `g` of the bar chart: its bars (each `width` wide, in the colours of their series) with
+/// their error bars, and its label under the axis of `plot`.
+fn draw_bar_group(
+    chart: &mut Chart<'_, '_>,
+    plot: &Area<'_>,
+    g: usize,
+    group: &BarGroup,
+    width: f64,
+) -> Result<(), String> {
+    for (k, bar) in group.bars.iter().enumerate() {
+        let x0 = g as f64 + 0.1 + width * k as f64;
+        let (fill, outline) = bar_style(k);
+        chart
+            .draw_series([
+                Rectangle::new([(x0, 0.0), (x0 + width * 0.9, bar.mean)], fill),
+                Rectangle::new(
+                    [(x0, 0.0), (x0 + width * 0.9, bar.mean)],
+                    outline.stroke_width(1),
+                ),
+            ])
+            .map_err(draw_err)?;
+        let xc = x0 + width * 0.45;
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![
+                    (xc, (bar.mean - bar.std).max(0.0)),
+                    (xc, (bar.mean + bar.std).min(1.0)),
+                ],
+                BLACK.stroke_width(2),
+            )))
             .map_err(draw_err)?;
     }
-    // the legend: two series (ours, the paper's) per row
+    // the label under the axis, centred on the group (pixel coordinates of the plot area)
+    let (px, py) = chart.backend_coord(&(g as f64 + 0.5, 0.0));
+    let style = ("sans-serif", 18)
+        .into_font()
+        .into_text_style(plot)
+        .pos(Pos::new(HPos::Center, VPos::Top));
+    plot.draw(&Text::new(group.label.clone(), (px, py + 8), style))
+        .map_err(draw_err)?;
+    Ok(())
+}
+
+/// The bar chart's legend into `legend`: a swatch and the name of each of `series`, two (ours, the
+/// paper's) per row.
+fn draw_bar_legend(legend: &Area<'_>, series: &[&str]) -> Result<(), String> {
     for (k, name) in series.iter().enumerate() {
         let (fill, outline) = bar_style(k);
         let x = 90 + (k % 2) as i32 * 330;
@@ -617,7 +636,7 @@ fn draw_bars(
             ))
             .map_err(draw_err)?;
     }
-    root.present().map_err(draw_err)
+    Ok(())
 }
 
 /// One line of [`line_chart`]: a name and its (x, y) points.
