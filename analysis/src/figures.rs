@@ -11,6 +11,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{FontStyle, FontTransform, register_font};
@@ -25,6 +27,12 @@ const FONT_CANDIDATES: [&str; 3] = [
     "/usr/share/fonts/dejavu/DejaVuSans.ttf",
     "/usr/share/fonts/TTF/DejaVuSans.ttf",
 ];
+/// A drawing area of a bitmap, in pixels.
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+/// A chart with two `f64` axes on a bitmap.
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
 const FEATURE_COLORS: [RGBColor; 4] = [
     RGBColor(120, 120, 120),
     RGBColor(31, 119, 180),
@@ -87,49 +95,76 @@ fn draw_readout(readout: &Readout, path: &Path) -> Result<(), String> {
     let panels = body.margin(0, 0, 10, 30).split_evenly((n, n));
     let last = readout.steps.saturating_sub(1) as f64;
     for (k, area) in panels.iter().enumerate() {
-        let (i, j) = (k / n, k % n);
-        let relation = if i == j { "own" } else { "other" };
-        let mut chart = ChartBuilder::on(area)
-            .caption(
-                format!("agent {} reads agent {} ({relation})", i + 1, j + 1),
-                ("sans-serif", 18),
-            )
-            .margin(8)
-            .x_label_area_size(34)
-            .y_label_area_size(44)
-            .build_cartesian_2d(0.0..last.max(1.0), 0.0..1.0)
-            .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .x_desc("timestep")
-            .y_desc("test accuracy")
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .label_style(("sans-serif", 13))
-            .axis_desc_style(("sans-serif", 14))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(draw_err)?;
-        for (f, color) in Feature::ALL.iter().zip(FEATURE_COLORS) {
-            let points: Vec<(f64, f64)> = (0..readout.steps)
-                .map(|t| (t as f64, readout.get(i, j, t, *f, Split::Test)))
-                .filter(|(_, a)| a.is_finite())
-                .collect();
-            chart
-                .draw_series(LineSeries::new(points, color.stroke_width(2)))
-                .map_err(draw_err)?;
-        }
-        let chance = readout.chance[j];
-        if chance.is_finite() {
-            let dashes = (0..readout.steps.max(2) - 1).step_by(2).map(|t| {
-                PathElement::new(
-                    vec![(t as f64, chance), ((t as f64 + 1.0).min(last), chance)],
-                    BLACK.stroke_width(1),
-                )
-            });
-            chart.draw_series(dashes).map_err(draw_err)?;
-        }
+        draw_readout_panel(readout, k / n, k % n, last, area)?;
     }
-    // legend: one swatch per feature, and chance
+    draw_readout_legend(&legend)?;
+    root.present().map_err(draw_err)
+}
+
+/// Panel (`i`, `j`) of the readout grid into `area`: agent `i` reading agent `j`'s target, test
+/// accuracy against the timestep (0 to `last`) for each feature set, and chance dashed.
+fn draw_readout_panel(
+    readout: &Readout,
+    i: usize,
+    j: usize,
+    last: f64,
+    area: &Area<'_>,
+) -> Result<(), String> {
+    let relation = if i == j { "own" } else { "other" };
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            format!("agent {} reads agent {} ({relation})", i + 1, j + 1),
+            ("sans-serif", 18),
+        )
+        .margin(8)
+        .x_label_area_size(34)
+        .y_label_area_size(44)
+        .build_cartesian_2d(0.0..last.max(1.0), 0.0..1.0)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("timestep")
+        .y_desc("test accuracy")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(draw_err)?;
+    for (f, color) in Feature::ALL.iter().zip(FEATURE_COLORS) {
+        let points: Vec<(f64, f64)> = (0..readout.steps)
+            .map(|t| (t as f64, readout.get(i, j, t, *f, Split::Test)))
+            .filter(|(_, a)| a.is_finite())
+            .collect();
+        chart
+            .draw_series(LineSeries::new(points, color.stroke_width(2)))
+            .map_err(draw_err)?;
+    }
+    draw_chance_dashes(&mut chart, readout.chance[j], readout.steps, last)
+}
+
+/// The chance level `chance` (if finite) as a dashed line over the `steps` timesteps of `chart`, one
+/// dash every other step, cut at `last`.
+fn draw_chance_dashes(
+    chart: &mut Chart<'_, '_>,
+    chance: f64,
+    steps: usize,
+    last: f64,
+) -> Result<(), String> {
+    if chance.is_finite() {
+        let dashes = (0..steps.max(2) - 1).step_by(2).map(|t| {
+            PathElement::new(
+                vec![(t as f64, chance), ((t as f64 + 1.0).min(last), chance)],
+                BLACK.stroke_width(1),
+            )
+        });
+        chart.draw_series(dashes).map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// The readout grid's legend into `legend`: one swatch per feature set, and chance.
+fn draw_readout_legend(legend: &Area<'_>) -> Result<(), String> {
     let items: Vec<(String, RGBColor)> = Feature::ALL
         .iter()
         .zip(FEATURE_COLORS)
@@ -152,7 +187,7 @@ fn draw_readout(readout: &Readout, path: &Path) -> Result<(), String> {
             .map_err(draw_err)?;
         x += 60 + 11 * label.len() as i32;
     }
-    root.present().map_err(draw_err)
+    Ok(())
 }
 
 /// Draws the Sheldon table as a heatmap into `path`.
@@ -259,17 +294,66 @@ fn draw_crossplay(
     episodes: u64,
     path: &Path,
 ) -> Result<(), String> {
-    let n = matrix.len();
-    let cell = if n <= 6 { 90i32 } else { 44 };
-    let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as i32;
-    let margin = 20 + 8 * longest.min(40);
-    let (left, top) = (margin, 70 + margin);
-    let size = (
-        (left + cell * n as i32 + 30) as u32,
-        (top + cell * n as i32 + 30) as u32,
-    );
-    let root = BitMapBackend::new(path, size).into_drawing_area();
+    let layout = CrossplayLayout::new(labels, matrix.len());
+    let root = BitMapBackend::new(path, layout.size()).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
+    draw_crossplay_titles(&root, episodes)?;
+    let label_font = ("sans-serif", 13).into_font();
+    for (a, row) in matrix.iter().enumerate() {
+        draw_crossplay_labels(&root, &layout, a, &labels[a], &label_font)?;
+        for (b, &v) in row.iter().enumerate() {
+            draw_crossplay_cell(&root, &layout, a, b, v)?;
+        }
+    }
+    draw_scheme_boundaries(&root, &layout, groups)?;
+    root.present().map_err(draw_err)
+}
+
+/// Where the cross-play heatmap's parts go, in pixels.
+#[derive(Debug, Clone, Copy)]
+struct CrossplayLayout {
+    /// Runs: rows and columns of the matrix.
+    n: usize,
+    /// The side of a cell.
+    cell: i32,
+    /// The x of the first column (room for the row labels).
+    left: i32,
+    /// The y of the first row (room for the titles and the column labels).
+    top: i32,
+    /// The font size of the values written in the cells.
+    value_size: i32,
+}
+
+impl CrossplayLayout {
+    /// The layout of `n` runs labelled by `labels`: large cells for up to 6 runs, margins for the
+    /// longest label (up to 40 characters).
+    fn new(labels: &[String], n: usize) -> Self {
+        let cell = if n <= 6 { 90i32 } else { 44 };
+        let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as i32;
+        let margin = 20 + 8 * longest.min(40);
+        let (left, top) = (margin, 70 + margin);
+        let value_size = if cell >= 80 { 22 } else { 13 };
+        Self {
+            n,
+            cell,
+            left,
+            top,
+            value_size,
+        }
+    }
+
+    /// The picture's width and height.
+    fn size(&self) -> (u32, u32) {
+        (
+            (self.left + self.cell * self.n as i32 + 30) as u32,
+            (self.top + self.cell * self.n as i32 + 30) as u32,
+        )
+    }
+}
+
+/// The cross-play heatmap's title (with the `episodes` per cell) and the line that explains rows and
+/// columns.
+fn draw_crossplay_titles(root: &Area<'_>, episodes: u64) -> Result<(), String> {
     let title = format!(
         "Cross-play: % of {episodes} episodes fully covered (row agent with the column's partners)"
     );
@@ -281,51 +365,91 @@ fn draw_crossplay(
         ("sans-serif", 13),
     ))
     .map_err(draw_err)?;
-    let label_font = ("sans-serif", 13).into_font();
-    let value_size = if cell >= 80 { 22 } else { 13 };
-    for (a, row) in matrix.iter().enumerate() {
-        let y = top + cell * a as i32;
-        root.draw(&Text::new(
-            labels[a].clone(),
-            (10, y + cell / 2 - 7),
-            label_font.clone(),
+    Ok(())
+}
+
+/// Run `a`'s `label` in `font`, left of its row and (rotated) above its column.
+fn draw_crossplay_labels(
+    root: &Area<'_>,
+    layout: &CrossplayLayout,
+    a: usize,
+    label: &str,
+    font: &FontDesc<'_>,
+) -> Result<(), String> {
+    let CrossplayLayout {
+        cell, left, top, ..
+    } = *layout;
+    let y = top + cell * a as i32;
+    root.draw(&Text::new(
+        label.to_owned(),
+        (10, y + cell / 2 - 7),
+        font.clone(),
+    ))
+    .map_err(draw_err)?;
+    root.draw(&Text::new(
+        label.to_owned(),
+        (left + cell * a as i32 + cell / 2 - 7, top - 8),
+        font.clone().transform(FontTransform::Rotate270),
+    ))
+    .map_err(draw_err)?;
+    Ok(())
+}
+
+/// The cell of row `a` and column `b`: shaded by the fraction `v` (white to dark blue), outlined in
+/// red on the diagonal, with the percentage written in.
+fn draw_crossplay_cell(
+    root: &Area<'_>,
+    layout: &CrossplayLayout,
+    a: usize,
+    b: usize,
+    v: f64,
+) -> Result<(), String> {
+    let CrossplayLayout {
+        cell,
+        left,
+        top,
+        value_size,
+        ..
+    } = *layout;
+    let y = top + cell * a as i32;
+    let x = left + cell * b as i32;
+    let shade = |white: f64, full: f64| (white + (full - white) * v.clamp(0.0, 1.0)) as u8;
+    let fill = RGBColor(shade(255.0, 8.0), shade(255.0, 48.0), shade(255.0, 107.0));
+    root.draw(&Rectangle::new(
+        [(x, y), (x + cell - 1, y + cell - 1)],
+        fill.filled(),
+    ))
+    .map_err(draw_err)?;
+    if a == b {
+        root.draw(&Rectangle::new(
+            [(x, y), (x + cell - 1, y + cell - 1)],
+            RGBColor(214, 39, 40).stroke_width(2),
         ))
         .map_err(draw_err)?;
-        root.draw(&Text::new(
-            labels[a].clone(),
-            (left + cell * a as i32 + cell / 2 - 7, top - 8),
-            label_font.clone().transform(FontTransform::Rotate270),
-        ))
-        .map_err(draw_err)?;
-        for (b, &v) in row.iter().enumerate() {
-            let x = left + cell * b as i32;
-            let shade = |white: f64, full: f64| (white + (full - white) * v.clamp(0.0, 1.0)) as u8;
-            let fill = RGBColor(shade(255.0, 8.0), shade(255.0, 48.0), shade(255.0, 107.0));
-            root.draw(&Rectangle::new(
-                [(x, y), (x + cell - 1, y + cell - 1)],
-                fill.filled(),
-            ))
-            .map_err(draw_err)?;
-            if a == b {
-                root.draw(&Rectangle::new(
-                    [(x, y), (x + cell - 1, y + cell - 1)],
-                    RGBColor(214, 39, 40).stroke_width(2),
-                ))
-                .map_err(draw_err)?;
-            }
-            let text_color = if v > 0.5 { WHITE } else { BLACK };
-            let style = TextStyle::from(("sans-serif", value_size).into_font()).color(&text_color);
-            let label = format!("{:.0}", 100.0 * v);
-            let width = value_size * label.len() as i32 / 2;
-            root.draw(&Text::new(
-                label,
-                (x + cell / 2 - width / 2, y + cell / 2 - value_size / 2),
-                style,
-            ))
-            .map_err(draw_err)?;
-        }
     }
-    // Scheme boundaries: a line before every run whose group differs from the previous one.
+    let text_color = if v > 0.5 { WHITE } else { BLACK };
+    let style = TextStyle::from(("sans-serif", value_size).into_font()).color(&text_color);
+    let label = format!("{:.0}", 100.0 * v);
+    let width = value_size * label.len() as i32 / 2;
+    root.draw(&Text::new(
+        label,
+        (x + cell / 2 - width / 2, y + cell / 2 - value_size / 2),
+        style,
+    ))
+    .map_err(draw_err)?;
+    Ok(())
+}
+
+/// Scheme boundaries: a line before every run whose group (in `groups`) differs from the previous
+/// one, across the rows and across the columns.
+fn draw_scheme_boundaries(
+    root: &Area<'_>,
+    layout: &CrossplayLayout,
+    groups: &[&str],
+) -> Result<(), String> {
+    let CrossplayLayout {
+        n, cell, left, top, ..
+    } = *layout;
     let end = cell * n as i32;
     for k in 1..n {
         if groups.get(k) != groups.get(k - 1) {
@@ -343,7 +467,7 @@ fn draw_crossplay(
             .map_err(draw_err)?;
         }
     }
-    root.present().map_err(draw_err)
+    Ok(())
 }
 
 /// One bar of [`bar_chart`]: a mean and the half-length of its error bar (a standard deviation).
@@ -439,39 +563,58 @@ fn draw_bars(
         .map_err(draw_err)?;
     let width = 0.8 / n_series as f64;
     for (g, group) in groups.iter().enumerate() {
-        for (k, bar) in group.bars.iter().enumerate() {
-            let x0 = g as f64 + 0.1 + width * k as f64;
-            let (fill, outline) = bar_style(k);
-            chart
-                .draw_series([
-                    Rectangle::new([(x0, 0.0), (x0 + width * 0.9, bar.mean)], fill),
-                    Rectangle::new(
-                        [(x0, 0.0), (x0 + width * 0.9, bar.mean)],
-                        outline.stroke_width(1),
-                    ),
-                ])
-                .map_err(draw_err)?;
-            let xc = x0 + width * 0.45;
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![
-                        (xc, (bar.mean - bar.std).max(0.0)),
-                        (xc, (bar.mean + bar.std).min(1.0)),
-                    ],
-                    BLACK.stroke_width(2),
-                )))
-                .map_err(draw_err)?;
-        }
-        // the label under the axis, centred on the group (pixel coordinates of the plot area)
-        let (px, py) = chart.backend_coord(&(g as f64 + 0.5, 0.0));
-        let style = ("sans-serif", 18)
-            .into_font()
-            .into_text_style(&plot)
-            .pos(Pos::new(HPos::Center, VPos::Top));
-        plot.draw(&Text::new(group.label.clone(), (px, py + 8), style))
+        draw_bar_group(&mut chart, &plot, g, group, width)?;
+    }
+    draw_bar_legend(&legend, series)?;
+    root.present().map_err(draw_err)
+}
+
+/// Group `g` of the bar chart: its bars (each `width` wide, in the colours of their series) with
+/// their error bars, and its label under the axis of `plot`.
+fn draw_bar_group(
+    chart: &mut Chart<'_, '_>,
+    plot: &Area<'_>,
+    g: usize,
+    group: &BarGroup,
+    width: f64,
+) -> Result<(), String> {
+    for (k, bar) in group.bars.iter().enumerate() {
+        let x0 = g as f64 + 0.1 + width * k as f64;
+        let (fill, outline) = bar_style(k);
+        chart
+            .draw_series([
+                Rectangle::new([(x0, 0.0), (x0 + width * 0.9, bar.mean)], fill),
+                Rectangle::new(
+                    [(x0, 0.0), (x0 + width * 0.9, bar.mean)],
+                    outline.stroke_width(1),
+                ),
+            ])
+            .map_err(draw_err)?;
+        let xc = x0 + width * 0.45;
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![
+                    (xc, (bar.mean - bar.std).max(0.0)),
+                    (xc, (bar.mean + bar.std).min(1.0)),
+                ],
+                BLACK.stroke_width(2),
+            )))
             .map_err(draw_err)?;
     }
-    // the legend: two series (ours, the paper's) per row
+    // the label under the axis, centred on the group (pixel coordinates of the plot area)
+    let (px, py) = chart.backend_coord(&(g as f64 + 0.5, 0.0));
+    let style = ("sans-serif", 18)
+        .into_font()
+        .into_text_style(plot)
+        .pos(Pos::new(HPos::Center, VPos::Top));
+    plot.draw(&Text::new(group.label.clone(), (px, py + 8), style))
+        .map_err(draw_err)?;
+    Ok(())
+}
+
+/// The bar chart's legend into `legend`: a swatch and the name of each of `series`, two (ours, the
+/// paper's) per row.
+fn draw_bar_legend(legend: &Area<'_>, series: &[&str]) -> Result<(), String> {
     for (k, name) in series.iter().enumerate() {
         let (fill, outline) = bar_style(k);
         let x = 90 + (k % 2) as i32 * 330;
@@ -493,7 +636,7 @@ fn draw_bars(
             ))
             .map_err(draw_err)?;
     }
-    root.present().map_err(draw_err)
+    Ok(())
 }
 
 /// One line of [`line_chart`]: a name and its (x, y) points.
