@@ -335,15 +335,28 @@ fn results() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../results")
 }
 
+/// Every `runs/` folder of a grid under `dir`, at any depth.
+fn runs_folders(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if !path.is_dir() {
+            continue;
+        }
+        if path.file_name().is_some_and(|n| n == "runs") {
+            found.push(path);
+        } else {
+            found.extend(runs_folders(&path));
+        }
+    }
+    found
+}
+
 #[test]
 fn committed_run_directories_name_their_files_relative_to_themselves() {
     let mut checked = 0;
-    for grid in std::fs::read_dir(results()).unwrap() {
-        let runs = grid.unwrap().path().join("runs");
-        let Ok(entries) = std::fs::read_dir(&runs) else {
-            continue;
-        };
-        for run in entries {
+    for runs in runs_folders(&results()) {
+        for run in std::fs::read_dir(&runs).unwrap() {
             let run = run.unwrap().path();
             if let Ok(file) = common::config::ConfigFile::load(&run.join("config.toml")) {
                 for m in file.run.population.iter().flat_map(|p| &p.members) {
@@ -362,11 +375,11 @@ fn committed_run_directories_name_their_files_relative_to_themselves() {
                 &json["readout"]["figure"],
             ];
             for p in paths.into_iter().filter_map(serde_json::Value::as_str) {
-                assert!(
-                    Path::new(p).is_relative() && !p.starts_with(".."),
-                    "{}: {p}",
-                    run.display()
-                );
+                // inside the run directory and named from it, not from where a command ran
+                let inside = Path::new(p).is_relative()
+                    && !p.starts_with("..")
+                    && !Path::new(p).starts_with("results");
+                assert!(inside, "{}: {p}", run.display());
                 checked += 1;
             }
         }
