@@ -16,7 +16,6 @@ use common::config::ConfigFile;
 use common::config::RunConfig;
 use common::error::CommonError;
 use common::run_dir::RunDir;
-use common::seating::SeatingRule;
 use iceoryx2::port::SendError;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -276,17 +275,8 @@ fn first_core(
     } else {
         None
     };
-    let rule = SeatingRule::training(run);
-    let rollout = match saved {
-        Some(saved) => Rollout::resume(run.env, run.train.episode_len, rule, saved),
-        None => Rollout::new(
-            run.env,
-            run.train.episode_len,
-            RolloutRngs::derive(run.train.seed, id as u64, args.generation),
-            rule,
-            None,
-        ),
-    };
+    let rngs = RolloutRngs::derive(run.train.seed, id as u64, args.generation);
+    let rollout = Rollout::for_run(run, rngs, saved);
     // a population's frozen partners: loaded once from their checkpoints, never sent
     let partners = common::population::partner_actors(run, &run_dir.root)?;
     let mut core = ActorCore::new(args.actor_id, rollout, actors, partners);

@@ -10,9 +10,10 @@
 //! which is where [`Rollout::resume`] resets from to continue exactly at an episode boundary.
 
 pub use common::checkpoint::{RolloutRngs, SavedRollout};
+use common::config::RunConfig;
 use common::policy::{ActionMode, Policy};
 use common::seating::{Seating, SeatingRule};
-use common::transition::TransitionLayout;
+use common::transition::{LANDMARK_PENDING, NO_LANDMARK, TransitionLayout};
 use mpe::{ACTION_DIM, EnvConfig, SimpleSpread};
 
 /// What one finished episode looked like (for the learning curve).
@@ -48,6 +49,8 @@ pub struct Rollout {
     sums: EpisodeSums,
     rule: SeatingRule,
     seating: Seating,
+    /// Scratch for the final cover (n × L), with the intention objective's labels.
+    cover: Vec<bool>,
     /// The rollout's random streams, current (what a batch header and a checkpoint carry).
     pub rngs: RolloutRngs,
 }
@@ -87,8 +90,36 @@ impl Rollout {
             sums: EpisodeSums::default(),
             rule,
             seating,
+            cover: vec![false; env_config.n_agents * env_config.n_landmarks],
             rngs,
         }
+    }
+
+    /// The training rollout of `run`: resumed from `saved` when given, otherwise fresh from `rngs`;
+    /// its records of `TransitionLayout::for_run(run)`.
+    pub fn for_run(run: &RunConfig, rngs: RolloutRngs, saved: Option<SavedRollout>) -> Self {
+        let (env, episode_len, rule) = (run.env, run.train.episode_len, SeatingRule::training(run));
+        let rollout = match saved {
+            Some(saved) => Self::resume(env, episode_len, rule, saved),
+            None => Self::new(env, episode_len, rngs, rule, None),
+        };
+        rollout.with_layout(TransitionLayout::for_run(run))
+    }
+
+    /// The same rollout writing records of `layout` (`TransitionLayout::for_run` of its run: with the
+    /// final landmarks when the run has the intention objective).
+    pub fn with_layout(mut self, layout: TransitionLayout) -> Self {
+        assert_eq!(
+            (layout.n_agents, layout.obs_dim, layout.partner_actions),
+            (
+                self.layout.n_agents,
+                self.layout.obs_dim,
+                self.layout.partner_actions
+            ),
+            "a layout of another environment or scheme"
+        );
+        self.layout = layout;
+        self
     }
 
     /// A rollout that continues from a checkpoint. Saved at an episode boundary, it is the rollout the
@@ -194,6 +225,10 @@ impl Rollout {
         self.rule
             .after_step(terminal, &mut self.rngs.scheme, &mut self.seating);
         self.seating.write(&mut record[self.layout.next_seating()]);
+        if self.layout.final_landmarks {
+            let out = &mut record[self.layout.final_landmarks()];
+            write_final_landmarks(&self.env, terminal, &mut self.cover, out);
+        }
 
         self.sums.reward += out.rewards.iter().sum::<f64>() / n as f64;
         let self_hits = if self.env.config().self_collision {
@@ -219,6 +254,25 @@ impl Rollout {
         start_episode(&mut self.env, &mut self.rngs);
         self.env.observe_all(&mut self.obs);
         Some(stats)
+    }
+}
+
+/// The intention objective's labels into `out` (n floats, `common::transition`): at an episode's
+/// last step, the landmark each agent covers (the one within 0.1, or [`NO_LANDMARK`]); before it,
+/// pending. `cover` is scratch of n × L.
+fn write_final_landmarks(env: &SimpleSpread, terminal: bool, cover: &mut [bool], out: &mut [f32]) {
+    if !terminal {
+        out.fill(LANDMARK_PENDING);
+        return;
+    }
+    env.cover(cover);
+    let m = env.config().n_landmarks;
+    for (label, covers) in out.iter_mut().zip(cover.chunks_exact(m)) {
+        let mut covered = (0..m).filter(|&l| covers[l]);
+        *label = match (covered.next(), covered.next()) {
+            (Some(l), None) => l as f32,
+            _ => NO_LANDMARK,
+        };
     }
 }
 

@@ -12,7 +12,9 @@ use serde::{Deserialize, Serialize};
 use crate::config::RunConfig;
 use crate::error::{CommonError, io_error};
 use crate::seating::Seating;
-use nn::adam::Adam;
+use mpe::EnvConfig;
+use nn::adam::{Adam, AdamConfig};
+use nn::linear_head::{LinearHead, LinearHeadShape};
 use nn::{Mlp, MlpShape};
 use rng::ProjectRng;
 
@@ -21,9 +23,11 @@ pub const CHECKPOINT_MAGIC: &[u8; 8] = b"INTCKPT\0";
 /// Version of the checkpoint payload; bumped whenever a stored struct changes.
 /// 2: the training schemes (scheme options in the config, every trainer, the scheme streams).
 /// 3: exact resume (each rollout's environment stream at its episode start, and whether it stopped
-/// there). 4: the population scheme's partners in the config. Formats 2 and 3 are still read (see
-/// [`format2`], [`format3`]).
-pub const CHECKPOINT_FORMAT: u32 = 4;
+/// there). 4: the population scheme's partners in the config. 5: the intention objective (its
+/// config and every trainer's head), written only by runs that have it: a run without it still
+/// writes format 4, byte for byte. Formats 2 to 4 are still read (see [`format2`], [`format3`],
+/// [`format4`]).
+pub const CHECKPOINT_FORMAT: u32 = 5;
 const HEADER_LEN: usize = 8 + 4 + 8 + 8;
 
 /// One trainer: online and target networks and the two optimisers. A checkpoint holds every trainer
@@ -42,6 +46,38 @@ pub struct AgentState {
     pub actor_opt: Adam,
     /// Adam state of the critic's parameters.
     pub critic_opt: Adam,
+    /// The intention head and its optimiser, when the run has the objective (`RunConfig::intention`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub intention: Option<IntentionHead>,
+}
+
+/// One trainer's intention head (`nn::linear_head`): from the actor's h₁ to the logits of every
+/// other agent's final landmark (n − 1 groups of L), with its own Adam state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IntentionHead {
+    /// The linear head.
+    pub head: LinearHead,
+    /// Adam state of its parameters.
+    pub opt: Adam,
+}
+
+impl IntentionHead {
+    /// The head's shape for `env` and `hidden` units: n − 1 groups of L landmarks.
+    pub fn shape(env: &EnvConfig, hidden: usize) -> LinearHeadShape {
+        LinearHeadShape {
+            input: hidden,
+            groups: env.n_agents - 1,
+            classes: env.n_landmarks,
+        }
+    }
+
+    /// A zero head with zeroed Adam moments.
+    pub fn new(shape: LinearHeadShape, adam: AdamConfig) -> Self {
+        Self {
+            head: LinearHead::zeros(shape),
+            opt: Adam::new(adam, shape.n_params()),
+        }
+    }
 }
 
 /// Why a path given for a run or a checkpoint ([`Checkpoint::file_of`]) names no checkpoint.
@@ -210,8 +246,9 @@ fn decode<T: serde::de::DeserializeOwned>(payload: &[u8], path: &Path) -> Result
 mod format2 {
     use serde::Deserialize;
 
+    use super::Progress;
     use super::format3::RunConfig;
-    use super::{AgentState, Progress};
+    use super::format4::AgentState;
     use crate::seating::Seating;
     use rng::ProjectRng;
 
@@ -257,7 +294,7 @@ mod format2 {
             Self {
                 config: c.config.into(),
                 progress: c.progress,
-                agents: c.agents,
+                agents: c.agents.into_iter().map(Into::into).collect(),
                 rngs: super::TrainRngs {
                     replay: c.rngs.replay,
                     update_noise: c.rngs.update_noise,
@@ -275,7 +312,8 @@ mod format2 {
 mod format3 {
     use serde::Deserialize;
 
-    use super::{AgentState, Progress, TrainRngs};
+    use super::format4::AgentState;
+    use super::{Progress, TrainRngs};
     use crate::config::{MaddpgConfig, SchemeOptions, TrainConfig};
     use mpe::EnvConfig;
 
@@ -300,6 +338,7 @@ mod format3 {
                 train: c.train,
                 scheme_options: c.scheme_options,
                 population: None,
+                intention: None,
             }
         }
     }
@@ -317,26 +356,151 @@ mod format3 {
             Self {
                 config: c.config.into(),
                 progress: c.progress,
-                agents: c.agents,
+                agents: c.agents.into_iter().map(Into::into).collect(),
                 rngs: c.rngs,
             }
         }
     }
 }
 
+/// The payload of format 4: no intention objective (and what runs without it still write).
+mod format4 {
+    use serde::Deserialize;
+
+    use super::{Progress, TrainRngs};
+    use crate::config::{MaddpgConfig, PopulationConfig, SchemeOptions, TrainConfig};
+    use mpe::EnvConfig;
+    use nn::Mlp;
+    use nn::adam::Adam;
+
+    pub const FORMAT: u32 = 4;
+
+    /// `config::RunConfig` before the intention field.
+    #[derive(Debug, Deserialize)]
+    pub struct RunConfig {
+        format: u32,
+        env: EnvConfig,
+        maddpg: MaddpgConfig,
+        train: TrainConfig,
+        scheme_options: SchemeOptions,
+        population: Option<PopulationConfig>,
+    }
+
+    impl From<RunConfig> for crate::config::RunConfig {
+        fn from(c: RunConfig) -> Self {
+            Self {
+                format: c.format,
+                env: c.env,
+                maddpg: c.maddpg,
+                train: c.train,
+                scheme_options: c.scheme_options,
+                population: c.population,
+                intention: None,
+            }
+        }
+    }
+
+    /// `checkpoint::AgentState` before the intention head.
+    #[derive(Debug, Deserialize)]
+    pub struct AgentState {
+        actor: Mlp,
+        critic: Mlp,
+        target_actor: Mlp,
+        target_critic: Mlp,
+        actor_opt: Adam,
+        critic_opt: Adam,
+    }
+
+    impl From<AgentState> for super::AgentState {
+        fn from(a: AgentState) -> Self {
+            Self {
+                actor: a.actor,
+                critic: a.critic,
+                target_actor: a.target_actor,
+                target_critic: a.target_critic,
+                actor_opt: a.actor_opt,
+                critic_opt: a.critic_opt,
+                intention: None,
+            }
+        }
+    }
+
+    #[derive(Debug, Deserialize)]
+    pub struct Checkpoint {
+        config: RunConfig,
+        progress: Progress,
+        agents: Vec<AgentState>,
+        rngs: TrainRngs,
+    }
+
+    impl From<Checkpoint> for super::Checkpoint {
+        fn from(c: Checkpoint) -> Self {
+            Self {
+                config: c.config.into(),
+                progress: c.progress,
+                agents: c.agents.into_iter().map(Into::into).collect(),
+                rngs: c.rngs,
+            }
+        }
+    }
+}
+
+/// Whether trainer `i`'s intention head is there exactly when `config` has the objective, with
+/// the shape it gives and Adam moments to match.
+fn check_intention_head(
+    head: Option<&IntentionHead>,
+    config: &RunConfig,
+    i: usize,
+) -> Result<(), String> {
+    match (head, config.intention) {
+        (None, None) => Ok(()),
+        (Some(_), None) => Err(format!(
+            "trainer {i}: an intention head, but the configuration has no intention objective"
+        )),
+        (None, Some(_)) => Err(format!(
+            "trainer {i}: no intention head, but the configuration has the intention objective"
+        )),
+        (Some(h), Some(_)) => {
+            let shape = IntentionHead::shape(&config.env, config.maddpg.hidden);
+            let n = shape.n_params();
+            if h.head.shape() != shape
+                || h.head.params().len() != n
+                || h.opt.moment_lens() != (n, n)
+            {
+                return Err(format!(
+                    "trainer {i}: intention head of shape {:?}, the configuration needs {shape:?}",
+                    h.head.shape()
+                ));
+            }
+            Ok(())
+        }
+    }
+}
+
 impl Checkpoint {
-    /// The encoded file contents.
+    /// The encoded file contents: format 5 with the intention objective, else format 4 (the
+    /// skipped `None` fields encode to nothing, so these are the bytes of before the objective).
     pub fn to_bytes(&self) -> Vec<u8> {
         let payload = bincode::serde::encode_to_vec(self, bincode::config::standard())
             .expect("a checkpoint always encodes");
-        Self::frame(&payload)
+        Self::frame(self.format(), &payload)
     }
 
-    /// A file around an encoded payload: magic, format, length and checksum, then the payload.
-    pub fn frame(payload: &[u8]) -> Vec<u8> {
+    /// The format its file is written in ([`CHECKPOINT_FORMAT`] only with the intention objective).
+    pub fn format(&self) -> u32 {
+        if self.config.intention.is_some() {
+            CHECKPOINT_FORMAT
+        } else {
+            format4::FORMAT
+        }
+    }
+
+    /// A file around an encoded payload of `format`: magic, format, length and checksum, then the
+    /// payload.
+    pub fn frame(format: u32, payload: &[u8]) -> Vec<u8> {
         let mut bytes = Vec::with_capacity(HEADER_LEN + payload.len());
         bytes.extend_from_slice(CHECKPOINT_MAGIC);
-        bytes.extend_from_slice(&CHECKPOINT_FORMAT.to_le_bytes());
+        bytes.extend_from_slice(&format.to_le_bytes());
         bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
         bytes.extend_from_slice(&fnv1a64(payload).to_le_bytes());
         bytes.extend_from_slice(payload);
@@ -357,7 +521,14 @@ impl Checkpoint {
             ));
         }
         let format = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
-        if ![format2::FORMAT, format3::FORMAT, CHECKPOINT_FORMAT].contains(&format) {
+        if ![
+            format2::FORMAT,
+            format3::FORMAT,
+            format4::FORMAT,
+            CHECKPOINT_FORMAT,
+        ]
+        .contains(&format)
+        {
             return Err(bad(
                 path,
                 format!(
@@ -387,8 +558,15 @@ impl Checkpoint {
         let checkpoint: Checkpoint = match format {
             format2::FORMAT => decode::<format2::Checkpoint>(payload, path)?.into(),
             format3::FORMAT => decode::<format3::Checkpoint>(payload, path)?.into(),
+            format4::FORMAT => decode::<format4::Checkpoint>(payload, path)?.into(),
             _ => decode(payload, path)?,
         };
+        if format == CHECKPOINT_FORMAT && checkpoint.config.intention.is_none() {
+            return Err(bad(
+                path,
+                "format 5 without an intention objective (format 4 is written without it)",
+            ));
+        }
         checkpoint
             .config
             .validate()
@@ -447,6 +625,7 @@ impl Checkpoint {
             net(&a.target_critic, critic, "target critic", i)?;
             opt(&a.actor_opt, actor, "actor", i)?;
             opt(&a.critic_opt, critic, "critic", i)?;
+            check_intention_head(a.intention.as_ref(), config, i)?;
         }
         let members = crate::seating::SeatingRule::training(config).ensemble_size;
         // the acting networks a seating may name: a population's partners follow its learners
@@ -598,6 +777,7 @@ mod tests {
                 critic: c,
                 actor_opt: Adam::new(AdamConfig::default(), actor.n_params()),
                 critic_opt: Adam::new(AdamConfig::default(), critic.n_params()),
+                intention: None,
             }
         };
         let agents = (0..3).map(|_| agent(&mut rng)).collect();
@@ -671,6 +851,83 @@ mod tests {
         }
         payload.extend(bincode::serde::encode_to_vec(&c.rngs.seatings, config).unwrap());
         framed(2, &payload)
+    }
+
+    /// The format-4 payload of `c` spelt out field by field, as it was before the intention fields.
+    fn format4_payload(c: &Checkpoint) -> Vec<u8> {
+        let config = bincode::config::standard();
+        let r = &c.config;
+        let fields = (
+            r.format,
+            r.env,
+            r.maddpg,
+            r.train.clone(),
+            r.scheme_options,
+            &r.population,
+        );
+        let mut payload = bincode::serde::encode_to_vec(fields, config).unwrap();
+        payload.extend(bincode::serde::encode_to_vec(c.progress, config).unwrap());
+        let agents: Vec<_> = c
+            .agents
+            .iter()
+            .map(|a| {
+                (
+                    &a.actor,
+                    &a.critic,
+                    &a.target_actor,
+                    &a.target_critic,
+                    &a.actor_opt,
+                    &a.critic_opt,
+                )
+            })
+            .collect();
+        payload.extend(bincode::serde::encode_to_vec(agents, config).unwrap());
+        payload.extend(bincode::serde::encode_to_vec(&c.rngs, config).unwrap());
+        payload
+    }
+
+    /// `sample()` with the intention objective and a head of nonzero weights on every trainer.
+    fn sample_with_heads() -> Checkpoint {
+        let mut c = sample();
+        c.config.intention = Some(crate::config::IntentionConfig { weight: 0.5 });
+        let shape = IntentionHead::shape(&c.config.env, c.config.maddpg.hidden);
+        for (i, a) in c.agents.iter_mut().enumerate() {
+            let mut head = IntentionHead::new(shape, AdamConfig::default());
+            head.head.params_mut()[i] = 1.5;
+            a.intention = Some(head);
+        }
+        c
+    }
+
+    #[test]
+    fn a_checkpoint_without_the_intention_objective_is_the_format_4_file_of_before() {
+        let c = sample();
+        let bytes = c.to_bytes();
+        assert_eq!(c.format(), 4);
+        assert_eq!(bytes[8..12], 4u32.to_le_bytes());
+        assert!(Checkpoint::payload_of(&bytes).unwrap() == format4_payload(&c).as_slice());
+        assert_eq!(
+            Checkpoint::from_bytes(&bytes, Path::new("v4.bin")).unwrap(),
+            c
+        );
+    }
+
+    #[test]
+    fn a_checkpoint_with_the_intention_objective_is_format_5_and_keeps_its_heads() {
+        let c = sample_with_heads();
+        let bytes = c.to_bytes();
+        assert_eq!(bytes[8..12], 5u32.to_le_bytes());
+        let back = Checkpoint::from_bytes(&bytes, Path::new("v5.bin")).unwrap();
+        assert_eq!(back, c);
+        // a head too many, or one missing, makes a file that is refused naming it
+        let mut extra = sample();
+        extra.agents[1].intention = sample_with_heads().agents[1].intention.clone();
+        let err = Checkpoint::from_bytes(&extra.to_bytes(), Path::new("x.bin")).unwrap_err();
+        assert!(err.to_string().contains("x.bin"), "{err}");
+        let mut missing = sample_with_heads();
+        missing.agents[2].intention = None;
+        let err = Checkpoint::from_bytes(&missing.to_bytes(), Path::new("y.bin")).unwrap_err();
+        assert!(err.to_string().contains("y.bin"), "{err}");
     }
 
     #[test]

@@ -172,6 +172,21 @@ pub struct PopulationMember {
     pub fingerprint: u64,
 }
 
+/// The auxiliary intention objective (docs/schemes.md, "The intention objective"): a linear head on
+/// each trainer's first hidden layer predicts every other agent's final landmark, trained with the
+/// actor. Absent (the default) it does not exist: no head, no labels, the runs of before.
+///
+/// ```text
+/// ℓ_j = W_j h₁ + b_j            for every other agent j (env order, self excluded), L logits each
+/// L_I = w · mean_{(b, j) labelled} −log softmax(ℓ_j)[y_j]     y_j: the landmark j covers at the end
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntentionConfig {
+    /// The weight w of L_I in the actor's loss (positive).
+    pub weight: f64,
+}
+
 /// Most ensemble members per agent (member ids are stored as u8 in probes.npz).
 pub const MAX_ENSEMBLE_SIZE: usize = 16;
 
@@ -475,6 +490,10 @@ pub struct RunConfig {
     /// The population scheme's partners (absent for every other scheme).
     #[serde(default)]
     pub population: Option<PopulationConfig>,
+    /// The auxiliary intention objective, if on. Skipped when absent, so a run without it encodes
+    /// exactly as before it existed (config.toml and format-4 checkpoints alike).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub intention: Option<IntentionConfig>,
 }
 
 impl Default for RunConfig {
@@ -486,6 +505,7 @@ impl Default for RunConfig {
             train: TrainConfig::default(),
             scheme_options: SchemeOptions::default(),
             population: None,
+            intention: None,
         }
     }
 }
@@ -503,8 +523,32 @@ impl RunConfig {
         validate_maddpg(&self.maddpg)?;
         validate_train(&self.train)?;
         validate_scheme_options(&self.scheme_options)?;
-        validate_population(self.population.as_ref(), self.train.scheme, &self.env)
+        validate_population(self.population.as_ref(), self.train.scheme, &self.env)?;
+        validate_intention(self.intention.as_ref(), &self.env)
     }
+}
+
+/// Checks the intention objective's weight, and that there are others to predict.
+fn validate_intention(
+    intention: Option<&IntentionConfig>,
+    env: &EnvConfig,
+) -> Result<(), CommonError> {
+    let Some(intention) = intention else {
+        return Ok(());
+    };
+    if !(intention.weight > 0.0 && intention.weight.is_finite()) {
+        return invalid(
+            "intention.weight",
+            "must be a positive number (leave the objective out to turn it off)",
+        );
+    }
+    if env.n_agents < 2 {
+        return invalid(
+            "intention",
+            "needs at least two agents (there are no others to predict)",
+        );
+    }
+    Ok(())
 }
 
 /// The [`CommonError::InvalidConfig`] that names `field` and its `problem`.

@@ -67,6 +67,7 @@ pub fn small_checkpoint(
             AgentState {
                 actor_opt: Adam::new(AdamConfig::default(), actor.n_params()),
                 critic_opt: Adam::new(AdamConfig::default(), critic.n_params()),
+                intention: None,
                 target_actor: a.clone(),
                 target_critic: c.clone(),
                 actor: a,

@@ -18,12 +18,23 @@
 //! The population scheme's records end with one more block, `partner_next_action (n·5)`: for every
 //! slot a frozen partner held, the action that partner takes at `next_obs` (its deterministic mode,
 //! the a'_j of its slot in the learners' TD target, exactly); zeros in the learners' slots.
+//!
+//! With the intention objective (`RunConfig::intention`) the records end with `final_landmark (n)`:
+//! for each env agent, the landmark it covers at the last step of the episode the record belongs to
+//! (the readout's label: the one landmark within 0.1, [`NO_LANDMARK`] for none or several). Only the
+//! last step's record knows it when it is written; the others carry [`LANDMARK_PENDING`] until the
+//! learner's replay fills them in from that last record (`learner::replay`).
 
 use std::ops::Range;
 
 use crate::config::{RunConfig, Scheme};
 use crate::seating::Seating;
 use mpe::{ACTION_DIM, EnvConfig};
+
+/// `final_landmark` of a record whose episode has not ended yet.
+pub const LANDMARK_PENDING: f32 = -1.0;
+/// `final_landmark` of an agent that covers no landmark, or several, at the end (unlabelled).
+pub const NO_LANDMARK: f32 = -2.0;
 
 /// Offsets of the blocks of a transition record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -32,8 +43,10 @@ pub struct TransitionLayout {
     pub n_agents: usize,
     /// Length of one agent's observation (reference §1.5: 18 with 3 agents and 3 landmarks).
     pub obs_dim: usize,
-    /// The records end with the partners' next actions (the population scheme).
+    /// The records carry the partners' next actions (the population scheme).
     pub partner_actions: bool,
+    /// The records end with every agent's final landmark (the intention objective).
+    pub final_landmarks: bool,
 }
 
 impl TransitionLayout {
@@ -43,13 +56,16 @@ impl TransitionLayout {
             n_agents: env.n_agents,
             obs_dim: env.obs_dim(),
             partner_actions: false,
+            final_landmarks: false,
         }
     }
 
-    /// The layout of the records of `run` (with the partners' next actions for the population scheme).
+    /// The layout of the records of `run` (with the partners' next actions for the population scheme,
+    /// the final landmarks with the intention objective).
     pub fn for_run(run: &RunConfig) -> Self {
         Self {
             partner_actions: run.train.scheme == Scheme::Population,
+            final_landmarks: run.intention.is_some(),
             ..Self::new(&run.env)
         }
     }
@@ -60,6 +76,11 @@ impl TransitionLayout {
             + 2 * Seating::record_len(self.n_agents)
             + if self.partner_actions {
                 self.n_agents * ACTION_DIM
+            } else {
+                0
+            }
+            + if self.final_landmarks {
+                self.n_agents
             } else {
                 0
             }
@@ -127,6 +148,17 @@ impl TransitionLayout {
     /// `partner_next_action (n·5)` (population records only; empty otherwise).
     pub fn partner_next_actions(&self) -> Range<usize> {
         let start = self.next_seating().end;
+        let len = if self.partner_actions {
+            self.n_agents * ACTION_DIM
+        } else {
+            0
+        };
+        start..start + len
+    }
+
+    /// `final_landmark (n)` (with the intention objective only; empty otherwise).
+    pub fn final_landmarks(&self) -> Range<usize> {
+        let start = self.partner_next_actions().end;
         start..self.len()
     }
 }
@@ -149,5 +181,11 @@ mod tests {
         let p = TransitionLayout::for_run(&run);
         assert_eq!(p.len(), l.len() + 15);
         assert_eq!(p.partner_next_actions(), l.len()..l.len() + 15);
+        assert!(p.final_landmarks().is_empty());
+        run.intention = Some(crate::config::IntentionConfig { weight: 1.0 });
+        let i = TransitionLayout::for_run(&run);
+        assert_eq!(i.len(), p.len() + 3);
+        assert_eq!(i.partner_next_actions(), p.partner_next_actions());
+        assert_eq!(i.final_landmarks(), p.len()..p.len() + 3);
     }
 }

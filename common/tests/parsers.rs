@@ -47,6 +47,7 @@ fn small_checkpoint() -> Checkpoint {
             AgentState {
                 actor_opt: Adam::new(AdamConfig::default(), actor.n_params()),
                 critic_opt: Adam::new(AdamConfig::default(), critic.n_params()),
+                intention: None,
                 target_actor: a.clone(),
                 target_critic: c.clone(),
                 actor: a,
@@ -124,7 +125,7 @@ fn mutated_checkpoint_payloads_with_a_fitting_checksum_are_refused_naming_the_fi
     let valid = small_checkpoint().to_bytes();
     let payload = Checkpoint::payload_of(&valid).expect("a header").to_vec();
     let tally = fuzz("checkpoint payload", 2, 4000, &payload, path, |p| {
-        Checkpoint::from_bytes(&Checkpoint::frame(p), path).map(|c| assert_usable(&c))
+        Checkpoint::from_bytes(&Checkpoint::frame(4, p), path).map(|c| assert_usable(&c))
     });
     // a flipped bit inside a float is still a valid checkpoint; most mutations are not
     assert!(tally.errors > 2000, "{tally:?}");

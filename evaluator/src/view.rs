@@ -28,10 +28,10 @@ use std::time::Instant;
 
 use analysis::probes::Probes;
 use analysis::readout::ReadoutConfig;
-use analysis::viewer::page::{PageData, ViewMeta, render};
+use analysis::viewer::page::{HeadPanel, PageData, ViewMeta, render};
 use analysis::viewer::{
-    EpisodeEdit, IntervenedEpisodes, InterventionInfo, SeatInfo, Trajectory, ViewedEpisodes,
-    read_out_each,
+    EpisodeEdit, HeadReadout, IntervenedEpisodes, InterventionInfo, SeatInfo, Trajectory,
+    ViewedEpisodes, head_read_out, read_out_each,
 };
 use common::checkpoint::Checkpoint;
 use common::config::{AnalysisConfig, Scheme};
@@ -488,6 +488,40 @@ pub struct ViewOutcome {
     pub edited_episodes: Option<(usize, usize)>,
 }
 
+/// The intention heads' predictions on the viewed sets (readers only) and their accuracy on the
+/// self-play `training` probes, or None for a run without the objective. The head of slot i in
+/// episode e is that of the network the evaluation seating put there (ensemble: the episode's member).
+fn head_readouts(
+    checkpoint: &Checkpoint,
+    seating: &SeatingRule,
+    viewed: &ViewedEpisodes,
+    training: &Probes,
+) -> Option<(Vec<HeadReadout>, Vec<f64>)> {
+    checkpoint.config.intention?;
+    let fixed = seating.fixed();
+    let n = fixed.trainer.len();
+    let head_in = |set: &Probes, e: usize, i: usize| {
+        let member = set.member.as_ref().map_or(0, |m| usize::from(m[e * n + i]));
+        let network = fixed.trainer[i] + member;
+        checkpoint.agents[network]
+            .intention
+            .as_ref()
+            .map(|h| &h.head)
+    };
+    let mut sets = vec![&viewed.features];
+    sets.extend(viewed.intervened.as_ref().map(|iv| &iv.features));
+    let readouts = sets
+        .iter()
+        .map(|set| {
+            head_read_out(set, |e, i| {
+                viewed.seats[i].reader.then(|| head_in(set, e, i)).flatten()
+            })
+        })
+        .collect();
+    let accuracy = head_read_out(training, |e, i| head_in(training, e, i)).accuracy(training);
+    Some((readouts, accuracy))
+}
+
 /// Records, fits and renders (module docs).
 pub fn view(request: &ViewRequest) -> Result<ViewOutcome, EvalError> {
     let run = &request.checkpoint.config;
@@ -528,6 +562,7 @@ pub fn view(request: &ViewRequest) -> Result<ViewOutcome, EvalError> {
     sets.extend(viewed.intervened.as_ref().map(|iv| &iv.features));
     let readouts = read_out_each(&training, &sets, &readers, &readout_config);
     let readout = &readouts[0];
+    let heads = head_readouts(&request.checkpoint, &seating, &viewed, &training);
     let partners: Vec<String> = request.specs.iter().map(ToString::to_string).collect();
     let meta = ViewMeta {
         run: request.run_label.clone(),
@@ -541,7 +576,10 @@ pub fn view(request: &ViewRequest) -> Result<ViewOutcome, EvalError> {
         readout_seconds: readout.seconds,
         version: env!("CARGO_PKG_VERSION").to_owned(),
     };
-    let html = render(&PageData::new(&meta, &viewed, &readouts));
+    let panel = heads
+        .as_ref()
+        .map(|(readouts, accuracy)| HeadPanel { readouts, accuracy });
+    let html = render(&PageData::new(&meta, &viewed, &readouts, panel));
     let edited_episodes = viewed.intervened.as_ref().map(|iv| {
         let on = iv
             .edits

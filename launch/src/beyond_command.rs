@@ -40,9 +40,9 @@ pub struct BeyondInput<'a> {
 }
 
 /// A run of the report: its summary and its seated agents.
-struct Entry {
-    summary: RunSummary,
-    seated: SeatedRun,
+pub(crate) struct Entry {
+    pub(crate) summary: RunSummary,
+    pub(crate) seated: SeatedRun,
 }
 
 /// The runs the report plays: the held-out grid's, then the population's.
@@ -71,7 +71,7 @@ impl Loaded {
 
 /// The runs of `runs_dir` (OUT/runs) of `schemes` with a summary.json and a final checkpoint; the
 /// names of those without a checkpoint.
-fn load_grid(runs_dir: &Path, schemes: &[Scheme]) -> Result<(Vec<Entry>, Vec<String>)> {
+pub(crate) fn load_grid(runs_dir: &Path, schemes: &[Scheme]) -> Result<(Vec<Entry>, Vec<String>)> {
     let mut entries = Vec::new();
     let mut missing = Vec::new();
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(runs_dir)
@@ -135,7 +135,12 @@ fn load(input: &BeyondInput<'_>) -> Result<Loaded> {
 
 /// Agent `slot` of `run` with `partner` in every other slot (`noisy`: the first held-out vanilla run
 /// other than `run`, its agent of each slot at τ = 1).
-fn zoo_lineup(run: &SeatedRun, partner: ZooPartner, slot: usize, noisy: &SeatedRun) -> Lineup {
+pub(crate) fn zoo_lineup(
+    run: &SeatedRun,
+    partner: ZooPartner,
+    slot: usize,
+    noisy: &SeatedRun,
+) -> Lineup {
     let mut lineup = Lineup::own(run.clone());
     let n = run.env.n_agents;
     if partner == ZooPartner::Noisy {
@@ -163,7 +168,7 @@ fn zoo_lineup(run: &SeatedRun, partner: ZooPartner, slot: usize, noisy: &SeatedR
 /// Reading a held-out partner's intention: `run`'s agent 0 in slot 0 with `partner`'s agents in the
 /// other slots, `episodes` episodes of seed 1's view resets; the readouts of each partner's final
 /// landmark from agent 0's h1 and observation at t = 0 and the last step (module docs).
-fn held_out_reading(run: &SeatedRun, partner: &SeatedRun, episodes: usize) -> [f64; 4] {
+pub(crate) fn held_out_reading(run: &SeatedRun, partner: &SeatedRun, episodes: usize) -> [f64; 4] {
     let n = run.env.n_agents;
     let mut lineup = Lineup::own(run.clone());
     lineup.runs.push(partner.clone());

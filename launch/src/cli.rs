@@ -185,6 +185,16 @@ pub struct TrainArgs {
     /// Shuffle: redraw the permutation after every episode reset, or before every step.
     #[arg(long, value_enum, default_value = "episode")]
     pub shuffle_every: EveryArg,
+    /// The intention objective's weight w (docs/schemes.md, "The intention objective"): a linear
+    /// head on each agent's h1 predicts the other agents' final landmarks, trained with the actor
+    /// [0 = off, the runs of the paper].
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "W",
+        allow_negative_numbers = true
+    )]
+    pub intention_weight: f64,
     /// Shuffle: slot ordering of the update.
     #[arg(long, value_enum, default_value = "published")]
     pub shuffle_ordering: OrderingArg,
@@ -401,9 +411,12 @@ pub struct ReproduceArgs {
     /// Output folder: runs/SCHEME-SEED/ for every run, report.md, summary.csv, figures/.
     #[arg(long)]
     pub out: PathBuf,
-    /// Seeds per scheme (1..=N).
+    /// Seeds per scheme (N: seeds S..S+N−1, S of --first-seed).
     #[arg(long, default_value_t = 5)]
     pub seeds: u64,
+    /// The first seed S of the grid (1: the seeds of the committed grids; a pilot takes others).
+    #[arg(long, default_value_t = 1, value_name = "S")]
+    pub first_seed: u64,
     /// Schemes to run.
     #[arg(
         long,
@@ -468,6 +481,15 @@ pub struct ReproduceArgs {
     /// `train` of the grid, and a grid's existing runs must have been trained with the same value.
     #[arg(long, value_enum, default_value = "episode")]
     pub shuffle_every: EveryArg,
+    /// The intention objective's weight for every run of the grid (`train --intention-weight`; 0 =
+    /// off); a grid's existing runs must have been trained with the same value.
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "W",
+        allow_negative_numbers = true
+    )]
+    pub intention_weight: f64,
     /// Keep each run's probes.npz (335 MB each at 4000 episodes) instead of deleting it after the readout.
     #[arg(long)]
     pub keep_probes: bool,
@@ -496,11 +518,16 @@ pub struct ReproduceArgs {
     /// With `--schemes population`: agents that learn in every episode.
     #[arg(long, default_value_t = common::config::DEFAULT_POPULATION_LEARNERS)]
     pub population_learners: usize,
-    /// With `--schemes population`: a finished grid of the four paper schemes (e.g. results/paper)
-    /// whose runs are the held-out partners of the report's cross-play and partner-zoo tables
-    /// (docs/partners.md).
+    /// A finished grid of the four paper schemes (e.g. results/paper) whose vanilla runs are the
+    /// held-out partners of the cross-play and partner-zoo tables (docs/partners.md): with
+    /// `--schemes population` the report's; for any other grid, a section comparing it with that
+    /// grid's runs of the same schemes (docs/questions.md).
     #[arg(long, value_name = "DIR")]
     pub held_out: Option<PathBuf>,
+    /// With --held-out, for a grid without the population scheme: a population grid (e.g.
+    /// results/beyond) whose runs the comparison adds.
+    #[arg(long, value_name = "DIR", requires = "held_out")]
+    pub population_grid: Option<PathBuf>,
     /// Smaller networks, batches and warm-up for a quick trial of the whole pipeline (passed to every
     /// `train`) [default: the paper's 128 hidden units, batch 1024, 25 600 transitions].
     #[command(flatten)]

@@ -8,7 +8,6 @@ use actor::core::ActorCore;
 use actor::rollout::Rollout;
 use anyhow::Result;
 use common::checkpoint::RolloutRngs;
-use common::seating::SeatingRule;
 use learner::core::LearnerCore;
 use learner::protocol::{CreditRule, Credits};
 
@@ -23,21 +22,8 @@ pub fn train(
     signals: &Signals,
 ) -> Result<TrainSummary> {
     let config = core.config().clone();
-    let (env, episode_len, rule) = (
-        config.env,
-        config.train.episode_len,
-        SeatingRule::training(&config),
-    );
-    let rollout = match core.take_saved_rollout(0) {
-        Some(saved) => Rollout::resume(env, episode_len, rule, saved),
-        None => Rollout::new(
-            env,
-            episode_len,
-            RolloutRngs::derive(config.train.seed, 0, 0),
-            rule,
-            None,
-        ),
-    };
+    let rngs = RolloutRngs::derive(config.train.seed, 0, 0);
+    let rollout = Rollout::for_run(&config, rngs, core.take_saved_rollout(0));
     let partners = common::population::partner_actors(&config, &core.run_dir().root)?;
     let mut actor = ActorCore::new(
         0,

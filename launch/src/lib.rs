@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod beyond_command;
 pub mod cli;
+pub mod compare_command;
 pub mod crossplay_command;
 pub mod distributed;
 pub mod fma_peak;

@@ -8,8 +8,8 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
 use common::config::{
-    AnalysisConfig, ConfigFile, DeployConfig, PopulationConfig, RunConfig, Scheme, SchemeOptions,
-    SharedUpdates, ShuffleOrdering, TransportKind,
+    AnalysisConfig, ConfigFile, DeployConfig, IntentionConfig, PopulationConfig, RunConfig, Scheme,
+    SchemeOptions, SharedUpdates, ShuffleOrdering, TransportKind,
 };
 use common::run_dir::{RunDir, RunLock, default_run_dir};
 use learner::core::{CoreOptions, LearnerCore};
@@ -38,6 +38,7 @@ pub fn config_from_args(args: &TrainArgs) -> Result<ConfigFile> {
     run.train.scheme = args.scheme.into();
     run.population = population(args, run.train.scheme)?;
     run.scheme_options = scheme_options(args);
+    run.intention = intention(args.intention_weight)?;
     run.train.seed = args.seed;
     run.train.episodes = args.episodes;
     run.train.save_every = args.save_every;
@@ -75,6 +76,17 @@ fn population(args: &TrainArgs, scheme: Scheme) -> Result<Option<PopulationConfi
         (_, Some(_)) => bail!("--population is only for --scheme population"),
         (_, None) => Ok(None),
     }
+}
+
+/// The intention objective of `--intention-weight W`: off for 0, on for a positive W.
+pub fn intention(weight: f64) -> Result<Option<IntentionConfig>> {
+    if weight == 0.0 {
+        return Ok(None);
+    }
+    if !(weight > 0.0 && weight.is_finite()) {
+        bail!("--intention-weight {weight}: must be a positive number, or 0 for off");
+    }
+    Ok(Some(IntentionConfig { weight }))
 }
 
 /// The schemes' options of the flags.

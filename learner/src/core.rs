@@ -311,6 +311,7 @@ impl LearnerCore {
         self.lag.sum += lag;
         self.lag.max = self.lag.max.max(lag);
         let episodes_before = self.episodes;
+        let actor = header.actor_id as usize;
         let mut last_record: Option<&[f32]> = None;
         for (r, record) in records
             .chunks_exact(len)
@@ -318,7 +319,7 @@ impl LearnerCore {
             .enumerate()
         {
             last_record = Some(record);
-            if let Some(round) = self.learner.observe(record) {
+            if let Some(round) = self.learner.observe_from(actor, record) {
                 self.window.add_round(&round);
                 done.rounds += 1;
             }
@@ -330,7 +331,6 @@ impl LearnerCore {
                 }
             }
         }
-        let actor = header.actor_id as usize;
         if self.rollouts.len() <= actor {
             self.rollouts.resize(actor + 1, None);
         }

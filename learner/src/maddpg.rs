@@ -12,15 +12,21 @@
 //! L_π  = −mean_b Q_k(o, a | slot k ← â_k) + 1e-3 · mean(ℓ_k²)   with the critic just updated
 //! θ'_π ← 0.99 θ'_π + 0.01 θ_π,   θ'_Q ← 0.99 θ'_Q + 0.01 θ_Q
 //! ```
+//!
+//! With the intention objective (`RunConfig::intention`, weight w) the actor's loss gains
+//! w · L_I, the mean cross-entropy of trainer k's head on h₁(o_own) against the final landmarks of
+//! the record slot whose observation o_own is ([`IntentionWorkspace`]); its gradient enters the
+//! actor's backward pass at h₁, and the head takes its own clipped Adam step.
 
 use std::ops::Range;
 
-use common::checkpoint::AgentState;
+use common::checkpoint::{AgentState, IntentionHead};
 use common::config::{MAX_AGENTS, MAX_ENSEMBLE_SIZE, MaddpgConfig};
 use mpe::{ACTION_DIM, EnvConfig};
 use nalgebra::DMatrix;
 use nn::adam::{Adam, AdamConfig, clip_per_tensor, polyak};
 use nn::gumbel::{gumbel_softmax, softmax_backward};
+use nn::linear_head::{Labels, LinearHeadShape};
 use nn::{Activations, Backward, BackwardScratch, InputGrad, Mlp, MlpShape};
 use rand::Rng;
 use rng::{Stream, stream};
@@ -32,7 +38,8 @@ use crate::replay::Replay;
 pub struct UpdateStats {
     /// The critic loss L_Q = mean_b (Q − y)² before the critic's step (reference §2.6).
     pub critic_loss: f64,
-    /// The actor loss L_π = −mean_b Q(o, â) + 1e-3 · mean of the squared logits, with the updated critic.
+    /// The actor loss L_π = −mean_b Q(o, â) + 1e-3 · mean of the squared logits, with the updated
+    /// critic (+ w · L_I with the intention objective).
     pub actor_loss: f64,
     /// Mean over the batch of Q_k(o, a) before the critic's step.
     pub mean_q: f64,
@@ -76,6 +83,7 @@ pub fn new_agent(shapes: NetShapes, adam: AdamConfig, seed: u64, index: u64) -> 
         target_critic: Mlp::glorot(shapes.critic, &mut rng(3)),
         actor_opt: Adam::new(adam, shapes.actor.n_params()),
         critic_opt: Adam::new(adam, shapes.critic.n_params()),
+        intention: None,
     }
 }
 
@@ -180,6 +188,37 @@ pub struct UpdateWorkspace {
     d_q: DMatrix<f32>,
     actor_grads: Vec<f32>,
     critic_grads: Vec<f32>,
+    /// The intention objective's buffers, when the run has it.
+    intention: Option<IntentionWorkspace>,
+}
+
+/// The intention objective's buffers (G = n − 1 other agents, C = L landmarks, B samples).
+#[derive(Debug)]
+pub struct IntentionWorkspace {
+    /// The weight w of L_I.
+    weight: f32,
+    /// Per sample b, the final landmark of each other agent at `b·G + g` (negative: unlabelled): the
+    /// others of the record slot whose observation trains the actor, in env order.
+    labels: Vec<i32>,
+    /// The head's logits, then ∂L/∂ℓ, `G·C × B`.
+    logits: DMatrix<f32>,
+    /// ∂(w · L_I)/∂h₁, `H × B`.
+    d_h1: DMatrix<f32>,
+    /// The head's parameter gradients.
+    grads: Vec<f32>,
+}
+
+impl IntentionWorkspace {
+    /// Buffers for a head of `shape` with weight `weight` on batches of `batch`.
+    pub fn new(shape: LinearHeadShape, weight: f64, batch: usize) -> Self {
+        Self {
+            weight: weight as f32,
+            labels: vec![-1; shape.groups * batch],
+            logits: DMatrix::zeros(shape.outputs(), batch),
+            d_h1: DMatrix::zeros(shape.input, batch),
+            grads: vec![0.0; shape.n_params()],
+        }
+    }
 }
 
 impl UpdateWorkspace {
@@ -206,6 +245,47 @@ impl UpdateWorkspace {
             d_q: DMatrix::zeros(1, batch),
             actor_grads: vec![0.0; shapes.actor.n_params()],
             critic_grads: vec![0.0; shapes.critic.n_params()],
+            intention: None,
+        }
+    }
+
+    /// The same buffers with the intention objective's (a head of `shape`, weight `weight`).
+    pub fn with_intention(mut self, shape: LinearHeadShape, weight: f64) -> Self {
+        self.intention = Some(IntentionWorkspace::new(shape, weight, self.batch));
+        self
+    }
+
+    /// Per sample, the final landmarks of the agents other than the one whose observation fills the
+    /// own slot (`roles`), into the intention workspace's labels.
+    fn gather_final_landmarks(&mut self, replay: &Replay, roles: &UpdateRoles) {
+        let Some(iw) = self.intention.as_mut() else {
+            return;
+        };
+        let layout = replay.layout();
+        let n = self.n_agents;
+        for (b, &i) in self.indices.iter().enumerate() {
+            let record = replay.record(i);
+            let trainer = &record[layout.trainer()];
+            let seat_of = |t: usize| {
+                trainer
+                    .iter()
+                    .position(|&x| x as usize == t)
+                    .expect("every record seats every trainer whose buffer it fills")
+            };
+            let own = match &roles.data {
+                SlotData::EnvOrder => roles.own_slot,
+                SlotData::TrainerBuffers { buffer_of } => seat_of(buffer_of[roles.own_slot]),
+                SlotData::Ego { learner, .. } => seat_of(*learner),
+            };
+            let finals = &record[layout.final_landmarks()];
+            let out = &mut iw.labels[b * (n - 1)..(b + 1) * (n - 1)];
+            for (o, j) in out.iter_mut().zip((0..n).filter(|&j| j != own)) {
+                *o = if finals[j] >= 0.0 {
+                    finals[j] as i32
+                } else {
+                    -1
+                };
+            }
         }
     }
 
@@ -353,6 +433,7 @@ pub fn update_trainer(
     let batch = ws.batch;
     replay.sample_indices(rngs.replay, &mut ws.indices, batch);
     ws.gather(replay, roles);
+    ws.gather_final_landmarks(replay, roles);
     target_actions(agents, roles, ws, rngs.noise);
     let agent = &mut agents[k];
     let critic = critic_step(agent, config, ws);
@@ -432,6 +513,7 @@ fn critic_step(
             act: &ws.critic_act,
             d_out: &ws.d_q,
             grads: Some(&mut ws.critic_grads),
+            h1_grad: None,
             input_grad: None,
         },
         &mut ws.critic_scratch,
@@ -475,6 +557,7 @@ fn actor_step(
             act: &ws.critic_act,
             d_out: &ws.d_q,
             grads: None,
+            h1_grad: None,
             input_grad: Some(InputGrad {
                 rows: own_action.clone(),
                 out: &mut ws.d_a,
@@ -484,12 +567,17 @@ fn actor_step(
     );
     softmax_backward(&ws.a_hat, &ws.d_a, &mut ws.d_logits);
     let reg_loss = add_logit_regulariser(config, ws);
+    let intention_loss = match (agent.intention.as_mut(), ws.intention.as_mut()) {
+        (Some(head), Some(iw)) => intention_step(head, iw, &ws.actor_act.h1, config.grad_clip),
+        _ => 0.0,
+    };
     agent.actor.backward(
         Backward {
             x: &ws.x.rows(own_obs.start, ws.obs_dim),
             act: &ws.actor_act,
             d_out: &ws.d_logits,
             grads: Some(&mut ws.actor_grads),
+            h1_grad: ws.intention.as_ref().map(|iw| &iw.d_h1),
             input_grad: None,
         },
         &mut ws.actor_scratch,
@@ -502,7 +590,33 @@ fn actor_step(
     agent
         .actor_opt
         .step(agent.actor.params_mut(), &ws.actor_grads);
-    -mean_q_hat + reg_loss
+    -mean_q_hat + reg_loss + intention_loss
+}
+
+/// The intention head's part of the actor step: L_I on the head's logits of `h1` against the
+/// gathered labels, ∂(w · L_I)/∂h₁ into `iw.d_h1` (with the head's weights before its step), then
+/// the head's clipped Adam step. Returns w · L_I (0 when the batch has no label).
+fn intention_step(
+    head: &mut IntentionHead,
+    iw: &mut IntentionWorkspace,
+    h1: &DMatrix<f32>,
+    grad_clip: f64,
+) -> f64 {
+    head.head.logits(h1, &mut iw.logits);
+    let labelled = iw.labels.iter().filter(|&&y| y >= 0).count();
+    let scale = iw.weight / labelled.max(1) as f32;
+    let loss = head.head.loss_gradient(
+        &mut iw.logits,
+        Labels {
+            classes: &iw.labels,
+        },
+        scale,
+    );
+    head.head
+        .backward(h1, &iw.logits, &mut iw.grads, &mut iw.d_h1);
+    clip_per_tensor(&mut iw.grads, &head.head.shape().tensors(), grad_clip);
+    head.opt.step(head.head.params_mut(), &iw.grads);
+    f64::from(iw.weight) * loss.sum / labelled.max(1) as f64
 }
 
 /// The logits' regulariser reg · mean(ℓ²) (reference §2.6): adds its gradient 2·reg·ℓ / (B·5) to
@@ -613,6 +727,50 @@ mod tests {
         seating.write(&mut r[layout.seating()]);
         seating.write(&mut r[layout.next_seating()]);
         r
+    }
+
+    #[test]
+    fn the_intention_labels_are_the_final_landmarks_of_the_others_of_the_trained_observation() {
+        let mut run = RunConfig::default();
+        run.train.scheme = Scheme::Population;
+        run.intention = Some(common::config::IntentionConfig { weight: 1.0 });
+        let layout = TransitionLayout::for_run(&run);
+        let mut replay = Replay::new(layout, 4);
+        // learner 0 in slot 2; slot s ends on landmark s, but slot 1 on none
+        let mut r = record(&layout, 2);
+        r[layout.final_landmarks()].copy_from_slice(&[0.0, -2.0, 2.0]);
+        replay.push(&r);
+        let shapes = NetShapes::new(&run.env, 8);
+        let head = IntentionHead::shape(&run.env, 8);
+        let mut ws = UpdateWorkspace::new(&run.env, shapes, 1).with_intention(head, 1.0);
+        ws.indices = vec![0];
+        let labels = |ws: &UpdateWorkspace| ws.intention.as_ref().unwrap().labels.clone();
+        let ego = UpdateRoles {
+            own_slot: 0,
+            reward_of: 0,
+            target_actor_of: vec![0; 3],
+            data: SlotData::Ego {
+                learner: 0,
+                learners: 1,
+            },
+        };
+        ws.gather_final_landmarks(&replay, &ego);
+        assert_eq!(
+            labels(&ws),
+            vec![0, -1],
+            "the others of slot 2: slots 0 and 1"
+        );
+        ws.gather_final_landmarks(&replay, &UpdateRoles::vanilla(0, 3));
+        assert_eq!(labels(&ws), vec![-1, 2], "slot 0's others");
+        // trainer 2 (record slot 1) fills own slot 0
+        let buffers = UpdateRoles {
+            data: SlotData::TrainerBuffers {
+                buffer_of: vec![2, 0, 1],
+            },
+            ..UpdateRoles::vanilla(0, 3)
+        };
+        ws.gather_final_landmarks(&replay, &buffers);
+        assert_eq!(labels(&ws), vec![0, 2], "slot 1's others");
     }
 
     #[test]

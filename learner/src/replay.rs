@@ -6,12 +6,21 @@
 //! sampling index t of "agent j's buffer" reads agent j's chunks of record t. The record's
 //! `[obs | actions]` prefix is exactly one column of the critic's input, so a batch is gathered with two
 //! copies per sample.
+//!
+//! **Final landmarks** (the intention objective, `common::transition`): a record arrives with its
+//! episode's final landmarks only at the episode's last step. The ring remembers, per source (an
+//! actor: its batches arrive in order), where the records of the episode under way went, and writes
+//! the labels into all of them when the last one arrives, before any update can sample them (rounds
+//! fall on episode ends in lockstep). A record whose episode never ended here (a free-running actor
+//! stopped mid-episode, or the ring overwrote it first) keeps [`LANDMARK_PENDING`], which the loss
+//! treats as unlabelled. Saved buffers keep what they hold; the episodes pending at a save are not
+//! resumed (a resumed actor starts a fresh episode), so they stay pending.
 
 use std::io::{Read, Write};
 use std::path::Path;
 
 use common::error::{CommonError, io_error};
-use common::transition::TransitionLayout;
+use common::transition::{LANDMARK_PENDING, TransitionLayout};
 use rand::Rng;
 use rng::below;
 
@@ -56,6 +65,13 @@ pub struct Replay {
     data: Vec<f32>,
     len: usize,
     next: usize,
+    /// Records pushed since the buffer was made or loaded; record s of them is at slot
+    /// `(base + s) % capacity`.
+    pushed: u64,
+    /// The slot of pushed record 0 (`next` when loaded).
+    base: usize,
+    /// Per source, the push counts of its episode under way whose final landmarks are pending.
+    pending: Vec<Vec<u64>>,
 }
 
 impl Replay {
@@ -69,6 +85,9 @@ impl Replay {
             data: Vec::new(),
             len: 0,
             next: 0,
+            pushed: 0,
+            base: 0,
+            pending: Vec::new(),
         }
     }
 
@@ -87,10 +106,48 @@ impl Replay {
         self.len == 0
     }
 
-    /// Appends one record, overwriting the oldest once full.
+    /// Appends one record of source 0 ([`Self::push_from`]).
     pub fn push(&mut self, record: &[f32]) {
+        self.push_from(0, record);
+    }
+
+    /// Appends one record of `source` (an actor id), overwriting the oldest once full; with final
+    /// landmarks, a record that ends an episode labels the pending records of its source's episode.
+    pub fn push_from(&mut self, source: usize, record: &[f32]) {
+        if self.layout.final_landmarks {
+            self.label_episode(source, record);
+        }
+        self.push_record(record);
+    }
+
+    /// Writes the final landmarks of `record` into its source's pending records, or adds the record
+    /// (about to be pushed) to them when its own are pending.
+    fn label_episode(&mut self, source: usize, record: &[f32]) {
+        if self.pending.len() <= source {
+            self.pending.resize(source + 1, Vec::new());
+        }
+        let labels = self.layout.final_landmarks();
+        if record[labels.start] == LANDMARK_PENDING {
+            self.pending[source].push(self.pushed);
+            return;
+        }
+        let n = self.layout.len();
+        for s in std::mem::take(&mut self.pending[source]) {
+            // still held: fewer than `capacity` records pushed after it
+            if self.pushed - s <= self.capacity as u64 {
+                let slot = (self.base + s as usize) % self.capacity;
+                let at = slot * n;
+                self.data[at + labels.start..at + labels.end]
+                    .copy_from_slice(&record[labels.clone()]);
+            }
+        }
+    }
+
+    /// Appends one record, overwriting the oldest once full.
+    fn push_record(&mut self, record: &[f32]) {
         let n = self.layout.len();
         assert_eq!(record.len(), n, "record length");
+        self.pushed += 1;
         if self.len < self.capacity {
             // grow as filled, so a short run does not reserve the whole capacity up front
             self.data.extend_from_slice(record);
@@ -179,6 +236,9 @@ impl Replay {
             data,
             len,
             next,
+            pushed: 0,
+            base: next,
+            pending: Vec::new(),
         })
     }
 
@@ -210,6 +270,57 @@ mod tests {
         replay.sample_indices(&mut stream(1, Stream::Replay, 0), &mut idx, 1000);
         assert!(idx.iter().all(|&i| i < 3));
         assert!((0..3).all(|i| idx.contains(&i)));
+    }
+
+    /// A record of `layout` whose first float is `tag` and whose final landmarks are `finals`.
+    fn labelled(layout: TransitionLayout, tag: f32, finals: [f32; 3]) -> Vec<f32> {
+        let mut r = vec![tag; layout.len()];
+        r[layout.final_landmarks()].copy_from_slice(&finals);
+        r
+    }
+
+    #[test]
+    fn an_episodes_last_record_labels_the_records_of_its_own_source_only() {
+        let layout = TransitionLayout {
+            final_landmarks: true,
+            ..TransitionLayout::new(&EnvConfig::default())
+        };
+        let pending = [LANDMARK_PENDING; 3];
+        let mut replay = Replay::new(layout, 8);
+        // sources 0 and 1 interleaved; source 0's episode ends first
+        replay.push_from(0, &labelled(layout, 0.0, pending));
+        replay.push_from(1, &labelled(layout, 1.0, pending));
+        replay.push_from(0, &labelled(layout, 2.0, pending));
+        replay.push_from(0, &labelled(layout, 3.0, [2.0, 0.0, -2.0]));
+        let finals = |r: &Replay, i: usize| r.record(i)[layout.final_landmarks()].to_vec();
+        for i in [0, 2, 3] {
+            assert_eq!(finals(&replay, i), vec![2.0, 0.0, -2.0], "record {i}");
+        }
+        assert_eq!(
+            finals(&replay, 1),
+            pending.to_vec(),
+            "source 1's episode has not ended"
+        );
+        // source 1's episode ends after the ring has overwritten its first record (capacity 8)
+        for t in 4..9 {
+            replay.push_from(2, &labelled(layout, t as f32, [1.0, 1.0, 1.0]));
+        }
+        assert_eq!(replay.record(1)[0], 1.0);
+        for t in 9..12 {
+            replay.push_from(0, &labelled(layout, t as f32, pending));
+        }
+        assert_eq!(replay.record(1)[0], 9.0, "overwritten");
+        replay.push_from(1, &labelled(layout, 12.0, [0.0, 1.0, 2.0]));
+        assert_eq!(
+            finals(&replay, 1),
+            pending.to_vec(),
+            "not source 1's record any more"
+        );
+        assert_eq!(
+            finals(&replay, 4),
+            vec![0.0, 1.0, 2.0],
+            "its own last record"
+        );
     }
 
     #[test]

@@ -17,7 +17,9 @@
 //!
 //! Updates are sequential: a trainer already sees the soft-updated target actors of those before it.
 
-use common::checkpoint::{AgentState, Checkpoint, Progress, SavedRollout, TrainRngs};
+use common::checkpoint::{
+    AgentState, Checkpoint, IntentionHead, Progress, SavedRollout, TrainRngs,
+};
 use common::config::{RunConfig, Scheme, SharedUpdates, ShuffleOrdering};
 use common::seating::{n_acting, n_trainers};
 use common::transition::TransitionLayout;
@@ -70,8 +72,13 @@ impl Learner {
         };
         let shared = config.train.scheme == Scheme::Shared;
         // Shared-all: n Adam states on one set of networks, so every copy starts from trainer 0's.
+        let head = IntentionHead::shape(&config.env, config.maddpg.hidden);
+        let with_head = config.intention.is_some();
         let agents = (0..n_trainers(&config) as u64)
-            .map(|i| new_agent(shapes, adam, seed, if shared { 0 } else { i }))
+            .map(|i| AgentState {
+                intention: with_head.then(|| IntentionHead::new(head, adam)),
+                ..new_agent(shapes, adam, seed, if shared { 0 } else { i })
+            })
             .collect();
         Self::from_parts(
             config,
@@ -108,13 +115,12 @@ impl Learner {
             n_trainers(&config),
             "a trainer list of another scheme"
         );
-        let shapes = NetShapes::new(&config.env, config.maddpg.hidden);
         let layout = TransitionLayout::for_run(&config);
         Self {
             member_rng,
             order: (0..config.env.n_agents).collect(),
             replay: Replay::new(layout, config.maddpg.replay_capacity),
-            workspace: UpdateWorkspace::new(&config.env, shapes, config.maddpg.batch_size),
+            workspace: workspace(&config),
             agents,
             replay_rng,
             noise_rng,
@@ -158,9 +164,15 @@ impl Learner {
         self.replay.len()
     }
 
-    /// Stores one transition, advances t, and runs an update round when it is due.
+    /// Stores one transition of actor 0 ([`Self::observe_from`]).
     pub fn observe(&mut self, record: &[f32]) -> Option<RoundStats> {
-        self.replay.push(record);
+        self.observe_from(0, record)
+    }
+
+    /// Stores one transition of actor `source` (whose records arrive in order), advances t, and runs
+    /// an update round when it is due.
+    pub fn observe_from(&mut self, source: usize, record: &[f32]) -> Option<RoundStats> {
+        self.replay.push_from(source, record);
         if self.config.train.scheme == Scheme::Shuffle {
             let next = &record[self.replay.layout().next_trainer()];
             for (o, &t) in self.order.iter_mut().zip(next) {
@@ -295,6 +307,9 @@ impl Learner {
                 .target_critic
                 .params_mut()
                 .copy_from_slice(source.target_critic.params());
+            if let (Some(to), Some(from)) = (other.intention.as_mut(), source.intention.as_ref()) {
+                to.head.params_mut().copy_from_slice(from.head.params());
+            }
         }
     }
 
@@ -338,6 +353,19 @@ impl Learner {
 
 /// Shared: trainer `k` updates the shared networks from slot `slot` (its reward); every target action
 /// comes from the shared target actor (trainer k's copy, equal to all others).
+/// The update buffers of `config`'s networks and batch, with the intention objective's when it has it.
+fn workspace(config: &RunConfig) -> UpdateWorkspace {
+    let shapes = NetShapes::new(&config.env, config.maddpg.hidden);
+    let ws = UpdateWorkspace::new(&config.env, shapes, config.maddpg.batch_size);
+    match config.intention {
+        Some(intention) => ws.with_intention(
+            IntentionHead::shape(&config.env, config.maddpg.hidden),
+            intention.weight,
+        ),
+        None => ws,
+    }
+}
+
 fn shared_roles(k: usize, slot: usize, n: usize) -> UpdateRoles {
     UpdateRoles {
         own_slot: slot,

@@ -21,6 +21,7 @@ pub mod adam;
 pub mod gemm;
 pub mod gumbel;
 pub mod kernel;
+pub mod linear_head;
 pub mod thread_pool;
 
 use thread_pool::ColumnPart;
@@ -169,6 +170,9 @@ pub struct Backward<'a, T: Real, S: RawStorage<T, Dyn, Dyn>> {
     pub grads: Option<&'a mut [T]>,
     /// Which rows of the input gradient ∂L/∂x to compute, and where, if any.
     pub input_grad: Option<InputGrad<'a, T>>,
+    /// ∂L/∂h₁ of a second loss read from the first hidden layer (`H × B`, post-ReLU; the intention
+    /// head), added before the ReLU mask: ∂z₁ = (W₂ᵀ ∂z₂ + ∂h₁) ⊙ [h₁ > 0]. None: no such loss.
+    pub h1_grad: Option<&'a DMatrix<T>>,
 }
 
 impl<T: Real, S: RawStorage<T, Dyn, Dyn>> std::fmt::Debug for Backward<'_, T, S> {
@@ -181,6 +185,7 @@ impl<T: Real, S: RawStorage<T, Dyn, Dyn>> std::fmt::Debug for Backward<'_, T, S>
                 "input_rows",
                 &self.input_grad.as_ref().map(|g| g.rows.clone()),
             )
+            .field("h1_grad", &self.h1_grad.map(|g| g.shape()))
             .finish_non_exhaustive()
     }
 }
@@ -338,9 +343,13 @@ impl<T: Real> Mlp<T> {
             d_out,
             grads,
             input_grad,
+            h1_grad,
         } = request;
         let [l1, ..] = self.shape.layers();
         assert_eq!(d_out.shape(), act.out.shape(), "output gradient shape");
+        if let Some(g) = h1_grad {
+            assert_eq!(g.shape(), act.h1.shape(), "h1 gradient shape");
+        }
         if let Some(g) = grads.as_deref() {
             assert_eq!(g.len(), self.params.len(), "gradient buffer length");
         }
@@ -359,6 +368,7 @@ impl<T: Real> Mlp<T> {
                 act,
                 d_out,
                 input_grad,
+                h1_grad,
             };
             match grads {
                 Some(g) => self.backward_with_grads(pass, x, g, scratch),
@@ -384,6 +394,7 @@ impl<T: Real> Mlp<T> {
             act,
             d_out,
             input_grad,
+            h1_grad,
         } = pass;
         let (g1, g2, g3) = split_layers(g, &l1, &l2, &l3);
         threads.join(
@@ -401,6 +412,9 @@ impl<T: Real> Mlp<T> {
             || weight_grad(g2, &l2, d_z2.as_slice(), &act.h1),
             || down(&w2, &d_z2.as_view(), act.h1.as_slice(), d_z1.as_mut_slice()),
         );
+        if let Some(extra) = h1_grad {
+            add_masked(extra.as_slice(), act.h1.as_slice(), d_z1.as_mut_slice());
+        }
         match input_grad {
             Some((w1, out)) => threads.join(
                 || weight_grad(g1, &l1, d_z1.as_slice(), x),
@@ -421,6 +435,7 @@ impl<T: Real> Mlp<T> {
             act,
             d_out,
             input_grad,
+            h1_grad,
         } = pass;
         let (h1, h2) = (act.h1.as_slice(), act.h2.as_slice());
         let rows = self.shape.hidden;
@@ -433,7 +448,10 @@ impl<T: Real> Mlp<T> {
                 &h2[own.clone()],
                 z2.as_mut_slice(),
             );
-            down(&w2, &z2.view(), &h1[own], z1.as_mut_slice());
+            down(&w2, &z2.view(), &h1[own.clone()], z1.as_mut_slice());
+            if let Some(extra) = h1_grad {
+                add_masked(&extra.as_slice()[own.clone()], &h1[own], z1.as_mut_slice());
+            }
         };
         match input_grad {
             Some((w1, out)) => threads.split_columns(
@@ -466,6 +484,17 @@ struct DownPass<'a, 'b, T: Real> {
     act: &'a Activations<T>,
     d_out: &'a DMatrix<T>,
     input_grad: Option<(DMatrixView<'a, T>, &'a mut DMatrix<T>)>,
+    h1_grad: Option<&'a DMatrix<T>>,
+}
+
+/// ∂z += ∂h ⊙ [h > 0]: a second loss's gradient at a hidden layer, through its ReLU. The mask is 0
+/// or 1, so this equals masking the sum.
+fn add_masked<T: Real>(extra: &[T], h: &[T], d_z: &mut [T]) {
+    for ((d, &e), &x) in d_z.iter_mut().zip(extra).zip(h) {
+        if x > T::zero() {
+            *d += e;
+        }
+    }
 }
 
 /// ∂z = (Wᵀ ∂y) ⊙ [h > 0] on columns: one step down (the mask in the product's epilogue).

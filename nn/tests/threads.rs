@@ -54,6 +54,7 @@ fn pass(
                 act: &act,
                 d_out: &d_out,
                 grads: grads.as_deref_mut(),
+                h1_grad: None,
                 input_grad: input_rows
                     .clone()
                     .zip(dx.as_mut())

@@ -279,3 +279,119 @@ fn a_per_step_shuffle_grid_trains_with_step_and_refuses_to_continue_as_another_v
         summary
     );
 }
+
+/// `--intention-weight` reaches every run of the grid and its cluster tasks, `--first-seed` moves the
+/// seeds, and a grid of another weight is refused on the same folder.
+#[test]
+fn an_intention_grid_trains_its_weight_from_its_first_seed_and_refuses_another_weight() {
+    let tmp = TempDir::new("reproduce-intention");
+    let out = tmp.path.join("grid");
+    let mut args = tiny_grid(&out, "vanilla", "1", "200", "0");
+    args.extend(
+        [
+            "--intention-weight",
+            "0.5",
+            "--first-seed",
+            "6",
+            "--jobs",
+            "1",
+        ]
+        .map(String::from),
+    );
+    let plan = std::process::Command::new(binary("intentions"))
+        .args(args.iter().chain(&["--plan".to_owned()]))
+        .output()
+        .unwrap();
+    assert!(plan.status.success(), "{}", stderr(&plan));
+    let cell = String::from_utf8_lossy(&plan.stdout).into_owned();
+    let first = cell.lines().next().unwrap();
+    assert!(
+        first.contains("--intention-weight 0.5") && first.contains("--cell vanilla-6"),
+        "a cluster task trains the same run: {cell}"
+    );
+    let run = std::process::Command::new(binary("intentions"))
+        .args(&args)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", stderr(&run));
+    let config_path = out.join("runs/vanilla-6/config.toml");
+    let config = std::fs::read_to_string(&config_path).unwrap();
+    assert!(config.contains("[run.intention]\nweight = 0.5"), "{config}");
+    let without = tiny_grid(&out, "vanilla", "1", "200", "0")
+        .into_iter()
+        .chain(["--first-seed".to_owned(), "6".to_owned()])
+        .collect::<Vec<_>>();
+    let refused = std::process::Command::new(binary("intentions"))
+        .args(&without)
+        .output()
+        .unwrap();
+    tests::assert_clean_failure(
+        &refused,
+        "trained with --intention-weight 0.5, this grid asks for --intention-weight 0",
+    );
+    assert_eq!(std::fs::read_to_string(&config_path).unwrap(), config);
+    for bad in ["-1", "nan"] {
+        let mut args = tiny_grid(&tmp.path.join("bad"), "vanilla", "1", "200", "0");
+        args.extend(["--intention-weight".to_owned(), bad.to_owned()]);
+        let out = std::process::Command::new(binary("intentions"))
+            .args(&args)
+            .output()
+            .unwrap();
+        tests::assert_clean_failure(&out, "--intention-weight");
+        assert!(!tmp.path.join("bad").exists(), "nothing written for {bad}");
+    }
+}
+
+/// `--held-out REF` on a grid without the population scheme appends the comparison with REF's runs
+/// of the same scheme to the report, from every run's final checkpoint.
+#[test]
+fn a_grid_with_a_held_out_reference_gets_a_comparison_section_and_compare_json() {
+    let tmp = TempDir::new("reproduce-compare");
+    let reference = tmp.path.join("reference");
+    let run = |args: &[String]| {
+        let out = std::process::Command::new(binary("intentions"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", stderr(&out));
+    };
+    run(&tiny_grid(&reference, "vanilla", "2", "200", "0"));
+    let grid = tmp.path.join("grid");
+    let mut args = tiny_grid(&grid, "vanilla", "2", "200", "0");
+    args.extend([
+        "--intention-weight".to_owned(),
+        "1".to_owned(),
+        "--held-out".to_owned(),
+        reference.to_string_lossy().into_owned(),
+    ]);
+    run(&args);
+    let report = std::fs::read_to_string(grid.join("report.md")).unwrap();
+    assert!(
+        report.contains("### vanilla: the intention objective, w = 1 against the reference"),
+        "{report}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(grid.join("compare.json")).unwrap()).unwrap();
+    let runs = json["runs"].as_array().unwrap();
+    let groups: Vec<&str> = runs.iter().map(|r| r["group"].as_str().unwrap()).collect();
+    assert_eq!(groups, ["grid", "grid", "reference", "reference"]);
+    for r in runs {
+        let cross = r["cross_held_out"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&cross), "{r}");
+    }
+    // a reference grid without two vanilla runs is refused naming it
+    let lone = tmp.path.join("lone");
+    run(&tiny_grid(&lone, "vanilla", "1", "200", "0"));
+    let mut args = tiny_grid(&grid, "vanilla", "2", "200", "0");
+    args.extend([
+        "--intention-weight".to_owned(),
+        "1".to_owned(),
+        "--held-out".to_owned(),
+        lone.to_string_lossy().into_owned(),
+    ]);
+    let out = std::process::Command::new(binary("intentions"))
+        .args(&args)
+        .output()
+        .unwrap();
+    tests::assert_clean_failure(&out, "at least two vanilla runs");
+}

@@ -222,3 +222,33 @@ fn a_killed_learner_resumes_inexactly_refusing_the_stale_replay_and_resumes_csv_
         "a crash resume refills the replay buffer, so it cannot end where the uninterrupted run did"
     );
 }
+
+/// With the intention objective the heads, their Adam states and the replay's labels are part of
+/// what a stop saves: the resumed run ends on the uninterrupted run's final checkpoint, byte for byte.
+#[test]
+fn an_intention_run_stopped_by_sigint_resumes_to_its_uninterrupted_final_checkpoint() {
+    let extra = [
+        "--transport",
+        "inproc",
+        "--scheme",
+        "shuffle",
+        "--intention-weight",
+        "0.5",
+    ];
+    let tmp = TempDir::new("resume-intention");
+    let whole = tmp.path.join("whole");
+    let out = start(&whole, &extra).wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let reference = std::fs::read(final_checkpoint(&whole)).unwrap();
+    assert_eq!(reference[8..12], 5u32.to_le_bytes(), "format 5");
+    let run = tmp.path.join("run");
+    let child = start(&run, &extra);
+    let pid = child.id();
+    stop_after_first_checkpoint(&run, child, pid, "INT", 130);
+    let out = intentions(&["train", "--resume", run.to_str().unwrap(), "--quiet"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        std::fs::read(final_checkpoint(&run)).unwrap() == reference,
+        "the resumed intention run's final checkpoint differs from the uninterrupted run's"
+    );
+}

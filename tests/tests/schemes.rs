@@ -86,6 +86,11 @@ const VARIANTS: &[(&str, &[&str])] = &[
             "2",
         ],
     ),
+    ("vanilla-intention", &["--intention-weight", "1"]),
+    (
+        "shuffle-intention",
+        &["--scheme", "shuffle", "--intention-weight", "0.5"],
+    ),
 ];
 
 #[test]
@@ -133,6 +138,9 @@ fn every_scheme_trains_inproc_and_lockstep_with_one_actor_gives_the_same_checkpo
             _ => 3,
         };
         assert_eq!(c.agents.len(), trainers, "{name}");
+        let heads = c.agents.iter().filter(|a| a.intention.is_some()).count();
+        let with_heads = name.ends_with("-intention");
+        assert_eq!(heads, if with_heads { trainers } else { 0 }, "{name}");
         assert!(c.progress.update_rounds > 0, "{name}: no update ran");
         assert!(
             b.join("eval-final.json").is_file(),

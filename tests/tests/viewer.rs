@@ -212,11 +212,28 @@ fn the_page_loads_without_errors_draws_the_arena_and_steps_to_the_recorded_posit
         .collect();
     assert_eq!(
         visited,
-        [(0, 0), (0, 3), (0, 2), (0, 25), (0, 0), (1, 1), (1, 1)],
-        "→ ×3, ←, End, space twice, ↓ and →, f"
+        [
+            (0, 0),
+            (0, 3),
+            (0, 2),
+            (0, 25),
+            (0, 0),
+            (1, 1),
+            (1, 1),
+            (1, 1),
+            (1, 1)
+        ],
+        "→ ×3, ←, End, space twice, ↓ and →, f, then f round the rest of the features"
     );
-    assert_eq!(shots[5]["feature"], "h1");
-    assert_eq!(shots[6]["feature"], "h2", "f moves to the next feature");
+    let features: Vec<&str> = shots[5..]
+        .iter()
+        .map(|s| s["feature"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        features,
+        ["h1", "h2", "obs", "h1"],
+        "f moves to the next feature"
+    );
     for shot in shots {
         let (e, s) = (
             shot["episode"].as_u64().unwrap() as usize,
@@ -574,4 +591,73 @@ fn a_run_with_probes_is_read_out_from_its_own_probes_npz() {
             .unwrap()
             .ends_with("probes.npz")
     );
+}
+
+/// A run with the intention objective: its heads' predictions are one more feature of the page, a
+/// distribution over the landmarks for every other agent (none for the reader itself), and the page
+/// draws that panel without a JavaScript error.
+#[test]
+fn an_intention_runs_page_shows_its_heads_predictions_as_one_more_feature() {
+    let tmp = TempDir::new("viewer-intention");
+    let run = tmp.path.join("run");
+    let out = train_tiny(
+        &run,
+        &[
+            "--episodes",
+            "40",
+            "--save-every",
+            "40",
+            "--transport",
+            "inproc",
+            "--intention-weight",
+            "1",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let page = tmp.path.join("view.html");
+    let out = intentions(&[
+        "view",
+        run.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--readout-episodes",
+        "200",
+        "--partners",
+        "self,self,sheldon:0",
+        "--out",
+        page.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let data = page_data(&std::fs::read_to_string(&page).unwrap());
+    assert_eq!(
+        data["features"],
+        serde_json::json!(["obs", "h1", "h2", "head"])
+    );
+    let head = 3;
+    for ep in data["episodes"].as_array().unwrap() {
+        let probs = &ep["probs"][head];
+        assert!(probs[2].is_null(), "a Sheldon has no head");
+        for reader in 0..2 {
+            for target in 0..3 {
+                for step in probs[reader][target].as_array().unwrap() {
+                    if target == reader {
+                        assert!(step.is_null(), "no prediction of itself");
+                        continue;
+                    }
+                    let p: Vec<f64> = serde_json::from_value(step.clone()).unwrap();
+                    assert_eq!(p.len(), 3);
+                    assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-3, "{p:?}");
+                }
+            }
+        }
+    }
+    assert!(data["accuracy"][head][0][1][0].is_number());
+    let report = selftest(&page, &tmp.path.join("profile"));
+    assert_eq!(report["errors"], serde_json::json!([]), "JavaScript errors");
+    let shots = report["snapshots"].as_array().unwrap();
+    let shown = shots
+        .iter()
+        .find(|s| s["feature"] == "head")
+        .expect("the head's panel was shown");
+    assert!(shown["panel_rows"].as_u64().unwrap() > 0, "{shown}");
 }

@@ -17,6 +17,7 @@ use crate::readout::{Readout, Split};
 use crate::stats::nan_as_null;
 
 pub mod beyond;
+pub mod compare;
 mod findings;
 mod over_training;
 pub mod paper;

@@ -22,7 +22,8 @@ pub const ALPHA: f64 = 0.05;
 pub const RULE: &str = "**How the findings are decided.** Every number is a mean over the seeds of a scheme, with its sample std and its 95 % interval (Student's t over seeds; for a difference of two schemes, Welch's interval). A claim \"q > c\" **holds** when the whole 95 % interval of q lies above c, **does not hold** when it lies below c, and is **undecided** when the interval contains c (with one run there is no interval). A claim \"q ≈ c within ±d\" holds when the interval lies inside c ± d and does not hold when it lies outside. A number beside one of the paper's (reference §4.3, mean ± std over its 5 runs) **matches** when Welch's two-sided test gives p ≥ 0.05 and **differs** when p < 0.05; the paper's population std (numpy's default) is turned into the sample std first. With 5 seeds a side, \"matches\" means only that a difference could not be shown.";
 
 /// The verdict on one claim.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Verdict {
     /// The interval lies on the claimed side (or inside the tolerance).
     Holds,

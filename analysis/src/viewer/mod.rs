@@ -165,6 +165,96 @@ impl ViewReadout {
     }
 }
 
+/// The intention heads' predictions (`nn::linear_head`, docs/schemes.md "The intention objective")
+/// on a set of episodes: `probabilities[(((e · n + i) · n + j) · T + t) · L + l]` = P(target j ends
+/// on landmark l | reader i's head on its h1 at step t), NaN for j = i and for a slot without a head.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeadReadout {
+    /// n, the agents.
+    pub agents: usize,
+    /// T, the steps per episode.
+    pub steps: usize,
+    /// L, the landmarks.
+    pub landmarks: usize,
+    /// The predictions, layout above.
+    pub probabilities: Vec<f64>,
+}
+
+impl HeadReadout {
+    /// P(target's final landmark = l) for every l, from `reader`'s head at step `t` of episode `e`.
+    pub fn probabilities(&self, e: usize, reader: usize, target: usize, t: usize) -> &[f64] {
+        let n = self.agents;
+        let start = (((e * n + reader) * n + target) * self.steps + t) * self.landmarks;
+        &self.probabilities[start..start + self.landmarks]
+    }
+
+    /// Per (reader i, target j, step t) at `((i · n + j) · T + t)`: the share of the episodes whose
+    /// target ends on one landmark in which the head names it (NaN where there is no head or no such
+    /// episode).
+    pub fn accuracy(&self, set: &Probes) -> Vec<f64> {
+        let (n, steps) = (self.agents, self.steps);
+        let mut out = vec![f64::NAN; n * n * steps];
+        for (cell, acc) in out.iter_mut().enumerate() {
+            let (i, j, t) = (cell / (n * steps), cell / steps % n, cell % steps);
+            let (mut right, mut total) = (0usize, 0usize);
+            for e in 0..set.dims.episodes {
+                let (p, Some(truth)) = (self.probabilities(e, i, j, t), final_landmark(set, e, j))
+                else {
+                    continue;
+                };
+                if p[0].is_nan() {
+                    continue;
+                }
+                let best = (0..p.len()).max_by(|&a, &b| p[a].total_cmp(&p[b])).unwrap();
+                right += usize::from(best == truth);
+                total += 1;
+            }
+            if total > 0 {
+                *acc = right as f64 / total as f64;
+            }
+        }
+        out
+    }
+}
+
+/// [`HeadReadout`] of the episodes of `set`: `head_of(e, i)` is the head of the network that acted
+/// in slot i of episode e (None for a slot without one: a partner, or a run without the objective).
+pub fn head_read_out<'h>(
+    set: &Probes,
+    head_of: impl Fn(usize, usize) -> Option<&'h nn::linear_head::LinearHead>,
+) -> HeadReadout {
+    let d = set.dims;
+    let (n, steps, m) = (d.agents, d.steps, d.landmarks);
+    let mut probabilities = vec![f64::NAN; d.episodes * n * n * steps * m];
+    let mut p = Vec::new();
+    for e in 0..d.episodes {
+        for i in 0..n {
+            let Some(head) = head_of(e, i) else {
+                continue;
+            };
+            p.resize(head.shape().outputs(), 0.0);
+            let h1 = set.feature(Feature::H1, i);
+            for t in 0..steps {
+                let row = (e * steps + t) * h1.dim;
+                head.probabilities(&h1.data[row..row + h1.dim], &mut p);
+                // the head's groups are the others of i in env order
+                for (g, j) in (0..n).filter(|&j| j != i).enumerate() {
+                    let at = (((e * n + i) * n + j) * steps + t) * m;
+                    for l in 0..m {
+                        probabilities[at + l] = f64::from(p[g * m + l]);
+                    }
+                }
+            }
+        }
+    }
+    HeadReadout {
+        agents: n,
+        steps,
+        landmarks: m,
+        probabilities,
+    }
+}
+
 /// Fits the readout cells of the `readers` on `training` and applies them to `viewed` (layouts in the
 /// module docs). Both sets must have the same agents, steps and feature sizes.
 pub fn read_out(

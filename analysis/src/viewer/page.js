@@ -506,7 +506,9 @@ function renderPanel() {
   box.textContent = "";
   readers.forEach((i) => {
     const div = el("div", { class: "reader" });
-    const h = el("h3", {}, "From " + agentName(i) + "'s " + DATA.features[state.feature] +
+    const isHead = DATA.features[state.feature] === "head";
+    const source = isHead ? "intention head (trained on its h1)" : DATA.features[state.feature];
+    const h = el("h3", {}, "From " + agentName(i) + "'s " + source +
       ": where will each agent end?");
     h.style.color = color(i);
     div.appendChild(h);
@@ -514,7 +516,10 @@ function renderPanel() {
     const head = el("tr");
     head.appendChild(el("th", {}, "target"));
     for (let l = 0; l < G.landmarks; l++) head.appendChild(el("th", {}, landmarkName(l)));
-    head.appendChild(el("th", { title: "this cell's accuracy on the held-out quarter of the readout's probe episodes" }, "test acc."));
+    const accTitle = isHead
+      ? "the head's accuracy on all of the readout's probe episodes (it was trained on replay, not on them)"
+      : "this cell's accuracy on the held-out quarter of the readout's probe episodes";
+    head.appendChild(el("th", { title: accTitle }, isHead ? "probe acc." : "test acc."));
     table.appendChild(head);
     for (let j = 0; j < G.agents; j++) {
       const tr = el("tr");
@@ -720,6 +725,11 @@ function selftest() {
   shots.push(snapshot("next episode, right"));
   key("f");
   shots.push(snapshot("next feature"));
+  // round the rest of the features (the intention heads' among them, when the run has heads)
+  for (let f = 1; f < DATA.features.length; f++) {
+    key("f");
+    shots.push(snapshot("feature " + DATA.features[state.feature]));
+  }
   const out = $("selftest");
   out.textContent = JSON.stringify({ errors: window.viewErrors, played: playing, snapshots: shots });
   out.hidden = false;

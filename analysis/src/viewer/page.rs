@@ -9,7 +9,7 @@
 use serde::Serialize;
 
 use super::{
-    EpisodeEdit, InterventionInfo, SeatInfo, Trajectory, VIEW_FEATURES, ViewReadout,
+    EpisodeEdit, HeadReadout, InterventionInfo, SeatInfo, Trajectory, VIEW_FEATURES, ViewReadout,
     ViewedEpisodes, final_landmark,
 };
 use crate::intervention_subspace::nearest_landmarks;
@@ -104,14 +104,29 @@ pub struct PageData<'a> {
     episodes: Vec<PageEpisode<'a>>,
 }
 
-/// `value(f, i, j, t)` for every feature and reader, `[j][t]` inside, null for the non-readers.
+/// The intention heads' panel: their predictions on each viewed set (the original episodes, then the
+/// intervened copies) and their accuracy on the readout's training probes, `((i · n + j) · T + t)`.
+#[derive(Debug, Clone, Copy)]
+pub struct HeadPanel<'a> {
+    /// One per viewed set, as the readouts.
+    pub readouts: &'a [HeadReadout],
+    /// [`HeadReadout::accuracy`] on the training probes.
+    pub accuracy: &'a [f64],
+}
+
+/// The page's name of the heads' predictions in its feature list.
+pub const HEAD_FEATURE: &str = "head";
+
+/// `value(f, i, j, t)` for `features` features and every reader, `[j][t]` inside, null for the
+/// non-readers.
 fn per_reader<T>(
     readers: &[bool],
     steps: usize,
+    features: usize,
     value: impl Fn(usize, usize, usize, usize) -> T,
 ) -> Vec<PerReader<T>> {
     let n = readers.len();
-    (0..VIEW_FEATURES.len())
+    (0..features)
         .map(|f| {
             (0..n)
                 .map(|i| {
@@ -136,9 +151,10 @@ impl<'a> PagePlay<'a> {
         features: &Probes,
         e: usize,
         readers: &[bool],
-        readout: &ViewReadout,
+        (readout, head): (&ViewReadout, Option<&HeadReadout>),
     ) -> Self {
         let dims = features.dims;
+        let count = VIEW_FEATURES.len() + usize::from(head.is_some());
         let last = tr.positions.last().expect("at least the reset state");
         PagePlay {
             positions: &tr.positions,
@@ -148,8 +164,11 @@ impl<'a> PagePlay<'a> {
                 .map(|j| final_landmark(features, e, j))
                 .collect(),
             nearest: nearest_landmarks(last, &tr.landmarks),
-            probs: per_reader(readers, dims.steps, |f, i, j, t| {
-                let p = readout.probabilities(e, f, i, j, t);
+            probs: per_reader(readers, dims.steps, count, |f, i, j, t| {
+                let p = match head {
+                    Some(head) if f == VIEW_FEATURES.len() => head.probabilities(e, i, j, t),
+                    _ => readout.probabilities(e, f, i, j, t),
+                };
                 (!p[0].is_nan()).then(|| p.iter().map(|&p| round4(p)).collect())
             }),
         }
@@ -158,15 +177,27 @@ impl<'a> PagePlay<'a> {
 
 impl<'a> PageData<'a> {
     /// The page's data from the run's description, the viewed episodes and the readout on them:
-    /// `readouts[0]` on the original episodes and, with an intervention, `readouts[1]` on its copies.
-    pub fn new(meta: &'a ViewMeta, viewed: &'a ViewedEpisodes, readouts: &[ViewReadout]) -> Self {
+    /// `readouts[0]` on the original episodes and, with an intervention, `readouts[1]` on its copies;
+    /// the intention heads' panel, as one more feature, when the run has heads.
+    pub fn new(
+        meta: &'a ViewMeta,
+        viewed: &'a ViewedEpisodes,
+        readouts: &[ViewReadout],
+        heads: Option<HeadPanel<'_>>,
+    ) -> Self {
         let dims = viewed.features.dims;
         let (n, steps, m) = (dims.agents, dims.steps, dims.landmarks);
         let readers: Vec<bool> = viewed.seats.iter().map(|s| s.reader).collect();
         let readout = &readouts[0];
-        let accuracy = per_reader(&readers, steps, |f, i, j, t| {
-            Some(readout.test_accuracy(f, i, j, t)).filter(|a| !a.is_nan())
+        let count = VIEW_FEATURES.len() + usize::from(heads.is_some());
+        let accuracy = per_reader(&readers, steps, count, |f, i, j, t| {
+            let a = match heads {
+                Some(h) if f == VIEW_FEATURES.len() => h.accuracy[(i * n + j) * steps + t],
+                _ => readout.test_accuracy(f, i, j, t),
+            };
+            Some(a).filter(|a| !a.is_nan())
         });
+        let head_of = |set: usize| heads.map(|h| &h.readouts[set]);
         let intervened = viewed.intervened.as_ref().map(|iv| {
             let r = readouts
                 .get(1)
@@ -179,9 +210,10 @@ impl<'a> PageData<'a> {
             .enumerate()
             .map(|(e, tr)| PageEpisode {
                 landmarks: &tr.landmarks,
-                original: PagePlay::new(tr, &viewed.features, e, &readers, readout),
+                original: PagePlay::new(tr, &viewed.features, e, &readers, (readout, head_of(0))),
                 intervened: intervened.map(|(iv, r)| {
-                    PagePlay::new(&iv.trajectories[e], &iv.features, e, &readers, r)
+                    let set = &iv.features;
+                    PagePlay::new(&iv.trajectories[e], set, e, &readers, (r, head_of(1)))
                 }),
                 edit: intervened.map(|(iv, _)| &iv.edits[e]),
             })
@@ -197,7 +229,11 @@ impl<'a> PageData<'a> {
                 steps,
             },
             seats: &viewed.seats,
-            features: VIEW_FEATURES.iter().map(|f| f.name()).collect(),
+            features: VIEW_FEATURES
+                .iter()
+                .map(|f| f.name())
+                .chain(heads.map(|_| HEAD_FEATURE))
+                .collect(),
             accuracy,
             intervention: viewed.intervened.as_ref().map(|iv| &iv.info),
             episodes,

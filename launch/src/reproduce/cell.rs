@@ -279,6 +279,12 @@ fn new_run_args(args: &ReproduceArgs, run: &PlannedRun, dir: &str) -> Vec<String
         let every = common::config::SwitchEvery::from(args.shuffle_every);
         a.extend(strings(&["--shuffle-every", every.name()]));
     }
+    if args.intention_weight != 0.0 {
+        a.extend(strings(&[
+            "--intention-weight",
+            &args.intention_weight.to_string(),
+        ]));
+    }
     a.extend(args.sizes.to_args());
     match args.transport {
         Transport::Inproc => a.extend(strings(&["--transport", "inproc"])),

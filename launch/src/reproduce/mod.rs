@@ -63,6 +63,9 @@ fn validate(args: &ReproduceArgs) -> Result<()> {
     if args.seeds == 0 || args.jobs == Some(0) || args.episodes == 0 || args.eval_episodes == 0 {
         bail!("--seeds, --jobs, --episodes and --eval-episodes must be positive");
     }
+    if args.first_seed == 0 || args.first_seed.checked_add(args.seeds).is_none() {
+        bail!("--first-seed must be positive and leave room for --seeds seeds");
+    }
     if args.schemes.is_empty() || args.cores.as_ref().is_some_and(Vec::is_empty) {
         bail!("--schemes and --cores need at least one value");
     }
@@ -72,6 +75,7 @@ fn validate(args: &ReproduceArgs) -> Result<()> {
             args.progress_every
         );
     }
+    crate::train::intention(args.intention_weight)?;
     let n_cores = common::fsutil::online_cores();
     if let Some(&bad) = args.cores.iter().flatten().find(|&&c| c >= n_cores) {
         bail!(

@@ -160,7 +160,7 @@ impl Plan {
         let mut cells: Vec<(Cell, Phase)> = schemes
             .iter()
             .filter(|&&s| s != Scheme::Population)
-            .flat_map(|&scheme| (1..=args.seeds).map(move |seed| Cell { scheme, seed }))
+            .flat_map(|&scheme| seed_range(args).map(move |seed| Cell { scheme, seed }))
             .map(|cell| (cell, Phase::First))
             .collect();
         if schemes.contains(&Scheme::Population) {
@@ -217,14 +217,30 @@ impl Plan {
     }
 }
 
-/// Refuses a grid whose existing run was trained with another variant of its scheme than the flags
-/// ask for (`--shuffle-every`): resuming it, or counting it as finished, would mix two experiments
-/// in one report.
+/// The grid's seeds: `--seeds` of them from `--first-seed` on.
+pub fn seed_range(args: &ReproduceArgs) -> std::ops::RangeInclusive<u64> {
+    args.first_seed..=args.first_seed + args.seeds - 1
+}
+
+/// Refuses a grid whose existing run was trained with another variant than the flags ask for
+/// (`--shuffle-every`, `--intention-weight`): resuming it, or counting it as finished, would mix
+/// two experiments in one report.
 fn check_variant(args: &ReproduceArgs, run: &PlannedRun) -> Result<()> {
-    if run.status == RunStatus::NotStarted || run.cell.scheme != Scheme::Shuffle {
+    if run.status == RunStatus::NotStarted {
         return Ok(());
     }
     let config = common::config::ConfigFile::load(&run.dir.config())?;
+    let weight = |c: Option<common::config::IntentionConfig>| c.map_or(0.0, |i| i.weight);
+    let (asked, trained) = (args.intention_weight, weight(config.run.intention));
+    if asked != trained {
+        bail!(
+            "{}: trained with --intention-weight {trained}, this grid asks for --intention-weight {asked}: give the grid another --out",
+            run.dir.root.display(),
+        );
+    }
+    if run.cell.scheme != Scheme::Shuffle {
+        return Ok(());
+    }
     let asked = SwitchEvery::from(args.shuffle_every);
     let trained = config.run.scheme_options.shuffle_every;
     if trained != asked {
@@ -253,7 +269,7 @@ fn population_cells(args: &ReproduceArgs, first: &[(Cell, Phase)]) -> Result<Vec
             cells.push((partner, Phase::First));
         }
     }
-    let population: Vec<(Cell, Phase)> = (1..=args.seeds)
+    let population: Vec<(Cell, Phase)> = seed_range(args)
         .filter(|seed| !args.population_seeds.contains(seed))
         .map(|seed| {
             let cell = Cell {

@@ -37,7 +37,18 @@ pub fn write(
         .cloned()
         .collect();
     if population.is_empty() {
-        return Ok(write_report(&args.out, &summaries, &meta)?);
+        let report = write_report(&args.out, &summaries, &meta)?;
+        if let Some(reference) = &args.held_out {
+            crate::compare_command::write_compare(&crate::compare_command::CompareInput {
+                out: &args.out,
+                reference,
+                population: args.population_grid.as_deref(),
+                change: change_of(args),
+                episodes: args.eval_episodes,
+                threads,
+            })?;
+        }
+        return Ok(report);
     }
     // the population's report: its agents and the held-out grid's with partners never met
     let Some(held_out) = &args.held_out else {
@@ -53,6 +64,25 @@ pub fn write(
         threads,
         command: meta.command.clone(),
     })
+}
+
+/// The change a grid's flags make to the paper's runs, in words, for its comparison's title.
+fn change_of(args: &ReproduceArgs) -> String {
+    let mut changes = Vec::new();
+    if args.shuffle_every == crate::cli::EveryArg::Step {
+        changes.push("per-step shuffle".to_owned());
+    }
+    if args.intention_weight != 0.0 {
+        changes.push(format!(
+            "the intention objective, w = {}",
+            args.intention_weight
+        ));
+    }
+    if changes.is_empty() {
+        "the same flags (a retrained copy)".to_owned()
+    } else {
+        changes.join(" and ")
+    }
 }
 
 /// Appends to the report the runs it lacks, with what their directories say of them.

@@ -68,6 +68,12 @@ pub fn grid_flags(args: &ReproduceArgs) -> Vec<String> {
         let every = common::config::SwitchEvery::from(args.shuffle_every);
         a.extend(["--shuffle-every".into(), every.name().into()]);
     }
+    if args.intention_weight != 0.0 {
+        a.extend([
+            "--intention-weight".into(),
+            args.intention_weight.to_string(),
+        ]);
+    }
     if args.schemes.contains(&crate::cli::SchemeArg::Population) {
         let seeds: Vec<String> = args.population_seeds.iter().map(u64::to_string).collect();
         a.extend(["--population-seeds".into(), seeds.join(",")]);
@@ -75,9 +81,15 @@ pub fn grid_flags(args: &ReproduceArgs) -> Vec<String> {
             "--population-learners".into(),
             args.population_learners.to_string(),
         ]);
-        if let Some(held_out) = &args.held_out {
-            a.extend(["--held-out".into(), held_out.to_string_lossy().into_owned()]);
-        }
+    }
+    if let Some(held_out) = &args.held_out {
+        a.extend(["--held-out".into(), held_out.to_string_lossy().into_owned()]);
+    }
+    if let Some(population) = &args.population_grid {
+        a.extend([
+            "--population-grid".into(),
+            population.to_string_lossy().into_owned(),
+        ]);
     }
     a.extend(args.sizes.to_args());
     a
