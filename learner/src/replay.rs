@@ -132,7 +132,7 @@ impl Replay {
             return;
         }
         let n = self.layout.len();
-        for s in std::mem::take(&mut self.pending[source]) {
+        for s in self.pending[source].drain(..) {
             // still held: fewer than `capacity` records pushed after it
             if self.pushed - s <= self.capacity as u64 {
                 let slot = (self.base + s as usize) % self.capacity;

@@ -274,7 +274,7 @@ pub fn render(c: &Comparison, meta: &CompareMeta) -> String {
          over training (readout.csv); the intervention on h1 at onset 0 with α = 1 \
          (docs/intervention.md). Difference = this grid − the reference grid's runs of the same \
          scheme, with its 95 % Welch interval. \"≈\" is the claim |difference| < {SMALL} (for the \
-         half-time {SMALL_KILO_EPISODES} × 10³ episodes); \">\" the claim difference > 0. {RULE}\n",
+         half-time {SMALL_KILO_EPISODES} × 10³ episodes); \">\" the claim difference > 0.\n\n{RULE}\n",
         meta.reference,
         meta.change,
         meta.reference,
@@ -326,7 +326,32 @@ fn scheme_table(c: &SchemeComparison, meta: &CompareMeta) -> String {
         }
         s.push('\n');
     }
-    s
+    s + &in_short(c)
+}
+
+/// The table in one paragraph: where a difference was shown (either way), and where no more than a
+/// small one.
+fn in_short(c: &SchemeComparison) -> String {
+    let names = |keep: &dyn Fn(&MeasureRow) -> bool| -> String {
+        let picked: Vec<&str> = c
+            .rows
+            .iter()
+            .filter(|r| keep(r))
+            .map(|r| r.measure)
+            .collect();
+        if picked.is_empty() {
+            "none".into()
+        } else {
+            picked.join("; ")
+        }
+    };
+    format!(
+        "\n**In short.** Higher than the reference: {}. Lower: {}. Within the small difference \
+         (\"≈\" holds): {}.\n",
+        names(&|r| r.higher == Verdict::Holds),
+        names(&|r| r.higher == Verdict::DoesNotHold),
+        names(&|r| r.close == Verdict::Holds),
+    )
 }
 
 #[cfg(test)]
