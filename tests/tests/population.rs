@@ -427,3 +427,60 @@ fn a_copy_of_a_committed_population_run_elsewhere_finds_its_partners() {
         partners
     );
 }
+
+/// The intention objective works for the population scheme too (its learners' labels are the
+/// others of the slot each learner held), and a partner trained with it (a format-5 checkpoint) is
+/// a partner like any other.
+#[test]
+fn a_population_run_trains_with_the_intention_objective_beside_a_partner_that_had_it() {
+    let tmp = TempDir::new("population-intention");
+    let (p1, p2) = (tmp.path.join("vanilla-1"), tmp.path.join("vanilla-2"));
+    partner_run(&p1, "1");
+    let out = train_tiny(
+        &p2,
+        &[
+            "--transport",
+            "inproc",
+            "--episodes",
+            "48",
+            "--save-every",
+            "24",
+            "--seed",
+            "2",
+            "--intention-weight",
+            "1",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let population = format!("{},{}", p1.display(), p2.display());
+    let run = tmp.path.join("population");
+    // long enough for agents to end on landmarks: an episode whose agents cover none labels nothing
+    let out = train_tiny(
+        &run,
+        &[
+            "--transport",
+            "inproc",
+            "--intention-weight",
+            "1",
+            "--scheme",
+            "population",
+            "--population",
+            &population,
+            "--population-learners",
+            "2",
+            "--episodes",
+            "400",
+            "--save-every",
+            "400",
+            "--seed",
+            "5",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let c = Checkpoint::load(&run.join("checkpoints/ckpt-000000400.bin")).unwrap();
+    assert_eq!(c.agents.len(), 2);
+    for a in &c.agents {
+        let head = a.intention.as_ref().expect("every learner has a head");
+        assert!(head.head.params().iter().any(|&p| p != 0.0), "trained");
+    }
+}
