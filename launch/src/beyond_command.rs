@@ -12,7 +12,6 @@ use analysis::probes::Feature;
 use analysis::readout::{ReadoutConfig, fit_cells};
 use analysis::report::RunSummary;
 use analysis::report::beyond::{Beyond, BeyondMeta, BeyondRun, ZooPartner, write_beyond_report};
-use analysis::stats::Estimate;
 use anyhow::{Context, Result};
 use common::checkpoint::Checkpoint;
 use common::config::Scheme;
@@ -263,19 +262,11 @@ fn measure_runs(
                 .filter(|&&b| b != a)
                 .map(|&b| matrix.all_covered[a][b])
                 .collect();
-            let sheldon: Vec<f64> = e
-                .summary
-                .evaluation
-                .sheldon
-                .iter()
-                .flatten()
-                .copied()
-                .collect();
             BeyondRun {
                 label: e.seated.label.clone(),
                 scheme: e.summary.scheme,
                 self_play: e.summary.evaluation.all_covered,
-                sheldon: Estimate::of(&sheldon).mean,
+                sheldon: e.summary.evaluation.sheldon_mean(),
                 cross_held_out: cross.iter().sum::<f64>() / cross.len() as f64,
                 zoo,
                 readout_others_h1: e.summary.readout.others[1],

@@ -10,7 +10,6 @@ use analysis::report::beyond::ZooPartner;
 use analysis::report::compare::{
     CompareMeta, CompareRun, Comparison, Group, reading_half_time, write_comparison,
 };
-use analysis::stats::Estimate;
 use anyhow::{Result, ensure};
 use common::config::Scheme;
 use common::partner::SeatedRun;
@@ -160,19 +159,13 @@ fn measure(m: &Measured<'_>, episodes: u64) -> Result<CompareRun> {
             .sum::<f64>()
             / n as f64
     });
-    let sheldon: Vec<f64> = summary
-        .evaluation
-        .sheldon
-        .iter()
-        .flatten()
-        .copied()
-        .collect();
     Ok(CompareRun {
         label: run.label.clone(),
         group: m.group,
         scheme: summary.scheme,
         self_play: summary.evaluation.all_covered,
-        sheldon: Estimate::of(&sheldon).mean,
+        sheldon: summary.evaluation.sheldon_mean(),
+        sheldon_spread: summary.evaluation.sheldon_spread(),
         cross_held_out: cells.iter().sum::<f64>() / cells.len() as f64,
         zoo,
         readout_others_h1: summary.readout.others[1],

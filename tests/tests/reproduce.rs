@@ -378,6 +378,8 @@ fn a_grid_with_a_held_out_reference_gets_a_comparison_section_and_compare_json()
     for r in runs {
         let cross = r["cross_held_out"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&cross), "{r}");
+        let spread = r["sheldon_spread"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&spread), "{r}");
     }
     // a reference grid without two vanilla runs is refused naming it
     let lone = tmp.path.join("lone");

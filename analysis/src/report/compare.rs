@@ -57,6 +57,9 @@ pub struct CompareRun {
     pub self_play: f64,
     /// All covered with two Sheldons (mean over the Sheldon grid).
     pub sheldon: f64,
+    /// Mean over agents of the Sheldon grid's best − worst free landmark: how much the agent
+    /// depends on which landmark its partners leave it.
+    pub sheldon_spread: f64,
     /// All covered with the reference grid's vanilla runs in the other slots (cross-play, mean over
     /// those runs but itself and over slots).
     pub cross_held_out: f64,
@@ -82,7 +85,7 @@ struct Measure {
     small: f64,
 }
 
-const MEASURES: [Measure; 10] = [
+const MEASURES: [Measure; 11] = [
     Measure {
         name: "own partners (self-play)",
         of: |r| r.self_play,
@@ -91,6 +94,11 @@ const MEASURES: [Measure; 10] = [
     Measure {
         name: "two Sheldons",
         of: |r| r.sheldon,
+        small: SMALL,
+    },
+    Measure {
+        name: "Sheldon spread (best − worst free landmark)",
+        of: |r| r.sheldon_spread,
         small: SMALL,
     },
     Measure {
@@ -365,6 +373,7 @@ mod tests {
             scheme: Scheme::Shuffle,
             self_play: value,
             sheldon: value,
+            sheldon_spread: value,
             cross_held_out: value,
             zoo: [value; 3],
             readout_others_h1: value,
@@ -387,7 +396,7 @@ mod tests {
         assert_eq!(coverage.close, Verdict::Holds, "{coverage:?}");
         assert_eq!(coverage.higher, Verdict::Undecided);
         assert!(
-            c.schemes[0].rows[9].grid.mean.is_nan(),
+            c.schemes[0].rows[10].grid.mean.is_nan(),
             "no intervention measured"
         );
         let far = (0..5).map(|k| run(Group::Grid, k, 0.60 + 0.01 * k as f64));

@@ -46,6 +46,24 @@ pub struct RunEvaluation {
     pub sheldon: Vec<Vec<f64>>,
 }
 
+impl RunEvaluation {
+    /// Mean over the Sheldon grid's cells (agent × free landmark); NaN when the grid did not run.
+    pub fn sheldon_mean(&self) -> f64 {
+        let cells: Vec<f64> = self.sheldon.iter().flatten().copied().collect();
+        crate::stats::Estimate::of(&cells).mean
+    }
+
+    /// Mean over agents of (best − worst free landmark) in the Sheldon grid; NaN when it did not
+    /// run.
+    pub fn sheldon_spread(&self) -> f64 {
+        if self.sheldon.is_empty() {
+            f64::NAN
+        } else {
+            sheldon_spread(&self.sheldon)
+        }
+    }
+}
+
 /// Mean test accuracies of a run's readout, per feature (obs, h1, h2, act).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ReadoutDigest {
@@ -700,6 +718,15 @@ mod tests {
             run(Scheme::Vanilla, 1, 0.3, 0.7),
             run(Scheme::Shuffle, 1, 0.2, 0.1),
         ]
+    }
+
+    #[test]
+    fn a_runs_sheldon_mean_and_spread_come_from_its_grid_and_are_nan_without_one() {
+        let mut e = run(Scheme::Vanilla, 1, 0.5, 0.7).evaluation;
+        assert!((e.sheldon_mean() - (3.0 * 0.7 + 6.0 * 0.1) / 9.0).abs() < 1e-12);
+        assert!((e.sheldon_spread() - 0.6).abs() < 1e-12);
+        e.sheldon.clear();
+        assert!(e.sheldon_mean().is_nan() && e.sheldon_spread().is_nan());
     }
 
     #[test]
