@@ -308,12 +308,10 @@ mod format2 {
     }
 }
 
-/// The payload of format 3: the run configuration had no population yet.
+/// The payload of format 3: the run configuration had no population yet (the rest as format 4).
 mod format3 {
     use serde::Deserialize;
 
-    use super::format4::AgentState;
-    use super::{Progress, TrainRngs};
     use crate::config::{MaddpgConfig, SchemeOptions, TrainConfig};
     use mpe::EnvConfig;
 
@@ -331,36 +329,19 @@ mod format3 {
 
     impl From<RunConfig> for crate::config::RunConfig {
         fn from(c: RunConfig) -> Self {
-            Self {
+            super::format4::RunConfig {
                 format: c.format,
                 env: c.env,
                 maddpg: c.maddpg,
                 train: c.train,
                 scheme_options: c.scheme_options,
                 population: None,
-                intention: None,
             }
+            .into()
         }
     }
 
-    #[derive(Debug, Deserialize)]
-    pub struct Checkpoint {
-        config: RunConfig,
-        progress: Progress,
-        agents: Vec<AgentState>,
-        rngs: TrainRngs,
-    }
-
-    impl From<Checkpoint> for super::Checkpoint {
-        fn from(c: Checkpoint) -> Self {
-            Self {
-                config: c.config.into(),
-                progress: c.progress,
-                agents: c.agents.into_iter().map(Into::into).collect(),
-                rngs: c.rngs,
-            }
-        }
-    }
+    pub type Checkpoint = super::format4::Checkpoint<RunConfig>;
 }
 
 /// The payload of format 4: no intention objective (and what runs without it still write).
@@ -378,12 +359,12 @@ mod format4 {
     /// `config::RunConfig` before the intention field.
     #[derive(Debug, Deserialize)]
     pub struct RunConfig {
-        format: u32,
-        env: EnvConfig,
-        maddpg: MaddpgConfig,
-        train: TrainConfig,
-        scheme_options: SchemeOptions,
-        population: Option<PopulationConfig>,
+        pub(super) format: u32,
+        pub(super) env: EnvConfig,
+        pub(super) maddpg: MaddpgConfig,
+        pub(super) train: TrainConfig,
+        pub(super) scheme_options: SchemeOptions,
+        pub(super) population: Option<PopulationConfig>,
     }
 
     impl From<RunConfig> for crate::config::RunConfig {
@@ -425,16 +406,17 @@ mod format4 {
         }
     }
 
+    /// The checkpoint of format 4, or of format 3 with its own run configuration `C`.
     #[derive(Debug, Deserialize)]
-    pub struct Checkpoint {
-        config: RunConfig,
+    pub struct Checkpoint<C = RunConfig> {
+        config: C,
         progress: Progress,
         agents: Vec<AgentState>,
         rngs: TrainRngs,
     }
 
-    impl From<Checkpoint> for super::Checkpoint {
-        fn from(c: Checkpoint) -> Self {
+    impl<C: Into<crate::config::RunConfig>> From<Checkpoint<C>> for super::Checkpoint {
+        fn from(c: Checkpoint<C>) -> Self {
             Self {
                 config: c.config.into(),
                 progress: c.progress,
