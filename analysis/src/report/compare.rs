@@ -418,5 +418,9 @@ mod tests {
             "{text}"
         );
         assert!(text.contains("+0.300"), "{text}");
+        assert!(
+            !text.contains("NaN"),
+            "a measure without runs reads –: {text}"
+        );
     }
 }

@@ -133,9 +133,14 @@ pub fn mean_interval(e: &Estimate) -> String {
     }
 }
 
-/// The difference of a Welch test with its interval: `+0.032 [-0.042, 0.106]`.
+/// The difference of a Welch test with its interval: `+0.032 [-0.042, 0.106]` ("–" when a side
+/// had no finite value).
 pub fn difference_text(w: &Welch) -> String {
-    format!("{:+.3} {}", w.difference, interval_text(w.low, w.high))
+    if w.difference.is_finite() {
+        format!("{:+.3} {}", w.difference, interval_text(w.low, w.high))
+    } else {
+        "–".into()
+    }
 }
 
 #[cfg(test)]
