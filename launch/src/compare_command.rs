@@ -7,9 +7,7 @@
 use std::path::Path;
 
 use analysis::report::beyond::ZooPartner;
-use analysis::report::compare::{
-    CompareMeta, CompareRun, Comparison, Group, reading_half_time, write_comparison,
-};
+use analysis::report::compare::{CompareMeta, CompareRun, Comparison, Group, reading_half_time};
 use anyhow::{Result, ensure};
 use common::config::Scheme;
 use common::partner::SeatedRun;
@@ -22,7 +20,7 @@ use crate::beyond_command::{Entry, held_out_reading, load_grid, zoo_lineup};
 /// What the comparison is made from.
 #[derive(Debug)]
 pub struct CompareInput<'a> {
-    /// The grid's folder (its report.md gets the section; compare.json is written beside).
+    /// The grid's folder, whose runs are measured.
     pub out: &'a Path,
     /// The reference grid: the same schemes without the change, and the held-out vanilla partners.
     pub reference: &'a Path,
@@ -47,8 +45,9 @@ struct Measured<'e> {
     intervene: bool,
 }
 
-/// Measures every run and writes the section (`compare.json`, and `report.md` appended to).
-pub fn write_compare(input: &CompareInput<'_>) -> Result<()> {
+/// Measures every run of the comparison; nothing is written
+/// ([`analysis::report::compare::write_comparison`] writes it).
+pub fn measure_comparison(input: &CompareInput<'_>) -> Result<(Comparison, CompareMeta)> {
     let (grid, _) = load_grid(&input.out.join("runs"), &Scheme::ALL)?;
     ensure!(
         !grid.is_empty(),
@@ -89,7 +88,7 @@ pub fn write_compare(input: &CompareInput<'_>) -> Result<()> {
         episodes: input.episodes,
     };
     let runs = runs.into_iter().collect::<Result<Vec<_>>>()?;
-    Ok(write_comparison(input.out, &Comparison::of(runs), &meta)?)
+    Ok((Comparison::of(runs), meta))
 }
 
 /// The grid's runs, the reference's runs of the grid's schemes and the population's, each with the

@@ -44,6 +44,19 @@ impl Signals {
         Ok(signals)
     }
 
+    /// From now on SIGINT and SIGTERM end the process at once, as if no handler were installed: for
+    /// a phase with nothing to stop cleanly (the reports, whose files are written whole at the end
+    /// and remade by the same command).
+    pub fn end_at_once(&self) -> std::io::Result<()> {
+        let now = Arc::new(AtomicBool::new(true));
+        signal_hook::flag::register_conditional_default(
+            signal_hook::consts::SIGINT,
+            Arc::clone(&now),
+        )?;
+        signal_hook::flag::register_conditional_default(signal_hook::consts::SIGTERM, now)?;
+        Ok(())
+    }
+
     /// The stop signal received so far, if any (SIGINT when both arrived).
     pub fn received(&self) -> Option<StopSignal> {
         if self.int.load(Ordering::Relaxed) {

@@ -381,6 +381,21 @@ fn a_grid_with_a_held_out_reference_gets_a_comparison_section_and_compare_json()
         let spread = r["sheldon_spread"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&spread), "{r}");
     }
+    // Ctrl-C while the finished grid's comparison is measured again ends at once and leaves the
+    // last report and compare.json as they were
+    let (report_before, json_before) = (
+        std::fs::read(grid.join("report.md")).unwrap(),
+        std::fs::read(grid.join("compare.json")).unwrap(),
+    );
+    interrupt_when(&args, "reproduce: comparing");
+    assert_eq!(
+        std::fs::read(grid.join("report.md")).unwrap(),
+        report_before
+    );
+    assert_eq!(
+        std::fs::read(grid.join("compare.json")).unwrap(),
+        json_before
+    );
     // a reference grid without two vanilla runs is refused naming it
     let lone = tmp.path.join("lone");
     run(&tiny_grid(&lone, "vanilla", "1", "200", "0"));
@@ -396,4 +411,30 @@ fn a_grid_with_a_held_out_reference_gets_a_comparison_section_and_compare_json()
         .output()
         .unwrap();
     tests::assert_clean_failure(&out, "at least two vanilla runs");
+}
+
+/// Runs `intentions ARGS`, sends SIGINT as soon as a line of its stderr starts with `line`, and
+/// checks that it dies of the signal within 10 s.
+fn interrupt_when(args: &[String], line: &str) {
+    use std::io::BufRead as _;
+    use std::os::unix::process::ExitStatusExt as _;
+    let mut child = std::process::Command::new(binary("intentions"))
+        .args(args)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stderr.take().unwrap()).lines();
+    let seen = lines
+        .by_ref()
+        .map_while(Result::ok)
+        .any(|l| l.starts_with(line));
+    assert!(seen, "no line {line:?}");
+    send_signal(child.id(), "INT");
+    std::thread::spawn(move || lines.for_each(drop));
+    let exited = wait_for(Duration::from_secs(10), || {
+        child.try_wait().ok().flatten().is_some()
+    });
+    assert!(exited, "still running 10 s after SIGINT");
+    let status = child.wait().unwrap();
+    assert_eq!(status.signal(), Some(2), "exit status {status}");
 }

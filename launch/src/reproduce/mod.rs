@@ -150,6 +150,10 @@ fn run_here(args: &ReproduceArgs, plan: &Plan) -> Result<ExitCode> {
             failures.join("\n")
         ),
         LocalOutcome::Done(summaries) => {
+            children
+                .signals
+                .end_at_once()
+                .context("cannot install the signal handlers")?;
             let wall = report::add_wall(&args.out, started)?;
             let report = report::write(args, plan, summaries, wall, machine.jobs)?;
             eprintln!("reproduce: {}", report.display());

@@ -5,12 +5,14 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use analysis::report::compare::write_comparison;
 use analysis::report::{ReportMeta, RunSummary, write_report};
 use anyhow::{Context, Result, bail};
 use common::config::Scheme;
 
 use super::plan::Plan;
 use crate::cli::ReproduceArgs;
+use crate::compare_command;
 
 /// Writes the report of `summaries` (sorted into the plan's order) and returns its path; the
 /// population's report plays its cross-play on `threads` threads.
@@ -37,16 +39,23 @@ pub fn write(
         .cloned()
         .collect();
     if population.is_empty() {
+        // measured first, so that a failed or interrupted comparison leaves the last report whole
+        let comparison = match &args.held_out {
+            Some(reference) => Some(compare_command::measure_comparison(
+                &compare_command::CompareInput {
+                    out: &args.out,
+                    reference,
+                    population: args.population_grid.as_deref(),
+                    change: change_of(args),
+                    episodes: args.eval_episodes,
+                    threads,
+                },
+            )?),
+            None => None,
+        };
         let report = write_report(&args.out, &summaries, &meta)?;
-        if let Some(reference) = &args.held_out {
-            crate::compare_command::write_compare(&crate::compare_command::CompareInput {
-                out: &args.out,
-                reference,
-                population: args.population_grid.as_deref(),
-                change: change_of(args),
-                episodes: args.eval_episodes,
-                threads,
-            })?;
+        if let Some((comparison, compare_meta)) = &comparison {
+            write_comparison(&args.out, comparison, compare_meta)?;
         }
         return Ok(report);
     }
