@@ -386,6 +386,9 @@ unsafe fn pack_a(buffer: &mut Vec<Line>, p: Product, panel: usize) -> *const f32
                     );
                 }
             } else {
+                // row by row, reading each row in order: column by column instead (16 reads
+                // `rsa` apart, 4 KiB for a transposed 1024-row A, all in one L1 set) measured
+                // slower on the Zen 3 EPYC, dW 69×1024·1024×128 316–397 → 391–450 µs
                 for row in 0..rows {
                     for col in 0..p.k {
                         *dst.add(col * panel + row) =
