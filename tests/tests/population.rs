@@ -12,23 +12,37 @@ use tests::{TempDir, assert_clean_failure, intentions, stderr, train_tiny};
 /// A tiny vanilla run with checkpoints at 24 and 48 episodes (its population entries: the ones
 /// nearest a third and two thirds, 24, and the final one, 48).
 fn partner_run(dir: &Path, seed: &str) {
-    let out = train_tiny(
-        dir,
-        &[
-            "--transport",
-            "inproc",
-            "--episodes",
-            "48",
-            "--save-every",
-            "24",
-            "--seed",
-            seed,
-        ],
-    );
+    partner_run_with(dir, seed, &[]);
+}
+
+/// A 48-episode vanilla partner run, with `extra` flags.
+fn partner_run_with(dir: &Path, seed: &str, extra: &[&str]) {
+    let mut flags = vec![
+        "--transport",
+        "inproc",
+        "--episodes",
+        "48",
+        "--save-every",
+        "24",
+        "--seed",
+        seed,
+    ];
+    flags.extend_from_slice(extra);
+    let out = train_tiny(dir, &flags);
     assert!(out.status.success(), "{}", stderr(&out));
 }
 
 fn population_flags<'a>(population: &'a str, learners: &'a str) -> Vec<&'a str> {
+    population_flags_for(population, learners, "48", "24")
+}
+
+/// The population scheme's flags for a run of `episodes` episodes, seed 5.
+fn population_flags_for<'a>(
+    population: &'a str,
+    learners: &'a str,
+    episodes: &'a str,
+    save_every: &'a str,
+) -> Vec<&'a str> {
     vec![
         "--scheme",
         "population",
@@ -37,9 +51,9 @@ fn population_flags<'a>(population: &'a str, learners: &'a str) -> Vec<&'a str> 
         "--population-learners",
         learners,
         "--episodes",
-        "48",
+        episodes,
         "--save-every",
-        "24",
+        save_every,
         "--seed",
         "5",
     ]
@@ -436,46 +450,13 @@ fn a_population_run_trains_with_the_intention_objective_beside_a_partner_that_ha
     let tmp = TempDir::new("population-intention");
     let (p1, p2) = (tmp.path.join("vanilla-1"), tmp.path.join("vanilla-2"));
     partner_run(&p1, "1");
-    let out = train_tiny(
-        &p2,
-        &[
-            "--transport",
-            "inproc",
-            "--episodes",
-            "48",
-            "--save-every",
-            "24",
-            "--seed",
-            "2",
-            "--intention-weight",
-            "1",
-        ],
-    );
-    assert!(out.status.success(), "{}", stderr(&out));
+    partner_run_with(&p2, "2", &["--intention-weight", "1"]);
     let population = format!("{},{}", p1.display(), p2.display());
     let run = tmp.path.join("population");
     // long enough for agents to end on landmarks: an episode whose agents cover none labels nothing
-    let out = train_tiny(
-        &run,
-        &[
-            "--transport",
-            "inproc",
-            "--intention-weight",
-            "1",
-            "--scheme",
-            "population",
-            "--population",
-            &population,
-            "--population-learners",
-            "2",
-            "--episodes",
-            "400",
-            "--save-every",
-            "400",
-            "--seed",
-            "5",
-        ],
-    );
+    let mut flags = vec!["--transport", "inproc", "--intention-weight", "1"];
+    flags.extend(population_flags_for(&population, "2", "400", "400"));
+    let out = train_tiny(&run, &flags);
     assert!(out.status.success(), "{}", stderr(&out));
     let c = Checkpoint::load(&run.join("checkpoints/ckpt-000000400.bin")).unwrap();
     assert_eq!(c.agents.len(), 2);
