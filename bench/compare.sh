@@ -3,6 +3,7 @@
 # alternated ROUNDS times (default 3) so that machine noise hits both sides, then a table of
 # medians and ratios (ours / reference), and the round against the core's fma peak (`bench peak`,
 # the best of all rounds): its products alone at that peak, against the target of 0.8 × XLA.
+# Under the table, the per-round medians of the update rounds, so that the noise can be judged.
 # Then, per path of the products this CPU has (`intentions bench --isa`: avx512, avx512-tiles,
 # avx2; scalar only on a CPU with neither; the list in ISAS overrides it), the one-core round,
 # its share of the core's fma peak and of the path's own, and its ratio to XLA's one-core round.
@@ -98,7 +99,15 @@ for isa in isas.split():
     r = gflop / ms * 1e3
     paths.append(f"| {isa:<14} | {ms:>9.2f} | {r:>8.1f} | {own:>9.1f} | {r / own:>18.2f} | "
                  f"{r / peak:>18.2f} | {ms / jax1:>10.2f} |")
+def spread(f, key=lambda x: x["update"]["round_ms"]):
+    return " ".join(f"{key(x):.2f}" for x in jl(f))
+jax_rounds = lambda pattern: " ".join(
+    f'{json.load(open(f))["median_ms"]:.2f}' for f in sorted(glob.glob(f"{out}/{pattern}"), key=lambda f: int(re.findall(r"\d+", f)[-1])))
+noise = (f"Per-round medians, ms (the machine's noise): one core ours {spread('update1.jsonl')}, "
+         f"XLA {jax_rounds('jax1-*.json')}; two cores ours {spread('update2.jsonl')}, "
+         f"XLA {jax_rounds('jax2-*.json')}.")
 print("\n".join(table))
+print(noise)
 print()
 print("\n".join(paths))
 flags = open("/proc/cpuinfo").read().split("flags", 1)[1].split("\n", 1)[0].split()
@@ -116,6 +125,8 @@ block = "\n".join([
     f"{gflop:.3f} GFLOP (vanilla, 3 agents, batch 1024, 128 units).",
     "",
     *table,
+    "",
+    noise,
     "",
     "Per path of the products (`intentions bench update --isa PATH`, one core; the path peak is "
     "`bench peak --isa PATH`, the core peak the widest path's):",
