@@ -99,12 +99,13 @@ for isa in isas.split():
     r = gflop / ms * 1e3
     paths.append(f"| {isa:<14} | {ms:>9.2f} | {r:>8.1f} | {own:>9.1f} | {r / own:>18.2f} | "
                  f"{r / peak:>18.2f} | {ms / jax1:>10.2f} |")
-def spread(f, key=lambda x: x["update"]["round_ms"]):
-    return " ".join(f"{key(x):.2f}" for x in jl(f))
+# the per-round medians in the order of the rounds (jax files by their round number)
+ours_rounds = lambda f: " ".join(f'{x["update"]["round_ms"]:.2f}' for x in jl(f))
+round_of = lambda f: int(re.findall(r"\d+", f)[-1])
 jax_rounds = lambda pattern: " ".join(
-    f'{json.load(open(f))["median_ms"]:.2f}' for f in sorted(glob.glob(f"{out}/{pattern}"), key=lambda f: int(re.findall(r"\d+", f)[-1])))
-noise = (f"Per-round medians, ms (the machine's noise): one core ours {spread('update1.jsonl')}, "
-         f"XLA {jax_rounds('jax1-*.json')}; two cores ours {spread('update2.jsonl')}, "
+    f'{json.load(open(f))["median_ms"]:.2f}' for f in sorted(glob.glob(f"{out}/{pattern}"), key=round_of))
+noise = (f"Per-round medians, ms (the machine's noise): one core ours {ours_rounds('update1.jsonl')}, "
+         f"XLA {jax_rounds('jax1-*.json')}; two cores ours {ours_rounds('update2.jsonl')}, "
          f"XLA {jax_rounds('jax2-*.json')}.")
 print("\n".join(table))
 print(noise)
