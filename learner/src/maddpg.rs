@@ -27,6 +27,7 @@ use nalgebra::DMatrix;
 use nn::adam::{Adam, AdamConfig, clip_per_tensor, polyak};
 use nn::gumbel::{gumbel_softmax, softmax_backward};
 use nn::linear_head::{Labels, LinearHeadShape};
+use nn::thread_pool::{ColumnPart, split_installed};
 use nn::{Activations, Backward, BackwardScratch, InputGrad, Mlp, MlpShape};
 use rand::Rng;
 use rng::{Stream, stream};
@@ -356,18 +357,12 @@ impl UpdateWorkspace {
     fn gather_trainer_buffers(&mut self, replay: &Replay, buffer_of: &[usize], reward_of: usize) {
         let layout = replay.layout();
         let (n, d) = (self.n_agents, self.obs_dim);
-        let rows = self.x.nrows();
-        let x = self.x.as_mut_slice();
-        let x_next = self.x_next.as_mut_slice();
-        // trainer ids are below n·K (common::seating)
-        let mut slot_of = [0usize; MAX_AGENTS * MAX_ENSEMBLE_SIZE];
-        for (b, &i) in self.indices.iter().enumerate() {
-            let record = replay.record(i);
+        self.gather_columns(replay, |record, sample| {
+            // trainer ids are below n·K (common::seating)
+            let mut slot_of = [0usize; MAX_AGENTS * MAX_ENSEMBLE_SIZE];
             for (s, &t) in record[layout.trainer()].iter().enumerate() {
                 slot_of[t as usize] = s;
             }
-            let column = &mut x[b * rows..(b + 1) * rows];
-            let next = &mut x_next[b * rows..(b + 1) * rows];
             for (j, &trainer) in buffer_of.iter().enumerate() {
                 let s = slot_of[trainer];
                 let (o, a, o2) = (
@@ -375,39 +370,78 @@ impl UpdateWorkspace {
                     layout.actions().start + s * ACTION_DIM,
                     layout.next_obs().start + s * d,
                 );
-                column[j * d..(j + 1) * d].copy_from_slice(&record[o..o + d]);
-                column[n * d + j * ACTION_DIM..n * d + (j + 1) * ACTION_DIM]
+                sample.x[j * d..(j + 1) * d].copy_from_slice(&record[o..o + d]);
+                sample.x[n * d + j * ACTION_DIM..n * d + (j + 1) * ACTION_DIM]
                     .copy_from_slice(&record[a..a + ACTION_DIM]);
-                next[j * d..(j + 1) * d].copy_from_slice(&record[o2..o2 + d]);
+                sample.x_next[j * d..(j + 1) * d].copy_from_slice(&record[o2..o2 + d]);
             }
             let s = slot_of[reward_of];
-            self.reward[b] = record[layout.rewards().start + s];
-            self.done[b] = record[layout.done().start + s];
-        }
+            *sample.reward = record[layout.rewards().start + s];
+            *sample.done = record[layout.done().start + s];
+        });
     }
 
     fn gather_env_order(&mut self, replay: &Replay, reward_of: usize) {
         let layout = replay.layout();
-        let (obs, actions, rewards, next_obs, done) = (
+        let (obs, actions, rewards, next_obs, dones) = (
             layout.obs(),
             layout.actions(),
             layout.rewards(),
             layout.next_obs(),
             layout.done(),
         );
-        let rows = self.x.nrows();
-        let x = self.x.as_mut_slice();
-        let x_next = self.x_next.as_mut_slice();
-        for (b, &i) in self.indices.iter().enumerate() {
-            let record = replay.record(i);
-            let column = &mut x[b * rows..(b + 1) * rows];
-            column[..obs.len()].copy_from_slice(&record[obs.clone()]);
-            column[obs.len()..].copy_from_slice(&record[actions.clone()]);
-            x_next[b * rows..b * rows + next_obs.len()].copy_from_slice(&record[next_obs.clone()]);
-            self.reward[b] = record[rewards.start + reward_of];
-            self.done[b] = record[done.start + reward_of];
-        }
+        self.gather_columns(replay, |record, sample| {
+            sample.x[..obs.len()].copy_from_slice(&record[obs.clone()]);
+            sample.x[obs.len()..].copy_from_slice(&record[actions.clone()]);
+            sample.x_next[..next_obs.len()].copy_from_slice(&record[next_obs.clone()]);
+            *sample.reward = record[rewards.start + reward_of];
+            *sample.done = record[dones.start + reward_of];
+        });
     }
+
+    /// Calls `fill(record, sample)` for each sample b, with record `indices[b]` and the sample's
+    /// [`GatherColumn`]: the samples split over the installed pool (a copy's bits do not depend on
+    /// the thread that makes it).
+    fn gather_columns(&mut self, replay: &Replay, fill: impl Fn(&[f32], GatherColumn<'_>) + Sync) {
+        let (indices, rows) = (&self.indices, self.x.nrows());
+        let buffers = [
+            ColumnPart::whole(&mut self.x),
+            ColumnPart::whole(&mut self.x_next),
+            ColumnPart::flat(&mut self.reward),
+            ColumnPart::flat(&mut self.done),
+        ];
+        split_installed(
+            self.batch,
+            0,
+            buffers,
+            |samples, [mut x, mut x_next, mut r, mut d]| {
+                let (x, x_next) = (x.as_mut_slice(), x_next.as_mut_slice());
+                let columns = x.chunks_exact_mut(rows).zip(x_next.chunks_exact_mut(rows));
+                let scalars = r.as_mut_slice().iter_mut().zip(d.as_mut_slice());
+                for ((&i, (x, x_next)), (r, d)) in indices[samples].iter().zip(columns).zip(scalars)
+                {
+                    let sample = GatherColumn {
+                        x,
+                        x_next,
+                        reward: r,
+                        done: d,
+                    };
+                    fill(replay.record(i), sample);
+                }
+            },
+        );
+    }
+}
+
+/// What a gather fills for one sample b: column b of the critic inputs and element b of the reward
+/// and done.
+struct GatherColumn<'a> {
+    /// Column b of `x` (`[o; a]`).
+    x: &'a mut [f32],
+    /// Column b of `x_next` (`[o'; a']`; the gathers write the observation rows).
+    x_next: &'a mut [f32],
+    reward: &'a mut f32,
+    done: &'a mut f32,
 }
 
 /// The two random streams an update draws from: replay indices and Gumbel noise.

@@ -143,3 +143,27 @@ fn the_ensemble_updates_nine_trainers_with_target_members_from_their_seeded_stre
     }
     assert_eq!(a.checkpoint(0, &[]).rngs.target_members, expected);
 }
+
+#[test]
+fn every_schemes_rounds_over_two_threads_leave_every_bit_as_one_thread_does() {
+    // wide enough that the gathers, the passes, Adam and Polyak all split
+    for (scheme, permute) in [
+        (Scheme::Vanilla, false),
+        (Scheme::Shuffle, true),
+        (Scheme::Shared, false),
+        (Scheme::Ensemble, true),
+    ] {
+        let run = |threads: usize| {
+            let mut c = config(scheme);
+            (c.maddpg.batch_size, c.maddpg.hidden) = (256, 64);
+            let mut learner = learner(c, 1000, permute);
+            learner.set_threads(threads, &[]);
+            let stats: Vec<_> = (0..2).map(|_| learner.update_round()).collect();
+            (learner.checkpoint(0, &[]), stats)
+        };
+        let ((one, one_stats), (two, two_stats)) = (run(1), run(2));
+        assert_eq!(one.agents, two.agents, "{scheme:?}");
+        assert_eq!(one.rngs, two.rngs, "{scheme:?}");
+        assert_eq!(one_stats, two_stats, "{scheme:?}");
+    }
+}

@@ -9,12 +9,16 @@
 //!         θ ← θ − α_t · m / (√v + ε)
 //! Polyak: θ' ← (1 − τ) θ' + τ θ                     τ = 0.01
 //! ```
+//!
+//! Inside a [`crate::thread_pool::Pool`]'s `install`, Adam and Polyak split the parameters into one
+//! range per thread; every element's operations are those of one thread.
 
 use std::ops::Range;
 
 use serde::{Deserialize, Serialize};
 
 use super::Real;
+use crate::thread_pool::{ColumnPart, split_installed};
 
 /// Adam's hyperparameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -84,16 +88,25 @@ impl<T: Real> Adam<T> {
         let beta2 = T::of(self.config.beta2);
         let eps = T::of(self.config.epsilon);
         let lr = T::of(self.config.lr) * (one - self.beta2_power).sqrt() / (one - self.beta1_power);
-        for (((p, &g), m), v) in params
-            .iter_mut()
-            .zip(grads)
-            .zip(&mut self.m)
-            .zip(&mut self.v)
-        {
-            *m += (g - *m) * (one - beta1);
-            *v += (g * g - *v) * (one - beta2);
-            *p -= *m * lr / (v.sqrt() + eps);
-        }
+        let buffers = [
+            ColumnPart::flat(params),
+            ColumnPart::flat(&mut self.m),
+            ColumnPart::flat(&mut self.v),
+        ];
+        split_installed(
+            grads.len(),
+            SPLIT_FROM,
+            buffers,
+            |range, [mut p, mut m, mut v]| {
+                let moments = m.as_mut_slice().iter_mut().zip(v.as_mut_slice());
+                for ((p, &g), (m, v)) in p.as_mut_slice().iter_mut().zip(&grads[range]).zip(moments)
+                {
+                    *m += (g - *m) * (one - beta1);
+                    *v += (g * g - *v) * (one - beta2);
+                    *p -= *m * lr / (v.sqrt() + eps);
+                }
+            },
+        );
         self.beta1_power *= beta1;
         self.beta2_power *= beta2;
         self.steps += 1;
@@ -118,10 +131,22 @@ pub fn polyak<T: Real>(target: &mut [T], online: &[T], tau: f64) {
     assert_eq!(target.len(), online.len());
     let keep = T::of(1.0 - tau);
     let take = T::of(tau);
-    for (t, &o) in target.iter_mut().zip(online) {
-        *t = keep * *t + take * o;
-    }
+    split_installed(
+        online.len(),
+        SPLIT_FROM,
+        [ColumnPart::flat(target)],
+        |range, [mut t]| {
+            for (t, &o) in t.as_mut_slice().iter_mut().zip(&online[range]) {
+                *t = keep * *t + take * o;
+            }
+        },
+    );
 }
+
+/// Parameters from which [`Adam::step`] and [`polyak`] split their elements over the installed
+/// pool ([`split_installed`]); each element is computed alone, so the split changes no bit.
+/// Below it, a broadcast (a few µs) costs more than half the pass saves.
+const SPLIT_FROM: usize = 4096;
 
 #[cfg(test)]
 mod tests {

@@ -7,7 +7,8 @@
 //! [`Pool::split_columns`]): the networks' passes use it to cut the batch into column ranges and to
 //! compute independent products at once (`Mlp::forward`, `Mlp::backward`), again without changing any
 //! element's operations. A thread inside [`Pool::install`] sends its products to the pool
-//! ([`with_installed`]).
+//! ([`with_installed`]), and its element-wise passes ([`split_installed`]: Adam, Polyak averaging,
+//! the learner's gather of the minibatch), so that little of an update round runs on one thread.
 #![allow(unsafe_code)]
 
 use std::cell::Cell;
@@ -234,11 +235,23 @@ impl Pool {
         buffers: [&mut DMatrix<T>; N],
         f: impl Fn(std::ops::Range<usize>, [ColumnPart<'_, T>; N]) + Sync,
     ) {
-        let shapes = buffers.each_ref().map(|b| {
+        let parts = buffers.map(|b| {
             assert_eq!(b.ncols(), n, "every buffer has the {n} columns");
-            b.nrows()
+            ColumnPart::whole(b)
         });
-        let ptrs = buffers.map(|b| SendPtr(b.as_mut_ptr()));
+        self.split_parts(n, parts, f);
+    }
+
+    /// [`Self::split_columns`] on buffers given as [`ColumnPart`]s of `n` columns each (a flat
+    /// slice is a buffer of one row: [`ColumnPart::flat`]).
+    pub fn split_parts<T: Send + Sync, const N: usize>(
+        &self,
+        n: usize,
+        buffers: [ColumnPart<'_, T>; N],
+        f: impl Fn(std::ops::Range<usize>, [ColumnPart<'_, T>; N]) + Sync,
+    ) {
+        let shapes = columns_of(n, &buffers);
+        let ptrs = buffers.map(|b| SendPtr(b.data.as_mut_ptr()));
         let threads = self.threads();
         self.broadcast(&|t| {
             let cols = part(n, t, threads);
@@ -296,7 +309,8 @@ struct SendPtr<P>(*mut P);
 // SAFETY: see `Pool::split_columns`: each thread dereferences its own elements only.
 unsafe impl<P: Send> Sync for SendPtr<P> {}
 
-/// Some whole columns of a column-major matrix, for one thread of [`Pool::split_columns`].
+/// Some whole columns of a column-major matrix (a flat slice: of one row), for one thread of
+/// [`Pool::split_columns`] and [`Pool::split_parts`].
 #[derive(Debug)]
 pub struct ColumnPart<'a, T> {
     data: &'a mut [T],
@@ -313,16 +327,6 @@ impl<'a, T: nalgebra::Scalar> ColumnPart<'a, T> {
         }
     }
 
-    /// The elements, column after column.
-    pub fn as_slice(&self) -> &[T] {
-        self.data
-    }
-
-    /// The elements, column after column, mutable.
-    pub fn as_mut_slice(&mut self) -> &mut [T] {
-        self.data
-    }
-
     /// The columns as a matrix view.
     pub fn view(&self) -> nalgebra::DMatrixView<'_, T> {
         nalgebra::DMatrixView::from_slice(self.data, self.rows, self.data.len() / self.rows.max(1))
@@ -332,6 +336,23 @@ impl<'a, T: nalgebra::Scalar> ColumnPart<'a, T> {
     pub fn view_mut(&mut self) -> nalgebra::DMatrixViewMut<'_, T> {
         let cols = self.data.len() / self.rows.max(1);
         nalgebra::DMatrixViewMut::from_slice(self.data, self.rows, cols)
+    }
+}
+
+impl<'a, T> ColumnPart<'a, T> {
+    /// A flat slice as a matrix of one row: each element a column.
+    pub fn flat(data: &'a mut [T]) -> Self {
+        Self { data, rows: 1 }
+    }
+
+    /// The elements, column after column.
+    pub fn as_slice(&self) -> &[T] {
+        self.data
+    }
+
+    /// The elements, column after column, mutable.
+    pub fn as_mut_slice(&mut self) -> &mut [T] {
+        self.data
     }
 }
 
@@ -356,6 +377,35 @@ pub fn with_installed<R>(f: impl FnOnce(Option<&Pool>) -> R) -> R {
     let pool = INSTALLED.with(Cell::get);
     // SAFETY: `install` keeps the pool alive while the pointer is set, and `f` cannot outlive this call.
     f(unsafe { pool.as_ref() })
+}
+
+/// Calls `f(range, parts)` as [`Pool::split_parts`] over the pool this thread is inside
+/// [`Pool::install`] of when it has several threads and `n ≥ min_n`, else once with all `n` columns
+/// (on this thread). Where each column is computed never changes its bits, so `f` must compute each
+/// column from that column's inputs alone.
+pub fn split_installed<T: Send + Sync, const N: usize>(
+    n: usize,
+    min_n: usize,
+    buffers: [ColumnPart<'_, T>; N],
+    f: impl Fn(std::ops::Range<usize>, [ColumnPart<'_, T>; N]) + Sync,
+) {
+    with_installed(
+        |pool| match pool.filter(|p| p.threads() > 1 && n >= min_n.max(2 * NR)) {
+            Some(pool) => pool.split_parts(n, buffers, f),
+            None => {
+                columns_of(n, &buffers);
+                f(0..n, buffers)
+            }
+        },
+    );
+}
+
+/// The rows of each buffer; panics unless each holds `n` whole columns (a bug of the caller).
+fn columns_of<T, const N: usize>(n: usize, buffers: &[ColumnPart<'_, T>; N]) -> [usize; N] {
+    buffers.each_ref().map(|b| {
+        assert_eq!(b.data.len(), b.rows * n, "every buffer has the {n} columns");
+        b.rows
+    })
 }
 
 /// Part `t` of `threads` of `0..n`, in whole blocks of [`NR`], as equal as possible: the ranges the

@@ -3,8 +3,9 @@
 //! thread count and batch size, on every instruction set the CPU has.
 
 use nalgebra::DMatrix;
+use nn::adam::{Adam, AdamConfig, polyak};
 use nn::kernel::Isa;
-use nn::thread_pool::Pool;
+use nn::thread_pool::{ColumnPart, Pool, split_installed};
 use nn::{Activations, Backward, BackwardScratch, InputGrad, Mlp, MlpShape};
 use rng::{Stream, stream, uniform_f64};
 
@@ -141,6 +142,19 @@ fn a_pool_joins_splits_and_broadcasts_every_task_and_reraises_a_panic() {
     assert_eq!(m[(1, 0)], 1.0);
     assert_eq!(m[(0, 12)], 13.0);
     assert_eq!(m[(1, 49)], 37.0);
+    // a flat buffer is one row: the same ranges, beside a matrix's columns
+    let (mut flat, mut m) = (vec![0.0f32; 50], DMatrix::<f32>::zeros(2, 50));
+    let buffers = [ColumnPart::flat(&mut flat), ColumnPart::whole(&mut m)];
+    pool.split_parts(50, buffers, |cols, [mut f, mut m]| {
+        assert_eq!(
+            (f.as_slice().len(), m.as_slice().len()),
+            (cols.len(), 2 * cols.len())
+        );
+        f.as_mut_slice().fill(cols.start as f32);
+        m.as_mut_slice().fill(cols.end as f32);
+    });
+    assert_eq!((flat[11], flat[12], flat[49]), (0.0, 12.0, 36.0));
+    assert_eq!((m[(1, 11)], m[(0, 12)], m[(1, 49)]), (12.0, 36.0, 50.0));
     let seen = std::sync::atomic::AtomicUsize::new(0);
     pool.broadcast(&|t| {
         seen.fetch_add(1 << t, std::sync::atomic::Ordering::SeqCst);
@@ -153,4 +167,64 @@ fn a_pool_joins_splits_and_broadcasts_every_task_and_reraises_a_panic() {
     assert!(caught.is_err());
     pool.join(|| a = 3, || b = 4);
     assert_eq!((a, b), (3, 4));
+}
+
+#[test]
+fn split_installed_splits_inside_a_pool_from_its_minimum_and_runs_once_elsewhere() {
+    let calls = |n: usize, min_n: usize, pool: Option<&Pool>| {
+        let mut x = vec![0u8; n];
+        let count = std::sync::atomic::AtomicUsize::new(0);
+        let mut work = || {
+            split_installed(n, min_n, [ColumnPart::flat(&mut x)], |cols, [mut part]| {
+                assert_eq!(part.as_slice().len(), cols.len());
+                part.as_mut_slice().fill(1);
+                count.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            })
+        };
+        match pool {
+            Some(pool) => pool.install(work),
+            None => work(),
+        }
+        assert!(x.iter().all(|&v| v == 1), "every element written once");
+        count.into_inner()
+    };
+    let pool = Pool::new(2, &[], Isa::best());
+    assert_eq!(calls(5000, 4096, Some(&pool)), 2);
+    assert_eq!(calls(4000, 4096, Some(&pool)), 1, "below the minimum");
+    assert_eq!(calls(20, 0, Some(&pool)), 1, "fewer than two tiles");
+    assert_eq!(calls(5000, 4096, None), 1, "no pool installed");
+}
+
+#[test]
+fn adam_and_polyak_over_a_pool_give_the_bits_of_one_thread() {
+    let n = 10_007;
+    let run = |pool: Option<&Pool>| {
+        let mut rng = stream(4, Stream::Init, 2);
+        let mut draw = || {
+            (0..n)
+                .map(|_| uniform_f64(&mut rng, -1.0, 1.0) as f32)
+                .collect::<Vec<_>>()
+        };
+        let (mut params, grads, mut target) = (draw(), draw(), draw());
+        let mut adam = Adam::new(AdamConfig::default(), n);
+        let mut work = || {
+            for _ in 0..3 {
+                adam.step(&mut params, &grads);
+                polyak(&mut target, &params, 0.01);
+            }
+        };
+        match pool {
+            Some(pool) => pool.install(work),
+            None => work(),
+        }
+        (bits(&params), bits(&target), adam)
+    };
+    let one = run(None);
+    for threads in [2, 3] {
+        assert_eq!(
+            one,
+            run(Some(&Pool::new(threads, &[], Isa::best()))),
+            "{threads} threads"
+        );
+    }
 }
