@@ -3,7 +3,8 @@
 # alternated ROUNDS times (default 3) so that machine noise hits both sides, then a table of
 # medians and ratios (ours / reference), and the round against the core's fma peak (`bench peak`,
 # the best of all rounds): its products alone at that peak, against the target of 0.8 × XLA.
-# Under the table, the per-round medians of the update rounds, so that the noise can be judged.
+# Under the table, the per-round medians of the update rounds, so that the noise can be judged, and
+# the fastest repetition of each (the least disturbed by the machine).
 # Then, per path of the products this CPU has (`intentions bench --isa`: avx512, avx512-tiles,
 # avx2; scalar only on a CPU with neither; the list in ISAS overrides it), the one-core round,
 # its share of the core's fma peak and of the path's own, and its ratio to XLA's one-core round.
@@ -107,8 +108,17 @@ jax_rounds = lambda pattern: " ".join(
 noise = (f"Per-round medians, ms (the machine's noise): one core ours {ours_rounds('update1.jsonl')}, "
          f"XLA {jax_rounds('jax1-*.json')}; two cores ours {ours_rounds('update2.jsonl')}, "
          f"XLA {jax_rounds('jax2-*.json')}.")
+# the least disturbed repetition of all rounds (ours: a mean of 10 rounds; XLA: one round)
+fast1 = min(x["update"]["round_ms_min"] for x in jl("update1.jsonl"))
+fast2 = min(x["update"]["round_ms_min"] for x in jl("update2.jsonl"))
+jax_fast = lambda pattern: min(json.load(open(f))["min_ms"] for f in glob.glob(f"{out}/{pattern}"))
+xfast1, xfast2 = jax_fast("jax1-*.json"), jax_fast("jax2-*.json")
+fastest = (f"Fastest repetition of all rounds, ms (the least disturbed; ours a mean of 10 rounds, XLA one "
+           f"round): one core ours {fast1:.2f}, XLA {xfast1:.2f}; two cores ours {fast2:.2f}, XLA "
+           f"{xfast2:.2f}; two-core / one-core ours {fast2 / fast1:.2f}, XLA {xfast2 / xfast1:.2f}.")
 print("\n".join(table))
 print(noise)
+print(fastest)
 print()
 print("\n".join(paths))
 flags = open("/proc/cpuinfo").read().split("flags", 1)[1].split("\n", 1)[0].split()
@@ -128,6 +138,8 @@ block = "\n".join([
     *table,
     "",
     noise,
+    "",
+    fastest,
     "",
     "Per path of the products (`intentions bench update --isa PATH`, one core; the path peak is "
     "`bench peak --isa PATH`, the core peak the widest path's):",

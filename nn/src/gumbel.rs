@@ -12,6 +12,7 @@ use nalgebra::DMatrix;
 use rand::Rng;
 
 use super::Real;
+use crate::thread_pool::{ColumnPart, split_installed};
 use rng::open_unit_f32;
 
 /// Softmax of one column in place, shifted by its maximum for stability.
@@ -66,13 +67,8 @@ pub fn gumbel_softmax<T: Real>(logits: &DMatrix<T>, rng: &mut impl Rng, out: &mu
         }
     };
     let n = logits.ncols();
-    crate::thread_pool::with_installed(|pool| {
-        match pool.filter(|p| p.threads() > 1 && n >= 2 * super::kernel::NR) {
-            Some(pool) => pool.split_columns(n, [out], |cols, [mut part]| {
-                finish(cols, part.as_mut_slice())
-            }),
-            None => finish(0..n, out.as_mut_slice()),
-        }
+    split_installed(n, 0, [ColumnPart::whole(out)], |cols, [mut part]| {
+        finish(cols, part.as_mut_slice())
     });
 }
 
