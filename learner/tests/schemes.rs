@@ -145,7 +145,7 @@ fn the_ensemble_updates_nine_trainers_with_target_members_from_their_seeded_stre
 }
 
 #[test]
-fn every_schemes_rounds_over_two_threads_leave_every_bit_as_one_thread_does() {
+fn the_rounds_of_every_scheme_over_two_threads_leave_every_bit_as_one_thread_does() {
     // wide enough that the gathers, the passes, Adam and Polyak all split
     for (scheme, permute) in [
         (Scheme::Vanilla, false),

@@ -143,9 +143,10 @@ pub fn polyak<T: Real>(target: &mut [T], online: &[T], tau: f64) {
     );
 }
 
-/// Parameters from which [`Adam::step`] and [`polyak`] split their elements over the installed
-/// pool ([`split_installed`]); each element is computed alone, so the split changes no bit.
-/// Below it, a broadcast (a few µs) costs more than half the pass saves.
+/// The parameter count from which [`Adam::step`] and [`polyak`] split their elements over the
+/// installed pool ([`split_installed`]); each element is computed alone, so the split changes no
+/// bit. Adam takes about 0.8 ns an element on one Zen 3 core, so a shorter pass (about 3 µs) is
+/// not worth waking the workers for.
 const SPLIT_FROM: usize = 4096;
 
 #[cfg(test)]
