@@ -26,11 +26,11 @@
 //! **Layout.** A product is `m×k · k×n → m×n` on strided matrices (element (i, j) at `ptr + i·rs +
 //! j·cs`). The lanes need contiguous columns of A: when A's row stride is not 1 the product is either
 //! computed transposed (`Cᵀ = Bᵀ Aᵀ`, when Bᵀ has contiguous columns) or A is first copied into a
-//! column-major buffer. B is read in place, one broadcast per element, so the batch (the n = 1024
-//! columns) is never packed. A register tile is two vectors of rows × up to 14 columns with AVX-512
-//! (28 of the 32 zmm registers hold accumulators) or 6 with AVX2 (12 of the 16 ymm registers); a
-//! tile of one vector of rows (the 5-logit and 1-value layers) is 28 columns wide with AVX-512 and
-//! 12 with AVX2.
+//! column-major buffer (on the vector paths, by 8 × 8 blocks transposed in AVX2 registers). B is
+//! read in place, one broadcast per element, so the batch (the n = 1024 columns) is never packed.
+//! A register tile is two vectors of rows × up to 14 columns with AVX-512 (28 of the 32 zmm
+//! registers hold accumulators) or 6 with AVX2 (12 of the 16 ymm registers); a tile of one vector
+//! of rows (the 5-logit and 1-value layers) is 28 columns wide with AVX-512 and 12 with AVX2.
 //!
 //! **Epilogue.** As it stores a tile, the kernel can add a bias (`C ← b 1ᵀ + A·B`, one rounding, as a
 //! bias-filled C with β = 1), apply a ReLU (`max(C, 0)`) and the ReLU's derivative read off an
@@ -338,7 +338,7 @@ impl Product {
         PACKED_A.with(|buffer| {
             let mut buffer = buffer.borrow_mut();
             // SAFETY: forwarded; A is read inside its bounds.
-            run(unsafe { pack_a(&mut buffer, p, isa.panel()) })
+            run(unsafe { pack_a(&mut buffer, p, isa) })
         });
     }
 }
@@ -348,14 +348,16 @@ impl Product {
 #[repr(C, align(64))]
 struct Line([f32; 16]);
 
-/// Copies A into panels of `panel` rows (the tile height): panel q holds rows `q·panel ..`, column
-/// by column, `panel` floats per column, rows past m zero. A panel is contiguous, so the tile's A
-/// stays in L1 whatever the leading dimension of the original (a power of two would alias it into
-/// a few cache sets). Returns the packed A.
+/// Copies A into panels of `isa.panel()` rows (the tile height): panel q holds rows `q·panel ..`,
+/// column by column, `panel` floats per column, rows past m zero. A panel is contiguous, so the
+/// tile's A stays in L1 whatever the leading dimension of the original (a power of two would alias
+/// it into a few cache sets). Returns the packed A. A copy: the path changes no value.
 ///
 /// # Safety
-/// `p.a`, `p.rsa`, `p.csa` must describe an `m×k` matrix inside a live allocation.
-unsafe fn pack_a(buffer: &mut Vec<Line>, p: Product, panel: usize) -> *const f32 {
+/// `p.a`, `p.rsa`, `p.csa` must describe an `m×k` matrix inside a live allocation, and `isa` must
+/// be [`Isa::supported`].
+unsafe fn pack_a(buffer: &mut Vec<Line>, p: Product, isa: Isa) -> *const f32 {
+    let panel = isa.panel();
     let panels = p.m.div_ceil(panel);
     let floats = panels * panel * p.k;
     // Every element is written below (the copies, then zeros past m), so the buffer is not cleared;
@@ -386,19 +388,136 @@ unsafe fn pack_a(buffer: &mut Vec<Line>, p: Product, panel: usize) -> *const f32
                     );
                 }
             } else {
-                // row by row, reading each row in order: column by column instead (16 reads
-                // `rsa` apart, 4 KiB for a transposed 1024-row A, all in one L1 set) measured
-                // slower on the Zen 3 EPYC, dW 69×1024·1024×128 316–397 → 391–450 µs
-                for row in 0..rows {
-                    for col in 0..p.k {
-                        *dst.add(col * panel + row) =
-                            *src.offset(row as isize * p.rsa + col as isize * p.csa);
-                    }
-                }
+                let rows = Rows {
+                    src,
+                    rsa: p.rsa,
+                    csa: p.csa,
+                    rows,
+                    k: p.k,
+                };
+                transpose_rows(isa, rows, dst, panel);
             }
         }
     }
     out
+}
+
+/// Rows of A whose row stride is not 1, for [`transpose_rows`]: `rows` rows of `k` elements from
+/// `src`, element (i, p) at `src + i·rsa + p·csa`.
+#[derive(Debug, Clone, Copy)]
+struct Rows {
+    src: *const f32,
+    rsa: isize,
+    csa: isize,
+    rows: usize,
+    k: usize,
+}
+
+/// `dst[p·panel + i] = A[i, p]` for the `rows.rows` rows (the part of a panel that A fills): with
+/// AVX2 (on the vector paths, when A's rows are contiguous) by 8 × 8 blocks transposed in
+/// registers, the rest element by element.
+///
+/// # Safety
+/// `rows` must lie inside a live allocation, `dst` hold `k·panel` floats, and `isa` be supported.
+unsafe fn transpose_rows(isa: Isa, rows: Rows, dst: *mut f32, panel: usize) {
+    // the rows and columns of A that whole 8 × 8 blocks covered
+    #[cfg(target_arch = "x86_64")]
+    let (rows_done, k_done) =
+        if matches!(isa, Isa::Avx2 | Isa::Avx512Tiles) && rows.csa == 1 && Isa::Avx2.supported() {
+            // SAFETY: forwarded; AVX2 is supported (checked just above).
+            unsafe { transpose_blocks_avx2(rows, dst, panel) };
+            (rows.rows / 8 * 8, rows.k / 8 * 8)
+        } else {
+            (0, 0)
+        };
+    #[cfg(not(target_arch = "x86_64"))]
+    let (rows_done, k_done) = {
+        let _ = isa; // (no vector path off x86_64)
+        (0, 0)
+    };
+    let element = |row: usize, col: usize| {
+        // SAFETY: (row, col) lies inside A and `dst` (the caller's contract).
+        unsafe {
+            *dst.add(col * panel + row) = *rows
+                .src
+                .offset(row as isize * rows.rsa + col as isize * rows.csa);
+        }
+    };
+    // row by row, reading each row in order: column by column instead (16 reads `rsa` apart, 4 KiB
+    // for a transposed 1024-row A, all in one L1 set) measured slower on the Zen 3 EPYC
+    for row in 0..rows.rows {
+        // the columns the blocks left in their rows, all columns in the rows below them
+        let from = if row < rows_done { k_done } else { 0 };
+        for col in from..rows.k {
+            element(row, col);
+        }
+    }
+}
+
+/// The 8 × 8 blocks of [`transpose_rows`]: rows `8r ..` and columns `8c ..` for every whole r and c,
+/// each loaded as 8 vectors of one row and stored as 8 vectors of one column, transposed by
+/// unpacks, shuffles and 128-bit permutes.
+///
+/// # Safety
+/// As [`transpose_rows`], with `rows.csa == 1` and AVX2 supported.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn transpose_blocks_avx2(rows: Rows, dst: *mut f32, panel: usize) {
+    for r0 in (0..rows.rows / 8 * 8).step_by(8) {
+        for c0 in (0..rows.k / 8 * 8).step_by(8) {
+            // SAFETY: rows r0..r0+8, columns c0..c0+8 lie inside A (csa = 1) and, transposed,
+            // inside `dst`.
+            unsafe {
+                let row = |i: usize| {
+                    _mm256_loadu_ps(rows.src.offset((r0 + i) as isize * rows.rsa + c0 as isize))
+                };
+                let columns = transpose_8x8(std::array::from_fn(row));
+                for (c, column) in columns.into_iter().enumerate() {
+                    _mm256_storeu_ps(dst.add((c0 + c) * panel + r0), column);
+                }
+            }
+        }
+    }
+}
+
+/// The transpose of an 8 × 8 block held as 8 row vectors: vector c of the result is
+/// `(r₀[c], r₁[c], …, r₇[c])`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn transpose_8x8(r: [__m256; 8]) -> [__m256; 8] {
+    // pairs of rows interleaved: (r0[0] r1[0] r0[1] r1[1] | r0[4] r1[4] r0[5] r1[5]), …
+    let lo = |a: __m256, b: __m256| _mm256_unpacklo_ps(a, b);
+    let hi = |a: __m256, b: __m256| _mm256_unpackhi_ps(a, b);
+    let (t0, t1, t2, t3) = (
+        lo(r[0], r[1]),
+        hi(r[0], r[1]),
+        lo(r[2], r[3]),
+        hi(r[2], r[3]),
+    );
+    let (t4, t5, t6, t7) = (
+        lo(r[4], r[5]),
+        hi(r[4], r[5]),
+        lo(r[6], r[7]),
+        hi(r[6], r[7]),
+    );
+    // four rows of columns c and c + 4 in each 128-bit half
+    let even = |a: __m256, b: __m256| _mm256_shuffle_ps::<0x44>(a, b);
+    let odd = |a: __m256, b: __m256| _mm256_shuffle_ps::<0xEE>(a, b);
+    let (q0, q1, q2, q3) = (even(t0, t2), odd(t0, t2), even(t1, t3), odd(t1, t3));
+    let (q4, q5, q6, q7) = (even(t4, t6), odd(t4, t6), even(t5, t7), odd(t5, t7));
+    // rows 0–3 and 4–7 of one column joined
+    let low = |a: __m256, b: __m256| _mm256_permute2f128_ps::<0x20>(a, b);
+    let high = |a: __m256, b: __m256| _mm256_permute2f128_ps::<0x31>(a, b);
+    [
+        low(q0, q4),
+        low(q1, q5),
+        low(q2, q6),
+        low(q3, q7),
+        high(q0, q4),
+        high(q1, q5),
+        high(q2, q6),
+        high(q3, q7),
+    ]
 }
 
 thread_local! {
@@ -1236,6 +1355,47 @@ mod tests {
                     case.ours(isa, None),
                     "{isa:?} at {shape:?}"
                 );
+            }
+        }
+    }
+
+    /// The packed copy of a transposed A (row stride not 1) is the same on every path: the 8 × 8
+    /// register transposes of the vector paths against the element-by-element copy, for every row
+    /// count of a panel and every k around whole blocks of 8, with row strides past k.
+    #[test]
+    fn transposing_a_into_a_panel_copies_the_same_floats_on_every_path() {
+        let mut rng = Pcg64Mcg::seed_from_u64(44);
+        let panel = 16;
+        for rows in 1..=panel {
+            for k in [1, 7, 8, 9, 15, 16, 17, 64, 69, 131] {
+                let rsa = (k + rows % 3) as isize;
+                let src: Vec<f32> = (0..rows * rsa as usize).map(|_| sample(&mut rng)).collect();
+                let a = Rows {
+                    src: src.as_ptr(),
+                    rsa,
+                    csa: 1,
+                    rows,
+                    k,
+                };
+                let copy = |isa: Isa| {
+                    let mut dst = vec![f32::NAN; k * panel];
+                    // SAFETY: `a` lies inside `src`, `dst` holds k · panel floats, `isa` is supported.
+                    unsafe { transpose_rows(isa, a, dst.as_mut_ptr(), panel) };
+                    dst.iter().map(|x| x.to_bits()).collect::<Vec<u32>>()
+                };
+                let expected: Vec<u32> = (0..k * panel)
+                    .map(|at| {
+                        let (col, row) = (at / panel, at % panel);
+                        if row < rows {
+                            src[row * rsa as usize + col].to_bits()
+                        } else {
+                            f32::NAN.to_bits()
+                        }
+                    })
+                    .collect();
+                for isa in supported_paths() {
+                    assert_eq!(copy(isa), expected, "{isa:?}, {rows} rows, k = {k}");
+                }
             }
         }
     }
