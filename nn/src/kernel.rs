@@ -1359,9 +1359,10 @@ mod tests {
         }
     }
 
-    /// The packed copy of a transposed A (row stride not 1) is the same on every path: the 8 × 8
-    /// register transposes of the vector paths against the element-by-element copy, for every row
-    /// count of a panel and every k around whole blocks of 8, with row strides past k.
+    /// The packed copy of a transposed A (row stride not 1) on every path (the vector paths' 8 × 8
+    /// register transposes and their element-by-element tails, the scalar path's copy) holds A's
+    /// floats column by column and writes nothing past its rows, for every row count of a panel and
+    /// every k around whole blocks of 8, with row strides past k.
     #[test]
     fn transposing_a_into_a_panel_copies_the_same_floats_on_every_path() {
         let mut rng = Pcg64Mcg::seed_from_u64(44);
