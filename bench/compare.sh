@@ -8,7 +8,7 @@
 # Then, per path of the products this CPU has (`intentions bench --isa`: avx512, avx512-tiles,
 # avx2; scalar only on a CPU with neither; the list in ISAS overrides it), the one-core round,
 # its share of the core's fma peak and of the path's own, and its ratio to XLA's one-core round.
-# The tables also go to docs/performance.md, between <!-- compare:begin --> and <!-- compare:end -->.
+# The tables also go to docs/performance.md, in the block of this kind of CPU (bench/perf_doc.py).
 #   bench/compare.sh [ROUNDS]          ISAS="avx2 scalar" bench/compare.sh 1
 # One core: everything pinned to core 0. Two cores: taskset -c 0,1, our round with
 # --learner-threads 2, JAX with its default threading. Sets up its venv: bench/reference/setup.sh.
@@ -55,9 +55,11 @@ done
 CPU="$(lscpu | sed -n 's/^Model name: *//p')"
 echo "### $CPU, $(nproc) cores; raw outputs in $OUT"
 python3 - "$OUT" "$REPO/docs/performance.md" "$CPU" "$ROUNDS" "$ISAS" "$LOAD_START" \
-    "$(cut -d' ' -f1-3 /proc/loadavg)" "$(git rev-parse --short HEAD)" <<'EOF'
+    "$(cut -d' ' -f1-3 /proc/loadavg)" "$(git rev-parse --short HEAD)" "$HERE" <<'EOF'
 import datetime, glob, json, os, re, statistics, sys
-out, doc, cpu, rounds, isas, load_start, load_end, commit = sys.argv[1:]
+out, doc, cpu, rounds, isas, load_start, load_end, commit, here = sys.argv[1:]
+sys.path.insert(0, here)
+from perf_doc import cpu_kind, put_block
 med = statistics.median
 jl = lambda f: [json.loads(l) for l in open(f"{out}/{f}")]
 env = med(x["env"]["steps_per_second"] for x in jl("env.jsonl"))
@@ -124,8 +126,7 @@ print("\n".join(paths))
 flags = open("/proc/cpuinfo").read().split("flags", 1)[1].split("\n", 1)[0].split()
 isa_flags = " ".join(f for f in ("avx512f", "avx2", "fma") if f in flags) or "no avx2/avx512"
 date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-block = "\n".join([
-    "<!-- compare:begin -->",
+put_block(doc, "compare", cpu_kind(), [
     f"`bench/compare.sh {rounds}` at {commit}, {date}: {cpu}, {os.cpu_count()} cores, {isa_flags}; "
     f"load average {load_start} at the start, {load_end} at the end.",
     "",
@@ -145,12 +146,6 @@ block = "\n".join([
     "`bench peak --isa PATH`, the core peak the widest path's):",
     "",
     *paths,
-    "<!-- compare:end -->",
 ])
-text = open(doc).read() if os.path.exists(doc) else "# Performance\n\n"
-pattern = re.compile(r"<!-- compare:begin -->.*?<!-- compare:end -->", re.S)
-text = pattern.sub(lambda _: block, text) if pattern.search(text) else text.rstrip("\n") + "\n\n" + block + "\n"
-os.makedirs(os.path.dirname(doc), exist_ok=True)
-open(doc, "w").write(text)
 print(f"wrote {doc}")
 EOF

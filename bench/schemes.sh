@@ -2,7 +2,7 @@
 # The update round of each scheme on one core (`intentions bench update --scheme S`, taskset -c 0),
 # the four schemes alternated ROUNDS times (default 3) in one run, each figure the median over the
 # rounds of per-round medians, and its ratio to vanilla's. Writes its table into
-# docs/performance.md between <!-- schemes:begin --> and <!-- schemes:end -->.
+# docs/performance.md, in the block of this kind of CPU (bench/perf_doc.py).
 #   bench/schemes.sh [ROUNDS]
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -22,9 +22,11 @@ for r in $(seq 1 "$ROUNDS"); do
 done
 CPU="$(lscpu | sed -n 's/^Model name: *//p')"
 python3 - "$OUT" "$REPO/docs/performance.md" "$CPU" "$ROUNDS" "$SCHEMES" "$LOAD_START" \
-    "$(cut -d' ' -f1-3 /proc/loadavg)" "$(git rev-parse --short HEAD)" <<'EOF'
-import datetime, json, os, re, statistics, sys
-out, doc, cpu, rounds, schemes, load_start, load_end, commit = sys.argv[1:]
+    "$(cut -d' ' -f1-3 /proc/loadavg)" "$(git rev-parse --short HEAD)" "$HERE" <<'EOF'
+import datetime, json, os, statistics, sys
+out, doc, cpu, rounds, schemes, load_start, load_end, commit, here = sys.argv[1:]
+sys.path.insert(0, here)
+from perf_doc import cpu_kind, put_block
 runs = {s: [json.loads(l) for l in open(f"{out}/{s}.jsonl")] for s in schemes.split()}
 ms = {s: statistics.median(x["update"]["round_ms"] for x in r) for s, r in runs.items()}
 isa = runs["vanilla"][0]["isa"]
@@ -36,19 +38,13 @@ for s, r in runs.items():
                 f"{ms[s] / ms['vanilla']:>9.2f} | {each} |")
 print("\n".join(rows))
 date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-block = "\n".join([
-    "<!-- schemes:begin -->",
+put_block(doc, "schemes", cpu_kind(), [
     f"`bench/schemes.sh {rounds}` at {commit}, {date}: {cpu}, {os.cpu_count()} cores, products "
     f"{isa}; load average {load_start} at the start, {load_end} at the end. One core "
     "(`taskset -c 0 intentions bench update --scheme S --repeats 7`), the schemes alternated "
     f"{rounds} time(s), each figure the median of the per-round medians.",
     "",
     *rows,
-    "<!-- schemes:end -->",
 ])
-text = open(doc).read() if os.path.exists(doc) else "# Performance\n\n"
-pattern = re.compile(r"<!-- schemes:begin -->.*?<!-- schemes:end -->", re.S)
-text = pattern.sub(lambda _: block, text) if pattern.search(text) else text.rstrip("\n") + "\n\n" + block + "\n"
-open(doc, "w").write(text)
 print(f"wrote {doc}")
 EOF
