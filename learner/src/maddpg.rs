@@ -21,7 +21,7 @@
 use std::ops::Range;
 
 use common::checkpoint::{AgentState, IntentionHead};
-use common::config::{MAX_AGENTS, MAX_ENSEMBLE_SIZE, MaddpgConfig};
+use common::config::MaddpgConfig;
 use mpe::{ACTION_DIM, EnvConfig};
 use nalgebra::DMatrix;
 use nn::adam::{Adam, AdamConfig, clip_per_tensor, polyak};
@@ -358,13 +358,15 @@ impl UpdateWorkspace {
         let layout = replay.layout();
         let (n, d) = (self.n_agents, self.obs_dim);
         self.gather_columns(replay, |record, sample| {
-            // trainer ids are below n·K (common::seating)
-            let mut slot_of = [0usize; MAX_AGENTS * MAX_ENSEMBLE_SIZE];
-            for (s, &t) in record[layout.trainer()].iter().enumerate() {
-                slot_of[t as usize] = s;
-            }
+            let seated = &record[layout.trainer()];
+            let slot_of = |trainer: usize| {
+                seated
+                    .iter()
+                    .position(|&t| t as usize == trainer)
+                    .expect("every shuffle record seats every trainer")
+            };
             for (j, &trainer) in buffer_of.iter().enumerate() {
-                let s = slot_of[trainer];
+                let s = slot_of(trainer);
                 let (o, a, o2) = (
                     layout.obs().start + s * d,
                     layout.actions().start + s * ACTION_DIM,
@@ -375,7 +377,7 @@ impl UpdateWorkspace {
                     .copy_from_slice(&record[a..a + ACTION_DIM]);
                 sample.x_next[j * d..(j + 1) * d].copy_from_slice(&record[o2..o2 + d]);
             }
-            let s = slot_of[reward_of];
+            let s = slot_of(reward_of);
             *sample.reward = record[layout.rewards().start + s];
             *sample.done = record[layout.done().start + s];
         });
