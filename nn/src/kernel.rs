@@ -943,26 +943,23 @@ unsafe fn tile_avx2<const MV: usize, const C: usize>(t: &Tile) {
     let tail = t.rows - 8 * (MV - 1);
     let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
     let tail_mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(tail as i32), lane);
-    let full = _mm256_set1_epi32(-1);
-    let mask = |v: usize| if v + 1 == MV { tail_mask } else { full };
     // Whole vectors are loaded and stored plainly: a masked store costs several times a plain one
     // on Zen 3 (measured: the k = 5 product 128×5·5×1024 took 60 µs with masked stores, 20 µs in
     // matrixmultiply); only the last vector of a tile with fewer rows is masked. Same values.
-    let whole = |v: usize| v + 1 < MV || tail == 8;
-    // SAFETY: `p` points at the 8 floats (`whole`) or at the unmasked lanes of vector v.
-    let load = |v: usize, p: *const f32| unsafe {
-        if whole(v) {
+    // SAFETY: `p` points at the 8 floats (`whole`) or at the unmasked lanes of the vector.
+    let load = |whole: bool, p: *const f32| unsafe {
+        if whole {
             _mm256_loadu_ps(p)
         } else {
-            _mm256_maskload_ps(p, mask(v))
+            _mm256_maskload_ps(p, tail_mask)
         }
     };
     // SAFETY: as `load`, written.
-    let store = |v: usize, p: *mut f32, x: __m256| unsafe {
-        if whole(v) {
+    let store = |whole: bool, p: *mut f32, x: __m256| unsafe {
+        if whole {
             _mm256_storeu_ps(p, x)
         } else {
-            _mm256_maskstore_ps(p, mask(v), x)
+            _mm256_maskstore_ps(p, tail_mask, x)
         }
     };
     let mut acc = [[_mm256_setzero_ps(); C]; MV];
@@ -983,37 +980,67 @@ unsafe fn tile_avx2<const MV: usize, const C: usize>(t: &Tile) {
             }
         }
     }
-    if t.rsc == 1 {
-        let bias: [__m256; MV] = std::array::from_fn(|v| match t.start {
-            Start::AddBias(b) => {
-                // SAFETY: the bias of the tile's rows, masked past `rows`.
-                unsafe { load(v, b.add(8 * v)) }
-            }
-            _ => _mm256_setzero_ps(),
-        });
-        for j in 0..C {
-            for v in 0..MV {
-                // SAFETY: rows 8v.. of column j of the tile's C, masked past `rows`.
-                unsafe {
-                    let c = t.c.offset((8 * v) as isize + j as isize * t.csc);
-                    let mut sum = match t.start {
-                        Start::Overwrite => acc[v][j],
-                        Start::AddC => _mm256_add_ps(load(v, c), acc[v][j]),
-                        Start::AddBias(_) => _mm256_add_ps(bias[v], acc[v][j]),
-                    };
-                    if t.relu {
-                        // max(x, +0) returns its second operand for NaN and ±0: Real::relu
-                        sum = _mm256_max_ps(sum, _mm256_setzero_ps());
+    // The epilogue, one pass over the registers per step (start, ReLU, mask, store), each step's
+    // branch taken once per tile, not once per vector: `$whole` says whether the last vector of
+    // rows is full, a constant in each copy, so that no load or store tests it either.
+    macro_rules! epilogue {
+        ($whole:expr) => {{
+            let whole = |v: usize| v + 1 < MV || $whole;
+            let at = |v: usize, j: usize| (8 * v) as isize + j as isize * t.csc;
+            // SAFETY: rows 8v.. of column j of the tile's C (and of h, which has C's strides) and
+            // of the bias, masked past `rows`.
+            unsafe {
+                match t.start {
+                    Start::Overwrite => {}
+                    Start::AddC => {
+                        for j in 0..C {
+                            for v in 0..MV {
+                                let c = load(whole(v), t.c.offset(at(v, j)));
+                                acc[v][j] = _mm256_add_ps(c, acc[v][j]);
+                            }
+                        }
                     }
-                    if !t.mask.is_null() {
-                        // h > 0 (ordered: false for NaN) keeps the sum's bits, else +0: Real::relu_grad
-                        let h = load(v, t.mask.offset((8 * v) as isize + j as isize * t.csc));
-                        let positive = _mm256_cmp_ps::<_CMP_GT_OQ>(h, _mm256_setzero_ps());
-                        sum = _mm256_and_ps(sum, positive);
+                    Start::AddBias(b) => {
+                        for v in 0..MV {
+                            let bias = load(whole(v), b.add(8 * v));
+                            for j in 0..C {
+                                acc[v][j] = _mm256_add_ps(bias, acc[v][j]);
+                            }
+                        }
                     }
-                    store(v, c, sum);
+                }
+                if t.relu {
+                    for j in 0..C {
+                        for v in 0..MV {
+                            // max(x, +0) returns its second operand for NaN and ±0: Real::relu
+                            acc[v][j] = _mm256_max_ps(acc[v][j], _mm256_setzero_ps());
+                        }
+                    }
+                }
+                if !t.mask.is_null() {
+                    for j in 0..C {
+                        for v in 0..MV {
+                            // h > 0 (ordered: false for NaN) keeps the sum's bits, else +0:
+                            // Real::relu_grad
+                            let h = load(whole(v), t.mask.offset(at(v, j)));
+                            let positive = _mm256_cmp_ps::<_CMP_GT_OQ>(h, _mm256_setzero_ps());
+                            acc[v][j] = _mm256_and_ps(acc[v][j], positive);
+                        }
+                    }
+                }
+                for j in 0..C {
+                    for v in 0..MV {
+                        store(whole(v), t.c.offset(at(v, j)), acc[v][j]);
+                    }
                 }
             }
+        }};
+    }
+    if t.rsc == 1 {
+        if tail == 8 {
+            epilogue!(true)
+        } else {
+            epilogue!(false)
         }
     } else {
         // Through memory, so that the accumulators are never indexed at run time (which would
