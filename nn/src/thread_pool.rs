@@ -235,11 +235,8 @@ impl Pool {
         buffers: [&mut DMatrix<T>; N],
         f: impl Fn(std::ops::Range<usize>, [ColumnPart<'_, T>; N]) + Sync,
     ) {
-        let parts = buffers.map(|b| {
-            assert_eq!(b.ncols(), n, "every buffer has the {n} columns");
-            ColumnPart::whole(b)
-        });
-        self.split_parts(n, parts, f);
+        // (`split_parts` checks that each holds n columns)
+        self.split_parts(n, buffers.map(ColumnPart::whole), f);
     }
 
     /// [`Self::split_columns`] on buffers given as [`ColumnPart`]s of `n` columns each (a flat
