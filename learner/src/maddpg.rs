@@ -162,6 +162,16 @@ impl UpdateRoles {
     }
 }
 
+/// The record slot where trainer `trainer` acted: its position among the record's seats
+/// (`record[layout.trainer()]`, one trainer id per slot). Every record seats the trainers whose data
+/// the roles take from it (the shuffle's, the population's learners), so a miss is a bug.
+fn seat_of(seats: &[f32], trainer: usize) -> usize {
+    seats
+        .iter()
+        .position(|&t| t as usize == trainer)
+        .expect("the record seats every trainer whose data it gives")
+}
+
 /// Preallocated buffers of the update: nothing is allocated per update in steady state.
 #[derive(Debug)]
 pub struct UpdateWorkspace {
@@ -266,13 +276,7 @@ impl UpdateWorkspace {
         let n = self.n_agents;
         for (b, &i) in self.indices.iter().enumerate() {
             let record = replay.record(i);
-            let trainer = &record[layout.trainer()];
-            let seat_of = |t: usize| {
-                trainer
-                    .iter()
-                    .position(|&x| x as usize == t)
-                    .expect("every record seats every trainer whose buffer it fills")
-            };
+            let seat_of = |t: usize| seat_of(&record[layout.trainer()], t);
             let own = match &roles.data {
                 SlotData::EnvOrder => roles.own_slot,
                 SlotData::TrainerBuffers { buffer_of } => seat_of(buffer_of[roles.own_slot]),
@@ -326,10 +330,7 @@ impl UpdateWorkspace {
         for (b, &i) in self.indices.iter().enumerate() {
             let record = replay.record(i);
             let trainer = &record[layout.trainer()];
-            let own = trainer
-                .iter()
-                .position(|&t| t as usize == learner)
-                .expect("every population record seats every learner");
+            let own = seat_of(trainer, learner);
             let column = &mut x[b * rows..(b + 1) * rows];
             let next = &mut x_next[b * rows..(b + 1) * rows];
             let others = (0..n).filter(|&s| s != own);
@@ -358,13 +359,7 @@ impl UpdateWorkspace {
         let layout = replay.layout();
         let (n, d) = (self.n_agents, self.obs_dim);
         self.gather_columns(replay, |record, sample| {
-            let seated = &record[layout.trainer()];
-            let slot_of = |trainer: usize| {
-                seated
-                    .iter()
-                    .position(|&t| t as usize == trainer)
-                    .expect("every shuffle record seats every trainer")
-            };
+            let slot_of = |trainer: usize| seat_of(&record[layout.trainer()], trainer);
             for (j, &trainer) in buffer_of.iter().enumerate() {
                 let s = slot_of(trainer);
                 let (o, a, o2) = (

@@ -105,26 +105,15 @@ fn a_benchmark_rewrites_only_the_block_of_its_own_kind_of_cpu() {
         "AMD EPYC, family 25 model 1, avx2 fma",
         "AMD EPYC, family 26 model 2, avx512f avx2 fma",
     );
-    std::fs::write(
-        &doc,
-        format!("# Performance\n\n{}\n\n## Next\n", block(zen3, "old")),
-    )
-    .unwrap();
+    let page = |blocks: &[String]| format!("# Performance\n\n{}\n\n## Next\n", blocks.join("\n\n"));
+    std::fs::write(&doc, page(&[block(zen3, "old")])).unwrap();
 
     put_block(&doc, zen5, "first");
-    let both = format!(
-        "# Performance\n\n{}\n\n{}\n\n## Next\n",
-        block(zen3, "old"),
-        block(zen5, "first")
-    );
+    let both = page(&[block(zen3, "old"), block(zen5, "first")]);
     assert_eq!(std::fs::read_to_string(&doc).unwrap(), both);
 
     put_block(&doc, zen3, "new");
-    let replaced = format!(
-        "# Performance\n\n{}\n\n{}\n\n## Next\n",
-        block(zen3, "new"),
-        block(zen5, "first")
-    );
+    let replaced = page(&[block(zen3, "new"), block(zen5, "first")]);
     assert_eq!(std::fs::read_to_string(&doc).unwrap(), replaced);
 }
 
