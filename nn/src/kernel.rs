@@ -31,6 +31,10 @@
 //! A register tile is two vectors of rows × up to 14 columns with AVX-512 (28 of the 32 zmm
 //! registers hold accumulators) or 6 with AVX2 (12 of the 16 ymm registers); a tile of one vector
 //! of rows (the 5-logit and 1-value layers) is 28 columns wide with AVX-512 and 12 with AVX2.
+//! With AVX2, a product of at most 8 rows whose B has contiguous columns (those same layers'
+//! forward passes) runs the other way: the lanes over 8 columns of C, each 8 × 8 block of B
+//! transposed in registers, so that 8 lanes are busy rather than 1 or 5; the chain of each element
+//! is the same.
 //!
 //! **Epilogue.** As it stores a tile, the kernel can add a bias (`C ← b 1ᵀ + A·B`, one rounding, as a
 //! bias-filled C with β = 1), apply a ReLU (`max(C, 0)`) and the ReLU's derivative read off an
@@ -559,10 +563,59 @@ pub(crate) unsafe fn run_part(isa: Isa, p: Product, a: *const f32) {
     unsafe {
         if isa.by_matrixmultiply() {
             run_by_matrixmultiply(p)
+        } else if takes_few_rows(isa, &p) {
+            let wide = p.n / 8 * 8;
+            run_few_rows(p.columns(0..wide), a, isa.panel());
+            run_tiles(isa, p.columns(wide..p.n), a)
         } else {
             run_tiles(isa, p, a)
         }
     }
+}
+
+/// Rows of C up to which an AVX2 product whose B has contiguous columns runs with the lanes over
+/// C's columns ([`few_rows_avx2`]): the 1-value and 5-logit layers, whose rows would fill 1 or 5 of
+/// a tile's 8 lanes.
+const FEW_ROWS: usize = 8;
+
+/// Whether the product's first `n − n mod 8` columns go to [`few_rows_avx2`] (the rest to the
+/// tiles): the AVX2 path, at most [`FEW_ROWS`] rows, B's columns contiguous, 8 columns or more.
+fn takes_few_rows(isa: Isa, p: &Product) -> bool {
+    isa == Isa::Avx2 && p.m <= FEW_ROWS && p.rsb == 1 && p.n >= 8
+}
+
+/// [`few_rows_avx2`] for the product's row count (a constant, so the accumulators stay in
+/// registers).
+///
+/// # Safety
+/// As [`run_tiles`]; `p.m ≤ FEW_ROWS`, `p.n` a multiple of 8, `p.rsb == 1`, and the CPU must have
+/// `avx2` and `fma`.
+unsafe fn run_few_rows(p: Product, a: *const f32, lda: usize) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: forwarded from the caller.
+    unsafe {
+        // G groups of 8 columns at once, G·M accumulators beside the 8 rows of a transposed block
+        // and one broadcast (16 ymm registers): G independent chains hide the fma's latency
+        macro_rules! groups {
+            ($m:literal, $g:literal) => {{
+                let wide = p.n / (8 * $g) * (8 * $g);
+                few_rows_avx2::<$m, $g>(p.columns(0..wide), a, lda);
+                few_rows_avx2::<$m, 1>(p.columns(wide..p.n), a, lda);
+            }};
+        }
+        match p.m {
+            1 => groups!(1, 4),
+            2 => groups!(2, 3),
+            3 => groups!(3, 2),
+            4 => few_rows_avx2::<4, 1>(p, a, lda),
+            5 => few_rows_avx2::<5, 1>(p, a, lda),
+            6 => few_rows_avx2::<6, 1>(p, a, lda),
+            7 => few_rows_avx2::<7, 1>(p, a, lda),
+            _ => few_rows_avx2::<8, 1>(p, a, lda),
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (p, a, lda);
 }
 
 /// The product by matrixmultiply 0.3.11's sgemm, whose AVX-512 kernel defines the bits (module
@@ -933,6 +986,127 @@ unsafe fn tile_avx512<const MV: usize, const C: usize>(t: &Tile) {
     }
 }
 
+/// AVX2 + FMA product of `M ≤ 8` rows with the lanes over 8 columns of C, B's columns contiguous,
+/// `G` groups of 8 columns at a time (n a multiple of 8G). Per 8 columns j and 8 steps p of k, the 8 × 8 block of B is loaded column by column and
+/// transposed in registers ([`transpose_8x8`]), so that vector r holds `b_{p+r, j..j+8}`; then each
+/// row i takes `s_i ← fma(a_{i,p+r}, that vector, s_i)` for r ascending. Each element's chain over
+/// k is the one of the tiles (module doc): the same bits, with 8 useful lanes instead of M.
+/// `a` is A packed in panels (`a_{i,p}` at `a + p·lda + i`).
+///
+/// # Safety
+/// As [`run_few_rows`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn few_rows_avx2<const M: usize, const G: usize>(p: Product, a: *const f32, lda: usize) {
+    // SAFETY: element (q, j) of B (rsb = 1), inside the product.
+    let b_at = |q: usize, j: usize| unsafe { *p.b.offset(q as isize + j as isize * p.csb) };
+    // SAFETY: element (i, q) of the packed A.
+    let a_at = |i: usize, q: usize| unsafe { _mm256_set1_ps(*a.add(q * lda + i)) };
+    for j0 in (0..p.n).step_by(8 * G) {
+        let mut k0 = 0;
+        while k0 < p.k {
+            let end = k0 + KC.min(p.k - k0);
+            let mut acc = [[_mm256_setzero_ps(); M]; G];
+            let mut q = k0;
+            while q + 8 <= end {
+                for (g, acc) in acc.iter_mut().enumerate() {
+                    let j = j0 + 8 * g;
+                    // SAFETY: rows q..q+8 of columns j..j+8 of B (rsb = 1).
+                    let columns = std::array::from_fn(|c| unsafe {
+                        _mm256_loadu_ps(p.b.offset(q as isize + (j + c) as isize * p.csb))
+                    });
+                    for (r, row) in transpose_8x8(columns).into_iter().enumerate() {
+                        for (i, s) in acc.iter_mut().enumerate() {
+                            *s = _mm256_fmadd_ps(a_at(i, q + r), row, *s);
+                        }
+                    }
+                }
+                q += 8;
+            }
+            for q in q..end {
+                for (g, acc) in acc.iter_mut().enumerate() {
+                    let j = j0 + 8 * g;
+                    let row = _mm256_setr_ps(
+                        b_at(q, j),
+                        b_at(q, j + 1),
+                        b_at(q, j + 2),
+                        b_at(q, j + 3),
+                        b_at(q, j + 4),
+                        b_at(q, j + 5),
+                        b_at(q, j + 6),
+                        b_at(q, j + 7),
+                    );
+                    for (i, s) in acc.iter_mut().enumerate() {
+                        *s = _mm256_fmadd_ps(a_at(i, q), row, *s);
+                    }
+                }
+            }
+            for (g, acc) in acc.into_iter().enumerate() {
+                // SAFETY: columns j0+8g.. of C's M rows (and of h) lie inside the product.
+                unsafe { store_few_rows(&p, j0 + 8 * g, k0 == 0, end == p.k, acc) };
+            }
+            k0 = end;
+        }
+    }
+}
+
+/// Adds the sums `acc` (row i: columns j0..j0+8) of one k block into C as the tiles do: the first
+/// block as the product's start (C not read, C, or the bias), every later block onto C; after the
+/// last block the ReLU and the mask.
+///
+/// # Safety
+/// Columns j0..j0+8 of C's rows (and of h when there is a mask) must lie inside the product.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn store_few_rows<const M: usize>(
+    p: &Product,
+    j0: usize,
+    first: bool,
+    last: bool,
+    acc: [__m256; M],
+) {
+    let at = |i: usize, c: usize| i as isize * p.rsc + (j0 + c) as isize * p.csc;
+    // SAFETY: element (i, j0 + c) of C or h (the caller's contract).
+    let load = |m: *const f32, i: usize| unsafe {
+        _mm256_setr_ps(
+            *m.offset(at(i, 0)),
+            *m.offset(at(i, 1)),
+            *m.offset(at(i, 2)),
+            *m.offset(at(i, 3)),
+            *m.offset(at(i, 4)),
+            *m.offset(at(i, 5)),
+            *m.offset(at(i, 6)),
+            *m.offset(at(i, 7)),
+        )
+    };
+    for (i, s) in acc.into_iter().enumerate() {
+        let mut x = if !first || p.accumulate {
+            _mm256_add_ps(load(p.c, i), s)
+        } else if !p.bias.is_null() {
+            // SAFETY: the bias has one value per row of C.
+            _mm256_add_ps(_mm256_set1_ps(unsafe { *p.bias.add(i) }), s)
+        } else {
+            s
+        };
+        if last && p.relu {
+            // max(x, +0) returns its second operand for NaN and ±0: Real::relu
+            x = _mm256_max_ps(x, _mm256_setzero_ps());
+        }
+        if last && !p.mask.is_null() {
+            // h > 0 (ordered: false for NaN) keeps the sum's bits, else +0: Real::relu_grad
+            let positive = _mm256_cmp_ps::<_CMP_GT_OQ>(load(p.mask, i), _mm256_setzero_ps());
+            x = _mm256_and_ps(x, positive);
+        }
+        let mut lanes = [0.0f32; 8];
+        // SAFETY: a local array of 8 floats.
+        unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), x) };
+        for (c, v) in lanes.into_iter().enumerate() {
+            // SAFETY: element (i, j0 + c) of C.
+            unsafe { *p.c.offset(at(i, c)) = v };
+        }
+    }
+}
+
 /// AVX2 + FMA tile: `MV` vectors of 8 rows (the last one masked to `rows`) × `C` columns.
 ///
 /// # Safety
@@ -1187,6 +1361,12 @@ mod tests {
             (3, 7, 50),
             (33, 256, 25),
             (16, 257, 13),
+            // few rows (the lanes over columns on AVX2): k blocks, k and n tails
+            (5, 513, 50),
+            (1, 300, 9),
+            (2, 40, 52),
+            (3, 260, 40),
+            (8, 20, 16),
         ] {
             for (a_t, b_t) in [(false, false), (true, false), (false, true), (true, true)] {
                 for accumulate in [false, true] {
