@@ -31,7 +31,7 @@
 //! A register tile is two vectors of rows × up to 14 columns with AVX-512 (28 of the 32 zmm
 //! registers hold accumulators) or 6 with AVX2 (12 of the 16 ymm registers); a tile of one vector
 //! of rows (the 5-logit and 1-value layers) is 28 columns wide with AVX-512 and 12 with AVX2.
-//! With AVX2, a product of at most 8 rows whose B has contiguous columns (those same layers'
+//! With AVX2, a product of at most 8 rows whose B has contiguous columns (among them those layers'
 //! forward passes) runs the other way: the lanes over 8 columns of C, each 8 × 8 block of B
 //! transposed in registers, so that 8 lanes are busy rather than 1 or 5; the chain of each element
 //! is the same.
@@ -987,10 +987,11 @@ unsafe fn tile_avx512<const MV: usize, const C: usize>(t: &Tile) {
 }
 
 /// AVX2 + FMA product of `M ≤ 8` rows with the lanes over 8 columns of C, B's columns contiguous,
-/// `G` groups of 8 columns at a time (n a multiple of 8G). Per 8 columns j and 8 steps p of k, the 8 × 8 block of B is loaded column by column and
-/// transposed in registers ([`transpose_8x8`]), so that vector r holds `b_{p+r, j..j+8}`; then each
-/// row i takes `s_i ← fma(a_{i,p+r}, that vector, s_i)` for r ascending. Each element's chain over
-/// k is the one of the tiles (module doc): the same bits, with 8 useful lanes instead of M.
+/// `G` groups of 8 columns at a time (n a multiple of 8G). Per 8 columns j and 8 steps p of k, the
+/// 8 × 8 block of B is loaded column by column and transposed in registers ([`transpose_8x8`]), so
+/// that vector r holds `b_{p+r, j..j+8}`; then each row i takes `s_i ← fma(a_{i,p+r}, that vector,
+/// s_i)` for r ascending. Each element's chain over k is the one of the tiles (module doc): the
+/// same bits, with 8 useful lanes instead of M.
 /// `a` is A packed in panels (`a_{i,p}` at `a + p·lda + i`).
 ///
 /// # Safety
