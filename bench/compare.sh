@@ -59,7 +59,7 @@ python3 - "$OUT" "$REPO/docs/performance.md" "$CPU" "$ROUNDS" "$ISAS" "$LOAD_STA
 import datetime, glob, json, os, re, statistics, sys
 out, doc, cpu, rounds, isas, load_start, load_end, commit, here = sys.argv[1:]
 sys.path.insert(0, here)
-from perf_doc import cpu_kind, put_block
+from perf_doc import cpu_kind, put_block, vector_flags
 med = statistics.median
 jl = lambda f: [json.loads(l) for l in open(f"{out}/{f}")]
 env = med(x["env"]["steps_per_second"] for x in jl("env.jsonl"))
@@ -123,8 +123,7 @@ print(noise)
 print(fastest)
 print()
 print("\n".join(paths))
-flags = open("/proc/cpuinfo").read().split("flags", 1)[1].split("\n", 1)[0].split()
-isa_flags = " ".join(f for f in ("avx512f", "avx2", "fma") if f in flags) or "no avx2/avx512"
+isa_flags = vector_flags()
 date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
 put_block(doc, "compare", cpu_kind(), [
     f"`bench/compare.sh {rounds}` at {commit}, {date}: {cpu}, {os.cpu_count()} cores, {isa_flags}; "

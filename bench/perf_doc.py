@@ -9,18 +9,24 @@ import os
 import re
 
 
+def _field(name: str) -> str:
+    """Field `name` of the first CPU of /proc/cpuinfo ("unknown" where it has none)."""
+    first = open("/proc/cpuinfo").read().split("\n\n", 1)[0]
+    match = re.search(rf"^{name}\s*:\s*(.*)$", first, re.M)
+    return match.group(1).strip() if match else "unknown"
+
+
+def vector_flags() -> str:
+    """The CPU's vector flags that choose the products' paths, e.g. `avx2 fma`."""
+    flags = _field("flags").split()
+    return " ".join(f for f in ("avx512f", "avx2", "fma") if f in flags) or "no avx2/avx512"
+
+
 def cpu_kind() -> str:
     """The model name, family, model and vector flags of the first CPU of /proc/cpuinfo, e.g.
     `AMD EPYC, family 25 model 1, avx2 fma`."""
-    first = open("/proc/cpuinfo").read().split("\n\n", 1)[0]
-
-    def field(name: str) -> str:
-        match = re.search(rf"^{name}\s*:\s*(.*)$", first, re.M)
-        return match.group(1).strip() if match else "unknown"
-
-    flags = field("flags").split()
-    vector = " ".join(f for f in ("avx512f", "avx2", "fma") if f in flags) or "no avx2/avx512"
-    return f"{field('model name')}, family {field('cpu family')} model {field('model')}, {vector}"
+    name, family, model = _field("model name"), _field("cpu family"), _field("model")
+    return f"{name}, family {family} model {model}, {vector_flags()}"
 
 
 def put_block(doc: str, name: str, kind: str, lines: list) -> None:
