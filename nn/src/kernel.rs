@@ -19,9 +19,10 @@
 //! **Paths** ([`Isa`]). On a CPU with AVX-512 the products go by default to matrixmultiply itself
 //! (its AVX-512 kernel defines the bits, so they are right by construction), with the epilogue below
 //! as passes over C; the module's own AVX-512 tiles ([`Isa::Avx512Tiles`]) give the same bits but
-//! their speed has not been measured, so they run only when forced. Elsewhere the module's AVX2 + FMA
-//! tiles, or the scalar path. [`Isa::best`] picks the widest; [`force_isa`] (for benchmarks) and
-//! [`Product::run`] (for tests) take any path the CPU supports.
+//! their speed has not been measured, so they run only when forced. Elsewhere the module's AVX2 +
+//! FMA tiles, or the scalar path. [`Isa::best`] picks the widest; [`force_isa`] (for benchmarks)
+//! and [`Product::run`] (for tests) take any path the CPU supports. The tests check both AVX-512
+//! paths on every machine: on a CPU without AVX-512, on an emulated one (docs/testing.md).
 //!
 //! **Layout.** A product is `m×k · k×n → m×n` on strided matrices (element (i, j) at `ptr + i·rs +
 //! j·cs`). The lanes need contiguous columns of A: when A's row stride is not 1 the product is either
@@ -1309,6 +1310,38 @@ mod tests {
         }
     }
 
+    /// `s = fma(a[q · sa], b[q · sb], s)` for q = 0, 1, … len − 1 in order, from s = 0: one
+    /// rounding per term. With the CPU's FMA instruction where it has one (the same bits as libm's
+    /// `fmaf`, which `mul_add` calls otherwise, in a fraction of the instructions: the emulated
+    /// AVX-512 run spends most of its time here).
+    ///
+    /// # Safety
+    /// `a` and `b` hold `len` elements at strides `sa` and `sb`.
+    unsafe fn fused_sum(a: *const f32, sa: isize, b: *const f32, sb: isize, len: usize) -> f32 {
+        #[inline(always)]
+        unsafe fn sum(a: *const f32, sa: isize, b: *const f32, sb: isize, len: usize) -> f32 {
+            let mut s = 0.0f32;
+            for q in 0..len as isize {
+                // SAFETY: the caller's.
+                s = unsafe { (*a.offset(q * sa)).mul_add(*b.offset(q * sb), s) };
+            }
+            s
+        }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "fma")]
+        unsafe fn sum_fma(a: *const f32, sa: isize, b: *const f32, sb: isize, len: usize) -> f32 {
+            // SAFETY: the caller's.
+            unsafe { sum(a, sa, b, sb, len) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("fma") {
+            // SAFETY: the caller's; the CPU has FMA.
+            return unsafe { sum_fma(a, sa, b, sb, len) };
+        }
+        // SAFETY: the caller's.
+        unsafe { sum(a, sa, b, sb, len) }
+    }
+
     #[derive(Debug, Clone, Copy)]
     struct Shape {
         m: usize,
@@ -1435,19 +1468,21 @@ mod tests {
             let p = self.product(&mut c);
             for i in 0..p.m {
                 for j in 0..p.n {
-                    let at = |ptr: *const f32, r: usize, q: usize, rs: isize, cs: isize| {
-                        // SAFETY: (r, q) lies inside the operand the case built.
-                        unsafe { *ptr.offset(r as isize * rs + q as isize * cs) }
-                    };
                     // SAFETY: (i, j) lies inside C.
                     let cij = unsafe { &mut *p.c.offset(i as isize * p.rsc + j as isize * p.csc) };
                     let mut k0 = 0;
                     while k0 < p.k {
-                        let mut sum = 0.0f32;
-                        for q in k0..(k0 + KC).min(p.k) {
-                            let a = at(p.a, i, q, p.rsa, p.csa);
-                            sum = a.mul_add(at(p.b, q, j, p.rsb, p.csb), sum);
-                        }
+                        let len = (k0 + KC).min(p.k) - k0;
+                        // SAFETY: row i of A and column j of B from p = k0 on hold `len` elements.
+                        let sum = unsafe {
+                            fused_sum(
+                                p.a.offset(i as isize * p.rsa + k0 as isize * p.csa),
+                                p.csa,
+                                p.b.offset(k0 as isize * p.rsb + j as isize * p.csb),
+                                p.rsb,
+                                len,
+                            )
+                        };
                         *cij = if k0 == 0 && !p.accumulate {
                             sum
                         } else {
@@ -1511,8 +1546,97 @@ mod tests {
         }
     }
 
+    /// The paths these tests run: every one the CPU supports or, where the variable
+    /// `INTENTIONS_KERNEL_TEST_PATHS` lists names ([`Isa::name`], comma-separated), those of them
+    /// (the emulated AVX-512 run below sets `avx512,avx512-tiles`: the others run natively).
     fn supported_paths() -> Vec<Isa> {
-        Isa::ALL.into_iter().filter(|isa| isa.supported()).collect()
+        let named = std::env::var("INTENTIONS_KERNEL_TEST_PATHS").ok();
+        let wanted = |isa: &Isa| {
+            named
+                .as_deref()
+                .is_none_or(|list| list.split(',').any(|name| name == isa.name()))
+        };
+        Isa::ALL
+            .into_iter()
+            .filter(|isa| isa.supported() && wanted(isa))
+            .collect()
+    }
+
+    /// The slowest of this module's tests in emulation, which the first of the two emulated guests
+    /// runs (the second runs all the others), so that the two take about as long.
+    const FIRST_GUEST: [&str; 3] = [
+        "kernel::tests::the_bias_and_relu_epilogue",
+        "kernel::tests::the_avx512_tiles",
+        "kernel::tests::every_instruction_set",
+    ];
+
+    /// Where the CPU has no AVX-512, the kernel tests of this module run again, for the AVX-512
+    /// paths only, on an emulated AVX-512 CPU (Bochs's Skylake-X, `tests/avx512-emulator.sh`), in
+    /// two guests at once: so that the paths the machine cannot run are tested all the same. Where
+    /// it has AVX-512, the tests above ran them natively and this one does nothing (as in the
+    /// guests themselves).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx512_paths_pass_these_tests_on_an_emulated_avx512_cpu_where_this_one_has_none() {
+        if Isa::Avx512.supported() {
+            eprintln!("AVX-512 on this CPU: its paths ran natively");
+            return;
+        }
+        let first = emulated_guest(FIRST_GUEST.map(String::from).to_vec());
+        let skip_first = FIRST_GUEST
+            .iter()
+            .flat_map(|name| ["--skip".to_string(), name.to_string()]);
+        let second = emulated_guest(
+            std::iter::once("kernel::tests::".to_string())
+                .chain(skip_first)
+                .collect(),
+        );
+        // both to their end before any assertion, so that no guest outlives the test
+        let ends = [first, second].map(|guest| guest.wait_with_output().expect("the script ends"));
+        for end in ends {
+            let console = String::from_utf8_lossy(&end.stdout);
+            assert!(
+                end.status.success(),
+                "{} failed:\n{console}\n{}",
+                emulator_script().display(),
+                String::from_utf8_lossy(&end.stderr)
+            );
+            eprintln!("{console}");
+            // the guest's own harness ran some of the module's tests and passed them all
+            assert!(
+                console.contains("test result: ok.") && !console.contains(" 0 passed;"),
+                "{console}"
+            );
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    fn emulator_script() -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/avx512-emulator.sh")
+    }
+
+    /// This test binary, started on an emulated AVX-512 CPU with the tests `filters` select.
+    #[cfg(target_arch = "x86_64")]
+    fn emulated_guest(filters: Vec<String>) -> std::process::Child {
+        use std::process::{Command, Stdio};
+        let exe = std::env::current_exe().expect("the test binary's path");
+        // target/<profile>/deps/nn-… → target/<profile>/avx512-emulator
+        let work = exe
+            .parent()
+            .and_then(std::path::Path::parent)
+            .expect("the test binary lies in target/<profile>/deps")
+            .join("avx512-emulator");
+        Command::new("bash")
+            .arg(emulator_script())
+            .arg(&work)
+            .arg("INTENTIONS_KERNEL_TEST_PATHS=avx512,avx512-tiles")
+            .arg(&exe)
+            .args(["--test-threads", "1"])
+            .args(filters)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("bash runs")
     }
 
     /// Whether matrixmultiply 0.3.11 runs its AVX-512 kernel here: the one whose bits the module
