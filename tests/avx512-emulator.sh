@@ -23,8 +23,9 @@ binary="${1:?no test binary given}"
 shift
 [ -x "$binary" ] || { echo "avx512-emulator.sh: $binary is not an executable" >&2; exit 2; }
 
+# (what apt says goes to standard error: standard output is the guest's console)
 "$here/apt-install.sh" bochs bochs-term bochsbios vgabios busybox-static isolinux syslinux-common \
-    xorriso cpio
+    xorriso cpio >&2
 mkdir -p "$work"
 work="$(cd "$work" && pwd)"
 
@@ -33,9 +34,14 @@ kernel="$work/vmlinuz"
 exec 8>"$work/kernel.lock"
 flock -w 900 8
 if [ ! -s "$kernel" ]; then
-    package="$(apt-cache depends linux-image-cloud-amd64 | awk '/Depends: linux-image-/ {print $2; exit}')"
+    package="$(apt-cache depends linux-image-cloud-amd64 2>/dev/null \
+        | awk '/Depends: linux-image-/ {print $2; exit}')"
+    if [ -z "$package" ]; then
+        echo "avx512-emulator.sh: apt knows no linux-image-cloud-amd64 (run apt-get update)" >&2
+        exit 1
+    fi
     rm -rf "$work/kernel-deb" && mkdir "$work/kernel-deb"
-    (cd "$work/kernel-deb" && apt-get download -q "$package" 2>/dev/null)
+    (cd "$work/kernel-deb" && apt-get download -q "$package" >&2)
     dpkg-deb -x "$work/kernel-deb"/*.deb "$work/kernel-deb/x"
     cp "$work/kernel-deb"/x/boot/vmlinuz-* "$kernel.part" && mv "$kernel.part" "$kernel"
     rm -rf "$work/kernel-deb"

@@ -1311,9 +1311,8 @@ mod tests {
     }
 
     /// `s = fma(a[q · sa], b[q · sb], s)` for q = 0, 1, … len − 1 in order, from s = 0: one
-    /// rounding per term. With the CPU's FMA instruction where it has one (the same bits as libm's
-    /// `fmaf`, which `mul_add` calls otherwise, in a fraction of the instructions: the emulated
-    /// AVX-512 run spends most of its time here).
+    /// rounding per term. With the CPU's FMA instruction where it has one: the same bits as libm's
+    /// `fmaf`, which `mul_add` calls otherwise, without a library call per term.
     ///
     /// # Safety
     /// `a` and `b` hold `len` elements at strides `sa` and `sb`.
