@@ -9,7 +9,8 @@
 # WORK_DIR keeps the kernel between runs, and a failed run's files; NAME=VALUE pairs are set in the
 # guest's environment. Several runs at once share WORK_DIR (each boots its own Bochs).
 # Exits 0 when the guest saw avx512f and BINARY exited 0; otherwise prints the guest's console and
-# exits 1. The Debian packages come from tests/apt-install.sh. Takes the CPU of one core, minutes.
+# exits 1 (also when the guest has not powered off after AVX512_EMULATOR_TIMEOUT seconds, 1200 by
+# default). The Debian packages come from tests/apt-install.sh. Takes one core for minutes.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 work="${1:?usage: avx512-emulator.sh WORK_DIR [NAME=VALUE...] BINARY [ARG...]}"
@@ -111,7 +112,7 @@ clock: sync=none, time0=local
 CFG
 rm -f "$run/console.log"
 # (Debian's Bochs starts in its debugger: "c" continues)
-echo c | timeout "${AVX512_EMULATOR_TIMEOUT:-3600}" bochs -q -f "$run/bochsrc" > "$run/bochs.out" 2>&1 || true
+echo c | timeout "${AVX512_EMULATOR_TIMEOUT:-1200}" bochs -q -f "$run/bochsrc" > "$run/bochs.out" 2>&1 || true
 # (the serial console ends its lines with CR LF; the kernel's own lines start with a timestamp)
 console="$(tr -d '\r' < "$run/console.log" 2>/dev/null | grep -av '^\[ *[0-9]*\.[0-9]*\]' || true)"
 if grep -q '^guest avx512f: yes' <<<"$console" && grep -q '^guest exit status: 0$' <<<"$console"; then
