@@ -114,7 +114,7 @@ rm -f "$run/console.log"
 # (Debian's Bochs starts in its debugger: "c" continues)
 echo c | timeout "${AVX512_EMULATOR_TIMEOUT:-1200}" bochs -q -f "$run/bochsrc" > "$run/bochs.out" 2>&1 || true
 # (the serial console ends its lines with CR LF; the kernel's own lines start with a timestamp)
-console="$(tr -d '\r' < "$run/console.log" 2>/dev/null | grep -av '^\[ *[0-9]*\.[0-9]*\]' || true)"
+console="$({ tr -d '\r' < "$run/console.log"; } 2>/dev/null | grep -av '^\[ *[0-9]*\.[0-9]*\]' || true)"
 if grep -q '^guest avx512f: yes' <<<"$console" && grep -q '^guest exit status: 0$' <<<"$console"; then
     printf '%s\n' "$console"
     rm -rf "$run"
