@@ -91,7 +91,8 @@ CFG
 xorriso -as mkisofs -quiet -o "$run/boot.iso" -b isolinux/isolinux.bin -c isolinux/boot.cat \
     -no-emul-boot -boot-load-size 4 -boot-info-table "$iso" 2>/dev/null
 
-# Bochs: one CPU, the VGA screen to a VNC server nobody joins, COM1 to a file
+# Bochs: one CPU, the VGA screen to a VNC server nobody joins, COM1 to a file (the Skylake-X
+# model: with Bochs 2.7's Tiger Lake model this kernel hangs early in its boot)
 cat > "$run/bochsrc" <<CFG
 cpu: model=corei7_skylake_x, count=1, ips=200000000, reset_on_triple_fault=1
 memory: guest=1024, host=1024
