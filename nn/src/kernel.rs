@@ -1547,9 +1547,16 @@ mod tests {
 
     /// The paths these tests run: every one the CPU supports or, where the variable
     /// `INTENTIONS_KERNEL_TEST_PATHS` lists names ([`Isa::name`], comma-separated), those of them
-    /// (the emulated AVX-512 run below sets `avx512,avx512-tiles`: the others run natively).
+    /// (the emulated AVX-512 run below sets `avx512,avx512-tiles`: the others run natively). A name
+    /// that is no path's fails the test, rather than letting it check nothing.
     fn supported_paths() -> Vec<Isa> {
         let named = std::env::var("INTENTIONS_KERNEL_TEST_PATHS").ok();
+        for name in named.iter().flat_map(|list| list.split(',')) {
+            assert!(
+                Isa::ALL.iter().any(|isa| isa.name() == name),
+                "INTENTIONS_KERNEL_TEST_PATHS names {name:?}, no path of the kernel"
+            );
+        }
         let wanted = |isa: &Isa| {
             named
                 .as_deref()
