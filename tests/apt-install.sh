@@ -1,8 +1,15 @@
 #!/usr/bin/env bash
 # Installs the Debian packages named as arguments, those of them not installed yet, for the tests
-# that need them (the viewer's browser test, the emulated AVX-512 kernel tests). Idempotent; uses
-# sudo when not run as root. Calls at once take turns on a lock: a later one finds them installed.
+# that need them (the viewer's browser test, the emulated AVX-512 kernel tests, the Slurm test).
+# Idempotent; uses sudo when not run as root. Calls at once take turns on a lock: a later one finds
+# them installed.
+#   tests/apt-install.sh [--no-install-recommends] PACKAGE...
 set -euo pipefail
+options=()
+if [ "${1:-}" = --no-install-recommends ]; then
+    options=("$1")
+    shift
+fi
 missing() {
     local package
     for package in "$@"; do
@@ -26,4 +33,4 @@ fi
 export DEBIAN_FRONTEND=noninteractive
 # (and wait for an apt that something else runs)
 "${sudo[@]}" apt-get -o DPkg::Lock::Timeout=600 update -q
-"${sudo[@]}" apt-get -o DPkg::Lock::Timeout=600 install -y -q "${wanted[@]}"
+"${sudo[@]}" apt-get -o DPkg::Lock::Timeout=600 install -y -q "${options[@]}" "${wanted[@]}"

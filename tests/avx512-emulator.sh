@@ -53,7 +53,7 @@ run="$(mktemp -d "$work/run.XXXXXX")"
 
 # the initramfs: busybox, the binary and the libraries it links, an init that runs it
 root="$run/root"
-rm -rf "$root" && mkdir -p "$root"/{bin,proc,sys,dev,tmp}
+mkdir -p "$root"/{bin,proc,sys,dev,tmp}
 cp /bin/busybox "$root/bin/"
 cp "$binary" "$root/bin/under-test"
 for library in $(ldd "$binary" | grep -o '/[^ ]*'); do
@@ -74,7 +74,7 @@ done
 } > "$root/init"
 chmod +x "$root/init"
 iso="$run/iso"
-rm -rf "$iso" && mkdir -p "$iso/isolinux"
+mkdir -p "$iso/isolinux"
 (cd "$root" && find . | cpio -o -H newc 2>/dev/null | gzip -1 > "$iso/initrd.gz")
 cp "$kernel" "$iso/vmlinuz"
 cp /usr/lib/ISOLINUX/isolinux.bin /usr/lib/syslinux/modules/bios/ldlinux.c32 "$iso/isolinux/"
@@ -111,7 +111,6 @@ info: action=ignore
 debug: action=ignore
 clock: sync=none, time0=local
 CFG
-rm -f "$run/console.log"
 # (Debian's Bochs starts in its debugger: "c" continues)
 echo c | timeout "${AVX512_EMULATOR_TIMEOUT:-1200}" bochs -q -f "$run/bochsrc" > "$run/bochs.out" 2>&1 || true
 # (the serial console ends its lines with CR LF; the kernel's own lines start with a timestamp)

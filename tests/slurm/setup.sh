@@ -10,11 +10,7 @@ if [ "$(id -u)" -ne 0 ]; then
     echo "tests/slurm/setup.sh: needs root (to install slurm-wlm and munge and run slurmd)" >&2
     exit 77
 fi
-if ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
-    export DEBIAN_FRONTEND=noninteractive
-    apt-get update -q >/dev/null
-    apt-get install -y -q --no-install-recommends slurm-wlm munge >/dev/null
-fi
+"$(dirname "$0")/../apt-install.sh" --no-install-recommends slurm-wlm munge >/dev/null
 mkdir -p "$STATE"
 STATE="$(cd "$STATE" && pwd)"
 mkdir -p "$STATE/munge" "$STATE/ctld" "$STATE/spool"
