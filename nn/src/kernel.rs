@@ -16,13 +16,13 @@
 //! `f32::mul_add`), so every path and every split of the output columns over threads gives the same
 //! bits. Nothing is vectorised over k.
 //!
-//! **Paths** ([`Isa`]). On a CPU with AVX-512 the products go by default to matrixmultiply itself
-//! (its AVX-512 kernel defines the bits, so they are right by construction), with the epilogue below
-//! as passes over C; the module's own AVX-512 tiles ([`Isa::Avx512Tiles`]) give the same bits but
-//! their speed has not been measured, so they run only when forced. Elsewhere the module's AVX2 +
-//! FMA tiles, or the scalar path. [`Isa::best`] picks the widest; [`force_isa`] (for benchmarks)
-//! and [`Product::run`] (for tests) take any path the CPU supports. The tests check both AVX-512
-//! paths on every machine: on a CPU without AVX-512, on an emulated one (docs/testing.md).
+//! **Paths** ([`Isa`]). On a CPU with AVX-512 the products go by default to the module's own
+//! AVX-512 tiles ([`Isa::Avx512Tiles`]); matrixmultiply itself (its AVX-512 kernel defines the bits,
+//! so they are right by construction), with the epilogue below as passes over C, is the floor they
+//! were measured to beat ([`Isa::Avx512`]; docs/performance.md has each path's round). Elsewhere the module's AVX2 + FMA tiles, or the scalar path.
+//! [`Isa::best`] picks the widest; [`force_isa`] (for benchmarks) and [`Product::run`] (for tests)
+//! take any path the CPU supports. The tests check both AVX-512 paths on every machine: on a CPU
+//! without AVX-512, on an emulated one (docs/testing.md).
 //!
 //! **Layout.** A product is `m×k · k×n → m×n` on strided matrices (element (i, j) at `ptr + i·rs +
 //! j·cs`). The lanes need contiguous columns of A: when A's row stride is not 1 the product is either
@@ -32,8 +32,8 @@
 //! A register tile is two vectors of rows × up to 14 columns with AVX-512 (28 of the 32 zmm
 //! registers hold accumulators) or 6 with AVX2 (12 of the 16 ymm registers); a tile of one vector
 //! of rows (the 5-logit and 1-value layers) is 28 columns wide with AVX-512 and 12 with AVX2.
-//! With AVX2, a product of at most 8 rows whose B has contiguous columns (among them those layers'
-//! forward passes) runs the other way: the lanes over 8 columns of C, each 8 × 8 block of B
+//! With AVX2 (on the AVX2 path, and on the AVX-512 tiles' path), a product of at most 8 rows whose B
+//! has contiguous columns (among them those layers' forward passes) runs the other way: the lanes over 8 columns of C, each 8 × 8 block of B
 //! transposed in registers, so that 8 lanes are busy rather than 1 or 5; the chain of each element
 //! is the same.
 //!
@@ -65,14 +65,14 @@ pub const NR: usize = 12;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Isa {
     /// `avx512f`: the products by matrixmultiply's own sgemm (its AVX-512 kernel, the one whose
-    /// order defines the bits), the epilogue as passes over C ([`run_by_matrixmultiply`]). The
-    /// default on a CPU with AVX-512: the floor that the module's own AVX-512 tiles must be measured
-    /// to beat before they replace it.
+    /// order defines the bits), the epilogue as passes over C ([`run_by_matrixmultiply`]): the
+    /// floor that the module's own AVX-512 tiles were measured to beat (`intentions bench update
+    /// --isa avx512`).
     Avx512,
     /// `avx512f`: the module's own tiles of two vectors of 16 rows × 14 columns (28 zmm
     /// accumulators, two of A and one broadcast of B: 31 of the 32 registers) or one vector × 28
-    /// columns, the rows past m masked. Its speed has not been measured (no AVX-512 CPU was at
-    /// hand), so it is not on the default dispatch.
+    /// columns, the rows past m masked; a product of at most 8 rows by [`few_rows_avx2`]. The
+    /// default on a CPU with AVX-512.
     Avx512Tiles,
     /// 8 lanes, `avx2` and `fma`: the module's tiles.
     Avx2,
@@ -85,11 +85,11 @@ impl Isa {
     /// Every path, widest first.
     pub const ALL: [Isa; 4] = [Isa::Avx512, Isa::Avx512Tiles, Isa::Avx2, Isa::Scalar];
 
-    /// The default path: the widest instruction set this CPU has (on AVX-512, matrixmultiply's
-    /// kernel; never [`Isa::Avx512Tiles`], whose speed is unmeasured).
+    /// The default path: the widest instruction set this CPU has (on AVX-512, the module's own
+    /// tiles, measured faster than matrixmultiply's kernel: docs/performance.md).
     pub fn best() -> Self {
-        if Isa::Avx512.supported() {
-            Isa::Avx512
+        if Isa::Avx512Tiles.supported() {
+            Isa::Avx512Tiles
         } else if Isa::Avx2.supported() {
             Isa::Avx2
         } else {
@@ -574,15 +574,22 @@ pub(crate) unsafe fn run_part(isa: Isa, p: Product, a: *const f32) {
     }
 }
 
-/// Rows of C up to which an AVX2 product whose B has contiguous columns runs with the lanes over
-/// C's columns ([`few_rows_avx2`]): the 1-value and 5-logit layers, whose rows would fill 1 or 5 of
-/// a tile's 8 lanes.
+/// Rows of C up to which a product whose B has contiguous columns runs with the lanes over C's
+/// columns ([`few_rows_avx2`]): the 1-value and 5-logit layers, whose rows would fill 1 or 5 of a
+/// tile's 8 or 16 lanes.
 const FEW_ROWS: usize = 8;
 
 /// Whether the product's first `n − n mod 8` columns go to [`few_rows_avx2`] (the rest to the
-/// tiles): the AVX2 path, at most [`FEW_ROWS`] rows, B's columns contiguous, 8 columns or more.
+/// tiles): the AVX2 path or the AVX-512 tiles' (on a CPU with AVX2, as every AVX-512 CPU has), at
+/// most [`FEW_ROWS`] rows, B's columns contiguous, 8 columns or more. On a Zen 5 EPYC the 1-value
+/// layer's forward product took 0.55 of its time in a one-vector AVX-512 tile, the 5-logit
+/// layer's 0.95.
 fn takes_few_rows(isa: Isa, p: &Product) -> bool {
-    isa == Isa::Avx2 && p.m <= FEW_ROWS && p.rsb == 1 && p.n >= 8
+    matches!(isa, Isa::Avx2 | Isa::Avx512Tiles)
+        && Isa::Avx2.supported()
+        && p.m <= FEW_ROWS
+        && p.rsb == 1
+        && p.n >= 8
 }
 
 /// [`few_rows_avx2`] for the product's row count (a constant, so the accumulators stay in
@@ -889,7 +896,7 @@ use std::arch::x86_64::*;
 ///
 /// The tail, rows `rows ..` of the last vector, is masked (`__mmask16`) in every load of C, the
 /// bias and h and in every store, so nothing past the tile is read or written; packed A is
-/// zero past `rows`. Its bit tests run on every CPU with AVX-512; its speed has not been measured.
+/// zero past `rows`. Its bit tests run on every CPU, natively or emulated (docs/testing.md).
 ///
 /// # Safety
 /// As [`run_tiles`]; the CPU must have `avx512f`.
@@ -1743,7 +1750,7 @@ mod tests {
     fn dispatch_picks_the_widest_path_the_cpu_has() {
         #[cfg(target_arch = "x86_64")]
         let widest = if std::is_x86_feature_detected!("avx512f") {
-            Isa::Avx512
+            Isa::Avx512Tiles
         } else if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
             Isa::Avx2
         } else {
