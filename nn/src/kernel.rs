@@ -19,10 +19,11 @@
 //! **Paths** ([`Isa`]). On a CPU with AVX-512 the products go by default to the module's own
 //! AVX-512 tiles ([`Isa::Avx512Tiles`]); matrixmultiply itself (its AVX-512 kernel defines the bits,
 //! so they are right by construction), with the epilogue below as passes over C, is the floor they
-//! were measured to beat ([`Isa::Avx512`]; docs/performance.md has each path's round). Elsewhere the module's AVX2 + FMA tiles, or the scalar path.
-//! [`Isa::best`] picks the widest; [`force_isa`] (for benchmarks) and [`Product::run`] (for tests)
-//! take any path the CPU supports. The tests check both AVX-512 paths on every machine: on a CPU
-//! without AVX-512, on an emulated one (docs/testing.md).
+//! were measured to beat ([`Isa::Avx512`]; docs/performance.md has each path's round). Elsewhere
+//! the module's AVX2 + FMA tiles, or the scalar path. [`Isa::best`] picks the widest; [`force_isa`]
+//! (for benchmarks) and [`Product::run`] (for tests) take any path the CPU supports. The tests check
+//! both AVX-512 paths on every machine: natively where the CPU has AVX-512, on an emulated one
+//! where it has none (docs/testing.md).
 //!
 //! **Layout.** A product is `m×k · k×n → m×n` on strided matrices (element (i, j) at `ptr + i·rs +
 //! j·cs`). The lanes need contiguous columns of A: when A's row stride is not 1 the product is either
@@ -32,10 +33,10 @@
 //! A register tile is two vectors of rows × up to 14 columns with AVX-512 (28 of the 32 zmm
 //! registers hold accumulators) or 6 with AVX2 (12 of the 16 ymm registers); a tile of one vector
 //! of rows (the 5-logit and 1-value layers) is 28 columns wide with AVX-512 and 12 with AVX2.
-//! With AVX2 (on the AVX2 path, and on the AVX-512 tiles' path), a product of at most 8 rows whose B
-//! has contiguous columns (among them those layers' forward passes) runs the other way: the lanes over 8 columns of C, each 8 × 8 block of B
-//! transposed in registers, so that 8 lanes are busy rather than 1 or 5; the chain of each element
-//! is the same.
+//! With AVX2 (on the AVX2 path, and on the AVX-512 tiles' path), a product of at most 8 rows whose
+//! B has contiguous columns (among them those layers' forward passes) runs the other way: the lanes
+//! over 8 columns of C, each 8 × 8 block of B transposed in registers, so that 8 lanes are busy
+//! rather than 1 or 5 of 8 or 16; the chain of each element is the same.
 //!
 //! **Epilogue.** As it stores a tile, the kernel can add a bias (`C ← b 1ᵀ + A·B`, one rounding, as a
 //! bias-filled C with β = 1), apply a ReLU (`max(C, 0)`) and the ReLU's derivative read off an
