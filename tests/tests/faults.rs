@@ -59,6 +59,10 @@ struct Run {
 /// The heartbeat timeout of the hung-process cells, seconds: short, so that they take seconds.
 const HUNG_TIMEOUT: u64 = 4;
 
+/// Milliseconds each checkpoint write of the stopped-actor cell pauses: 312 checkpoints after the
+/// warm-up's 8 keep its learner busy for 12.5 s at least, three heartbeat timeouts.
+const SLOW_CHECKPOINT_MS: &str = "40";
+
 fn spawn_train(dir: &Path, save_every: u64, env: &[(&str, &str)]) -> Child {
     spawn_train_with(dir, save_every, env, &[])
 }
@@ -101,6 +105,11 @@ impl Run {
 
     /// The same with an episode budget of `episodes`.
     fn start_hung_for(tag: &str, episodes: u64) -> Self {
+        Self::start_hung_with(tag, episodes, &[])
+    }
+
+    /// The same with the environment `env` (injected faults).
+    fn start_hung_with(tag: &str, episodes: u64, env: &[(&str, &str)]) -> Self {
         let tmp = TempDir::new(&format!("faults-{tag}"));
         let dir = tmp.path.join("run");
         let (timeout, episodes) = (HUNG_TIMEOUT.to_string(), episodes.to_string());
@@ -110,7 +119,7 @@ impl Run {
             "--episodes",
             episodes.as_str(),
         ];
-        Self::start_with(tmp, dir, save_every(Moment::MidTraining), &[], &extra)
+        Self::start_with(tmp, dir, save_every(Moment::MidTraining), env, &extra)
     }
 
     fn start_with(
@@ -549,12 +558,18 @@ fn launch_killed(moment: Moment) {
     assert!(temps.is_empty(), "{temps:?}");
 }
 
-/// Stops (SIGSTOP) the run's actor-1 in the warm-up of a run twenty times as long (the other actor
-/// alone would finish a short one before the timeout): launch sees it stopped for the heartbeat
-/// timeout, kills it, and it is respawned as a killed actor is; the run completes.
+/// Stops (SIGSTOP) the run's actor-1 in the warm-up of a run twenty times as long, whose learner
+/// pauses [`SLOW_CHECKPOINT_MS`] at each of its 320 checkpoints, so that the run outlasts the
+/// heartbeat timeout on any CPU (the other actor alone would finish a short one before it; on a
+/// Zen 5 EPYC the tiny networks run the 32 000 episodes in under 3 s): launch sees actor-1 stopped
+/// for the timeout, kills it, and it is respawned as a killed actor is; the run completes.
 #[test]
 fn an_actor_stopped_in_warm_up_is_caught_within_the_heartbeat_timeout_killed_and_respawned() {
-    let run = Run::start_hung_for("actor-stopped", 20 * EPISODES);
+    let run = Run::start_hung_with(
+        "actor-stopped",
+        20 * EPISODES,
+        &[(PAUSE_VAR, SLOW_CHECKPOINT_MS)],
+    );
     wait_for_moment(&run.dir, Moment::WarmUp);
     let stopped = child_pid(&run.dir, "actor-1").unwrap();
     let t0 = std::time::Instant::now();
