@@ -4,7 +4,8 @@
 //!
 //! * `INTENTIONS_FAULT_CHECKPOINT_PAUSE_MS=N`: every checkpoint write pauses N ms after its temporary
 //!   file is written and synced and before the rename, so that a test can kill a process while a
-//!   checkpoint is being written (the temporary `.ckpt-….bin.tmp-PID` file is visible meanwhile).
+//!   checkpoint is being written (the temporary `.ckpt-….bin.tmp-PID` file is visible meanwhile),
+//!   or keep a short run going past the heartbeat timeout whatever the CPU's speed.
 //! * `INTENTIONS_FAULT_CHECKPOINT_ENOSPC_AFTER=N`: the first N checkpoint writes of the process
 //!   succeed; every later one fails as on a full disk (half the temporary file written, then
 //!   `ENOSPC`).
