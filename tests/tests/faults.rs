@@ -100,15 +100,10 @@ impl Run {
 
     /// A run with the short heartbeat timeout of the hung-process cells.
     fn start_hung(tag: &str) -> Self {
-        Self::start_hung_for(tag, EPISODES)
+        Self::start_hung_with(tag, EPISODES, &[])
     }
 
-    /// The same with an episode budget of `episodes`.
-    fn start_hung_for(tag: &str, episodes: u64) -> Self {
-        Self::start_hung_with(tag, episodes, &[])
-    }
-
-    /// The same with the environment `env` (injected faults).
+    /// The same with an episode budget of `episodes` and the environment `env` (injected faults).
     fn start_hung_with(tag: &str, episodes: u64, env: &[(&str, &str)]) -> Self {
         let tmp = TempDir::new(&format!("faults-{tag}"));
         let dir = tmp.path.join("run");
